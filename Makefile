@@ -1,0 +1,37 @@
+# Two entry points (see README): `make demo` and `make test`.
+# Both bootstrap a virtual environment in .venv from the system python3.
+PYTHON ?= python3
+VENV   ?= .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.installed
+
+.PHONY: demo test lint typecheck unit sample-data bench clean
+
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -e '.[test]'
+	touch $(STAMP)
+
+demo: $(STAMP)
+	MPLBACKEND=Agg $(BIN)/ballbot demo --out reports/demo
+
+lint: $(STAMP)
+	$(BIN)/ruff check ballbot_analysis tests benchmarks
+
+typecheck: $(STAMP)
+	$(BIN)/mypy ballbot_analysis
+
+unit: $(STAMP)
+	MPLBACKEND=Agg $(BIN)/python -m pytest -q
+
+test: lint typecheck unit
+
+sample-data: $(STAMP)
+	$(BIN)/ballbot sample-data --out sample_data
+
+bench: $(STAMP)
+	$(BIN)/python benchmarks/sim_batch.py
+
+clean:
+	rm -rf $(VENV) .pytest_cache .mypy_cache .ruff_cache

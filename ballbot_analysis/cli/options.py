@@ -1,0 +1,46 @@
+"""Parsing of repeated ``key=value`` CLI options into typed values."""
+
+from __future__ import annotations
+
+import json
+from typing import Any
+
+from ..errors import ConfigError
+
+
+def parse_value(text: str) -> Any:
+    """JSON if it parses (numbers, lists, true/false), else the string itself."""
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError:
+        return text
+
+
+def parse_pairs(items: list[str] | None, option: str) -> dict[str, Any]:
+    """``["a=1", "b=[1,2]"]`` -> ``{"a": 1, "b": [1, 2]}``; errors name the option."""
+    out: dict[str, Any] = {}
+    for item in items or []:
+        key, sep, value = item.partition("=")
+        if not sep or not key.strip():
+            raise ConfigError(f"option {option}: expected KEY=VALUE, found {item!r}")
+        out[key.strip()] = parse_value(value.strip())
+    return out
+
+
+def parse_push(text: str) -> dict[str, float]:
+    """``"t=5,duration=2,force=10,direction_deg=90,height=0.5"`` -> a push table."""
+    out: dict[str, float] = {}
+    for part in text.split(","):
+        key, sep, value = part.partition("=")
+        if not sep:
+            raise ConfigError(f"option --push: expected t=..,duration=..,force=..[,direction_deg="
+                              f"..][,height=..], found {text!r}")
+        try:
+            out[key.strip()] = float(value)
+        except ValueError as err:
+            raise ConfigError(f"option --push: '{key.strip()}' must be a number, found "
+                              f"{value!r}") from err
+    missing = {"t", "duration", "force"} - set(out)
+    if missing:
+        raise ConfigError(f"option --push: missing {', '.join(sorted(missing))} in {text!r}")
+    return out

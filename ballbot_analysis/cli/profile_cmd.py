@@ -1,0 +1,70 @@
+"""``ballbot profile``: list, show and check robot profiles."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import typer
+
+from .. import profiles
+from ..derived import derived
+
+app = typer.Typer(no_args_is_help=True, help="Robot profiles: list, show (with derived "
+                  "quantities) and check.\n\nExamples:\n\n  ballbot profile list\n\n"
+                  "  ballbot profile show simbot\n\n  ballbot profile check my_robot.toml")
+
+
+@app.command("list")
+def list_() -> None:
+    """List the profiles found by name (shipped, ./pipelines/robots, $BALLBOT_PROFILE_PATH)."""
+    for name, path in profiles.available().items():
+        typer.echo(f"{name}\t{path}")
+
+
+def _fmt(a: object) -> str:
+    return np.array2string(np.asarray(a, float), precision=5, suppress_small=True,
+                           max_line_width=100)
+
+
+@app.command()
+def show(name_or_path: str = typer.Argument(..., metavar="NAME|PATH"),
+         as_json: bool = typer.Option(False, "--json", help="Machine-readable output.")) -> None:
+    """Print the resolved profile with derived quantities (α, β, γ, ε, poles, LQR, S⁺)."""
+    prof = profiles.load(name_or_path)
+    data = {"profile": prof.model_dump(mode="json", by_alias=True),
+            "source": profiles.source_of(prof), "derived": derived(prof)}
+    if as_json:
+        typer.echo(json.dumps(data, indent=2, sort_keys=True))
+        return
+    d = data["derived"]
+    typer.echo(f"# {prof.name} {prof.version} — {prof.description}")
+    typer.echo(f"# from {data['source']}")
+    typer.echo(json.dumps(data["profile"], indent=2))
+    lp = d["lumped"]
+    typer.echo("\nDerived (MODEL.md §2):")
+    for k in ("alpha", "beta", "gamma", "eps"):
+        typer.echo(f"  {k:<6} = {lp[k]:.6g}")
+    typer.echo(f"  eps/beta = {d['eps_over_beta']:.6g}  (g/r_w = {d['g_over_r_w']:.6g})")
+    typer.echo(f"  open-loop poles = {_fmt([p[0] for p in d['open_loop_poles']])} 1/s, "
+               f"unstable time constant {d['unstable_time_constant_s']:.4g} s, "
+               f"controllable: {d['controllable']}")
+    typer.echo(f"  LQR K = {_fmt(d['lqr']['K'])}, V = {d['lqr']['V']:.5g}")
+    typer.echo(f"  reduced LQR K = {_fmt(d['lqr_reduced']['K'])}, V = {d['lqr_reduced']['V']:.5g}")
+    typer.echo(f"  cascade stable: {d['cascade']['stable']}, max discrete pole radius "
+               f"{d['cascade']['discrete_pole_radius_max']:.6f}")
+    if "stators" in d:
+        typer.echo(f"  stator T =\n{_fmt(d['stators']['T'])}")
+        typer.echo(f"  per-axis torque max = {_fmt(d['stators']['axis_torque_max'])} N m")
+    if "omniwheels" in d:
+        typer.echo(f"  omniwheel J =\n{_fmt(d['omniwheels']['J'])}")
+    if "mouse" in d:
+        typer.echo(f"  mouse S⁺ =\n{_fmt(d['mouse']['S_pinv'])}")
+
+
+@app.command()
+def check(path: str = typer.Argument(..., metavar="PATH")) -> None:
+    """Validate a profile file; exit code 2 with the file and key of every problem."""
+    prof = profiles.load(path)
+    typer.echo(f"ok: {profiles.source_of(prof)} is a valid {profiles.SCHEMA} profile "
+               f"('{prof.name}' {prof.version})")

@@ -1,0 +1,64 @@
+"""Cascaded PID with station-keeping PD (MODEL.md §3.2), and its linearisation.
+
+Inner loop, per plane:  e_com = x_d - l_b sin(phi),
+    u = kp e_com + ki ∫e_com + kd (x_d' - l_b cos(phi) phi'),  T = -u.
+Outer loop:  phi_d = phi_plan + kp_s (x_ref - r_w (theta + phi)) + kd_s (v_ref - r_w theta'),
+    x_d = l_b sin(phi_d),  x_d' = l_b cos(phi_d) phi_plan'  (only the plan is differentiated).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..model import PlanarParams, discretize, linearize
+
+
+@dataclass(frozen=True)
+class CascadeGains:
+    kp: float = 750.0
+    ki: float = 55.0
+    kd: float = 55.0
+    kp_s: float = np.deg2rad(3.0)
+    kd_s: float = np.deg2rad(0.7)
+    station_keeping: bool = True
+
+
+def cascade_closed_loop(params: PlanarParams, gains: CascadeGains, l_b: float | None = None,
+                        r_w: float | None = None, dt: float | None = None) -> np.ndarray:
+    """Closed-loop matrix of the linearised cascade; state (theta, phi, theta', phi', z).
+
+    ``z`` is the integral of e_com. With ``dt`` the plant is discretised by ZOH and the
+    controller sampled, giving the discrete closed-loop matrix (poles inside the unit
+    circle when stable); otherwise the continuous one (poles in the left half plane).
+    ``l_b`` and ``r_w`` are the controller's values (default: the plant's).
+    """
+    A, B = linearize(params)
+    lb = params.l_b if l_b is None else l_b
+    rw = params.r_w if r_w is None else r_w
+    ks = gains.kp_s if gains.station_keeping else 0.0
+    kds = gains.kd_s if gains.station_keeping else 0.0
+    # phi_d = -ks rw theta - ks rw phi - kds rw theta'; e_com = lb (phi_d - phi)
+    e_com = lb * np.array([-ks * rw, -ks * rw - 1.0, -kds * rw, 0.0])
+    # T = -u = -(kp e_com + ki z - kd lb phi')
+    k_x = -(gains.kp * e_com + gains.kd * lb * np.array([0.0, 0.0, 0.0, -1.0]))
+    k_z = -gains.ki
+    if dt is None:
+        top = np.hstack([A + B @ k_x[None, :], B * k_z])
+        bottom = np.hstack([e_com[None, :], np.zeros((1, 1))])
+        return np.vstack([top, bottom])
+    Ad, Bd = discretize(A, B, dt)
+    top = np.hstack([Ad + Bd @ k_x[None, :], Bd * k_z])
+    bottom = np.hstack([dt * e_com[None, :], np.ones((1, 1))])  # forward-Euler integrator
+    return np.vstack([top, bottom])
+
+
+def cascade_poles(params: PlanarParams, gains: CascadeGains, **kw: float | None) -> np.ndarray:
+    ev = np.linalg.eigvals(cascade_closed_loop(params, gains, **kw))
+    return ev[np.argsort(-np.abs(ev))]
+
+
+def is_stable(params: PlanarParams, gains: CascadeGains, dt: float | None = None) -> bool:
+    ev = cascade_poles(params, gains, dt=dt)
+    return bool(np.all(np.abs(ev) < 1.0)) if dt else bool(np.all(ev.real < 0))

@@ -1,0 +1,58 @@
+"""Frames and orientation conventions (MODEL.md §1).
+
+``R = Rz(yaw) · Ry(lean_x) · Rx(-lean_y)``: intrinsic Z-Y-X Euler angles with
+yaw, pitch = lean_x, roll = -lean_y. Plane x leans about +y, plane y about -x.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+
+def rotation(yaw: np.ndarray, lean_x: np.ndarray, lean_y: np.ndarray) -> Rotation:
+    """Body orientation(s) in the world frame as a scipy Rotation."""
+    angles = np.stack(np.broadcast_arrays(np.asarray(yaw, float), np.asarray(lean_x, float),
+                                          -np.asarray(lean_y, float)), -1)
+    return Rotation.from_euler("ZYX", angles)
+
+
+def euler_from_rotation(rot: Rotation) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(yaw, lean_x, lean_y)`` of orientation(s); yaw wrapped to (-pi, pi]."""
+    zyx = np.atleast_2d(rot.as_euler("ZYX"))
+    return zyx[:, 0], zyx[:, 1], -zyx[:, 2]
+
+
+def tilt(lean_x: np.ndarray, lean_y: np.ndarray) -> np.ndarray:
+    """Total tilt of the body axis from vertical, ``acos(cos lean_x cos lean_y)``."""
+    return np.arccos(np.clip(np.cos(lean_x) * np.cos(lean_y), -1.0, 1.0))
+
+
+def body_rates(lean_x: np.ndarray, lean_y: np.ndarray, d_yaw: np.ndarray,
+               d_lean_x: np.ndarray, d_lean_y: np.ndarray) -> np.ndarray:
+    """Body angular velocity in the body frame (gyro reading) from Euler angle rates.
+
+    With roll r = -lean_y, pitch p = lean_x:
+    ``w = (r' - yaw' sin p, p' cos r + yaw' cos p sin r, -p' sin r + yaw' cos p cos r)``.
+    """
+    p, r = np.asarray(lean_x, float), -np.asarray(lean_y, float)
+    dp, dr = np.asarray(d_lean_x, float), -np.asarray(d_lean_y, float)
+    dy = np.asarray(d_yaw, float)
+    sp, cp, sr, cr = np.sin(p), np.cos(p), np.sin(r), np.cos(r)
+    return np.stack([dr - dy * sp, dp * cr + dy * cp * sr, -dp * sr + dy * cp * cr], -1)
+
+
+def relative_ball_rate(lean_x: np.ndarray, lean_y: np.ndarray, omega_ball_yawframe: np.ndarray,
+                       w_body: np.ndarray) -> np.ndarray:
+    """Ball rotation relative to the body, body frame: ``Rᵀ ω_ball^W - w_b`` (MODEL.md §6).
+
+    ``omega_ball_yawframe`` is the ball's world angular velocity expressed in the
+    yaw-rotated frame, ``Rz(yaw)ᵀ ω_ball^W`` (..., 3), which removes yaw from the sum.
+    """
+    p, r = np.asarray(lean_x, float), -np.asarray(lean_y, float)
+    a0, a1, a2 = np.moveaxis(np.asarray(omega_ball_yawframe, float), -1, 0)
+    sp, cp, sr, cr = np.sin(p), np.cos(p), np.sin(r), np.cos(r)
+    b0 = cp * a0 - sp * a2
+    b2 = sp * a0 + cp * a2
+    rel = np.stack([b0, cr * a1 + sr * b2, -sr * a1 + cr * b2], -1)
+    return rel - np.asarray(w_body, float)

@@ -1,0 +1,9 @@
+"""Reading and writing logs: canonical CSV / Parquet and ROS formats."""
+
+from .canonical import read_csv, read_parquet, write_csv, write_json, write_parquet
+from .ros_writers import write_mcap, write_ros, write_ros1, write_rosbag2
+from .writers import FORMATS, default_suffix, write_log
+
+__all__ = ["FORMATS", "default_suffix", "read_csv", "read_parquet", "write_csv", "write_json",
+           "write_log", "write_mcap", "write_parquet", "write_ros", "write_ros1",
+           "write_rosbag2"]

@@ -1,0 +1,200 @@
+"""Write canonical logs as ROS data: bare MCAP (cdr), ROS 1 bags, rosbag2 folders.
+
+Topics (one message each per control tick):
+
+=====================  ==============================  ================================
+topic                  type                            content
+=====================  ==============================  ================================
+/imu/data              sensor_msgs/msg/Imu             orientation (yaw, lean), gyro
+/ballbot/mouse         ballbot_msgs/msg/MouseCounts    count increments dx[i], dy[i]
+/ballbot/wheels        ballbot_msgs/msg/WheelAngles    encoder angles (omniwheel robots)
+/ballbot/torque_cmd    geometry_msgs/msg/Vector3Stamped commanded torque (N m, body)
+/ballbot/push          geometry_msgs/msg/WrenchStamped measured push force (N, world)
+/ballbot/lean_ref      geometry_msgs/msg/Vector3Stamped x = lean_x_ref, y = lean_y_ref
+/ballbot/position_ref  geometry_msgs/msg/Vector3Stamped x = x_ref, y = y_ref
+/ballbot/truth         ballbot_msgs/msg/Truth          ground truth (synthetic logs)
+=====================  ==============================  ================================
+
+Header stamps are ``T0 + t``; log time is the stamp plus a fixed transport latency.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+import pandas as pd
+
+from ..frames import rotation
+from .atomic import atomic_path
+from .canonical import attrs_json, sidecar_path, write_json
+from .messages import MOUSE_TYPE, TRUTH_FIELDS, TRUTH_TYPE, WHEELS_TYPE, typestore
+
+T0_NS = 1_700_000_000_000_000_000
+LATENCY_NS = 500_000
+FRAME_ID = "base_link"
+GRAVITY = 9.81
+
+RosFormat = Literal["mcap", "ros1", "ros2-sqlite3", "ros2-mcap"]
+
+
+def _count(df: pd.DataFrame, prefix: str, suffix: str = "") -> int:
+    n = 0
+    while f"{prefix}{n}{suffix}" in df.columns:
+        n += 1
+    return n
+
+
+def topic_messages(df: pd.DataFrame, ros: Literal[1, 2]) -> tuple[Any, list[tuple[str, str]],
+                                                                  Iterator[tuple[int, int, str,
+                                                                                 Any]]]:
+    """The typestore, the (topic, type) list, and (stamp_ns, log_ns, topic, msg) in time order."""
+    n_mouse = _count(df, "mouse", "_x")
+    n_wheels = _count(df, "wheel")
+    store = typestore(ros, n_mouse, n_wheels)
+    T = store.types
+    topics = [("/imu/data", "sensor_msgs/msg/Imu")]
+    if n_mouse:
+        topics.append(("/ballbot/mouse", MOUSE_TYPE))
+    if n_wheels:
+        topics.append(("/ballbot/wheels", WHEELS_TYPE))
+    topics += [("/ballbot/torque_cmd", "geometry_msgs/msg/Vector3Stamped"),
+               ("/ballbot/push", "geometry_msgs/msg/WrenchStamped"),
+               ("/ballbot/lean_ref", "geometry_msgs/msg/Vector3Stamped"),
+               ("/ballbot/position_ref", "geometry_msgs/msg/Vector3Stamped")]
+    has_truth = "true_x" in df.columns
+    if has_truth:
+        topics.append(("/ballbot/truth", TRUTH_TYPE))
+
+    stamps = T0_NS + np.round(df["t"].to_numpy() * 1e9).astype(np.int64)
+    quats = rotation(df["yaw"].to_numpy(), df["lean_x"].to_numpy(), df["lean_y"].to_numpy())
+    q = quats.as_quat()  # x, y, z, w
+    g_body = quats.inv().apply(np.array([0.0, 0.0, GRAVITY]))
+    Header = T["std_msgs/msg/Header"]
+    Time = T["builtin_interfaces/msg/Time"]
+    Vec = T["geometry_msgs/msg/Vector3"]
+    Quat = T["geometry_msgs/msg/Quaternion"]
+    cov = np.zeros(9)
+
+    def header(i: int, stamp: int) -> Any:
+        t = Time(sec=int(stamp // 1_000_000_000), nanosec=int(stamp % 1_000_000_000))
+        if ros == 1:
+            return Header(seq=np.uint32(i), stamp=t, frame_id=FRAME_ID)
+        return Header(stamp=t, frame_id=FRAME_ID)
+
+    cols = {c: df[c].to_numpy() for c in df.columns if c != "mode"}
+    mouse_x = np.stack([cols[f"mouse{i}_x"] for i in range(n_mouse)], 1).astype(np.int32) \
+        if n_mouse else None
+    mouse_y = np.stack([cols[f"mouse{i}_y"] for i in range(n_mouse)], 1).astype(np.int32) \
+        if n_mouse else None
+    wheels = np.stack([cols[f"wheel{i}"] for i in range(n_wheels)], 1) if n_wheels else None
+
+    def vec(x: float, y: float, z: float) -> Any:
+        return Vec(x=float(x), y=float(y), z=float(z))
+
+    def gen() -> Iterator[tuple[int, int, str, Any]]:
+        for i, stamp in enumerate(stamps):
+            h = header(i, int(stamp))
+            log = int(stamp) + LATENCY_NS
+            yield stamp, log, "/imu/data", T["sensor_msgs/msg/Imu"](
+                header=h, orientation=Quat(x=q[i, 0], y=q[i, 1], z=q[i, 2], w=q[i, 3]),
+                orientation_covariance=cov,
+                angular_velocity=vec(cols["rate_x"][i], cols["rate_y"][i], cols["rate_z"][i]),
+                angular_velocity_covariance=cov,
+                linear_acceleration=vec(*g_body[i]), linear_acceleration_covariance=cov)
+            if mouse_x is not None and mouse_y is not None:
+                yield stamp, log, "/ballbot/mouse", T[MOUSE_TYPE](
+                    header=h, dx=mouse_x[i], dy=mouse_y[i])
+            if wheels is not None:
+                yield stamp, log, "/ballbot/wheels", T[WHEELS_TYPE](header=h, angle=wheels[i])
+            v3s = T["geometry_msgs/msg/Vector3Stamped"]
+            yield stamp, log, "/ballbot/torque_cmd", v3s(
+                header=h, vector=vec(cols["tau_x"][i], cols["tau_y"][i], cols["tau_z"][i]))
+            yield stamp, log, "/ballbot/push", T["geometry_msgs/msg/WrenchStamped"](
+                header=h, wrench=T["geometry_msgs/msg/Wrench"](
+                    force=vec(cols["force_x"][i], cols["force_y"][i], 0.0),
+                    torque=vec(0.0, 0.0, 0.0)))
+            yield stamp, log, "/ballbot/lean_ref", v3s(
+                header=h, vector=vec(cols["lean_x_ref"][i], cols["lean_y_ref"][i], 0.0))
+            yield stamp, log, "/ballbot/position_ref", v3s(
+                header=h, vector=vec(cols["x_ref"][i], cols["y_ref"][i], 0.0))
+            if has_truth:
+                yield stamp, log, "/ballbot/truth", T[TRUTH_TYPE](
+                    header=h, **{f: float(cols[f"true_{f}"][i]) for f in TRUTH_FIELDS})
+
+    return store, topics, gen()
+
+
+def write_mcap(df: pd.DataFrame, path: str | os.PathLike[str]) -> Path:
+    """A bare MCAP file, ros2msg schemas and cdr messages (zstd chunks)."""
+    from mcap.writer import Writer
+
+    store, topics, msgs = topic_messages(df, 2)
+    with atomic_path(path) as tmp, open(tmp, "wb") as fh:
+        w = Writer(fh)
+        w.start(profile="ros2", library="ballbot-analysis")
+        chan = {}
+        for topic, msgtype in topics:
+            text, _ = store.generate_msgdef(msgtype, ros_version=2)
+            sid = w.register_schema(msgtype, "ros2msg", text.encode())
+            chan[topic] = (w.register_channel(topic, "cdr", sid), msgtype)
+        seq: dict[str, int] = {}
+        for stamp, log, topic, msg in msgs:
+            cid, msgtype = chan[topic]
+            seq[topic] = seq.get(topic, 0) + 1
+            w.add_message(cid, log_time=log, data=bytes(store.serialize_cdr(msg, msgtype)),
+                          publish_time=int(stamp), sequence=seq[topic])
+        w.add_metadata("ballbot", {"attrs": attrs_json(df.attrs)})
+        w.finish()
+    return Path(path)
+
+
+def write_ros1(df: pd.DataFrame, path: str | os.PathLike[str]) -> Path:
+    """A ROS 1 bag (v2.0), lz4-compressed chunks."""
+    from rosbags.rosbag1 import Writer
+
+    store, topics, msgs = topic_messages(df, 1)
+    with atomic_path(path) as tmp:
+        w = Writer(tmp)
+        w.set_compression(Writer.CompressionFormat.LZ4)
+        with w:
+            conns = {t: w.add_connection(t, m, typestore=store) for t, m in topics}
+            for _stamp, log, topic, msg in msgs:
+                c = conns[topic]
+                w.write(c, log, bytes(store.serialize_ros1(msg, c.msgtype)))
+    return Path(path)
+
+
+def write_rosbag2(df: pd.DataFrame, path: str | os.PathLike[str],
+                  storage: Literal["sqlite3", "mcap"] = "sqlite3") -> Path:
+    """A rosbag2 folder (metadata.yaml + one storage file), sqlite3 or mcap storage."""
+    from rosbags.rosbag2 import StoragePlugin, Writer
+
+    store, topics, msgs = topic_messages(df, 2)
+    plugin = StoragePlugin.SQLITE3 if storage == "sqlite3" else StoragePlugin.MCAP
+    with atomic_path(path) as tmp:
+        with Writer(tmp, version=Writer.VERSION_LATEST, storage_plugin=plugin) as w:
+            conns = {t: w.add_connection(t, m, typestore=store) for t, m in topics}
+            for _stamp, log, topic, msg in msgs:
+                c = conns[topic]
+                w.write(c, log, bytes(store.serialize_cdr(msg, c.msgtype)))
+    return Path(path)
+
+
+def write_ros(df: pd.DataFrame, path: str | os.PathLike[str], fmt: RosFormat) -> Path:
+    """Write ``df`` in ROS format ``fmt``, with the frame's attrs (truth) in a sidecar."""
+    if fmt == "mcap":
+        out = write_mcap(df, path)
+    elif fmt == "ros1":
+        out = write_ros1(df, path)
+    elif fmt == "ros2-sqlite3":
+        out = write_rosbag2(df, path, "sqlite3")
+    elif fmt == "ros2-mcap":
+        out = write_rosbag2(df, path, "mcap")
+    else:
+        raise ValueError(f"format: expected mcap, ros1, ros2-sqlite3 or ros2-mcap, found {fmt!r}")
+    write_json(sidecar_path(path), df.attrs)
+    return out

@@ -1,0 +1,66 @@
+"""Linearisation, poles, controllability, discretisation (MODEL.md §2.1, §3.1)."""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.signal import cont2discrete
+
+from .planar import PlanarParams
+
+
+def linearize(params: PlanarParams) -> tuple[np.ndarray, np.ndarray]:
+    """``(A, B)`` about the upright rest, state ``(theta, phi, theta', phi')``, input T.
+
+    Friction is dropped (its linear part ``-mu_v theta'`` is not in MODEL.md §2.1).
+    """
+    alpha, beta, gamma, eps = (float(x) for x in params.lumped())
+    den = beta**2 - alpha * gamma
+    A = np.array([[0.0, 0.0, 1.0, 0.0],
+                  [0.0, 0.0, 0.0, 1.0],
+                  [0.0, (alpha + beta) * eps / den, 0.0, 0.0],
+                  [0.0, -alpha * eps / den, 0.0, 0.0]])
+    B = np.array([[0.0], [0.0], [-(alpha + gamma + 2 * beta) / den], [(alpha + beta) / den]])
+    return A, B
+
+
+def poles(params: PlanarParams) -> np.ndarray:
+    """Open-loop poles of the linear model, sorted by real part."""
+    A, _ = linearize(params)
+    ev = np.linalg.eigvals(A)
+    return ev[np.argsort(ev.real)]
+
+
+def controllability_matrix(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    n = A.shape[0]
+    cols = [B]
+    for _ in range(n - 1):
+        cols.append(A @ cols[-1])
+    return np.hstack(cols)
+
+
+def is_controllable(A: np.ndarray, B: np.ndarray) -> bool:
+    return bool(np.linalg.matrix_rank(controllability_matrix(A, B)) == A.shape[0])
+
+
+def discretize(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """Zero-order-hold discretisation at period ``dt``: ``(Ad, Bd)``."""
+    n, m = B.shape
+    Ad, Bd, *_ = cont2discrete((A, B, np.eye(n), np.zeros((n, m))), dt, method="zoh")
+    return np.asarray(Ad), np.asarray(Bd)
+
+
+def reduced_linear(params: PlanarParams) -> tuple[np.ndarray, np.ndarray]:
+    """Acceleration-input model of the ball-riding paper (MODEL.md §3.1).
+
+    State ``(tilt, tilt', e, e')`` with ``e = r_w theta``, input ``u = e''``:
+    ``tilt'' = a tilt - b u``, ``a = beta g / (M11 r_w)``, ``b = M12 / (M11 r_w)``.
+    """
+    alpha, beta, gamma, _ = (float(x) for x in params.lumped())
+    m11 = alpha + gamma + 2 * beta
+    m12 = alpha + beta
+    a = beta * params.g / (m11 * params.r_w)
+    b = m12 / (m11 * params.r_w)
+    A = np.array([[0.0, 1.0, 0.0, 0.0], [a, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0],
+                  [0.0, 0.0, 0.0, 0.0]])
+    B = np.array([[0.0], [-b], [0.0], [1.0]])
+    return A, B

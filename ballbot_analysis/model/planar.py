@@ -1,0 +1,154 @@
+"""Planar two-body ballbot model (MODEL.md §2).
+
+One plane: generalised coordinates ``q = (theta, phi)`` (ball rotation relative to
+the body, body lean), input ``T`` (drive torque on the ball, reaction on the body).
+Every function broadcasts over leading axes, so the simulator evaluates a whole
+batch of robots at once.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, replace
+from typing import TYPE_CHECKING, NamedTuple
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from ..profiles import Profile
+
+ArrayLike = float | np.ndarray
+
+
+class Lumped(NamedTuple):
+    """The four identifiable constants of one plane (MODEL.md §2)."""
+
+    alpha: ArrayLike
+    beta: ArrayLike
+    gamma: ArrayLike
+    eps: ArrayLike
+
+
+@dataclass(frozen=True)
+class PlanarParams:
+    """Physical parameters of one plane of the ballbot, SI units.
+
+    ``mu_v`` (N·m·s/rad) and ``mu_c`` (N·m) are viscous and Coulomb friction of the
+    relative ball rotation; ``coulomb_smoothing`` (rad/s) replaces ``sign`` by
+    ``tanh(theta' / coulomb_smoothing)`` so that the integrator sees a smooth field.
+    """
+
+    m_b: float
+    l_b: float
+    I_b: float
+    m_w: float
+    r_w: float
+    I_w: float
+    g: float = 9.81
+    mu_v: float = 0.0
+    mu_c: float = 0.0
+    coulomb_smoothing: float = 1e-3
+
+    @classmethod
+    def from_profile(cls, profile: Profile) -> PlanarParams:
+        return cls(m_b=profile.body.mass, l_b=profile.body.com_distance, I_b=profile.body.inertia,
+                   m_w=profile.ball.mass, r_w=profile.ball.radius, I_w=profile.ball.inertia,
+                   g=profile.environment.gravity, mu_v=profile.friction.viscous,
+                   mu_c=profile.friction.coulomb)
+
+    def lumped(self) -> Lumped:
+        """``(alpha, beta, gamma, eps)``."""
+        alpha = (self.m_b + self.m_w) * self.r_w**2 + self.I_w
+        beta = self.m_b * self.r_w * self.l_b
+        gamma = self.I_b + self.m_b * self.l_b**2
+        eps = self.m_b * self.g * self.l_b
+        return Lumped(alpha, beta, gamma, eps)
+
+    def scaled(self, **factors: float) -> PlanarParams:
+        """A copy with some physical parameters multiplied by factors (``m_b=1.25``)."""
+        unknown = set(factors) - set(asdict(self))
+        if unknown:
+            raise ValueError(f"scaled: unknown parameter(s) {sorted(unknown)}; "
+                             f"expected some of {sorted(asdict(self))}")
+        return replace(self, **{k: getattr(self, k) * v for k, v in factors.items()})
+
+    def to_dict(self) -> dict[str, float]:
+        return {k: float(v) for k, v in asdict(self).items()}
+
+
+def mass_matrix(lumped: Lumped, phi: ArrayLike) -> np.ndarray:
+    """M(phi), shape (..., 2, 2)."""
+    a, b, c, _ = (np.asarray(x, float) for x in lumped)
+    cphi = np.cos(phi)
+    m12 = a + b * cphi
+    m22 = a + c + 2 * b * cphi
+    a_b = np.broadcast_to(a, np.shape(m12))
+    return np.stack([np.stack([a_b, m12], -1), np.stack([m12, m22], -1)], -2)
+
+
+def energy(params: PlanarParams, state: np.ndarray) -> np.ndarray:
+    """Total mechanical energy ½ q'ᵀ M q' + eps cos(phi) (J), over leading axes."""
+    state = np.asarray(state, float)
+    lp = params.lumped()
+    _, phi, dth, dph = np.moveaxis(state, -1, 0)
+    M = mass_matrix(lp, phi)
+    qd = np.stack([dth, dph], -1)
+    kinetic = 0.5 * np.einsum("...i,...ij,...j->...", qd, M, qd)
+    return kinetic + lp.eps * np.cos(phi)
+
+
+def accelerations_lumped(lumped: Lumped, r_w: ArrayLike, phi: ArrayLike, dtheta: ArrayLike,
+                         dphi: ArrayLike, torque: ArrayLike, force: ArrayLike = 0.0,
+                         push_height: ArrayLike = 0.0, mu_v: ArrayLike = 0.0,
+                         mu_c: ArrayLike = 0.0, coulomb_smoothing: float = 1e-3,
+                         ) -> tuple[np.ndarray, np.ndarray]:
+    """``(theta'', phi'')`` from the lumped constants; the simulator's inner loop.
+
+    Generalised forces: ``Q = (T - mu_v theta' - mu_c sign(theta'), 0)`` plus the push
+    ``Q_e = (r_w F, (r_w + h_e cos phi) F)``.
+    """
+    alpha, beta, gamma, eps = lumped
+    s, c = np.sin(phi), np.cos(phi)
+    q1 = torque + r_w * force - mu_v * dtheta
+    if np.any(np.asarray(mu_c) != 0):
+        q1 = q1 - mu_c * np.tanh(np.asarray(dtheta) / coulomb_smoothing)
+    q2 = (r_w + push_height * c) * force
+    m12 = alpha + beta * c
+    m22 = alpha + gamma + 2 * beta * c
+    centripetal = beta * s * dphi * dphi
+    r1 = q1 + centripetal
+    r2 = q2 + centripetal + eps * s
+    det = alpha * m22 - m12 * m12  # = alpha gamma - beta^2 cos^2 phi > 0
+    return (m22 * r1 - m12 * r2) / det, (alpha * r2 - m12 * r1) / det
+
+
+def accelerations(params: PlanarParams, state: np.ndarray, torque: ArrayLike,
+                  force: ArrayLike = 0.0, push_height: ArrayLike = 0.0,
+                  friction: bool = True) -> tuple[np.ndarray, np.ndarray]:
+    """``(theta'', phi'')`` for state ``(theta, phi, theta', phi')`` (last axis).
+
+    ``force`` is a horizontal push (N) on the body at ``push_height`` (m) above the
+    ball centre along the body axis; ``friction=False`` drops mu_v and mu_c.
+    """
+    state = np.asarray(state, float)
+    _, phi, dth, dph = np.moveaxis(state, -1, 0)
+    return accelerations_lumped(
+        params.lumped(), params.r_w, phi, dth, dph, torque, force, push_height,
+        params.mu_v if friction else 0.0, params.mu_c if friction else 0.0,
+        params.coulomb_smoothing)
+
+
+def computed_torque(params: PlanarParams, state: np.ndarray, theta_dd: ArrayLike) -> np.ndarray:
+    """The torque T that gives relative ball acceleration ``theta_dd`` (inverse dynamics).
+
+    Row 2 of ``M q'' + C + G = Q`` fixes phi'' for a given theta''; row 1 then gives T.
+    Friction is compensated. Used to apply an acceleration-input controller (§3.1).
+    """
+    state = np.asarray(state, float)
+    _, phi, dth, dph = np.moveaxis(state, -1, 0)
+    alpha, beta, gamma, eps = params.lumped()
+    s, c = np.sin(phi), np.cos(phi)
+    m12 = alpha + beta * c
+    m22 = alpha + gamma + 2 * beta * c
+    phi_dd = (eps * s + beta * s * dph**2 - m12 * theta_dd) / m22
+    friction = params.mu_v * dth + params.mu_c * np.tanh(dth / params.coulomb_smoothing)
+    return np.asarray(alpha * theta_dd + m12 * phi_dd - beta * s * dph**2 + friction)

@@ -1,0 +1,128 @@
+"""Robot profiles: find, load and validate (LOGS.md "Robot profile").
+
+>>> from ballbot_analysis import profiles
+>>> simbot = profiles.load("simbot")          # a shipped profile, by name
+>>> mine = profiles.load("robots/mine.toml")  # or a file of your own
+"""
+
+from __future__ import annotations
+
+import os
+import tomllib
+from collections.abc import Iterable
+from pathlib import Path
+from typing import Any
+
+from pydantic import ValidationError
+
+from ..errors import ConfigError
+from .schema import SCHEMA, Profile
+
+__all__ = ["SCHEMA", "Profile", "available", "load", "load_dict", "search_path"]
+
+ENV_VAR = "BALLBOT_PROFILE_PATH"
+
+
+def search_path() -> list[Path]:
+    """Folders searched for a profile given by name, first match wins.
+
+    ``$BALLBOT_PROFILE_PATH`` (os.pathsep-separated), then ``./pipelines/robots``,
+    then the profiles shipped beside the package.
+    """
+    dirs = [Path(p) for p in os.environ.get(ENV_VAR, "").split(os.pathsep) if p]
+    dirs.append(Path.cwd() / "pipelines" / "robots")
+    dirs.append(Path(__file__).resolve().parents[2] / "pipelines" / "robots")
+    seen: list[Path] = []
+    for d in dirs:
+        if d not in seen:
+            seen.append(d)
+    return seen
+
+
+def available() -> dict[str, Path]:
+    """Profile names that :func:`load` finds by name, with their files."""
+    found: dict[str, Path] = {}
+    for d in search_path():
+        if d.is_dir():
+            for f in sorted(d.glob("*.toml")):
+                found.setdefault(f.stem, f)
+    return found
+
+
+def _resolve(name_or_path: str | os.PathLike[str]) -> Path:
+    text = os.fspath(name_or_path)
+    candidate = Path(text)
+    if candidate.suffix == ".toml" or os.sep in text or "/" in text:
+        if not candidate.is_file():
+            raise ConfigError(f"robot profile {text}: no such file")
+        return candidate
+    found = available()
+    if text not in found:
+        names = ", ".join(sorted(found)) or "none"
+        raise ConfigError(
+            f"robot profile '{text}': not found by name (shipped and on the search path: {names}); "
+            "give a path to a .toml file for your own robot"
+        )
+    return found[text]
+
+
+def _key(loc: Iterable[Any]) -> str:
+    parts = []
+    for p in loc:
+        if isinstance(p, int):
+            parts[-1:] = [f"{parts[-1]}[{p}]" if parts else f"[{p}]"]
+        elif p in ("sim", "omniwheel", "mouse", "encoders") and parts and parts[-1] in (
+            "drive", "odometry"):
+            continue  # discriminated-union tag, not a key the user wrote
+        else:
+            parts.append("schema" if p == "schema_" else str(p))
+    return ".".join(parts) or "(top level)"
+
+
+def format_validation_error(source: str, err: ValidationError) -> str:
+    lines = [f"{source}: invalid ({err.error_count()} problem{'s' * (err.error_count() > 1)})"]
+    for e in err.errors():
+        key = _key(e["loc"])
+        if e["type"] == "missing":
+            what = "required key is missing"
+        elif e["type"] == "extra_forbidden":
+            what = f"unknown key (found value {e['input']!r})"
+        else:
+            msg = e["msg"].removeprefix("Value error, ")
+            what = f"{msg} (found {e['input']!r})" if "found" not in msg else msg
+        lines.append(f"  key '{key}': {what}")
+    return "\n".join(lines)
+
+
+def load_dict(data: dict[str, Any], source: str = "<dict>") -> Profile:
+    """Validate a profile given as a mapping (what a TOML file parses to)."""
+    try:
+        profile = Profile.model_validate(data)
+    except ValidationError as err:
+        raise ConfigError(format_validation_error(f"robot profile {source}", err)) from err
+    if profile.schema_ != SCHEMA:  # pragma: no cover - Literal already enforces it
+        raise ConfigError(f"robot profile {source}: key 'schema': expected {SCHEMA}")
+    object.__setattr__(profile, "__source__", source)
+    return profile
+
+
+def load(name_or_path: str | os.PathLike[str] | Profile) -> Profile:
+    """Load and validate a robot profile by shipped name or by path.
+
+    Raises :class:`~ballbot_analysis.errors.ConfigError` naming the file and key.
+    """
+    if isinstance(name_or_path, Profile):
+        return name_or_path
+    path = _resolve(name_or_path)
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as err:
+        raise ConfigError(f"robot profile {path}: not valid TOML: {err}") from err
+    except OSError as err:
+        raise ConfigError(f"robot profile {path}: cannot read: {err}") from err
+    return load_dict(data, str(path))
+
+
+def source_of(profile: Profile) -> str:
+    """The file a profile was loaded from (or ``<dict>``)."""
+    return str(getattr(profile, "__source__", "<dict>"))

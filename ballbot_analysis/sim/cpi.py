@@ -1,0 +1,104 @@
+"""The ``cpi-series`` scenario: the robot hangs in a frame (lean locked) and is pushed
+back and forth between two stoppers along one body-frame direction (MODEL.md §7).
+
+Kinematic: the ball centre follows min-jerk strokes of exactly ``ref_distance``; the
+body keeps a constant yaw chosen so that the requested sensor faces the motion.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from ..errors import ConfigError
+from ..sensors import ImuModel, MouseArray
+from .engine import Traces
+from .plant import N_STATE, OMEGA, POS, YAW
+
+if TYPE_CHECKING:
+    from ..profiles import Profile
+
+OPTIONS = ("facing_sensor", "direction_deg", "ref_distance", "strokes", "speed", "pause")
+
+
+def stroke_profile(dt: float, ref_distance: float, strokes: int, speed: float, pause: float,
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """Times and 1-D positions (0 … ref_distance … 0 …) of the back-and-forth runs."""
+    T = 1.875 * ref_distance / speed  # min-jerk peak speed is 1.875 d / T
+    n_pause, n_stroke = round(pause / dt), max(2, round(T / dt))
+    tau = np.arange(1, n_stroke + 1) / n_stroke
+    s = 10 * tau**3 - 15 * tau**4 + 6 * tau**5
+    parts = [np.zeros(n_pause + 1)]
+    at = 0.0
+    for _ in range(strokes):
+        target = ref_distance - at
+        parts.append(at + (target - at) * s)
+        at = target
+        parts.append(np.full(n_pause, at))
+    x = np.concatenate(parts)
+    return np.arange(x.size) * dt, x
+
+
+def run_cpi_series(profile: Profile, rng: np.random.Generator, dt: float, imu: ImuModel,
+                   mouse: MouseArray, options: dict[str, Any],
+                   duration: float | None) -> tuple[Traces, dict[str, Any]]:
+    unknown = sorted(set(options) - set(OPTIONS))
+    if unknown:
+        raise ConfigError(f"scenario 'cpi-series': unknown option(s) {', '.join(unknown)}; "
+                          f"known: {', '.join(OPTIONS)}")
+    if profile.odometry.type != "mouse":
+        raise ConfigError(f"scenario 'cpi-series': robot profile '{profile.name}' has no mouse "
+                          f"sensors (key 'odometry.type' = '{profile.odometry.type}')")
+    sensors = profile.odometry.sensors
+    if "direction_deg" in options:
+        direction = np.deg2rad(float(options["direction_deg"]))
+        facing = None
+    else:
+        facing = int(options.get("facing_sensor", 0))
+        if not 0 <= facing < len(sensors):
+            raise ConfigError(f"scenario 'cpi-series': option 'facing_sensor': expected 0.."
+                              f"{len(sensors) - 1}, found {facing}")
+        d = sensors[facing].direction
+        direction = float(np.arctan2(d[1], d[0]))
+    l_ref = float(options.get("ref_distance", 0.30))
+    t, s = stroke_profile(dt, l_ref, int(options.get("strokes", 6)),
+                          float(options.get("speed", 0.15)), float(options.get("pause", 0.3)))
+    if duration is not None:
+        if duration + 1e-9 < t[-1]:
+            raise ConfigError(f"scenario 'cpi-series': duration {duration} s is shorter than the "
+                              f"{t[-1]:.2f} s the strokes need; lower 'strokes' or raise duration")
+        extra = round((duration - t[-1]) / dt)
+        s = np.concatenate([s, np.full(extra, s[-1])])
+        t = np.arange(s.size) * dt
+    yaw = -direction  # body direction `direction` points along world +x
+    r_w = profile.ball.radius
+    n = t.size
+    x = np.zeros((n, N_STATE))
+    x[:, POS.start] = s
+    x[:, YAW] = yaw
+    # body fixed: omega_rel = R^T omega_W, integrated exactly; omega_W = (0, x, 0) / r_w
+    c, sn = np.cos(yaw), np.sin(yaw)
+    x[:, OMEGA.start] = sn * s / r_w
+    x[:, OMEGA.start + 1] = c * s / r_w
+    lean, yaw_arr, rates = np.zeros((1, 2)), np.array([yaw]), np.zeros((1, 3))
+    store: dict[str, list[np.ndarray]] = {k: [] for k in (
+        "lean", "yaw", "rates", "odometry", "tau", "tau_requested", "force", "x_ref",
+        "lean_ref", "state", "true_rates", "pos_est")}
+    prev = x[0, OMEGA][None, :]
+    for k in range(n):
+        lm, ym, rm = imu.measure(rng, lean, yaw_arr, rates)
+        counts = mouse.counts(rng, x[k, OMEGA][None, :] - prev)
+        prev = x[k, OMEGA][None, :]
+        for name, v in (("lean", lm), ("yaw", ym), ("rates", rm), ("odometry", counts),
+                        ("tau", np.zeros((1, 3))), ("tau_requested", np.zeros((1, 3))),
+                        ("force", np.zeros((1, 2))), ("x_ref", np.zeros((1, 2))),
+                        ("lean_ref", np.zeros((1, 2))), ("state", x[k][None, :]),
+                        ("true_rates", np.zeros((1, 3))), ("pos_est", np.zeros((1, 2)))):
+            store[name].append(v)
+    traces = Traces(t, {k: np.stack(v, 1) for k, v in store.items()}, np.zeros(1, bool),
+                    np.full(1, np.nan), np.full(1, -1))
+    meta = {"ref_distance_m": l_ref, "direction_body_deg": float(np.rad2deg(direction)),
+            "facing_sensor": facing, "strokes": int(options.get("strokes", 6)),
+            "yaw_rad": yaw}
+    return traces, meta
