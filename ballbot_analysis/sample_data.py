@@ -35,7 +35,9 @@ class Sample:
 
 def _cpi_true_simbot(seed: int = 7) -> list[float]:
     """One robot's true CPI (shared by its three calibration series)."""
-    nominal = profiles.load("simbot").odometry.cpi()
+    odometry = profiles.load("simbot").odometry
+    assert odometry.type == "mouse"
+    nominal = odometry.cpi()
     rng = np.random.default_rng(seed)
     return [float(round(c, 3)) for c in nominal * (1.0 + 0.03 * rng.standard_normal(nominal.size))]
 
@@ -124,8 +126,9 @@ def _readme(index: list[dict[str, Any]]) -> str:
              "Synthetic logs made by this project's simulator. Regenerate them, byte for "
              "byte, with `make sample-data` (or `ballbot sample-data --out sample_data`).",
              "Ground truth is in the `true_*` columns of canonical files, in the "
-             "`/ballbot/truth` topic of ROS files, and in full in each file's "
-             "`<file>.meta.json` sidecar (Parquet files also carry it in their metadata).",
+             "`/ballbot/truth` topic of ROS files, and in full (parameters, true CPI, pushes, "
+             "falls) in the Parquet files' metadata or, for the other formats, in a "
+             "`<file>.meta.json` sidecar.",
              "", "| file | format | scenario | robot | seed | ticks | what |",
              "|---|---|---|---|---|---|---|"]
     for e in index:

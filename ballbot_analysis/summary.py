@@ -12,7 +12,8 @@ from .frames import tilt
 
 def log_summary(df: pd.DataFrame) -> dict[str, Any]:
     """Duration, max lean and tilt, max torque, displacement (truth when present)."""
-    out: dict[str, Any] = {"ticks": len(df), "duration_s": float(df["t"].iloc[-1] - df["t"].iloc[0])}
+    out: dict[str, Any] = {"ticks": len(df),
+                           "duration_s": float(df["t"].iloc[-1] - df["t"].iloc[0])}
     if {"lean_x", "lean_y"} <= set(df.columns):
         lx, ly = df["lean_x"].to_numpy(), df["lean_y"].to_numpy()
         out["lean_max_deg"] = float(np.rad2deg(max(np.abs(lx).max(), np.abs(ly).max())))

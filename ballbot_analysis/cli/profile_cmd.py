@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from typing import Any
 
 import numpy as np
 import typer
@@ -32,7 +33,7 @@ def show(name_or_path: str = typer.Argument(..., metavar="NAME|PATH"),
          as_json: bool = typer.Option(False, "--json", help="Machine-readable output.")) -> None:
     """Print the resolved profile with derived quantities (α, β, γ, ε, poles, LQR, S⁺)."""
     prof = profiles.load(name_or_path)
-    data = {"profile": prof.model_dump(mode="json", by_alias=True),
+    data: dict[str, Any] = {"profile": prof.model_dump(mode="json", by_alias=True),
             "source": profiles.source_of(prof), "derived": derived(prof)}
     if as_json:
         typer.echo(json.dumps(data, indent=2, sort_keys=True))

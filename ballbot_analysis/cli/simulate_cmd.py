@@ -49,7 +49,8 @@ def infer_format(out: Path, fmt: str | None) -> str:
 
 
 def register(app: typer.Typer) -> None:
-    @app.command("simulate", epilog="Examples:\n\n  ballbot simulate balancing --robot simbot --out bal.csv"
+    @app.command("simulate",
+                 epilog="Examples:\n\n  ballbot simulate balancing --robot simbot --out bal.csv"
                         "\n\n  ballbot simulate station-keeping --robot simbot --out sk.mcap "
                         "--push t=5,duration=2,force=10,direction_deg=90 --seed 3\n\n"
                         "  ballbot simulate cpi-series --robot simbot --out s1.parquet "

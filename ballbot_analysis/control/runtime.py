@@ -43,7 +43,10 @@ class Reference:
 
 @dataclass
 class ControlLaw:
-    """A controller instance (holds the PID integrator); build with :func:`control_law_from_profile`."""
+    """A controller instance (holds the PID integrator).
+
+    Build it with :func:`control_law_from_profile`.
+    """
 
     kind: Kind
     params: PlanarParams  # the controller's model (the profile's nominal values)

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import os
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -18,7 +19,7 @@ from .atomic import atomic_path
 ATTRS_KEY = b"ballbot.attrs"
 
 
-def attrs_json(attrs: dict[str, Any]) -> str:
+def attrs_json(attrs: Mapping[Any, Any]) -> str:
     """Canonical JSON of a frame's attrs (sorted keys, so the bytes are reproducible)."""
     return json.dumps(attrs, sort_keys=True, default=_jsonable, allow_nan=True)
 

@@ -67,7 +67,7 @@ def _resolve(name_or_path: str | os.PathLike[str]) -> Path:
 
 
 def _key(loc: Iterable[Any]) -> str:
-    parts = []
+    parts: list[str] = []
     for p in loc:
         if isinstance(p, int):
             parts[-1:] = [f"{parts[-1]}[{p}]" if parts else f"[{p}]"]

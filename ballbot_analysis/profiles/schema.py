@@ -105,7 +105,8 @@ class MouseSensor(Strict):
         p, x, y = (np.asarray(v, float) for v in (self.direction, self.x_axis, self.y_axis))
         for name, v in (("direction", p), ("x_axis", x), ("y_axis", y)):
             if abs(np.linalg.norm(v) - 1.0) > 1e-6:
-                raise ValueError(f"{name}: expected a unit vector, found norm {np.linalg.norm(v):.6g}")
+                raise ValueError(f"{name}: expected a unit vector, "
+                                 f"found norm {np.linalg.norm(v):.6g}")
         for name, v in (("x_axis", x), ("y_axis", y)):
             if abs(float(p @ v)) > 1e-6:
                 raise ValueError(f"{name}: expected a tangent (orthogonal to direction), "

@@ -23,12 +23,14 @@ def _registry() -> Any:
 def to_si(value: Any, unit: str) -> float:
     """Convert ``value`` (number or ``"<number> <unit>"`` string) to ``unit``."""
     if isinstance(value, bool):
-        raise ValueError(f"expected a number in {unit} or a string like '1.0 {unit}', found {value!r}")
+        raise ValueError(f"expected a number in {unit} or a string like '1.0 {unit}', "
+                         f"found {value!r}")
     if isinstance(value, int | float):
         return float(value)
     if not isinstance(value, str):
         raise ValueError(
-            f"expected a number in {unit} or a string like '1.0 {unit}', found {type(value).__name__}"
+            f"expected a number in {unit} or a string like '1.0 {unit}', "
+            f"found {type(value).__name__}"
         )
     import pint
 
@@ -37,7 +39,8 @@ def to_si(value: Any, unit: str) -> float:
         quantity = ureg.Quantity(value)
     except (pint.errors.UndefinedUnitError, pint.errors.DefinitionSyntaxError, ValueError,
             AttributeError, TypeError) as err:
-        raise ValueError(f"expected a quantity in {unit}, found unparsable {value!r} ({err})") from err
+        raise ValueError(
+            f"expected a quantity in {unit}, found unparsable {value!r} ({err})") from err
     if not isinstance(quantity, ureg.Quantity):  # a bare number in a string
         return float(quantity)
     try:

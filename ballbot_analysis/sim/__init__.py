@@ -174,14 +174,15 @@ class BatchResult:
 def simulate_batch(scenario: str, profile: Profile | str, params: Sequence[PlanarParams] | None
                    = None, seed: int = 0, duration: float | None = None, *, size: int | None = None,
                    controller: Kind | None = None, noise: bool = True,
-                   gains: Sequence[Mapping[str, float]] | None = None,
+                   gains: Sequence[Mapping[str, float]] | None = None, cpi_true: Any = None,
                    record: tuple[str, ...] = ("state",), integrator: str = "rk4",
                    substeps: int = 2, progress: Callable[[int, int], None] | None = None,
                    **options: Any) -> BatchResult:
     """Simulate many robots at once, vectorised over the batch (Monte-Carlo, tuning).
 
     ``params`` gives one plant per member (default: ``size`` copies of the profile's);
-    ``gains`` optionally one PID gain set per member (``kp, ki, kd, kp_s, kd_s``).
+    ``gains`` optionally one PID gain set per member (``kp, ki, kd, kp_s, kd_s``);
+    ``cpi_true`` the true CPI per axis of every member (default: drawn per member).
     """
     prof = _profiles.load(profile)
     if scenario == "cpi-series":
@@ -190,7 +191,8 @@ def simulate_batch(scenario: str, profile: Profile | str, params: Sequence[Plana
     B = len(plist)
     if B == 0:
         raise ConfigError("simulate_batch: expected at least one parameter set, found none")
-    rng, dt, t, imu, odometry = _setup(scenario, prof, seed, duration, B, noise, None, options)
+    rng, dt, t, imu, odometry = _setup(scenario, prof, seed, duration, B, noise, cpi_true,
+                                       options)
     inp = _scn.build(scenario, t, rng, options)
     law = control_law_from_profile(prof, controller, station_keeping=inp.station_keeping)
     if gains is not None:

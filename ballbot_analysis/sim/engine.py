@@ -19,8 +19,21 @@ from ..control.trajectory import lean_per_acceleration
 from ..frames import body_rates
 from ..motor import OmniwheelDrive, StatorArray
 from ..sensors import EncoderArray, ImuModel, MouseArray
-from .plant import DPX, DPY, DTX, DTY, DYAW, N_STATE, OMEGA, POS, PX, PY, TX, TY, YAW
-from .plant import PlantBatch, dop853, rk4
+from .plant import (
+    DPX,
+    DPY,
+    DTX,
+    DTY,
+    DYAW,
+    N_STATE,
+    OMEGA,
+    PX,
+    PY,
+    YAW,
+    PlantBatch,
+    dop853,
+    rk4,
+)
 from .scenarios import ScenarioInputs
 
 Integrator = Literal["rk4", "dop853"]

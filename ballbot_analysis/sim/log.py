@@ -8,8 +8,8 @@ import numpy as np
 import pandas as pd
 
 from .. import __version__
-from .plant import DPX, DPY, DTX, DTY, DYAW, OMEGA, POS, PX, PY, TX, TY, YAW
 from .engine import Traces
+from .plant import DPX, DPY, DTX, DTY, DYAW, OMEGA, POS, PX, PY, TX, TY, YAW
 
 MODES = ["balancing", "station_keeping", "trajectory", "calibration"]
 

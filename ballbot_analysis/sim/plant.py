@@ -1,10 +1,12 @@
 """The plant the simulator integrates: both planes, yaw, odometry integrals, position.
 
-State (first axis, 15; struct of arrays over the batch): plane x ``(theta, phi, theta', phi')``, plane y (same),
-``(yaw, yaw')``, the integral of the ball's rotation relative to the body (body
-frame, 3, what the mouse sensors see), and the ball centre's world position (2).
-Plane dynamics are MODEL.md §2 in the yaw-rotated frame; the relative rotation is the
-full 3-D ``Rᵀ ω_ball - w_b`` of §6, so sensor readings are exact, not small-angle.
+State (first axis, 15; struct of arrays over the batch): plane x
+``(theta, phi, theta', phi')``, plane y (same), ``(yaw, yaw')``, the integral
+of the ball's rotation relative to the body (body frame, 3, what the mouse
+sensors see), and the ball centre's world position (2).
+Plane dynamics are MODEL.md §2 in the yaw-rotated frame; the relative rotation
+is the full 3-D ``Rᵀ ω_ball - w_b`` of §6, so sensor readings are exact, not
+small-angle.
 """
 
 from __future__ import annotations
@@ -14,7 +16,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..frames import body_rates, relative_ball_rate
 from ..model import Lumped, PlanarParams, accelerations_lumped
 
 N_STATE = 15
@@ -58,9 +59,11 @@ class PlantBatch:
         return int(self.alpha.shape[0])
 
     def select(self, idx: np.ndarray | slice) -> PlantBatch:
-        return PlantBatch(*(getattr(self, f)[idx] for f in (
-            "alpha", "beta", "gamma", "eps", "r_w", "mu_v", "mu_c", "inertia_z",
-            "yaw_damping")), coulomb_smoothing=self.coulomb_smoothing)
+        from dataclasses import replace
+
+        names = ("alpha", "beta", "gamma", "eps", "r_w", "mu_v", "mu_c", "inertia_z",
+                 "yaw_damping")
+        return replace(self, **{f: getattr(self, f)[idx] for f in names})
 
 
 def derivatives(p: PlantBatch, x: np.ndarray, torque: np.ndarray, tau_z: np.ndarray,

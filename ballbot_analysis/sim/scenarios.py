@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
+from itertools import pairwise
 from typing import Any
 
 import numpy as np
@@ -147,7 +148,7 @@ def _trajectory(inp: ScenarioInputs, goal: Any = (0.7, 0.0), start: Any = (0.0, 
     points = [tuple(map(float, start))] + (
         [tuple(map(float, w)) for w in waypoints] if waypoints else [tuple(map(float, goal))])
     plans, t0 = [], float(t_start)
-    for a, b in zip(points[:-1], points[1:], strict=True):
+    for a, b in pairwise(points):
         plan = plan_point_to_point(a, b, t0, max_accel)  # type: ignore[arg-type]
         plans.append(plan)
         t0 += plan.duration + hold

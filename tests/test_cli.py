@@ -1,0 +1,111 @@
+"""The real CLI, in-process: commands, outputs, and bad input -> exit 2 with a message."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from ballbot_analysis.cli import app
+from ballbot_analysis.io import read_csv, read_parquet
+
+runner = CliRunner()
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _ok(args):
+    res = runner.invoke(app, args)
+    assert res.exit_code == 0, res.output
+    return res
+
+
+def _fails(args, pattern):
+    res = runner.invoke(app, args)
+    assert res.exit_code == 2, res.output
+    assert pattern in res.output
+    assert "Traceback" not in res.output
+    return res
+
+
+def test_profile_show_list_check(tmp_path):
+    out = _ok(["profile", "show", "simbot"]).output
+    assert "alpha" in out and "LQR K" in out and "S⁺" in out
+    data = json.loads(_ok(["profile", "show", "ball_rider", "--json"]).output)
+    assert data["derived"]["controllable"] and "omniwheels" in data["derived"]
+    assert "simbot" in _ok(["profile", "list"]).output
+    _ok(["profile", "check", str(ROOT / "pipelines" / "robots" / "simbot.toml")])
+    bad = tmp_path / "bad.toml"
+    bad.write_text((ROOT / "pipelines/robots/simbot.toml").read_text().replace(
+        'inertia = "0.05 kg*m^2"', 'inertia = "0.05 kg"'))
+    res = _fails(["profile", "check", str(bad)], "key 'ball.inertia'")
+    assert str(bad) in res.output
+
+
+@pytest.mark.parametrize("fmt,name", [("csv", "a.csv"), ("parquet", "a.parquet"),
+                                      ("mcap", "a.mcap"), ("ros1", "a.bag"),
+                                      ("ros2-sqlite3", "r2s"), ("ros2-mcap", "r2m")])
+def test_simulate_every_format(tmp_path, fmt, name):
+    out = tmp_path / name
+    args = ["simulate", "station-keeping", "--robot", "simbot", "--out", str(out), "--seed",
+            "3", "--duration", "0.3", "--push", "t=0.1,duration=0.1,force=10,direction_deg=90"]
+    if fmt.startswith("ros2"):
+        args += ["--format", fmt]
+    res = _ok(args)
+    assert "wrote" in res.output and out.exists()
+    # truth: in the file's metadata for Parquet, in a sidecar for the others
+    assert Path(f"{out}.meta.json").exists() == (fmt != "parquet")
+    if fmt == "csv":
+        df = read_csv(out)
+        assert len(df) == 61 and df.attrs["truth"]["pushes"][0]["direction_deg"] == 90.0
+    if fmt == "parquet":
+        assert read_parquet(out).attrs["seed"] == 3
+
+
+def test_simulate_options_reach_the_simulator(tmp_path):
+    out = tmp_path / "id.parquet"
+    _ok(["simulate", "identification", "--out", str(out), "--duration", "0.2",
+         "--param-scale", "m_b=1.25", "--set", "torque_dither=1.0", "--no-noise"])
+    df = read_parquet(out)
+    assert df.attrs["noise"] is False
+    assert df.attrs["truth"]["excitation"]["torque_amplitude"] == 1.0
+    assert df.attrs["truth"]["params"]["m_b"] == pytest.approx(1.25 * 41.975)
+
+
+def test_simulate_reports_a_fall(tmp_path):
+    res = runner.invoke(app, ["simulate", "fall", "--out", str(tmp_path / "f.csv")])
+    assert res.exit_code == 0 and "fell at t =" in res.output
+
+
+def test_simulate_bad_input(tmp_path):
+    out = tmp_path / "x.csv"
+    _fails(["simulate", "dance", "--out", str(out)], "scenario 'dance'")
+    _fails(["simulate", "balancing", "--out", str(tmp_path / "x.txt")], "--format")
+    _fails(["simulate", "balancing", "--out", str(out), "--format", "hdf5"], "--format")
+    _fails(["simulate", "balancing", "--out", str(out), "--set", "oops"], "KEY=VALUE")
+    _fails(["simulate", "station-keeping", "--out", str(out), "--push", "t=1"], "missing")
+    _fails(["simulate", "balancing", "--robot", "nobody", "--out", str(out)], "'nobody'")
+    _fails(["simulate", "balancing", "--out", str(out), "--set", "wobble=1"], "wobble")
+    assert list(tmp_path.iterdir()) == []  # nothing half-written
+
+
+def test_demo_prints_a_table_and_writes_a_run_directory(tmp_path):
+    res = _ok(["demo", "--out", str(tmp_path / "demo")])
+    assert "station-keeping" in res.output and "fall" in res.output
+    summary = json.loads((tmp_path / "demo" / "summary.json").read_text())
+    fall = next(r for r in summary["runs"] if r["scenario"] == "fall")
+    assert fall["fall_time_s"] > 0
+    assert (tmp_path / "demo" / "manifest.json").exists()
+
+
+def test_sample_data_regenerates_byte_identical(tmp_path):
+    from ballbot_analysis.sample_data import digest, size_of
+
+    _ok(["sample-data", "--out", str(tmp_path / "sd")])
+    shipped = ROOT / "sample_data"
+    names = sorted(p.name for p in shipped.iterdir())
+    assert names == sorted(p.name for p in (tmp_path / "sd").iterdir())
+    for name in names:
+        assert digest(shipped / name) == digest(tmp_path / "sd" / name), name
+    assert sum(size_of(shipped / n) for n in names) < 5 * 1024 * 1024

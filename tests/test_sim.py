@@ -1,0 +1,155 @@
+"""The closed-loop simulator against ground truth and independent integrators."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+from scipy.integrate import solve_ivp
+
+from ballbot_analysis import sim
+from ballbot_analysis.errors import ConfigError
+from ballbot_analysis.model import PlanarParams, accelerations, energy
+from ballbot_analysis.sim.plant import PlantBatch, rk4
+
+
+def test_balancing_keeps_lean_small_with_noise(simbot):
+    df = sim.simulate("balancing", simbot, seed=11, duration=30)
+    lean = np.rad2deg(df[["true_lean_x", "true_lean_y"]].abs().to_numpy())
+    assert df["t"].iloc[-1] == pytest.approx(30.0)
+    assert lean.max() < 0.5
+    assert lean[len(df) // 2:].max() < 0.2  # settled: noise-driven only
+    assert df.attrs["truth"]["fall"] is None
+
+
+def test_station_keeping_returns_after_a_push(simbot):
+    push = [{"t": 2.0, "duration": 2.0, "force": 10.0, "direction_deg": 0.0, "height": 0.5}]
+    df = sim.simulate("station-keeping", simbot, seed=12, duration=75, pushes=push)
+    r = np.hypot(df["true_x"], df["true_y"])
+    assert r.max() > 0.1  # the push moved the robot
+    assert r.iloc[-1] < 0.03  # and it came back
+    f = df[["force_x", "force_y"]].to_numpy()
+    on = np.abs(f[:, 0]) > 0
+    assert df["t"][on].min() == pytest.approx(2.0) and on.sum() == 400
+
+
+def test_fall_is_detected_with_its_time(simbot_params, simbot):
+    df = sim.simulate("fall", simbot, seed=0, noise=False, initial_lean_deg=1.0)
+    fall = df.attrs["truth"]["fall"]
+    assert fall is not None and fall["plane"] == "x"
+    # independent: integrate the free planar model to |phi| = 90° with an event
+    ev = lambda _t, x: abs(x[1]) - np.pi / 2  # noqa: E731
+    ev.terminal = True
+    sol = solve_ivp(lambda _t, x: [x[2], x[3], *accelerations(simbot_params, x, 0.0)],
+                    (0, 10), [0, np.deg2rad(1.0), 0, 0], events=ev, rtol=1e-11, atol=1e-12)
+    assert fall["time"] == pytest.approx(sol.t_events[0][0], abs=2e-3)
+    assert df["t"].iloc[-1] <= fall["time"] < df["t"].iloc[-1] + 1 / 200
+
+
+def test_rk4_conserves_energy_and_converges(simbot_params):
+    plant = PlantBatch.from_params(simbot_params, 1.5, 0.0)
+    x0 = np.zeros((15, 1))
+    x0[1], x0[2], x0[3] = 0.3, 0.5, -0.4
+    z2, z1 = np.zeros((2, 1)), np.zeros(1)
+
+    def drift(n_sub):
+        x = x0.copy()
+        for _ in range(200):
+            x = rk4(plant, x, 1 / 200, n_sub, z2, z1, z2, z1)
+        e = [energy(simbot_params, x0[[0, 1, 2, 3], 0]), energy(simbot_params, x[[0, 1, 2, 3], 0])]
+        return abs(e[1] - e[0]) / abs(e[0])
+
+    d1, d2 = drift(1), drift(2)
+    assert d1 < 1e-7
+    assert d2 < d1 / 10  # fourth order: ~16x per halving
+
+
+def test_batch_agrees_with_adaptive_single_runs(simbot):
+    base = PlanarParams.from_profile(simbot)
+    plist = [base, base.scaled(m_b=1.2, l_b=0.9), base.scaled(I_b=0.8, r_w=1.01)]
+    cpi = simbot.odometry.cpi()
+    push = [{"t": 0.3, "duration": 0.5, "force": 10.0, "direction_deg": 30.0}]
+    batch = sim.simulate_batch("station-keeping", simbot, plist, seed=1, duration=2.0,
+                               noise=False, pushes=push, cpi_true=cpi)
+    for i, p in enumerate(plist):
+        single = sim.simulate("station-keeping", simbot, seed=1, duration=2.0, noise=False,
+                              params=p.to_dict(), integrator="dop853", pushes=push,
+                              cpi_true=cpi)
+        lean = single[["true_lean_x", "true_lean_y"]].to_numpy()
+        assert np.abs(batch.lean[i] - lean).max() < 1e-9
+        assert np.abs(lean).max() > 1e-3  # the push did something
+
+
+def test_same_seed_same_log_other_seed_other_log(simbot):
+    a = sim.simulate("identification", simbot, seed=5, duration=1.0)
+    b = sim.simulate("identification", simbot, seed=5, duration=1.0)
+    c = sim.simulate("identification", simbot, seed=6, duration=1.0)
+    pd.testing.assert_frame_equal(a, b)
+    assert a.attrs == b.attrs
+    assert not np.allclose(a["lean_x"], c["lean_x"])
+
+
+def test_trajectory_reaches_goal(simbot):
+    df = sim.simulate("trajectory", simbot, seed=2, duration=14, goal=[0.7, 0.0])
+    end = df[["true_x", "true_y"]].iloc[-1].to_numpy()
+    assert np.hypot(*(end - [0.7, 0.0])) < 0.05
+    assert df["x_ref"].iloc[-1] == pytest.approx(0.7)
+    assert df["lean_x_ref"].abs().max() > 0  # planned lean fed forward
+
+
+def test_lqr_step_settles_at_the_reference(simbot, ball_rider):
+    # true CPI = nominal: with a CPI error the robot would stop where its odometry says 0.2 m
+    for prof, ctrl, cpi in ((simbot, "lqr", simbot.odometry.cpi()), (ball_rider, None, None)):
+        df = sim.simulate("step", prof, seed=3, duration=15, noise=False, controller=ctrl,
+                          step_m=0.2, cpi_true=cpi)
+        assert df["true_x"].iloc[-1] == pytest.approx(0.2, abs=5e-3)
+
+
+def test_ball_rider_logs_encoder_angles(ball_rider):
+    df = sim.simulate("balancing", ball_rider, seed=4, duration=2)
+    assert [c for c in df.columns if c.startswith("wheel")] == ["wheel0", "wheel1", "wheel2"]
+    assert not any(c.startswith("mouse") for c in df.columns)
+    assert np.rad2deg(df["true_lean_x"].abs().max()) < 1.0
+
+
+def test_cpi_series_is_back_and_forth_along_the_facing_sensor(simbot):
+    for i in range(3):
+        df = sim.simulate("cpi-series", simbot, seed=i, facing_sensor=i, ref_distance=0.3,
+                          strokes=4, noise=False, cpi_true=simbot.odometry.cpi())
+        x, y = df["true_x"].to_numpy(), df["true_y"].to_numpy()
+        assert np.ptp(x) == pytest.approx(0.3, abs=1e-12) and np.ptp(y) < 1e-12
+        roll = np.array([df[f"mouse{j}_x"].abs().sum() for j in range(3)])
+        # the facing sensor reads the full travel, the others half (MODEL.md §7)
+        others = np.delete(roll, i)
+        np.testing.assert_allclose(others / roll[i], 0.5, rtol=2e-3)
+        assert df.attrs["truth"]["facing_sensor"] == i
+
+
+def test_true_parameters_differ_from_profile_when_asked(simbot):
+    df = sim.simulate("identification", simbot, seed=1, duration=0.5,
+                      param_scale={"m_b": 1.25, "I_b": 0.75})
+    truth = df.attrs["truth"]["params"]
+    assert truth["m_b"] == pytest.approx(1.25 * simbot.body.mass)
+    assert truth["I_b"] == pytest.approx(0.75 * simbot.body.inertia)
+
+
+def test_bad_scenario_and_options_are_named(simbot):
+    with pytest.raises(ConfigError, match=r"scenario 'dance'.*balancing"):
+        sim.simulate("dance", simbot)
+    with pytest.raises(ConfigError, match=r"unknown option.*wobble.*known: pushes"):
+        sim.simulate("station-keeping", simbot, wobble=1)
+    with pytest.raises(ConfigError, match="unknown parameter"):
+        sim.simulate("balancing", simbot, param_scale={"mass": 2})
+    with pytest.raises(ConfigError, match="no mouse sensors"):
+        sim.simulate("cpi-series", "ball_rider")
+    with pytest.raises(ConfigError, match="duration"):
+        sim.simulate("balancing", simbot, duration=-1)
+
+
+def test_batch_monte_carlo_reports_falls(simbot):
+    base = PlanarParams.from_profile(simbot)
+    res = sim.simulate_batch("fall", simbot, [base, base.scaled(l_b=2.0)], duration=3,
+                             noise=False, initial_lean_deg=2.0)
+    assert res.fallen.all() and res.fall_time[1] > res.fall_time[0]  # taller falls slower
+    frame = res.to_frame()
+    assert list(frame["fallen"]) == [True, True]

@@ -1,0 +1,149 @@
+"""Every writer round-trips through a reader the project does not own."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+from scipy.spatial.transform import Rotation
+
+from ballbot_analysis import sim
+from ballbot_analysis.io import read_csv, read_parquet, write_log
+from ballbot_analysis.io.atomic import atomic_path
+from ballbot_analysis.io.ros_writers import T0_NS
+
+
+@pytest.fixture(scope="module")
+def log(simbot):
+    push = [{"t": 0.1, "duration": 0.2, "force": 8.0, "direction_deg": 45.0}]
+    return sim.simulate("station-keeping", simbot, seed=9, duration=0.5, pushes=push,
+                        yaw_rate_deg_s=20.0)
+
+
+def _lean_yaw(q):
+    """(yaw, lean_x, lean_y) from quaternions (x, y, z, w), straight from scipy."""
+    zyx = Rotation.from_quat(q).as_euler("ZYX")
+    return zyx[:, 0], zyx[:, 1], -zyx[:, 2]
+
+
+def _check(log, rows):
+    """rows: dict topic -> list of (stamp_ns, decoded message as nested attributes)."""
+    n = len(log)
+    for topic, msgs in rows.items():
+        assert len(msgs) == n, topic
+    imu = rows["/imu/data"]
+    stamps = np.array([m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec for m in imu])
+    np.testing.assert_array_equal(stamps, T0_NS + np.round(log["t"].to_numpy() * 1e9))
+    q = np.array([[m.orientation.x, m.orientation.y, m.orientation.z, m.orientation.w]
+                  for m in imu])
+    yaw, lx, ly = _lean_yaw(q)
+    np.testing.assert_allclose(lx, log["lean_x"], atol=1e-12)
+    np.testing.assert_allclose(ly, log["lean_y"], atol=1e-12)
+    np.testing.assert_allclose(yaw, log["yaw"], atol=1e-12)
+    gyro = np.array([[m.angular_velocity.x, m.angular_velocity.y, m.angular_velocity.z]
+                     for m in imu])
+    np.testing.assert_array_equal(gyro, log[["rate_x", "rate_y", "rate_z"]].to_numpy())
+    dx = np.array([list(m.dx) for m in rows["/ballbot/mouse"]])
+    dy = np.array([list(m.dy) for m in rows["/ballbot/mouse"]])
+    np.testing.assert_array_equal(dx, log[[f"mouse{i}_x" for i in range(3)]].to_numpy())
+    np.testing.assert_array_equal(dy, log[[f"mouse{i}_y" for i in range(3)]].to_numpy())
+    tau = np.array([[m.vector.x, m.vector.y, m.vector.z] for m in rows["/ballbot/torque_cmd"]])
+    np.testing.assert_array_equal(tau, log[["tau_x", "tau_y", "tau_z"]].to_numpy())
+    f = np.array([[m.wrench.force.x, m.wrench.force.y] for m in rows["/ballbot/push"]])
+    np.testing.assert_array_equal(f, log[["force_x", "force_y"]].to_numpy())
+    assert np.abs(f).max() > 0
+    truth = np.array([[m.x, m.y, m.lean_x] for m in rows["/ballbot/truth"]])
+    np.testing.assert_array_equal(truth, log[["true_x", "true_y", "true_lean_x"]].to_numpy())
+
+
+def _read_mcap(path: Path):
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    rows: dict[str, list] = {}
+    with open(path, "rb") as fh:
+        reader = make_reader(fh, decoder_factories=[DecoderFactory()])
+        for _schema, channel, _message, decoded in reader.iter_decoded_messages():
+            rows.setdefault(channel.topic, []).append(decoded)
+    return rows
+
+
+def _read_rosbags(path: Path):
+    from rosbags.highlevel import AnyReader
+
+    rows: dict[str, list] = {}
+    with AnyReader([path]) as reader:
+        for conn, _t, raw in reader.messages():
+            rows.setdefault(conn.topic, []).append(reader.deserialize(raw, conn.msgtype))
+    return rows
+
+
+def test_mcap_round_trip_with_mcap_ros2(log, tmp_path):
+    path = write_log(log, tmp_path / "a.mcap", "mcap")
+    _check(log, _read_mcap(path))
+
+
+def test_ros1_round_trip_with_rosbags(log, tmp_path):
+    path = write_log(log, tmp_path / "a.bag", "ros1")
+    rows = _read_rosbags(path)
+    _check(log, rows)
+    assert [m.header.seq for m in rows["/imu/data"]][:3] == [0, 1, 2]
+
+
+@pytest.mark.parametrize("fmt", ["ros2-sqlite3", "ros2-mcap"])
+def test_rosbag2_round_trip_with_rosbags(log, tmp_path, fmt):
+    path = write_log(log, tmp_path / "bag", fmt)
+    assert (path / "metadata.yaml").exists()
+    _check(log, _read_rosbags(path))
+    if fmt == "ros2-mcap":  # the storage file is plain MCAP that mcap's own reader decodes
+        _check(log, _read_mcap(next(path.glob("*.mcap"))))
+
+
+def test_custom_message_definition_is_stored_in_the_file(log, tmp_path):
+    from mcap.reader import make_reader
+
+    path = write_log(log, tmp_path / "a.mcap", "mcap")
+    with open(path, "rb") as fh:
+        summary = make_reader(fh).get_summary()
+    schemas = {s.name: s.data.decode() for s in summary.schemas.values()}
+    assert "int32[3] dx" in schemas["ballbot_msgs/msg/MouseCounts"]
+
+
+@pytest.mark.parametrize("fmt,name,reader", [("csv", "a.csv", read_csv),
+                                             ("parquet", "a.parquet", read_parquet)])
+def test_canonical_round_trip_is_exact(log, tmp_path, fmt, name, reader):
+    path = write_log(log, tmp_path / name, fmt)
+    back = reader(path)
+    expected = log.copy()
+    if fmt == "csv":
+        expected["mode"] = expected["mode"].astype(str)
+        back["mode"] = back["mode"].astype(str)
+    pd.testing.assert_frame_equal(back, expected, check_exact=True, check_categorical=False)
+    assert back.attrs["truth"]["pushes"] == log.attrs["truth"]["pushes"]
+    # pyarrow / pandas read it too, without this package
+    if fmt == "parquet":
+        import pyarrow.parquet as pq
+
+        assert pq.read_table(path).num_rows == len(log)
+
+
+def test_writes_are_reproducible(log, tmp_path):
+    for fmt, name in (("parquet", "a.parquet"), ("mcap", "a.mcap"), ("ros1", "a.bag")):
+        a = write_log(log, tmp_path / "1" / name, fmt).read_bytes()
+        b = write_log(log, tmp_path / "2" / name, fmt).read_bytes()
+        assert a == b, fmt
+
+
+def test_failed_write_leaves_nothing(tmp_path):
+    target = tmp_path / "out.parquet"
+    with pytest.raises(RuntimeError), atomic_path(target) as tmp:
+        tmp.write_bytes(b"half")
+        raise RuntimeError("disk on fire")
+    assert list(tmp_path.iterdir()) == []
+    target.write_bytes(b"old")
+    with pytest.raises(RuntimeError), atomic_path(target) as tmp:
+        tmp.write_bytes(b"new, incomplete")
+        raise RuntimeError("again")
+    assert target.read_bytes() == b"old" and sorted(tmp_path.iterdir()) == [target]
