@@ -27,19 +27,21 @@ def test_sensor_matrix_matches_model_formula(simbot):
     assert np.allclose(S[1::2, :2], 0)  # y axes see only rotation about z
 
 
-@given(st.lists(st.floats(-50, 50, allow_nan=False), min_size=1, max_size=200))
+@given(st.lists(st.integers(-3200, 3200).map(lambda k: k / 64), min_size=1, max_size=200))
 @settings(max_examples=100, deadline=None)
 def test_counts_never_lose_a_count(increments):
-    """Summed integer increments equal floor of the summed real-valued counts."""
+    """Summed integer increments equal floor of the summed real-valued counts.
+
+    Increments are multiples of 1/64, so every sum below is exact in floating point."""
     S = np.eye(2, 3)
     m = MouseArray(S, np.array([INCH, INCH]), np.array([[INCH, INCH]]))
     rng = np.random.default_rng(0)
     total, real = np.zeros(2, np.int64), np.zeros(2)
     for v in increments:
-        d = np.array([[v, -v / 3, 0.0]])
+        d = np.array([[v, -v / 4, 0.0]])
         total += m.counts(rng, d)[0]
-        real += np.array([v, -v / 3])
-    np.testing.assert_array_equal(total, np.floor(real + 1e-9 * np.sign(real) * 0))
+        real += np.array([v, -v / 4])
+        np.testing.assert_array_equal(total, np.floor(real))
 
 
 def test_summed_counts_equal_true_surface_travel(simbot):

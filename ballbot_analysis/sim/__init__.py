@@ -83,7 +83,7 @@ def simulate(scenario: str, profile: Profile | str, seed: int = 0, duration: flo
              *, controller: Kind | None = None, noise: bool = True,
              params: Mapping[str, float] | None = None,
              param_scale: Mapping[str, float] | None = None, cpi_true: Any = None,
-             integrator: str = "rk4", substeps: int = 2,
+             integrator: str = "rk4", substeps: int = 1,
              progress: Callable[[int, int], None] | None = None, **options: Any) -> pd.DataFrame:
     """Simulate one run of ``scenario`` and return its canonical log.
 
@@ -176,7 +176,7 @@ def simulate_batch(scenario: str, profile: Profile | str, params: Sequence[Plana
                    controller: Kind | None = None, noise: bool = True,
                    gains: Sequence[Mapping[str, float]] | None = None, cpi_true: Any = None,
                    record: tuple[str, ...] = ("state",), integrator: str = "rk4",
-                   substeps: int = 2, progress: Callable[[int, int], None] | None = None,
+                   substeps: int = 1, progress: Callable[[int, int], None] | None = None,
                    **options: Any) -> BatchResult:
     """Simulate many robots at once, vectorised over the batch (Monte-Carlo, tuning).
 

@@ -48,7 +48,7 @@ class LoopConfig:
     yaw_control: bool = False
     yaw_kp: float = 0.0
     yaw_kd: float = 0.0
-    n_sub: int = 2
+    n_sub: int = 1
     integrator: Integrator = "rk4"
 
 
