@@ -33,14 +33,12 @@ def test_counts_never_lose_a_count(increments):
     """Summed integer increments equal floor of the summed real-valued counts.
 
     Increments are multiples of 1/64, so every sum below is exact in floating point."""
-    S = np.eye(2, 3)
-    m = MouseArray(S, np.array([INCH, INCH]), np.array([[INCH, INCH]]))
-    rng = np.random.default_rng(0)
+    m = MouseArray(np.eye(2, 3), np.array([INCH, INCH]), np.array([[INCH, INCH]]))
     total, real = np.zeros(2, np.int64), np.zeros(2)
     for v in increments:
-        d = np.array([[v, -v / 4, 0.0]])
-        total += m.counts(rng, d)[0]
-        real += np.array([v, -v / 4])
+        step = np.array([[v, -v / 4]])
+        total += m.quantize(step)[0]
+        real += step[0]
         np.testing.assert_array_equal(total, np.floor(real))
 
 

@@ -81,6 +81,10 @@ class MouseArray:
         real = self.travel(d_omega) * self.cpi_true / INCH
         if self.count_noise:
             real = real + rng.normal(0.0, self.count_noise, real.shape)
+        return self.quantize(real)
+
+    def quantize(self, real: np.ndarray) -> np.ndarray:
+        """Integer increments of real-valued counts, the fractional remainder carried."""
         if self._accum is None:
             self._accum = np.zeros_like(real)
         before = np.floor(self._accum)
