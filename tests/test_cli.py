@@ -96,7 +96,9 @@ def test_demo_prints_a_table_and_writes_a_run_directory(tmp_path):
     summary = json.loads((tmp_path / "demo" / "summary.json").read_text())
     fall = next(r for r in summary["runs"] if r["scenario"] == "fall")
     assert fall["fall_time_s"] > 0
-    assert (tmp_path / "demo" / "manifest.json").exists()
+    manifest = json.loads((tmp_path / "demo" / "manifest.json").read_text())
+    for name in manifest["outputs"]:
+        assert (tmp_path / "demo" / name).stat().st_size > 1000
 
 
 def test_sample_data_regenerates_byte_identical(tmp_path):

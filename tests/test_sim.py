@@ -153,3 +153,17 @@ def test_batch_monte_carlo_reports_falls(simbot):
     assert res.fallen.all() and res.fall_time[1] > res.fall_time[0]  # taller falls slower
     frame = res.to_frame()
     assert list(frame["fallen"]) == [True, True]
+    fig = res.plot()
+    assert "2 fell" in fig.axes[0].get_title()
+
+
+def test_torque_and_stator_limits_hold_in_the_loop(simbot):
+    from ballbot_analysis.motor import drive_from_profile
+
+    df = sim.simulate("balancing", simbot, seed=1, duration=1.0, initial_lean_deg=3.0)
+    tau = df[["tau_x", "tau_y", "tau_z"]].to_numpy()
+    req = df[["true_tau_req_x", "true_tau_req_y", "true_tau_req_z"]].to_numpy()
+    assert np.abs(req).max() > simbot.controller.torque_max  # the controller asked for more
+    assert np.abs(tau).max() <= simbot.controller.torque_max + 1e-12
+    forces = drive_from_profile(simbot).forces(tau)
+    assert np.abs(forces).max() <= simbot.drive.force_max * (1 + 1e-12)

@@ -9,6 +9,7 @@ import typer
 
 from .. import __version__
 from ..io import write_json
+from ..plots import overview
 from ..sample_data import make_sample_data, run_sample, samples
 from ..summary import log_summary
 
@@ -37,7 +38,7 @@ def register(app: typer.Typer) -> None:
     def demo(out: Path = typer.Option(Path("reports/demo"), "--out",
                                       help="Run directory for summary.json and manifest.json."),
              ) -> None:
-        """Simulate the sample scenarios and print a summary table."""
+        """Simulate the sample scenarios, print a summary table, save one figure per run."""
         rows, seen = [], set()
         for s in samples():
             key = (s.scenario, s.robot, s.seed)
@@ -45,13 +46,18 @@ def register(app: typer.Typer) -> None:
                 continue
             seen.add(key)
             df = run_sample(s)
+            figure = f"{s.name.split('.')[0]}.png"
+            out.mkdir(parents=True, exist_ok=True)
+            overview(df, f"{s.scenario} — {s.robot} (seed {s.seed})").savefig(out / figure,
+                                                                                dpi=90)
             rows.append({"scenario": s.scenario, "robot": s.robot, "seed": s.seed,
-                         "sample_file": s.name, **log_summary(df)})
+                         "sample_file": s.name, "figure": figure, **log_summary(df)})
         typer.echo(_table(rows))
         write_json(out / "summary.json", {"schema": "ballbot.demo/1", "runs": rows})
         write_json(out / "manifest.json", {"schema": "ballbot.manifest/1", "command": "demo",
                                            "package_version": __version__, "inputs": [],
-                                           "outputs": ["summary.json"]})
+                                           "outputs": ["summary.json"]
+                                           + [r["figure"] for r in rows]})
         typer.echo(f"\nwrote {out / 'summary.json'}")
 
     @app.command("sample-data", epilog="Example:\n\n  ballbot sample-data --out sample_data")

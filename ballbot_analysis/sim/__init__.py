@@ -163,6 +163,20 @@ class BatchResult:
     def max_lean_deg(self) -> np.ndarray:
         return np.rad2deg(np.max(np.abs(self.lean), axis=(1, 2)))
 
+    def plot(self, ax: Any = None) -> Any:
+        """Lean of every member over time (thin lines), falls marked; returns the figure."""
+        if ax is None:
+            from matplotlib.figure import Figure
+
+            ax = Figure(figsize=(7, 3.5), layout="constrained").subplots()
+        lean = np.rad2deg(self.lean[..., 0])
+        ax.plot(self.t, lean.T, lw=0.4, alpha=0.5, color="tab:blue")
+        for ft in self.fall_time[self.fallen]:
+            ax.axvline(ft, color="tab:red", lw=0.5, alpha=0.5)
+        ax.set(xlabel="t [s]", ylabel="lean x [°]",
+               title=f"{len(self.params)} runs, {int(self.fallen.sum())} fell")
+        return ax.figure
+
     def to_frame(self) -> pd.DataFrame:
         """One row per batch member: its parameters, max lean, fall."""
         rows = [{**p.to_dict(), "max_lean_deg": m, "fallen": bool(f), "fall_time": ft}
