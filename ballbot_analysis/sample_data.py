@@ -6,7 +6,6 @@ Every file comes from the project's own simulator with a fixed seed, so
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 from dataclasses import dataclass, field
@@ -18,6 +17,7 @@ import pandas as pd
 
 from . import profiles
 from .io import write_log
+from .io.hashing import sha256_path
 from .sim import simulate
 
 
@@ -84,14 +84,7 @@ def run_sample(s: Sample) -> pd.DataFrame:
 
 def digest(path: Path) -> str:
     """sha256 of a file, or of a folder's files (names and contents, sorted)."""
-    h = hashlib.sha256()
-    if path.is_dir():
-        for f in sorted(p for p in path.rglob("*") if p.is_file()):
-            h.update(f.relative_to(path).as_posix().encode())
-            h.update(hashlib.sha256(f.read_bytes()).digest())
-    else:
-        h.update(path.read_bytes())
-    return h.hexdigest()
+    return sha256_path(path)
 
 
 def size_of(path: Path) -> int:

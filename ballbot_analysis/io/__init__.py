@@ -7,3 +7,11 @@ from .writers import FORMATS, default_suffix, write_log
 __all__ = ["FORMATS", "default_suffix", "read_csv", "read_parquet", "write_csv", "write_json",
            "write_log", "write_mcap", "write_parquet", "write_ros", "write_ros1",
            "write_rosbag2"]
+
+from .read import read_topic
+from .sources import open_source
+
+__all__ += ["open_source", "read_topic"]
+from .ingest import read_log, read_logs  # noqa: E402
+
+__all__ += ["read_log", "read_logs"]

@@ -204,6 +204,100 @@ class Controller(Strict):
     yaw: YawGains = YawGains()
 
 
+CANONICAL_UNITS = {
+    "lean_x": "rad", "lean_y": "rad", "yaw": "rad", "rate_x": "rad/s", "rate_y": "rad/s",
+    "rate_z": "rad/s", "tau_x": "N*m", "tau_y": "N*m", "tau_z": "N*m", "force_x": "N",
+    "force_y": "N", "lean_x_ref": "rad", "lean_y_ref": "rad", "x_ref": "m", "y_ref": "m",
+}
+_PATTERNS = ((r"^mouse\d+_[xy]$", "count"), (r"^wheel\d+$", "rad"), (r"^u\d+$", "1"),
+             (r"^x_[A-Za-z0-9_]+$", "1"), (r"^true_[a-z0-9_]+$", "1"),
+             (r"^mode$", "category"))
+
+
+def canonical_unit(column: str) -> str | None:
+    """The unit of a canonical column (``count`` for mouse increments), or None if unknown."""
+    import re
+
+    if column in CANONICAL_UNITS:
+        return CANONICAL_UNITS[column]
+    for pattern, unit in _PATTERNS:
+        if re.match(pattern, column):
+            return unit
+    return None
+
+
+class SourceMap(Strict):
+    """Where one canonical column comes from (LOGS.md "Robot profile")."""
+
+    column: str = Field(description="canonical column, or x_NAME for an extra column")
+    topic: str | None = Field(default=None, description="ROS topic (not for text logs)")
+    field: str = Field(description="message field path (orientation, dx[0]) or text column")
+    transform: Literal["none", "quat_lean_x", "quat_lean_y", "quat_yaw"] = "none"
+    unit: str | None = Field(default=None, description="unit in the source, e.g. deg")
+    scale: float = 1.0
+    sign: Literal[-1, 1] = 1
+    align: Literal["nearest", "interp", "sum", "previous"] | None = None
+    clock: Literal["header", "log"] | None = None
+    optional: bool | None = Field(default=None, description="skip when the source lacks it "
+                                  "(default: as LOGS.md marks the column)")
+
+    @property
+    def is_optional(self) -> bool:
+        if self.optional is not None:
+            return self.optional
+        import re
+
+        return bool(re.match(r"^(rate_[xyz]|u\d+|force_[xy]|.*_ref|mode|true_.*|x_.*)$",
+                             self.column))
+
+    @model_validator(mode="after")
+    def _known(self) -> SourceMap:
+        unit = canonical_unit(self.column)
+        if unit is None:
+            raise ValueError(f"column: '{self.column}' is not a canonical column (LOGS.md) "
+                             "nor an extra column named x_...")
+        if self.transform != "none" and self.unit not in (None, "rad"):
+            raise ValueError(f"unit: a quaternion transform gives radians, found {self.unit!r}")
+        if self.unit is not None and unit not in ("count", "category", "1"):
+            from .units import to_si
+
+            try:
+                to_si(f"1 {self.unit}", unit)
+            except ValueError as err:
+                raise ValueError(f"unit: column '{self.column}' is in {unit}; {err}") from err
+        return self
+
+    @property
+    def default_align(self) -> str:
+        return self.align or ("sum" if canonical_unit(self.column) == "count" else "nearest")
+
+
+class Source(Strict):
+    """How the robot's logs map to canonical columns."""
+
+    format: Literal["ros", "text"] = "ros"
+    tick: str | None = Field(default=None, description="topic whose messages are the ticks")
+    clock: Literal["header", "log"] = "header"
+    max_age: float = Field(default=0.05, gt=0, description="s; older nearest samples are gaps")
+    time_column: str = "t"
+    time_unit: str = "s"
+    delimiter: Literal["whitespace", ",", ";", "tab"] = "whitespace"
+    comment: str = "#"
+    definitions: dict[str, str] = Field(default_factory=dict,
+                                        description="msgtype -> .msg text, for files without")
+    map: list[SourceMap] = Field(default_factory=list)
+
+    @model_validator(mode="after")
+    def _tick(self) -> Source:
+        if self.format == "ros" and self.map and not self.tick:
+            raise ValueError("tick: expected the topic that defines the control tick")
+        cols = [m.column for m in self.map]
+        dup = sorted({c for c in cols if cols.count(c) > 1})
+        if dup:
+            raise ValueError(f"map: column(s) mapped twice: {', '.join(dup)}")
+        return self
+
+
 class Profile(Strict):
     """A robot, described by data (LOGS.md "Robot profile")."""
 
@@ -220,5 +314,6 @@ class Profile(Strict):
     imu: Imu = Imu()
     mouse_noise: MouseNoise = MouseNoise()
     controller: Controller
+    source: Source = Source()
 
     model_config = ConfigDict(extra="forbid", frozen=True, populate_by_name=True)

@@ -1,0 +1,100 @@
+"""``ballbot export``, ``ballbot ingest`` and ``ballbot inspect``."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import typer
+
+from .. import __version__, profiles
+from ..errors import ConfigError
+from ..io import read_log, read_topic, write_csv, write_json, write_parquet
+from ..io.hashing import sha256_path
+from ..io.inspect import format_inspection, inspect_log
+
+
+def register(app: typer.Typer) -> None:
+    @app.command(epilog="Examples:\n\n  ballbot export run.bag --topic /imu/data --out imu.parquet"
+                        "\n\n  ballbot export rosbag2_dir --topic /odom --out odom.csv")
+    def export(log: Path = typer.Argument(..., help="Bag, rosbag2 folder, .mcap or .db3."),
+               topic: str = typer.Option(..., "--topic", help="Topic to export."),
+               out: Path = typer.Option(..., "--out", help="FILE.parquet or FILE.csv."),
+               recover: bool = typer.Option(False, "--recover",
+                                            help="Read what is intact of a damaged file.")
+               ) -> None:
+        """Export one topic, one row per message, fields flattened (dotted names)."""
+        if out.suffix not in (".parquet", ".csv"):
+            raise ConfigError(f"option --out {out}: expected a .parquet or .csv file")
+        df = read_topic(log, topic, recover=recover)
+        if out.suffix == ".csv":  # variable-size arrays become JSON lists in a CSV cell
+            for col in df.columns:
+                if df[col].dtype == object and len(df) and not isinstance(df[col].iloc[0], str):
+                    df[col] = df[col].map(lambda v: json.dumps(np.asarray(v).tolist()))
+        (write_parquet if out.suffix == ".parquet" else write_csv)(df, out)
+        typer.echo(f"wrote {out}: {len(df)} messages of {topic} ({df.attrs['msgtype']}, "
+                   f"{df.attrs['decoder']} decode)")
+        for w in df.attrs.get("warnings", []):
+            typer.echo(f"warning: {w}", err=True)
+
+    @app.command(epilog="Examples:\n\n  ballbot inspect run.bag\n\n"
+                        "  ballbot inspect run.mcap --robot simbot --json")
+    def inspect(log: Path = typer.Argument(...),
+                robot: str | None = typer.Option(None, "--robot",
+                                                 help="Also show which canonical columns "
+                                                      "this profile can fill."),
+                as_json: bool = typer.Option(False, "--json"),
+                recover: bool = typer.Option(False, "--recover")) -> None:
+        """Topics or columns, types, counts, rates, time range, gaps and clock offsets."""
+        info = inspect_log(log, robot, recover=recover)
+        typer.echo(json.dumps(info, indent=2, default=str) if as_json
+                   else format_inspection(info))
+
+    @app.command(epilog="Examples:\n\n  ballbot ingest run1.bag run2.mcap --robot simbot "
+                        "--out ingested/\n\n  ballbot ingest log.txt --robot my_robot.toml "
+                        "--out ingested/")
+    def ingest(logs: list[Path] = typer.Argument(..., help="One or more logs."),
+               robot: str = typer.Option(..., "--robot", help="Profile name or path."),
+               out: Path = typer.Option(..., "--out", help="Output folder."),
+               recover: bool = typer.Option(False, "--recover",
+                                            help="Read what is intact of damaged files; the "
+                                                 "manifest says what was lost.")) -> None:
+        """Ingest logs into canonical Parquet files plus manifest.json."""
+        prof = profiles.load(robot)
+        names = [p.name.removesuffix(".mcap").removesuffix(".bag").split(".")[0] or "log"
+                 for p in logs]
+        if len(set(names)) != len(names):
+            names = [f"{i:03d}_{n}" for i, n in enumerate(names)]
+        out.mkdir(parents=True, exist_ok=True)
+        tmp = Path(tempfile.mkdtemp(prefix=".ingest.", suffix=".partial", dir=out))
+        try:
+            entries = []
+            for path, name in zip(logs, names, strict=True):
+                df = read_log(path, prof, recover=recover)
+                target = f"{name}.parquet"
+                write_parquet(df, tmp / target)
+                entries.append({"input": str(path), "sha256": df.attrs["sha256"],
+                                "output": target, "ticks": len(df),
+                                "duration_s": float(df["t"].iloc[-1]),
+                                "gaps": df.attrs.get("gaps", []),
+                                "warnings": df.attrs.get("warnings", []),
+                                "skipped": df.attrs.get("skipped", []),
+                                "lost": df.attrs.get("lost")})
+                typer.echo(f"{path} -> {out / target}: {len(df)} ticks")
+                for w in df.attrs.get("warnings", []):
+                    typer.echo(f"warning: {w}", err=True)
+            manifest = {"schema": "ballbot.manifest/1", "command": "ingest",
+                        "package_version": __version__, "robot": prof.name,
+                        "robot_profile": prof.model_dump(mode="json", by_alias=True),
+                        "robot_profile_sha256": sha256_path(profiles.source_of(prof))
+                        if Path(profiles.source_of(prof)).exists() else None,
+                        "recover": recover, "inputs": entries,
+                        "outputs": [e["output"] for e in entries] + ["manifest.json"]}
+            write_json(tmp / "manifest.json", manifest)
+            for f in tmp.iterdir():
+                f.replace(out / f.name)
+        finally:
+            shutil.rmtree(tmp, ignore_errors=True)

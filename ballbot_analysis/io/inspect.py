@@ -1,0 +1,124 @@
+"""What is in a log: topics or columns, rates, time ranges, gaps, clocks, and which
+canonical columns a robot profile can fill from it."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .. import profiles as _profiles
+from ..errors import BallbotError
+from ..profiles import Profile
+from .ingest import _read_text_table, detect, find_gaps
+from .read import read_source_topic
+from .sources import open_source
+
+
+def _times(t_ns: np.ndarray) -> dict[str, Any]:
+    if t_ns.size == 0:
+        return {"start_ns": None, "end_ns": None, "duration_s": 0.0, "rate_hz": None}
+    t = (t_ns - t_ns[0]) / 1e9
+    d = np.diff(t)
+    return {"start_ns": int(t_ns[0]), "end_ns": int(t_ns[-1]), "duration_s": float(t[-1]),
+            "rate_hz": float(1.0 / np.median(d)) if d.size and np.median(d) > 0 else None,
+            "gaps": find_gaps(t)[:20], "non_monotonic": int(np.sum(d <= 0))}
+
+
+def inspect_log(path: str | os.PathLike[str], profile: Profile | str | None = None,
+                recover: bool = False) -> dict[str, Any]:
+    p = Path(path)
+    prof = _profiles.load(profile) if profile is not None else None
+    out: dict[str, Any] = {"path": str(p), "format": detect(p) if p.exists() else None}
+    if out["format"] == "ros":
+        src = open_source(p, recover)
+        out["container"] = src.kind
+        topics = []
+        for name, info in sorted(src.topics.items()):
+            row: dict[str, Any] = {"topic": name, "type": info.msgtype,
+                                   "count_reported": info.count}
+            if info.problem:
+                row["problem"] = info.problem
+                topics.append(row)
+                continue
+            try:
+                df = read_source_topic(src, name, prof.source.definitions if prof else None)
+            except BallbotError as err:
+                row["problem"] = str(err)
+                topics.append(row)
+                continue
+            row["count_read"] = len(df)
+            row["fields"] = [c for c in df.columns if c not in ("log_time_ns",)]
+            row["log_time"] = _times(df["log_time_ns"].to_numpy(np.int64))
+            if "stamp_ns" in df.columns:
+                off = (df["log_time_ns"] - df["stamp_ns"]).to_numpy(float) / 1e9
+                row["stamp_to_log_offset_s"] = {"median": float(np.median(off)),
+                                                "min": float(off.min()), "max": float(off.max())}
+                row["header_time"] = _times(df["stamp_ns"].to_numpy(np.int64))
+            topics.append(row)
+        out["topics"] = topics
+        out["warnings"] = src.warnings
+        if src.lost:
+            out["lost"] = src.lost
+        fields = {t["topic"]: set(t.get("fields", [])) for t in topics}
+    elif out["format"] == "text":
+        table = _read_text_table(p, prof or _profiles.load("simbot"))
+        out["rows"] = len(table)
+        out["columns"] = [str(c) for c in table.columns]
+        fields = {None: set(out["columns"])}
+    else:
+        import pyarrow.parquet as pq
+
+        meta = pq.read_metadata(p)
+        out["rows"] = meta.num_rows
+        out["columns"] = meta.schema.names
+        fields = {None: set(out["columns"])}
+    if prof is not None:
+        fill = []
+        for m in prof.source.map:
+            have = fields.get(m.topic if out["format"] == "ros" else None)
+            if have is None:
+                status = "missing topic"
+            elif m.transform != "none":
+                status = "ok" if {f"{m.field}.{c}" for c in "xyzw"} <= have else "missing field"
+            else:
+                status = "ok" if m.field in have else "missing field"
+            fill.append({"column": m.column, "from": f"{m.topic or ''} {m.field}".strip(),
+                         "status": status, "optional": m.is_optional})
+        out["profile"] = prof.name
+        out["canonical"] = fill
+    return out
+
+
+def format_inspection(info: dict[str, Any]) -> str:
+    lines = [f"{info['path']}  ({info.get('container') or info['format']})"]
+    for t in info.get("topics", []):
+        lt = t.get("log_time", {})
+        rate = f"{lt['rate_hz']:.1f} Hz" if lt.get("rate_hz") else "-"
+        n = t.get("count_read", "?")
+        lines.append(f"  {t['topic']:<36} {t['type']:<36} {n!s:>8} msgs  {rate:>10}  "
+                     f"{lt.get('duration_s', 0):8.2f} s")
+        if t.get("problem"):
+            lines.append(f"      ! {t['problem']}")
+        if t.get("count_reported") not in (None, t.get("count_read")):
+            lines.append(f"      ! index reports {t['count_reported']} messages")
+        if "stamp_to_log_offset_s" in t:
+            o = t["stamp_to_log_offset_s"]
+            lines.append(f"      log time - header stamp: median {o['median'] * 1e3:.3f} ms "
+                         f"(min {o['min'] * 1e3:.3f}, max {o['max'] * 1e3:.3f})")
+        for g in lt.get("gaps", [])[:3]:
+            lines.append(f"      gap at {g['t']:.3f} s: {g['duration_s'] * 1e3:.1f} ms "
+                         f"(~{g['missing_ticks']} missing)")
+    if "columns" in info:
+        lines.append(f"  {info['rows']} rows; columns: {', '.join(info['columns'])}")
+    for w in info.get("warnings", []):
+        lines.append(f"  warning: {w}")
+    if info.get("canonical"):
+        lines.append(f"  canonical columns from profile '{info['profile']}':")
+        for c in info["canonical"]:
+            mark = "ok " if c["status"] == "ok" else ("-- " if c["optional"] else "!! ")
+            lines.append(f"    {mark}{c['column']:<14} <- {c['from']}"
+                         + ("" if c["status"] == "ok" else f"  ({c['status']})"))
+    return "\n".join(lines)

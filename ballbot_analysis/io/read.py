@@ -1,0 +1,113 @@
+"""Read one topic of any supported container into a flat DataFrame.
+
+>>> from ballbot_analysis.io import read_topic
+>>> imu = read_topic("run.bag", "/imu/data")
+>>> imu[["log_time_ns", "stamp_ns", "orientation.w", "angular_velocity.z"]]
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from ..errors import FormatError, InputError
+from .layout import column_names, decode_bulk, decode_slow, leaves
+from .sources import Source, TopicInfo, open_source
+
+
+def typestore_for(src: Source, info: TopicInfo,
+                  definitions: Mapping[str, str] | None = None) -> Any:
+    """A rosbags typestore that knows ``info.msgtype`` (from the file, or ``definitions``)."""
+    from rosbags.typesys import Stores, get_types_from_idl, get_types_from_msg, get_typestore
+
+    ros1 = info.serialization == "ros1"
+    store = get_typestore(Stores.ROS1_NOETIC if ros1 else Stores.ROS2_HUMBLE)
+    texts: list[tuple[str, str, str]] = []
+    if info.msgdef:
+        texts.append((info.msgtype, info.msgdef, info.msgdef_encoding))
+    for name, text in (definitions or {}).items():
+        texts.append((name, text, "ros2msg"))
+    for name, text, enc in texts:
+        try:
+            types = get_types_from_idl(text) if enc == "ros2idl" else get_types_from_msg(
+                text, name)
+        except Exception as err:
+            raise FormatError(f"{src.path}: message definition of {name} does not parse "
+                              f"({err})") from err
+        new = {k: v for k, v in types.items() if k not in store.types or k == info.msgtype}
+        try:
+            store.register(new)
+        except Exception:
+            store.register({k: v for k, v in new.items() if k not in store.types})
+    if info.msgtype not in store.types:
+        raise InputError(f"{src.path}: topic '{info.name}': unknown message type "
+                         f"'{info.msgtype}' and the file carries no definition; add one to "
+                         "the robot profile (key 'source.definitions')")
+    return store
+
+
+def read_source_topic(src: Source, topic: str, definitions: Mapping[str, str] | None = None,
+                      bulk: bool = True) -> pd.DataFrame:
+    """Decode every message of ``topic``: bulk numpy decode where the layout is fixed,
+    rosbags' per-message deserialisation otherwise."""
+    info = src.topic(topic)
+    if info.problem:
+        raise InputError(f"{src.path}: topic '{topic}' ({info.msgtype or 'no type'}): "
+                         f"{info.problem}")
+    store = typestore_for(src, info, definitions)
+    lv = leaves(store, info.msgtype)
+    names = column_names(lv)
+    parts: list[dict[str, Any]] = []
+    times: list[np.ndarray] = []
+    used_bulk = True
+    for seg in src.segments(topic):
+        if seg.starts.size == 0:
+            continue
+        cols = decode_bulk(lv, info.serialization, seg.buf, seg.starts, seg.lengths) \
+            if bulk else None
+        if cols is None:
+            used_bulk = False
+            view = memoryview(seg.buf)
+            payloads = [bytes(view[s:s + n]) for s, n in zip(seg.starts, seg.lengths,
+                                                             strict=True)]
+            try:
+                cols = decode_slow(store, info.msgtype, info.serialization, payloads, lv)
+            except Exception as err:
+                raise FormatError(f"{src.path}: topic '{topic}': a {info.msgtype} message "
+                                  f"does not deserialise ({err})") from err
+        parts.append(cols)
+        times.append(seg.log_time)
+    data: dict[str, Any] = {"log_time_ns": np.concatenate(times) if times
+                            else np.zeros(0, np.int64)}
+    for n in names:
+        data[n] = np.concatenate([p[n] for p in parts]) if parts else np.zeros(0)
+    df = pd.DataFrame(data)
+    if "header.stamp.sec" in df.columns and "header.stamp.nanosec" in df.columns:
+        df["stamp_ns"] = (df["header.stamp.sec"].astype(np.int64) * 1_000_000_000
+                          + df["header.stamp.nanosec"].astype(np.int64))
+    df.attrs.update({"source": str(src.path), "topic": topic, "msgtype": info.msgtype,
+                     "container": src.kind, "count_reported": info.count,
+                     "decoder": "bulk" if used_bulk and parts else "per-message",
+                     "warnings": list(src.warnings)})
+    if info.count is not None and len(df) != info.count and src.lost is None:
+        df.attrs["warnings"].append(f"{src.path}: topic '{topic}': the index reports "
+                                    f"{info.count} messages, {len(df)} were read")
+    if src.lost is not None:
+        df.attrs["lost"] = src.lost
+    return df
+
+
+def read_topic(path: str | os.PathLike[str], topic: str, *, recover: bool = False,
+               definitions: Mapping[str, str] | None = None, bulk: bool = True) -> pd.DataFrame:
+    """One row per message of ``topic``: ``log_time_ns``, flattened fields, ``stamp_ns``.
+
+    Fields are dotted paths (``pose.pose.position.x``), fixed-size arrays one column per
+    element (``orientation_covariance[8]``), variable-size arrays one column of numpy
+    arrays. ``recover=True`` reads what is intact of a damaged file (``attrs["lost"]``
+    says how much was not); ``definitions`` adds .msg texts for types the file lacks.
+    """
+    return read_source_topic(open_source(path, recover), topic, definitions, bulk)

@@ -1,0 +1,365 @@
+"""Log containers: ROS 1 bags, rosbag2 folders (sqlite3 / mcap, split), bare .mcap, bare .db3.
+
+A :class:`Source` lists its topics with the message counts the container reports and
+yields a topic's raw payloads as *segments*: one byte buffer with the start and
+length of every payload and its log time, so that decoders can view them in bulk.
+Containers are read with rosbags (bags), mcap (MCAP) and sqlite3 (db3); rosbag2
+folders are read from their storage files directly, with metadata.yaml only as the
+index it claims to be (rosbags' folder reader drops topics whose QoS in
+metadata.yaml disagrees with the storage file; this reader does not).
+"""
+
+from __future__ import annotations
+
+import os
+import sqlite3
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..errors import FormatError, InputError
+from .layout import Serialization
+
+
+@dataclass
+class TopicInfo:
+    name: str
+    msgtype: str
+    count: int | None               # what the container's index reports
+    serialization: Serialization
+    msgdef: str | None = None       # message definition carried by the file
+    msgdef_encoding: str = "ros2msg"  # "ros1msg", "ros2msg" or "ros2idl"
+    problem: str | None = None      # why the topic cannot be decoded, if it cannot
+
+
+@dataclass
+class Segment:
+    buf: bytes
+    starts: np.ndarray
+    lengths: np.ndarray
+    log_time: np.ndarray
+
+
+@dataclass
+class Source:
+    path: Path
+    kind: str
+    topics: dict[str, TopicInfo] = field(default_factory=dict)
+    warnings: list[str] = field(default_factory=list)
+    lost: dict[str, Any] | None = None  # what --recover could not read
+
+    def segments(self, topic: str) -> Iterator[Segment]:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def topic(self, name: str) -> TopicInfo:
+        if name not in self.topics:
+            have = ", ".join(sorted(self.topics)) or "none"
+            raise InputError(f"{self.path}: no topic '{name}' (topics: {have})")
+        return self.topics[name]
+
+
+def _segment(items: list[tuple[int, bytes]]) -> Segment:
+    lengths = np.fromiter((len(d) for _, d in items), np.int64, len(items))
+    starts = np.zeros(len(items), np.int64)
+    if len(items) > 1:
+        starts[1:] = np.cumsum(lengths[:-1])
+    times = np.fromiter((t for t, _ in items), np.int64, len(items))
+    return Segment(b"".join(d for _, d in items), starts, lengths, times)
+
+
+# --------------------------------------------------------------------------- ROS 1 bag
+class BagSource(Source):
+    def __init__(self, path: Path) -> None:
+        from rosbags.rosbag1 import Reader
+        from rosbags.rosbag1.reader import ReaderError
+
+        super().__init__(path, "ros1")
+        self._reader = Reader(path)
+        try:
+            self._reader.open()
+        except ReaderError as err:
+            raise FormatError(f"{path}: not a readable ROS 1 bag ({err}); a bag whose index "
+                              "is damaged can be re-indexed with `rosbag reindex`") from err
+        for c in self._reader.connections:
+            info = self.topics.get(c.topic)
+            if info is None:
+                self.topics[c.topic] = TopicInfo(c.topic, c.msgtype, c.msgcount, "ros1",
+                                                 c.msgdef.data if c.msgdef else None, "ros1msg")
+            else:  # several connections on one topic
+                info.count = (info.count or 0) + c.msgcount
+
+    def segments(self, topic: str) -> Iterator[Segment]:
+        """Per chunk: decompress once, find every payload of the topic by the bag's index."""
+        from rosbags.rosbag1.reader import ReaderError
+
+        r = self._reader
+        ids = {c.id for c in r.connections if c.topic == topic}
+        entries = sorted((e for i in ids for e in r.indexes[i]), key=lambda e: (e.time,))
+        by_chunk: dict[int, list[Any]] = {}
+        order: list[int] = []
+        for e in entries:
+            if e.chunk_pos not in by_chunk:
+                by_chunk[e.chunk_pos] = []
+                order.append(e.chunk_pos)
+            by_chunk[e.chunk_pos].append(e)
+        assert r.bio is not None
+        for pos in order:
+            chunk = r.chunks[pos]
+            r.bio.seek(chunk.datapos)
+            try:
+                data = chunk.decompressor(r.bio.read(chunk.datasize))
+            except Exception as err:
+                raise FormatError(f"{self.path}: chunk at byte {pos} is corrupt ({err})") from err
+            items = []
+            for e in by_chunk[pos]:
+                off = e.offset
+                while True:  # skip connection records that precede the message
+                    hl = int.from_bytes(data[off:off + 4], "little")
+                    header = data[off + 4:off + 4 + hl]
+                    dl_pos = off + 4 + hl
+                    dl = int.from_bytes(data[dl_pos:dl_pos + 4], "little")
+                    if b"op=\x02" in header:
+                        break
+                    if b"op=\x07" not in header or dl_pos + 4 + dl > len(data):
+                        raise ReaderError(f"{self.path}: expected message data in chunk {pos}")
+                    off = dl_pos + 4 + dl
+                items.append((e.time, dl_pos + 4, dl))
+            starts = np.array([i[1] for i in items], np.int64)
+            lengths = np.array([i[2] for i in items], np.int64)
+            yield Segment(data, starts, lengths, np.array([i[0] for i in items], np.int64))
+
+
+# --------------------------------------------------------------------------- MCAP
+class McapSource(Source):
+    def __init__(self, path: Path, recover: bool = False, kind: str = "mcap") -> None:
+        super().__init__(path, kind)
+        self._recover = recover
+        from mcap.reader import make_reader
+
+        self._summary = None
+        try:
+            with open(path, "rb") as fh:
+                self._summary = make_reader(fh).get_summary()
+        except Exception as err:  # truncated or damaged footer / summary
+            if not recover:
+                raise FormatError(
+                    f"{path}: MCAP file is truncated or its summary is damaged ({err}); "
+                    "use --recover to read the intact part") from err
+        if self._summary is None:
+            self._scan_stream()
+        else:
+            s = self._summary
+            counts = s.statistics.channel_message_counts if s.statistics else {}
+            for cid, ch in s.channels.items():
+                self._add(ch, s.schemas.get(ch.schema_id), counts.get(cid))
+
+    def _add(self, ch: Any, schema: Any, count: int | None) -> None:
+        enc = ch.message_encoding
+        info = TopicInfo(ch.topic, schema.name if schema else "", count,
+                         "ros1" if enc == "ros1" else "cdr",
+                         schema.data.decode("utf-8", "replace") if schema else None,
+                         schema.encoding if schema else "")
+        if schema is None or not schema.name:
+            info.problem = "channel has no schema: its messages cannot be decoded"
+        elif enc not in ("cdr", "ros1"):
+            info.problem = f"message encoding '{enc}' is not ROS (cdr or ros1)"
+        old = self.topics.get(ch.topic)
+        if old is not None and old.count is not None and count is not None:
+            info.count = old.count + count
+        self.topics[ch.topic] = info
+
+    def _stream(self) -> Iterator[tuple[Any, Any, Any]]:
+        """(schema, channel, message) from a sequential read; stops at damage if recovering."""
+        from mcap.reader import make_reader
+
+        with open(self.path, "rb") as fh:
+            reader = make_reader(fh) if self._summary is not None else None
+            if reader is not None:
+                yield from reader.iter_messages(log_time_order=False)
+                return
+            from mcap.records import Channel, Message, Schema
+            from mcap.stream_reader import StreamReader
+
+            schemas: dict[int, Any] = {}
+            channels: dict[int, Any] = {}
+            try:
+                for rec in StreamReader(fh, skip_magic=False).records:
+                    if isinstance(rec, Schema):
+                        schemas[rec.id] = rec
+                    elif isinstance(rec, Channel):
+                        channels[rec.id] = rec
+                    elif isinstance(rec, Message):
+                        ch = channels.get(rec.channel_id)
+                        yield schemas.get(ch.schema_id) if ch else None, ch, rec
+            except Exception as err:
+                if not self._recover:
+                    raise FormatError(f"{self.path}: MCAP data is damaged ({err}); use "
+                                      "--recover to read the intact part") from err
+                size = os.path.getsize(self.path)
+                self.lost = {"reason": str(err), "file_bytes": size,
+                             "bytes_read_before_damage": fh.tell()}
+
+    def _scan_stream(self) -> None:
+        counts: dict[str, int] = {}
+        seen: dict[int, tuple[Any, Any]] = {}
+        for schema, ch, _msg in self._stream():
+            if ch is None:
+                continue
+            seen[ch.id] = (ch, schema)
+            counts[ch.topic] = counts.get(ch.topic, 0) + 1
+        for ch, schema in seen.values():
+            self._add(ch, schema, None)
+        for name, n in counts.items():
+            self.topics[name].count = n
+        if self.lost is not None:
+            self.lost["messages_read"] = counts
+            self.warnings.append(f"{self.path}: file is damaged; recovered "
+                                 f"{sum(counts.values())} messages before byte "
+                                 f"{self.lost['bytes_read_before_damage']} of "
+                                 f"{self.lost['file_bytes']}")
+
+    def segments(self, topic: str) -> Iterator[Segment]:
+        from mcap.reader import make_reader
+
+        items: list[tuple[int, bytes]] = []
+        if self._summary is not None:
+            with open(self.path, "rb") as fh:
+                try:
+                    for _s, _c, m in make_reader(fh).iter_messages(topics=[topic],
+                                                                    log_time_order=True):
+                        items.append((m.log_time, m.data))
+                except Exception as err:
+                    raise FormatError(f"{self.path}: MCAP data is damaged ({err})") from err
+        else:
+            for _s, ch, m in self._stream():
+                if ch is not None and ch.topic == topic:
+                    items.append((m.log_time, m.data))
+            items.sort(key=lambda x: x[0])
+        yield _segment(items)
+
+
+# --------------------------------------------------------------------------- sqlite3
+class Db3Source(Source):
+    def __init__(self, path: Path, kind: str = "db3") -> None:
+        super().__init__(path, kind)
+        try:
+            self._db = sqlite3.connect(f"file:{path}?mode=ro&immutable=1", uri=True)
+            tables = {r[0] for r in self._db.execute(
+                "SELECT name FROM sqlite_master WHERE type='table'")}
+        except sqlite3.DatabaseError as err:
+            raise FormatError(f"{path}: not a readable rosbag2 sqlite3 file ({err})") from err
+        if not {"topics", "messages"} <= tables:
+            raise FormatError(f"{path}: not a rosbag2 sqlite3 file (expected tables topics and "
+                              f"messages, found {', '.join(sorted(tables)) or 'none'})")
+        defs: dict[str, tuple[str, str]] = {}
+        if "message_definitions" in tables:
+            for t, enc, text in self._db.execute(
+                    "SELECT topic_type, encoding, encoded_message_definition "
+                    "FROM message_definitions"):
+                defs[t] = (enc, text)
+        try:
+            rows = self._db.execute(
+                "SELECT topics.id, name, type, serialization_format, count(messages.id) "
+                "FROM topics LEFT JOIN messages ON topics.id = messages.topic_id "
+                "GROUP BY topics.id ORDER BY topics.id").fetchall()
+        except sqlite3.DatabaseError as err:
+            raise FormatError(f"{path}: sqlite3 storage is damaged ({err})") from err
+        self._ids: dict[str, list[int]] = {}
+        for tid, name, msgtype, ser, count in rows:
+            enc, text = defs.get(msgtype, ("", None))
+            info = TopicInfo(name, msgtype, int(count), "cdr", text or None, enc or "ros2msg")
+            if ser != "cdr":
+                info.problem = f"serialization '{ser}' is not cdr"
+            self.topics[name] = info
+            self._ids.setdefault(name, []).append(tid)
+
+    def segments(self, topic: str) -> Iterator[Segment]:
+        ids = self._ids.get(topic, [])
+        q = (f"SELECT timestamp, data FROM messages WHERE topic_id IN "
+             f"({','.join('?' * len(ids))}) ORDER BY timestamp, id")
+        try:
+            items = self._db.execute(q, ids).fetchall()
+        except sqlite3.DatabaseError as err:
+            raise FormatError(f"{self.path}: sqlite3 storage is damaged ({err})") from err
+        yield _segment(items)
+
+
+# --------------------------------------------------------------------------- rosbag2 folder
+class Rosbag2Source(Source):
+    def __init__(self, path: Path, recover: bool = False) -> None:
+        super().__init__(path, "rosbag2")
+        from ruamel.yaml import YAML
+
+        meta_path = path / "metadata.yaml"
+        try:
+            meta = YAML(typ="safe").load(meta_path.read_text(encoding="utf-8"))
+            info = meta["rosbag2_bagfile_information"]
+        except Exception as err:
+            raise FormatError(f"{meta_path}: not a rosbag2 metadata file ({err})") from err
+        files = info.get("relative_file_paths") or []
+        if info.get("compression_mode"):
+            raise FormatError(f"{path}: compressed rosbag2 ({info.get('compression_mode')}, "
+                              f"{info.get('compression_format')}) is not supported yet; "
+                              "decompress it with `ros2 bag convert`")
+        self._parts: list[Source] = []
+        for rel in files:
+            f = path / rel
+            if not f.exists():
+                raise FormatError(f"{path}: storage file {rel} listed in metadata.yaml is missing")
+            self._parts.append(McapSource(f, recover, "rosbag2-mcap") if f.suffix == ".mcap"
+                               else Db3Source(f, "rosbag2-sqlite3"))
+        if not self._parts:
+            raise FormatError(f"{meta_path}: lists no storage files")
+        self.kind = self._parts[0].kind
+        for part in self._parts:
+            self.warnings += part.warnings
+            for name, t in part.topics.items():
+                have = self.topics.get(name)
+                if have is None:
+                    self.topics[name] = TopicInfo(**{**t.__dict__})
+                elif have.count is not None and t.count is not None:
+                    have.count += t.count
+            if part.lost:
+                self.lost = part.lost
+        reported = {t["topic_metadata"]["name"]: (t.get("message_count"),
+                                                  t["topic_metadata"].get("offered_qos_profiles"))
+                    for t in info.get("topics_with_message_count") or []}
+        for name, t in self.topics.items():
+            n_meta = reported.get(name, (None, None))[0]
+            if n_meta is not None and t.count is not None and n_meta != t.count:
+                self.warnings.append(
+                    f"{path}: topic '{name}': metadata.yaml reports {n_meta} messages, the "
+                    f"storage holds {t.count}; read from the storage")
+        for name in reported:
+            if name not in self.topics:
+                self.warnings.append(f"{path}: topic '{name}' is in metadata.yaml but not in "
+                                     "the storage files")
+
+    def segments(self, topic: str) -> Iterator[Segment]:
+        for part in self._parts:
+            if topic in part.topics:
+                yield from part.segments(topic)
+
+
+def open_source(path: str | os.PathLike[str], recover: bool = False) -> Source:
+    """Open a log container by what it is (not only by its name)."""
+    p = Path(path)
+    if not p.exists():
+        raise InputError(f"{p}: no such file or folder")
+    if p.is_dir():
+        if (p / "metadata.yaml").exists():
+            return Rosbag2Source(p, recover)
+        raise FormatError(f"{p}: a folder but not a rosbag2 bag (no metadata.yaml)")
+    with open(p, "rb") as fh:
+        magic = fh.read(16)
+    if magic.startswith(b"\x89MCAP"):
+        return McapSource(p, recover)
+    if magic.startswith(b"#ROSBAG V2.0"):
+        return BagSource(p)
+    if magic.startswith(b"SQLite format 3"):
+        return Db3Source(p)
+    raise FormatError(f"{p}: not a ROS 1 bag, MCAP or rosbag2 sqlite3 file "
+                      f"(starts with {magic[:8]!r})")
