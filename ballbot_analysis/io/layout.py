@@ -175,10 +175,19 @@ def decode_bulk(lv: list[Leaf], ser: Serialization, buf: bytes | memoryview, sta
     head = 4 if ser == "cdr" else 0
     if head + size != L:
         return None
-    if np.all(np.diff(starts) == L) and starts[0] + n * L <= data.size:
-        block = data[starts[0]:starts[0] + n * L]
-    else:
-        block = data[starts[:, None] + np.arange(L)].reshape(-1)
+    steps = np.diff(starts)
+    stride = int(steps[0]) if n > 1 else L
+    view = memoryview(buf)
+    if n == 1 or (stride >= L and np.all(steps == stride)):
+        # payloads at a constant stride (one topic per chunk): one copy of the region
+        s0 = int(starts[0])
+        region = bytes(view[s0:s0 + (n - 1) * stride + L]) + b"\x00" * (stride - L)
+        records = np.frombuffer(region, np.uint8).reshape(n, stride)
+        block = records[:, :L].reshape(-1) if stride != L else records.reshape(-1)
+        if stride != L:
+            block = np.ascontiguousarray(records[:, :L]).reshape(-1)
+    else:  # copy the payloads next to each other (one slice per message)
+        block = np.frombuffer(b"".join([view[s:s + L] for s in starts.tolist()]), np.uint8)
     names = [f[0] for f in fields if not f[1] == "V0"]
     dtype = np.dtype({"names": names,
                       "formats": [f[1] for f in fields if f[1] != "V0"],

@@ -50,6 +50,46 @@ def typestore_for(src: Source, info: TopicInfo,
     return store
 
 
+class _Columns:
+    """Accumulates decoded columns chunk by chunk into arrays preallocated for the count the
+    container reports (so peak memory stays near one output plus one chunk)."""
+
+    def __init__(self, names: list[str], expected: int | None) -> None:
+        self.names = names
+        self.expected = expected
+        self.pos = 0
+        self.out: dict[str, np.ndarray] | None = None
+        self.parts: list[dict[str, np.ndarray]] = []
+
+    def add(self, times: np.ndarray, cols: dict[str, Any]) -> None:
+        n = times.size
+        block = {"log_time_ns": times, **cols}
+        if self.out is None and not self.parts and self.expected and n <= self.expected:
+            self.out = {k: np.empty(self.expected, dtype=np.asarray(v).dtype)
+                        for k, v in block.items()}
+        if self.out is not None:
+            fits = self.pos + n <= self.expected  # type: ignore[operator]
+            same = all(self.out[k].dtype == np.asarray(v).dtype for k, v in block.items())
+            if fits and same:
+                for k, v in block.items():
+                    self.out[k][self.pos:self.pos + n] = v
+                self.pos += n
+                return
+            self.parts.append({k: a[:self.pos] for k, a in self.out.items()})
+            self.out = None
+        self.parts.append({k: np.asarray(v) for k, v in block.items()})
+
+    def result(self) -> dict[str, np.ndarray]:
+        keys = ["log_time_ns", *self.names]
+        if self.out is not None and not self.parts:
+            return {k: self.out[k][:self.pos] for k in keys}
+        if self.out is not None:
+            self.parts.append({k: a[:self.pos] for k, a in self.out.items()})
+        if not self.parts:
+            return {k: np.zeros(0, np.int64 if k == "log_time_ns" else float) for k in keys}
+        return {k: np.concatenate([p[k] for p in self.parts]) for k in keys}
+
+
 def read_source_topic(src: Source, topic: str, definitions: Mapping[str, str] | None = None,
                       bulk: bool = True) -> pd.DataFrame:
     """Decode every message of ``topic``: bulk numpy decode where the layout is fixed,
@@ -60,9 +100,7 @@ def read_source_topic(src: Source, topic: str, definitions: Mapping[str, str] | 
                          f"{info.problem}")
     store = typestore_for(src, info, definitions)
     lv = leaves(store, info.msgtype)
-    names = column_names(lv)
-    parts: list[dict[str, Any]] = []
-    times: list[np.ndarray] = []
+    acc = _Columns(column_names(lv), info.count)
     used_bulk = True
     for seg in src.segments(topic):
         if seg.starts.size == 0:
@@ -72,26 +110,25 @@ def read_source_topic(src: Source, topic: str, definitions: Mapping[str, str] | 
         if cols is None:
             used_bulk = False
             view = memoryview(seg.buf)
-            payloads = [bytes(view[s:s + n]) for s, n in zip(seg.starts, seg.lengths,
-                                                             strict=True)]
+            payloads = [bytes(view[s:s + n]) for s, n in zip(seg.starts.tolist(),
+                                                             seg.lengths.tolist(), strict=True)]
             try:
                 cols = decode_slow(store, info.msgtype, info.serialization, payloads, lv)
             except Exception as err:
                 raise FormatError(f"{src.path}: topic '{topic}': a {info.msgtype} message "
                                   f"does not deserialise ({err})") from err
-        parts.append(cols)
-        times.append(seg.log_time)
-    data: dict[str, Any] = {"log_time_ns": np.concatenate(times) if times
-                            else np.zeros(0, np.int64)}
-    for n in names:
-        data[n] = np.concatenate([p[n] for p in parts]) if parts else np.zeros(0)
-    df = pd.DataFrame(data)
+        acc.add(seg.log_time, cols)
+    data = acc.result()
+    df = pd.DataFrame(data, copy=False)
+    if df["log_time_ns"].size > 1 and np.any(np.diff(df["log_time_ns"].to_numpy()) < 0):
+        df = df.iloc[np.argsort(df["log_time_ns"].to_numpy(), kind="stable")].reset_index(
+            drop=True)  # chunks out of time order (unsorted bags)
     if "header.stamp.sec" in df.columns and "header.stamp.nanosec" in df.columns:
         df["stamp_ns"] = (df["header.stamp.sec"].astype(np.int64) * 1_000_000_000
                           + df["header.stamp.nanosec"].astype(np.int64))
     df.attrs.update({"source": str(src.path), "topic": topic, "msgtype": info.msgtype,
                      "container": src.kind, "count_reported": info.count,
-                     "decoder": "bulk" if used_bulk and parts else "per-message",
+                     "decoder": "bulk" if used_bulk and len(df) else "per-message",
                      "warnings": list(src.warnings)})
     if info.count is not None and len(df) != info.count and src.lost is None:
         df.attrs["warnings"].append(f"{src.path}: topic '{topic}': the index reports "

@@ -72,64 +72,64 @@ def _segment(items: list[tuple[int, bytes]]) -> Segment:
 
 # --------------------------------------------------------------------------- ROS 1 bag
 class BagSource(Source):
-    def __init__(self, path: Path) -> None:
-        from rosbags.rosbag1 import Reader
-        from rosbags.rosbag1.reader import ReaderError
+    """ROS 1 bag v2.0 (uncompressed, bz2 or lz4 chunks, in any time order)."""
+
+    def __init__(self, path: Path, recover: bool = False) -> None:
+        from . import bag1
 
         super().__init__(path, "ros1")
-        self._reader = Reader(path)
+        self._scanned: list[bag1.ChunkMessages] | None = None
         try:
-            self._reader.open()
-        except ReaderError as err:
-            raise FormatError(f"{path}: not a readable ROS 1 bag ({err}); a bag whose index "
-                              "is damaged can be re-indexed with `rosbag reindex`") from err
-        for c in self._reader.connections:
-            info = self.topics.get(c.topic)
-            if info is None:
-                self.topics[c.topic] = TopicInfo(c.topic, c.msgtype, c.msgcount, "ros1",
-                                                 c.msgdef.data if c.msgdef else None, "ros1msg")
+            self._idx = bag1.read_index(path)
+        except FormatError:
+            if not recover:
+                raise
+            conns, chunks, info = bag1.scan(path)
+            self._idx = bag1.BagIndex(path, conns)
+            self._scanned = chunks
+            read = {c.topic: 0 for c in conns.values()}
+            for c in conns.values():
+                read[c.topic] += c.count
+            self.lost = {"reason": "bag index damaged or missing; intact chunks read in order",
+                         **info, "messages_read": read}
+            self.warnings.append(f"{path}: index damaged; recovered {sum(read.values())} "
+                                 f"messages from {len(chunks)} intact chunks (read "
+                                 f"{info['bytes_read_before_damage']} of {info['file_bytes']} "
+                                 "bytes)")
+        for c in self._idx.connections.values():
+            info_t = self.topics.get(c.topic)
+            if info_t is None:
+                self.topics[c.topic] = TopicInfo(c.topic, c.msgtype, c.count, "ros1",
+                                                 c.msgdef or None, "ros1msg")
             else:  # several connections on one topic
-                info.count = (info.count or 0) + c.msgcount
+                info_t.count = (info_t.count or 0) + c.count
 
     def segments(self, topic: str) -> Iterator[Segment]:
-        """Per chunk: decompress once, find every payload of the topic by the bag's index."""
-        from rosbags.rosbag1.reader import ReaderError
+        from . import bag1
 
-        r = self._reader
-        ids = {c.id for c in r.connections if c.topic == topic}
-        entries = sorted((e for i in ids for e in r.indexes[i]), key=lambda e: (e.time,))
-        by_chunk: dict[int, list[Any]] = {}
-        order: list[int] = []
-        for e in entries:
-            if e.chunk_pos not in by_chunk:
-                by_chunk[e.chunk_pos] = []
-                order.append(e.chunk_pos)
-            by_chunk[e.chunk_pos].append(e)
-        assert r.bio is not None
-        for pos in order:
-            chunk = r.chunks[pos]
-            r.bio.seek(chunk.datapos)
-            try:
-                data = chunk.decompressor(r.bio.read(chunk.datasize))
-            except Exception as err:
-                raise FormatError(f"{self.path}: chunk at byte {pos} is corrupt ({err})") from err
-            items = []
-            for e in by_chunk[pos]:
-                off = e.offset
-                while True:  # skip connection records that precede the message
-                    hl = int.from_bytes(data[off:off + 4], "little")
-                    header = data[off + 4:off + 4 + hl]
-                    dl_pos = off + 4 + hl
-                    dl = int.from_bytes(data[dl_pos:dl_pos + 4], "little")
-                    if b"op=\x02" in header:
-                        break
-                    if b"op=\x07" not in header or dl_pos + 4 + dl > len(data):
-                        raise ReaderError(f"{self.path}: expected message data in chunk {pos}")
-                    off = dl_pos + 4 + dl
-                items.append((e.time, dl_pos + 4, dl))
-            starts = np.array([i[1] for i in items], np.int64)
-            lengths = np.array([i[2] for i in items], np.int64)
-            yield Segment(data, starts, lengths, np.array([i[0] for i in items], np.int64))
+        ids = {c.id for c in self._idx.connections.values() if c.topic == topic}
+
+        def seg(cm: bag1.ChunkMessages) -> Segment | None:
+            sel = np.isin(cm.conn, list(ids))
+            if not sel.any():
+                return None
+            part = bag1.ChunkMessages(cm.data, cm.conn[sel], cm.time_ns[sel], cm.offset[sel])
+            starts, lengths = bag1.payloads(part, self.path)
+            order = np.argsort(part.time_ns, kind="stable")
+            return Segment(part.data, starts[order], lengths[order], part.time_ns[order])
+
+        if self._scanned is not None:
+            for cm in self._scanned:
+                s = seg(cm)
+                if s is not None:
+                    yield s
+            return
+        with open(self.path, "rb") as fh:
+            for pos, counts in self._idx.chunks:
+                if ids & set(counts):
+                    s = seg(bag1.read_chunk(fh, pos, ids, self.path))
+                    if s is not None:
+                        yield s
 
 
 # --------------------------------------------------------------------------- MCAP
@@ -221,16 +221,89 @@ class McapSource(Source):
                                  f"{self.lost['bytes_read_before_damage']} of "
                                  f"{self.lost['file_bytes']}")
 
+    def _chunked(self, topic: str) -> Iterator[Segment] | None:
+        """Chunk by chunk through the message indexes, without a record object per message."""
+        s = self._summary
+        if s is None or not s.chunk_indexes:
+            return None
+        ids = {cid for cid, ch in s.channels.items() if ch.topic == topic}
+        if any(ids & set(ci.message_index_offsets) == set() and ci.message_index_length == 0
+               for ci in s.chunk_indexes):
+            return None  # chunks without message indexes: walk the records instead
+        return self._iter_chunks(ids)
+
+    def _iter_chunks(self, ids: set[int]) -> Iterator[Segment]:
+        import struct
+
+        assert self._summary is not None
+        entry = np.dtype([("t", "<u8"), ("o", "<u8")])
+        with open(self.path, "rb") as fh:
+            for ci in sorted(self._summary.chunk_indexes, key=lambda c: c.message_start_time):
+                mine = [c for c in ids if c in ci.message_index_offsets]
+                if not mine:
+                    continue
+                try:
+                    fh.seek(ci.chunk_start_offset)
+                    rec = fh.read(ci.chunk_length)
+                    body = memoryview(rec)[9:]
+                    usize = struct.unpack_from("<Q", body, 16)[0]
+                    clen = struct.unpack_from("<I", body, 28)[0]
+                    comp = bytes(body[32:32 + clen]).decode()
+                    dlen = struct.unpack_from("<Q", body, 32 + clen)[0]
+                    raw = body[40 + clen:40 + clen + dlen]
+                    if comp == "zstd":
+                        import zstandard
+
+                        data = zstandard.ZstdDecompressor().decompress(raw, max_output_size=usize)
+                    elif comp == "lz4":
+                        import lz4.frame
+
+                        data = lz4.frame.decompress(raw)
+                    elif comp == "":
+                        data = bytes(raw)
+                    else:
+                        raise ValueError(f"unknown chunk compression {comp!r}")
+                    times, offs = [], []
+                    for cid in mine:
+                        fh.seek(ci.message_index_offsets[cid])
+                        head = fh.read(9)
+                        body_len = struct.unpack_from("<Q", head, 1)[0]
+                        mi = fh.read(body_len)
+                        n_bytes = struct.unpack_from("<I", mi, 2)[0]
+                        e = np.frombuffer(mi, entry, count=n_bytes // 16, offset=6)
+                        times.append(e["t"].astype(np.int64))
+                        offs.append(e["o"].astype(np.int64))
+                except (ValueError, struct.error, OSError) as err:
+                    raise FormatError(f"{self.path}: chunk at byte {ci.chunk_start_offset} is "
+                                      f"damaged ({err})") from err
+                t = np.concatenate(times)
+                o = np.concatenate(offs)
+                order = np.argsort(t, kind="stable")
+                t, o = t[order], o[order]
+                u8 = np.frombuffer(data, np.uint8)
+                if o.size and int(o.max()) + 31 > u8.size:
+                    raise FormatError(f"{self.path}: a message index points past its chunk")
+                length = u8[o[:, None] + 1 + np.arange(8)].copy().view("<u8").ravel()
+                if o.size and not np.all(u8[o] == 0x05):
+                    raise FormatError(f"{self.path}: a message index points at a record that "
+                                      "is not a message")
+                yield Segment(data, o + 31, length.astype(np.int64) - 22, t)
+
     def segments(self, topic: str) -> Iterator[Segment]:
         from mcap.reader import make_reader
 
+        fast = self._chunked(topic)
+        if fast is not None:
+            yield from fast
+            return
         items: list[tuple[int, bytes]] = []
         if self._summary is not None:
             with open(self.path, "rb") as fh:
                 try:
                     for _s, _c, m in make_reader(fh).iter_messages(topics=[topic],
-                                                                    log_time_order=True):
+                                                                    log_time_order=False):
                         items.append((m.log_time, m.data))
+                    items.sort(key=lambda x: x[0])
                 except Exception as err:
                     raise FormatError(f"{self.path}: MCAP data is damaged ({err})") from err
         else:
@@ -281,10 +354,14 @@ class Db3Source(Source):
         q = (f"SELECT timestamp, data FROM messages WHERE topic_id IN "
              f"({','.join('?' * len(ids))}) ORDER BY timestamp, id")
         try:
-            items = self._db.execute(q, ids).fetchall()
+            cur = self._db.execute(q, ids)
+            while True:  # in batches, so that raw payloads never all sit in memory at once
+                items = cur.fetchmany(20000)
+                if not items:
+                    break
+                yield _segment(items)
         except sqlite3.DatabaseError as err:
             raise FormatError(f"{self.path}: sqlite3 storage is damaged ({err})") from err
-        yield _segment(items)
 
 
 # --------------------------------------------------------------------------- rosbag2 folder
@@ -358,7 +435,7 @@ def open_source(path: str | os.PathLike[str], recover: bool = False) -> Source:
     if magic.startswith(b"\x89MCAP"):
         return McapSource(p, recover)
     if magic.startswith(b"#ROSBAG V2.0"):
-        return BagSource(p)
+        return BagSource(p, recover)
     if magic.startswith(b"SQLite format 3"):
         return Db3Source(p)
     raise FormatError(f"{p}: not a ROS 1 bag, MCAP or rosbag2 sqlite3 file "

@@ -1,0 +1,278 @@
+"""A ROS 1 bag (v2.0) index reader for chunk-level bulk access, and a recovering scan.
+
+rosbags reads bags message by message; this module reads the bag's own index (the
+connection and chunk-info records at ``index_pos`` and the index-data records after
+each chunk) with numpy, so a topic's payloads are located chunk by chunk without a
+Python object per message. :func:`scan` walks the records from the start instead,
+for a bag whose index is damaged or missing (``--recover``).
+"""
+
+from __future__ import annotations
+
+import bz2
+import struct
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import BinaryIO
+
+import numpy as np
+
+from ..errors import FormatError
+
+MAGIC = b"#ROSBAG V2.0\n"
+OP_MSG, OP_BAGHEADER, OP_INDEX, OP_CHUNK, OP_CHUNKINFO, OP_CONN = 2, 3, 4, 5, 6, 7
+_U32 = struct.Struct("<I")
+_INDEX = np.dtype([("sec", "<u4"), ("nsec", "<u4"), ("offset", "<u4")])
+
+
+def fields(header: bytes) -> dict[str, bytes]:
+    out, pos, n = {}, 0, len(header)
+    while pos + 4 <= n:
+        size = _U32.unpack_from(header, pos)[0]
+        pos += 4
+        name, sep, value = header[pos:pos + size].partition(b"=")
+        if not sep or pos + size > n:
+            raise ValueError("bad header field")
+        out[name.decode("ascii", "replace")] = value
+        pos += size
+    return out
+
+
+def _record(fh: BinaryIO) -> tuple[dict[str, bytes], bytes, int]:
+    raw = fh.read(4)
+    if len(raw) < 4:
+        raise EOFError
+    hl = _U32.unpack(raw)[0]
+    header = fh.read(hl)
+    raw = fh.read(4)
+    if len(header) < hl or len(raw) < 4:
+        raise EOFError
+    dl = _U32.unpack(raw)[0]
+    data = fh.read(dl)
+    if len(data) < dl:
+        raise EOFError
+    return fields(header), data, 8 + hl + dl
+
+
+def decompress(kind: bytes, data: bytes) -> bytes:
+    if kind == b"none":
+        return data
+    if kind == b"bz2":
+        return bz2.decompress(data)
+    if kind == b"lz4":
+        import lz4.frame
+
+        return bytes(lz4.frame.decompress(data))
+    raise ValueError(f"unknown chunk compression {kind!r}")
+
+
+@dataclass
+class Connection:
+    id: int
+    topic: str
+    msgtype: str
+    msgdef: str
+    count: int = 0
+
+
+@dataclass
+class BagIndex:
+    path: Path
+    connections: dict[int, Connection] = field(default_factory=dict)
+    chunks: list[tuple[int, dict[int, int]]] = field(default_factory=list)  # pos, conn->count
+
+
+def _connection(h: dict[str, bytes], data: bytes) -> Connection:
+    d = fields(data)
+    msgtype = d.get("type", b"").decode()
+    if "/msg/" not in msgtype and "/" in msgtype:
+        pkg, name = msgtype.split("/", 1)
+        msgtype = f"{pkg}/msg/{name}"
+    return Connection(_U32.unpack(h["conn"])[0], d.get("topic", h.get("topic", b"")).decode(),
+                      msgtype, d.get("message_definition", b"").decode("utf-8", "replace"))
+
+
+def read_index(path: Path) -> BagIndex:
+    """Connections and chunk positions from the bag's index; FormatError if damaged."""
+    idx = BagIndex(path)
+    size = path.stat().st_size
+    with open(path, "rb") as fh:
+        if fh.read(len(MAGIC)) != MAGIC:
+            raise FormatError(f"{path}: not a ROS 1 bag v2.0 (bad magic)")
+        try:
+            h, _, _ = _record(fh)
+            if h.get("op") != bytes([OP_BAGHEADER]):
+                raise ValueError("first record is not the bag header")
+            index_pos = struct.unpack("<Q", h["index_pos"])[0]
+            n_conn = _U32.unpack(h["conn_count"])[0]
+            n_chunk = _U32.unpack(h["chunk_count"])[0]
+            if index_pos == 0 or index_pos >= size:
+                raise ValueError(f"index position {index_pos} is outside the file "
+                                 f"({size} bytes): the bag was not closed or is truncated")
+            fh.seek(index_pos)
+            for _ in range(n_conn):
+                h, data, _ = _record(fh)
+                if h.get("op") != bytes([OP_CONN]):
+                    raise ValueError("expected a connection record in the index")
+                c = _connection(h, data)
+                idx.connections[c.id] = c
+            for _ in range(n_chunk):
+                h, data, _ = _record(fh)
+                if h.get("op") != bytes([OP_CHUNKINFO]):
+                    raise ValueError("expected a chunk-info record in the index")
+                pos = struct.unpack("<Q", h["chunk_pos"])[0]
+                counts = np.frombuffer(data, "<u4").reshape(-1, 2)
+                idx.chunks.append((pos, {int(a): int(b) for a, b in counts}))
+                for a, b in counts:
+                    if int(a) in idx.connections:
+                        idx.connections[int(a)].count += int(b)
+        except (EOFError, ValueError, KeyError, struct.error) as err:
+            raise FormatError(f"{path}: the bag's index is damaged ({err or 'truncated'}); "
+                              "use --recover to read the intact chunks") from err
+    return idx
+
+
+@dataclass
+class ChunkMessages:
+    data: bytes
+    conn: np.ndarray      # connection id per message
+    time_ns: np.ndarray
+    offset: np.ndarray    # start of the message record in data
+
+
+def read_chunk(fh: BinaryIO, pos: int, conns: set[int], path: Path) -> ChunkMessages:
+    """Decompress the chunk at ``pos`` and read the index-data records that follow it."""
+    fh.seek(pos)
+    try:
+        h, raw, _ = _record(fh)
+        if h.get("op") != bytes([OP_CHUNK]):
+            raise ValueError(f"no chunk record at byte {pos}")
+        data = decompress(h.get("compression", b"none"), raw)
+        parts = []
+        while True:
+            at = fh.tell()
+            try:
+                ih, idata, _ = _record(fh)
+            except EOFError:
+                break
+            if ih.get("op") != bytes([OP_INDEX]):
+                fh.seek(at)
+                break
+            c = _U32.unpack(ih["conn"])[0]
+            entries = np.frombuffer(idata, _INDEX)
+            parts.append((c, entries))
+    except (EOFError, ValueError, KeyError, OSError) as err:
+        raise FormatError(f"{path}: chunk at byte {pos} is damaged ({err})") from err
+    keep = [(c, e) for c, e in parts if c in conns]
+    if not keep:
+        return ChunkMessages(data, np.zeros(0, int), np.zeros(0, np.int64), np.zeros(0, np.int64))
+    conn = np.concatenate([np.full(e.size, c) for c, e in keep])
+    time_ns = np.concatenate([e["sec"].astype(np.int64) * 1_000_000_000 + e["nsec"]
+                              for _, e in keep])
+    offset = np.concatenate([e["offset"].astype(np.int64) for _, e in keep])
+    return ChunkMessages(data, conn, time_ns, offset)
+
+
+_OP_MSG_FIELD = np.frombuffer(b"\x04\x00\x00\x00op=\x02", np.uint8)
+
+
+def payloads(chunk: ChunkMessages, path: Path) -> tuple[np.ndarray, np.ndarray]:
+    """(start, length) of each message's data in ``chunk.data``, checking the records.
+
+    Vectorised for the common record layout (a 38-byte header with op, conn and time
+    fields in any order); any other record is walked one by one.
+    """
+    data = chunk.data
+    u8 = np.frombuffer(data, np.uint8)
+    off = chunk.offset
+    n = off.size
+    starts = np.empty(n, np.int64)
+    lengths = np.empty(n, np.int64)
+    ok = np.zeros(n, bool)
+    if n and int(off.max()) + 4 + 38 + 4 <= u8.size:
+        hl = u8[off[:, None] + np.arange(4)].copy().view("<u4").ravel()
+        std = hl == 38
+        if std.any():
+            o = off[std]
+            head = u8[o[:, None] + 4 + np.arange(38)]
+            has_op = np.zeros(o.size, bool)
+            for k in (0, 8, 13, 17, 21, 30):
+                has_op |= np.all(head[:, k:k + 8] == _OP_MSG_FIELD, axis=1)
+            dpos = o + 4 + 38
+            dl = u8[dpos[:, None] + np.arange(4)].copy().view("<u4").ravel().astype(np.int64)
+            idx = np.nonzero(std)[0][has_op]
+            starts[idx] = (dpos + 4)[has_op]
+            lengths[idx] = dl[has_op]
+            ok[idx] = True
+    for i in np.nonzero(~ok)[0].tolist():
+        o = int(off[i])
+        while True:
+            hl_i = _U32.unpack_from(data, o)[0]
+            dpos_i = o + 4 + hl_i
+            dl_i = _U32.unpack_from(data, dpos_i)[0]
+            if data.find(b"op=\x02", o + 4, dpos_i) >= 0:
+                break
+            if data.find(b"op=\x07", o + 4, dpos_i) < 0:
+                raise FormatError(f"{path}: a chunk's index points at byte {o}, which holds "
+                                  "no message record")
+            o = dpos_i + 4 + dl_i  # a connection record precedes the message
+        starts[i], lengths[i] = dpos_i + 4, dl_i
+    if n and int((starts + lengths).max()) > len(data):
+        raise FormatError(f"{path}: a message in a chunk runs past the chunk's end")
+    return starts, lengths
+
+
+def scan(path: Path) -> tuple[dict[int, Connection], list[ChunkMessages], dict[str, int]]:
+    """Walk the records from the start, reading every intact chunk (recovery)."""
+    conns: dict[int, Connection] = {}
+    out: list[ChunkMessages] = []
+    size = path.stat().st_size
+    read_to = 0
+    with open(path, "rb") as fh:
+        if fh.read(len(MAGIC)) != MAGIC:
+            raise FormatError(f"{path}: not a ROS 1 bag v2.0 (bad magic)")
+        read_to = fh.tell()
+        while True:
+            try:
+                h, data, _ = _record(fh)
+                op = h.get("op", b"\x00")[0]
+                if op == OP_CONN:
+                    c = _connection(h, data)
+                    conns.setdefault(c.id, c)
+                elif op == OP_CHUNK:
+                    raw = decompress(h.get("compression", b"none"), data)
+                    cm = _walk_chunk(raw, conns)
+                    out.append(cm)
+            except (EOFError, ValueError, KeyError, struct.error, OSError, RuntimeError):
+                break
+            read_to = fh.tell()
+    counts: dict[int, int] = {}
+    for cm in out:
+        for c in cm.conn.tolist():
+            counts[c] = counts.get(c, 0) + 1
+    for cid, n in counts.items():
+        if cid in conns:
+            conns[cid].count = n
+    return conns, out, {"file_bytes": size, "bytes_read_before_damage": read_to}
+
+
+def _walk_chunk(data: bytes, conns: dict[int, Connection]) -> ChunkMessages:
+    pos, n = 0, len(data)
+    cs, ts, offs = [], [], []
+    while pos + 4 <= n:
+        hl = _U32.unpack_from(data, pos)[0]
+        h = fields(data[pos + 4:pos + 4 + hl])
+        dpos = pos + 4 + hl
+        dl = _U32.unpack_from(data, dpos)[0]
+        op = h.get("op", b"\x00")[0]
+        if op == OP_CONN:
+            c = _connection(h, data[dpos + 4:dpos + 4 + dl])
+            conns.setdefault(c.id, c)
+        elif op == OP_MSG:
+            sec, nsec = struct.unpack("<II", h["time"])
+            cs.append(_U32.unpack(h["conn"])[0])
+            ts.append(sec * 1_000_000_000 + nsec)
+            offs.append(pos)
+        pos = dpos + 4 + dl
+    return ChunkMessages(data, np.asarray(cs, int), np.asarray(ts, np.int64),
+                         np.asarray(offs, np.int64))
