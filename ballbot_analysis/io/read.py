@@ -20,8 +20,12 @@ from .sources import Source, TopicInfo, open_source
 
 
 def typestore_for(src: Source, info: TopicInfo,
-                  definitions: Mapping[str, str] | None = None) -> Any:
-    """A rosbags typestore that knows ``info.msgtype`` (from the file, or ``definitions``)."""
+                  definitions: Mapping[str, str] | None = None) -> tuple[Any, str]:
+    """A rosbags typestore that knows the topic's type, and the type's name in it.
+
+    Definitions come from the file, then from ``definitions`` (a profile's); the name can
+    differ from the container's (rosbags files service types as ``pkg/srv/msg/Name``).
+    """
     from rosbags.typesys import Stores, get_types_from_idl, get_types_from_msg, get_typestore
 
     ros1 = info.serialization == "ros1"
@@ -31,6 +35,7 @@ def typestore_for(src: Source, info: TopicInfo,
         texts.append((info.msgtype, info.msgdef, info.msgdef_encoding))
     for name, text in (definitions or {}).items():
         texts.append((name, text, "ros2msg"))
+    resolved = info.msgtype
     for name, text, enc in texts:
         try:
             types = get_types_from_idl(text) if enc == "ros2idl" else get_types_from_msg(
@@ -38,16 +43,20 @@ def typestore_for(src: Source, info: TopicInfo,
         except Exception as err:
             raise FormatError(f"{src.path}: message definition of {name} does not parse "
                               f"({err})") from err
-        new = {k: v for k, v in types.items() if k not in store.types or k == info.msgtype}
+        if name == info.msgtype and types and info.msgtype not in types:
+            resolved = next(iter(types))
+        new = {k: v for k, v in types.items() if k not in store.types or k == resolved}
         try:
             store.register(new)
         except Exception:
             store.register({k: v for k, v in new.items() if k not in store.types})
-    if info.msgtype not in store.types:
+    if resolved not in store.types:
+        carried = "the file's definition does not define it" if info.msgdef else \
+            "the file carries no definition"
         raise InputError(f"{src.path}: topic '{info.name}': unknown message type "
-                         f"'{info.msgtype}' and the file carries no definition; add one to "
-                         "the robot profile (key 'source.definitions')")
-    return store
+                         f"'{info.msgtype}' and {carried}; add one to the robot profile "
+                         "(key 'source.definitions')")
+    return store, resolved
 
 
 class _Columns:
@@ -98,8 +107,8 @@ def read_source_topic(src: Source, topic: str, definitions: Mapping[str, str] | 
     if info.problem:
         raise InputError(f"{src.path}: topic '{topic}' ({info.msgtype or 'no type'}): "
                          f"{info.problem}")
-    store = typestore_for(src, info, definitions)
-    lv = leaves(store, info.msgtype)
+    store, msgtype = typestore_for(src, info, definitions)
+    lv = leaves(store, msgtype)
     acc = _Columns(column_names(lv), info.count)
     used_bulk = True
     for seg in src.segments(topic):
@@ -113,7 +122,7 @@ def read_source_topic(src: Source, topic: str, definitions: Mapping[str, str] | 
             payloads = [bytes(view[s:s + n]) for s, n in zip(seg.starts.tolist(),
                                                              seg.lengths.tolist(), strict=True)]
             try:
-                cols = decode_slow(store, info.msgtype, info.serialization, payloads, lv)
+                cols = decode_slow(store, msgtype, info.serialization, payloads, lv)
             except Exception as err:
                 raise FormatError(f"{src.path}: topic '{topic}': a {info.msgtype} message "
                                   f"does not deserialise ({err})") from err

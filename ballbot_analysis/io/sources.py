@@ -158,7 +158,11 @@ class McapSource(Source):
 
     def _add(self, ch: Any, schema: Any, count: int | None) -> None:
         enc = ch.message_encoding
-        info = TopicInfo(ch.topic, schema.name if schema else "", count,
+        name = schema.name if schema else ""
+        if name.count("/") == 1:  # ROS 1 style pkg/Type -> pkg/msg/Type
+            pkg, typ = name.split("/")
+            name = f"{pkg}/msg/{typ}"
+        info = TopicInfo(ch.topic, name, count,
                          "ros1" if enc == "ros1" else "cdr",
                          schema.data.decode("utf-8", "replace") if schema else None,
                          schema.encoding if schema else "")

@@ -1,0 +1,248 @@
+"""The topic reader against files written by others and against rosbags' own decoding."""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+from ruamel.yaml import YAML
+
+from ballbot_analysis.errors import FormatError, InputError
+from ballbot_analysis.io import read_topic
+from ballbot_analysis.io.layout import _get, column_names, leaves
+
+from rosfiles import (imu_values, write_mcap_ros1, write_mcap_ros2, write_ros1,
+                      write_rosbag2)
+
+DATA = Path(__file__).parent / "data"
+BAG = DATA / "robot_localization" / "test2.bag"
+
+
+def _rosbags_rows(path: Path, topic: str):
+    from rosbags.highlevel import AnyReader
+
+    with AnyReader([path]) as r:
+        conns = [c for c in r.connections if c.topic == topic]
+        msgs = [(t, r.deserialize(raw, c.msgtype)) for c, t, raw in r.messages(connections=conns)]
+        return msgs, r.typestore if hasattr(r, "typestore") else None, conns[0].msgtype
+
+
+def _compare_with_rosbags(df, msgs, store, msgtype):
+    """Every column equals what rosbags deserialises, message by message."""
+    lv = leaves(store, msgtype)
+    assert list(df.columns[1:len(column_names(lv)) + 1]) == column_names(lv)
+    np.testing.assert_array_equal(df["log_time_ns"], [t for t, _ in msgs])
+    for leaf in lv:
+        vals = [_get(m, leaf.path) for _, m in msgs]
+        if leaf.kind == "array":
+            arr = np.array(vals)
+            for i in range(leaf.count):
+                np.testing.assert_array_equal(df[f"{leaf.name}[{i}]"], arr[:, i])
+        elif leaf.kind == "sequence":
+            for got, want in zip(df[leaf.name], vals, strict=True):
+                np.testing.assert_array_equal(np.asarray(got), np.asarray(want))
+        else:
+            assert list(df[leaf.name]) == vals, leaf.name
+
+
+@pytest.mark.parametrize("topic", ["/imu/data", "/jackal_velocity_controller/odom"])
+def test_third_party_bag_equals_rosbags(topic):
+    df = read_topic(BAG, topic)
+    assert df.attrs["decoder"] == "bulk"
+    msgs, store, msgtype = _rosbags_rows(BAG, topic)
+    _compare_with_rosbags(df, msgs, store, msgtype)
+    assert len(df) in (3060, 3061)
+    stamp = df["header.stamp.sec"].astype(np.int64) * 10**9 + df["header.stamp.nanosec"]
+    np.testing.assert_array_equal(df["stamp_ns"], stamp)
+
+
+def _bag_variants(tmp: Path):
+    yield "ros1-none", write_ros1(tmp / "a.bag")
+    yield "ros1-lz4", write_ros1(tmp / "b.bag", compression="lz4")
+    yield "ros1-bz2", write_ros1(tmp / "c.bag", compression="bz2")
+    yield "ros1-unsorted", write_ros1(tmp / "d.bag", shuffle_chunks=True)
+    yield "ros2-sqlite3", write_rosbag2(tmp / "e")
+    yield "ros2-mcap", write_rosbag2(tmp / "f", storage="mcap")
+
+
+@pytest.mark.parametrize("variant", ["ros1-none", "ros1-lz4", "ros1-bz2", "ros1-unsorted",
+                                     "ros2-sqlite3", "ros2-mcap"])
+def test_containers_equal_rosbags_and_the_values_written(tmp_path, variant):
+    path = dict(_bag_variants_one(tmp_path, variant))[variant]
+    vals = imu_values(300)
+    for topic in ("/imu", "/joints"):
+        df = read_topic(path, topic)
+        msgs, store, msgtype = _rosbags_rows(path, topic)
+        _compare_with_rosbags(df, msgs, store, msgtype)
+        assert df.attrs["decoder"] == ("bulk" if topic == "/imu" else "per-message")
+    df = read_topic(path, "/imu")
+    assert np.all(np.diff(df["log_time_ns"]) > 0)  # time order, even from unsorted chunks
+    np.testing.assert_array_equal(df["orientation.x"], vals[:, 0])
+    np.testing.assert_array_equal(df["linear_acceleration.z"], vals[:, 9])
+    np.testing.assert_array_equal(df["orientation_covariance[8]"], 8.0)
+    assert set(df["header.frame_id"]) == {"imu_link"}
+
+
+def _bag_variants_one(tmp, variant):
+    for name, path in _bag_variants(tmp):
+        if name == variant:
+            yield name, path
+            return
+
+
+def test_bare_db3_and_split_rosbag2(tmp_path):
+    a = write_rosbag2(tmp_path / "a", n=100)
+    b = write_rosbag2(tmp_path / "b", n=150, start=100)
+    df = read_topic(next(a.glob("*.db3")), "/imu")
+    assert len(df) == 100
+    split = tmp_path / "split"
+    split.mkdir()
+    shutil.copy(next(a.glob("*.db3")), split / "split_0.db3")
+    shutil.copy(next(b.glob("*.db3")), split / "split_1.db3")
+    yaml = YAML()
+    meta = yaml.load((a / "metadata.yaml").read_text())
+    info = meta["rosbag2_bagfile_information"]
+    info["relative_file_paths"] = ["split_0.db3", "split_1.db3"]
+    for t in info["topics_with_message_count"]:
+        t["message_count"] = 250
+    with open(split / "metadata.yaml", "w") as fh:
+        yaml.dump(meta, fh)
+    df = read_topic(split, "/imu")
+    np.testing.assert_array_equal(df["orientation.x"], imu_values(250)[:, 0])
+    assert df.attrs["warnings"] == []
+
+
+def test_mcap_written_by_mcap_ros2_decodes_like_mcap_ros2(tmp_path):
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    path = write_mcap_ros2(tmp_path / "a.mcap")
+    df = read_topic(path, "/imu")
+    assert df.attrs["decoder"] == "bulk"
+    with open(path, "rb") as fh:
+        dec = [m for _, _, _, m in make_reader(fh, decoder_factories=[DecoderFactory()])
+               .iter_decoded_messages(topics=["/imu"])]
+    np.testing.assert_array_equal(df["orientation.w"], [m.orientation.w for m in dec])
+    np.testing.assert_array_equal(df["header.stamp.nanosec"], [m.header.stamp.nanosec
+                                                               for m in dec])
+    assert list(df["header.frame_id"]) == [m.header.frame_id for m in dec]
+
+
+def test_mcap_with_ros1msg_encoding(tmp_path):
+    from mcap.reader import make_reader
+    from mcap_ros1.decoder import DecoderFactory
+
+    path = write_mcap_ros1(tmp_path / "a.mcap")
+    df = read_topic(path, "/imu")
+    assert df.attrs["msgtype"] == "sensor_msgs/msg/Imu" and df.attrs["decoder"] == "bulk"
+    with open(path, "rb") as fh:
+        dec = [m for _, _, _, m in make_reader(fh, decoder_factories=[DecoderFactory()])
+               .iter_decoded_messages()]
+    np.testing.assert_array_equal(df["angular_velocity.y"], [m.angular_velocity.y for m in dec])
+    np.testing.assert_array_equal(df["header.seq"], [m.header.seq for m in dec])
+
+
+def test_qos_mismatch_trap(tmp_path):
+    """rosbags' folder reader yields nothing when metadata.yaml's QoS disagrees with the
+    storage; this reader reads the storage and says what disagreed."""
+    from rosbags.highlevel import AnyReader
+
+    path = write_rosbag2(tmp_path / "q", n=50)
+    yaml = YAML()
+    meta = yaml.load((path / "metadata.yaml").read_text())
+    qos = ("- history: 1\n  depth: 10\n  reliability: 1\n  durability: 2\n"
+           "  deadline:\n    sec: 0\n    nsec: 0\n  lifespan:\n    sec: 0\n    nsec: 0\n"
+           "  liveliness: 1\n  liveliness_lease_duration:\n    sec: 0\n    nsec: 0\n"
+           "  avoid_ros_namespace_conventions: false\n")
+    for t in meta["rosbag2_bagfile_information"]["topics_with_message_count"]:
+        if t["topic_metadata"]["name"] == "/imu":
+            t["topic_metadata"]["offered_qos_profiles"] = qos
+    with open(path / "metadata.yaml", "w") as fh:
+        yaml.dump(meta, fh)
+    with AnyReader([path]) as r:
+        n_rosbags = sum(1 for c, _, _ in r.messages() if c.topic == "/imu")
+    df = read_topic(path, "/imu")
+    assert len(df) == 50
+    assert n_rosbags < 50  # the trap is real (if rosbags fixes it, this documents that)
+
+
+def test_metadata_count_disagreement_is_said(tmp_path):
+    path = write_rosbag2(tmp_path / "c", n=40)
+    meta = (path / "metadata.yaml").read_text().replace("message_count: 40", "message_count: 45")
+    (path / "metadata.yaml").write_text(meta)
+    df = read_topic(path, "/imu")
+    assert len(df) == 40
+    assert any("reports 45 messages, the storage holds 40" in w for w in df.attrs["warnings"])
+
+
+def test_unreadable_channels_do_not_stop_the_others(tmp_path):
+    path = write_mcap_ros2(tmp_path / "x.mcap", n=20, extra_channels=True)
+    assert len(read_topic(path, "/imu")) == 20
+    with pytest.raises(InputError, match=r"'/noschema'.*no schema"):
+        read_topic(path, "/noschema")
+    ev = read_topic(path, "/add_two_ints/_service_event")  # definition carried in the file
+    assert list(ev["a"]) == [1] and list(ev["b"]) == [2]
+    bag = write_rosbag2(tmp_path / "e", n=5)
+    empty = read_topic(bag, "/empty")  # std_msgs/Empty: no fields of its own
+    assert len(empty) == 5
+    _compare_with_rosbags(empty, *_rosbags_rows(bag, "/empty"))
+
+
+def test_unknown_type_without_definition(tmp_path):
+    import sqlite3
+
+    path = write_rosbag2(tmp_path / "u", n=5)
+    db = next(path.glob("*.db3"))
+    con = sqlite3.connect(db)
+    con.execute("UPDATE topics SET type='acme_msgs/msg/Secret' WHERE name='/imu'")
+    con.execute("DELETE FROM message_definitions WHERE topic_type='sensor_msgs/msg/Imu'")
+    con.commit()
+    con.close()
+    with pytest.raises(InputError, match=r"'/imu'.*unknown message type 'acme_msgs/msg/Secret'"):
+        read_topic(db, "/imu")
+    defs = {"acme_msgs/msg/Secret": "float64 x\n"}
+    with pytest.raises(FormatError, match="does not deserialise"):
+        read_topic(db, "/imu", definitions=defs)  # a wrong definition is caught too
+
+
+def test_truncated_mcap_error_then_recover(tmp_path):
+    path = write_mcap_ros2(tmp_path / "t.mcap", n=400)
+    data = path.read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[: len(data) // 2])
+    with pytest.raises(FormatError, match=r"cut\.mcap.*truncated.*--recover"):
+        read_topic(cut, "/imu")
+    df = read_topic(cut, "/imu", recover=True)
+    assert 0 < len(df) < 400
+    np.testing.assert_array_equal(df["orientation.x"], imu_values(400)[: len(df), 0])
+    assert df.attrs["lost"]["file_bytes"] == len(data) // 2
+
+
+def test_damaged_bag_index_error_then_recover(tmp_path):
+    path = write_ros1(tmp_path / "b.bag", n=400, compression="lz4", chunk_threshold=8192)
+    data = path.read_bytes()
+    cut = tmp_path / "cut.bag"
+    cut.write_bytes(data[: int(len(data) * 0.7)])
+    with pytest.raises(FormatError, match=r"cut\.bag.*index is damaged.*--recover"):
+        read_topic(cut, "/imu")
+    df = read_topic(cut, "/imu", recover=True)
+    assert 0 < len(df) < 400
+    np.testing.assert_array_equal(df["orientation.x"], imu_values(400)[: len(df), 0])
+    assert df.attrs["lost"]["messages_read"]["/imu"] == len(df)
+
+
+def test_bad_files_and_topics(tmp_path):
+    junk = tmp_path / "junk.bag"
+    junk.write_bytes(b"this is not a bag at all" * 10)
+    with pytest.raises(FormatError, match=r"junk\.bag: not a ROS 1 bag, MCAP or rosbag2"):
+        read_topic(junk, "/imu")
+    with pytest.raises(InputError, match="no such file"):
+        read_topic(tmp_path / "missing.mcap", "/imu")
+    with pytest.raises(InputError, match=r"no topic '/nope' \(topics: /imu/data"):
+        read_topic(BAG, "/nope")
+    folder = tmp_path / "notabag"
+    folder.mkdir()
+    with pytest.raises(FormatError, match="no metadata.yaml"):
+        read_topic(folder, "/imu")
