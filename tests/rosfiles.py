@@ -141,3 +141,26 @@ def write_mcap_ros1(path: Path, n: int = 300) -> Path:
             w.add_message(cid, log_time=t, data=data, publish_time=t, sequence=i)
         w.finish()
     return path
+
+
+def rewrite_mcap(src: Path, dst: Path, keep: Any = None, log_time: Any = None) -> Path:
+    """Copy an MCAP file message by message, dropping some or changing their log time."""
+    from mcap.reader import make_reader
+    from mcap.writer import Writer
+
+    with open(src, "rb") as fh, open(dst, "wb") as out:
+        r = make_reader(fh)
+        summary = r.get_summary()
+        w = Writer(out)
+        w.start("ros2", "test")
+        ids = {sid: w.register_schema(sc.name, sc.encoding, sc.data)
+               for sid, sc in summary.schemas.items()}
+        chans = {cid: w.register_channel(ch.topic, ch.message_encoding, ids[ch.schema_id])
+                 for cid, ch in summary.channels.items()}
+        for i, (_s, ch, m) in enumerate(r.iter_messages(log_time_order=False)):
+            if keep is not None and not keep(ch.topic, m):
+                continue
+            t = m.log_time if log_time is None else log_time(i, m)
+            w.add_message(chans[ch.id], t, m.data, m.publish_time)
+        w.finish()
+    return dst

@@ -111,3 +111,54 @@ def test_sample_data_regenerates_byte_identical(tmp_path):
     for name in names:
         assert digest(shipped / name) == digest(tmp_path / "sd" / name), name
     assert sum(size_of(shipped / n) for n in names) < 5 * 1024 * 1024
+
+
+def test_ingest_inspect_export(tmp_path):
+    from ballbot_analysis.io.hashing import sha256_path
+
+    sample = ROOT / "sample_data"
+    inputs = [sample / "station_keeping_simbot.mcap", sample / "station_keeping_simbot.bag",
+              sample / "station_keeping_simbot_ros2_sqlite3"]
+    before = [sha256_path(p) for p in inputs]
+    out = tmp_path / "ing"
+    _ok(["ingest", *map(str, inputs), "--robot", "simbot", "--out", str(out)])
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert [e["sha256"] for e in manifest["inputs"]] == before
+    assert manifest["robot_profile"]["name"] == "simbot"
+    for e in manifest["inputs"]:
+        assert read_parquet(out / e["output"])["mouse2_y"].dtype == "int64"
+    assert [sha256_path(p) for p in inputs] == before
+
+    res = _ok(["inspect", str(inputs[1]), "--robot", "simbot"])
+    assert "/ballbot/mouse" in res.output and "ok mouse0_x" in res.output
+    info = json.loads(_ok(["inspect", str(inputs[0]), "--json"]).output)
+    imu = next(t for t in info["topics"] if t["topic"] == "/imu/data")
+    assert imu["count_read"] == 601 and abs(imu["log_time"]["rate_hz"] - 200) < 1e-6
+    assert abs(imu["stamp_to_log_offset_s"]["median"] - 0.0005) < 1e-9
+
+    bag = ROOT / "tests/data/robot_localization/test2.bag"
+    _ok(["export", str(bag), "--topic", "/imu/data", "--out", str(tmp_path / "imu.parquet")])
+    df = read_parquet(tmp_path / "imu.parquet")
+    assert len(df) == 3061 and "orientation_covariance[8]" in df.columns
+    _ok(["export", str(bag), "--topic", "/imu/data", "--out", str(tmp_path / "imu.csv")])
+    assert (tmp_path / "imu.csv").read_text().startswith("log_time_ns,header.seq")
+
+
+def test_ingest_failure_leaves_nothing(tmp_path):
+    bad = tmp_path / "bad.mcap"
+    data = (ROOT / "sample_data" / "station_keeping_simbot.mcap").read_bytes()
+    bad.write_bytes(data[: len(data) // 3])
+    out = tmp_path / "ing"
+    res = _fails(["ingest", str(ROOT / "sample_data" / "station_keeping_simbot.bag"), str(bad),
+                  "--robot", "simbot", "--out", str(out)], "bad.mcap")
+    assert "--recover" in res.output
+    assert list(out.iterdir()) == []  # not even the first, good log's output
+    _fails(["export", str(bad), "--topic", "/imu/data", "--out", str(tmp_path / "x.parquet")],
+           "truncated")
+    _fails(["inspect", str(tmp_path / "nothing.bag")], "no such file")
+    _fails(["ingest", str(ROOT / "tests/data/robot_localization/test2.bag"), "--robot",
+            "simbot", "--out", str(out)], "missing topic")
+    assert list(out.iterdir()) == []
+    res = _ok(["ingest", str(bad), "--robot", "simbot", "--out", str(out), "--recover"])
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["inputs"][0]["lost"]["file_bytes"] == len(data) // 3

@@ -7,14 +7,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from rosfiles import imu_values, write_mcap_ros1, write_mcap_ros2, write_ros1, write_rosbag2
 from ruamel.yaml import YAML
 
 from ballbot_analysis.errors import FormatError, InputError
 from ballbot_analysis.io import read_topic
 from ballbot_analysis.io.layout import _get, column_names, leaves
-
-from rosfiles import (imu_values, write_mcap_ros1, write_mcap_ros2, write_ros1,
-                      write_rosbag2)
 
 DATA = Path(__file__).parent / "data"
 BAG = DATA / "robot_localization" / "test2.bag"
@@ -244,5 +242,5 @@ def test_bad_files_and_topics(tmp_path):
         read_topic(BAG, "/nope")
     folder = tmp_path / "notabag"
     folder.mkdir()
-    with pytest.raises(FormatError, match="no metadata.yaml"):
+    with pytest.raises(FormatError, match=r"no metadata\.yaml"):
         read_topic(folder, "/imu")

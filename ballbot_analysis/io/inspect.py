@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 
 from .. import profiles as _profiles
-from ..errors import BallbotError
+from ..errors import BallbotError, InputError
 from ..profiles import Profile
 from .ingest import _read_text_table, detect, find_gaps
 from .read import read_source_topic
@@ -30,8 +30,10 @@ def _times(t_ns: np.ndarray) -> dict[str, Any]:
 def inspect_log(path: str | os.PathLike[str], profile: Profile | str | None = None,
                 recover: bool = False) -> dict[str, Any]:
     p = Path(path)
+    if not p.exists():
+        raise InputError(f"{p}: no such file or folder")
     prof = _profiles.load(profile) if profile is not None else None
-    out: dict[str, Any] = {"path": str(p), "format": detect(p) if p.exists() else None}
+    out: dict[str, Any] = {"path": str(p), "format": detect(p)}
     if out["format"] == "ros":
         src = open_source(p, recover)
         out["container"] = src.kind

@@ -38,6 +38,8 @@ LATENCY_NS = 500_000
 FRAME_ID = "base_link"
 GRAVITY = 9.81
 
+CHUNK_BYTES = 64 * 1024  # small chunks: a damaged file loses little, readers stream in steps
+
 RosFormat = Literal["mcap", "ros1", "ros2-sqlite3", "ros2-mcap"]
 
 
@@ -134,7 +136,7 @@ def write_mcap(df: pd.DataFrame, path: str | os.PathLike[str]) -> Path:
 
     store, topics, msgs = topic_messages(df, 2)
     with atomic_path(path) as tmp, open(tmp, "wb") as fh:
-        w = Writer(fh)
+        w = Writer(fh, chunk_size=CHUNK_BYTES)
         w.start(profile="ros2", library="ballbot-analysis")
         chan = {}
         for topic, msgtype in topics:

@@ -1,0 +1,229 @@
+"""Canonical ingest: formats agree, counts are conserved, bad input is named."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+from helpers import omniwheel_text_log
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from rosfiles import rewrite_mcap
+
+from ballbot_analysis import profiles, sim
+from ballbot_analysis.errors import ConfigError, FormatError, InputError
+from ballbot_analysis.io import read_csv, read_log, write_log
+from ballbot_analysis.io.ingest import align
+
+ROOT = Path(__file__).resolve().parents[1]
+SAMPLE = ROOT / "sample_data"
+EXAMPLE = ROOT / "pipelines" / "robots" / "omniwheel_text_example.toml"
+
+
+@pytest.mark.parametrize("name", ["station_keeping_simbot.mcap", "station_keeping_simbot.bag",
+                                  "station_keeping_simbot_ros2_sqlite3",
+                                  "station_keeping_simbot_ros2_mcap",
+                                  "station_keeping_simbot.parquet"])
+def test_sample_data_in_every_format_equals_the_canonical_csv(name):
+    ref = read_csv(SAMPLE / "station_keeping_simbot.csv")
+    df = read_log(SAMPLE / name, "simbot")
+    assert len(df) == len(ref)
+    common = [c for c in df.columns if c in ref.columns and c != "mode"]
+    assert len(common) >= 34
+    for c in common:
+        if c.startswith("mouse"):
+            np.testing.assert_array_equal(df[c], ref[c])
+            assert df[c].dtype == np.int64
+        else:
+            np.testing.assert_allclose(df[c], ref[c], rtol=0, atol=1e-12, err_msg=c)
+    assert df.attrs["robot"] == "simbot" and len(df.attrs["sha256"]) == 64
+
+
+def test_canonical_csv_needs_no_mapping(tmp_path):
+    log = sim.simulate("balancing", "simbot", seed=1, duration=0.5)
+    write_log(log, tmp_path / "x.csv", "csv")
+    df = read_log(tmp_path / "x.csv", "ball_rider")  # even a profile that maps nothing
+    np.testing.assert_array_equal(df["mouse1_y"], log["mouse1_y"])
+    assert df.attrs["truth"]["params"]["m_b"] == pytest.approx(41.975)
+
+
+@given(st.lists(st.floats(0.001, 0.1), min_size=1, max_size=50),
+       st.lists(st.tuples(st.floats(-1.0, 6.0), st.integers(-500, 500)), min_size=0,
+                max_size=200))
+@settings(max_examples=150, deadline=None)
+def test_count_totals_survive_any_tick_alignment(steps, samples):
+    t_tick = np.cumsum(steps)
+    t_src = np.sort(np.array([s[0] for s in samples], float))
+    counts = np.array([s[1] for s in samples], np.int64)
+    out, _ = align(counts, t_src, t_tick, "sum", 0.05)
+    assert out.dtype == np.int64
+    assert out.sum() == counts.sum()
+    # each sample inside the ticks lands in the tick whose interval (t_k-1, t_k] holds it
+    inside = (t_src > t_tick[0]) & (t_src <= t_tick[-1])
+    if inside.any():
+        k = np.searchsorted(t_tick, t_src[inside], side="left")
+        assert np.all(t_tick[k - 1] < t_src[inside]) and np.all(t_src[inside] <= t_tick[k])
+        per_tick = np.zeros(t_tick.size, np.int64)
+        np.add.at(per_tick, k, counts[inside])
+        np.testing.assert_array_equal(out[1:-1], per_tick[1:-1])
+
+
+def test_alignment_of_slower_topics_and_gaps(tmp_path):
+    """Drop a second of torque messages: those ticks are NaN and reported, never filled."""
+    log = sim.simulate("station-keeping", "simbot", seed=2, duration=3.0,
+                       pushes=[{"t": 0.5, "duration": 0.5, "force": 10.0}])
+    path = write_log(log, tmp_path / "a.mcap", "mcap")
+
+    def keep(topic, m):
+        t = (m.log_time - 1_700_000_000_000_000_000) / 1e9
+        return not (topic == "/ballbot/torque_cmd" and 1.0 <= t < 2.0)
+
+    holed = rewrite_mcap(path, tmp_path / "holed.mcap", keep=keep)
+    df = read_log(holed, "simbot")
+    hole = (df["t"] >= 1.0 + 0.06) & (df["t"] < 2.0 - 0.06)
+    assert df.loc[hole, "tau_x"].isna().all()
+    assert df.loc[~hole & ((df["t"] < 0.9) | (df["t"] > 2.1)), "tau_x"].notna().all()
+    gap = [g for g in df.attrs["gaps"] if g.get("column") == "tau_x"]
+    assert gap and gap[0]["ticks_without_sample"] > 150
+    np.testing.assert_array_equal(df["mouse0_x"], log["mouse0_x"])  # counts untouched
+
+
+def test_third_party_text_log_by_profile_only(tmp_path):
+    truth = omniwheel_text_log(tmp_path / "run.txt", seed=5, duration=1.5)
+    df = read_log(tmp_path / "run.txt", EXAMPLE)
+    np.testing.assert_allclose(df["t"], truth["t"], atol=1e-9)
+    np.testing.assert_allclose(df["lean_x"], truth["lean_x"], atol=1e-12)
+    np.testing.assert_allclose(df["lean_y"], truth["lean_y"], atol=1e-12)  # sign flipped back
+    for i in range(3):
+        np.testing.assert_allclose(df[f"wheel{i}"], truth[f"wheel{i}"], atol=1e-12)
+        np.testing.assert_allclose(df[f"u{i}"], truth[f"u{i}"], atol=1e-12)
+    assert df["x_abort"].iloc[-1] == 1 and df["x_abort"].iloc[0] == 0
+    assert "tau_x" not in df.columns  # no torque in this robot's log: not invented
+    shipped = read_log(ROOT / "tests" / "data" / "omniwheel_example_log.txt", EXAMPLE)
+    assert len(shipped) == 201 and shipped.attrs["robot"] == "omniwheel_text_example"
+
+
+def _mcap_of(tmp_path, log, name="x.mcap"):
+    return write_log(log, tmp_path / name, "mcap")
+
+
+@pytest.fixture(scope="module")
+def base_log():
+    return sim.simulate("balancing", "simbot", seed=3, duration=0.5)
+
+
+def _stamps_changed(tmp_path, log, new_t, name="x.mcap"):
+    """An MCAP whose header stamps are ``new_t`` while log time stays monotonic."""
+    changed = log.copy()
+    changed["t"] = new_t
+    path = write_log(changed, tmp_path / f"raw_{name}", "mcap")
+    per_tick = 7  # messages per tick (7 topics), in the order they were written
+    return rewrite_mcap(path, tmp_path / name,
+                        log_time=lambda i, m: 1_800_000_000_000_000_000 + i // per_tick * 5_000_000)
+
+
+def test_non_monotonic_and_duplicate_stamps(tmp_path, base_log):
+    t = base_log["t"].to_numpy().copy()
+    t[50], t[51] = t[51], t[50]
+    with pytest.raises(InputError, match=r"x\.mcap: topic '/imu/data'.*time goes backwards "
+                                         r"at row 51"):
+        read_log(_stamps_changed(tmp_path, base_log, t), "simbot")
+    t = base_log["t"].to_numpy().copy()
+    t[10] = t[9]
+    with pytest.raises(InputError, match="duplicate time stamp at rows 9 and 10"):
+        read_log(_stamps_changed(tmp_path, base_log, t, "d.mcap"), "simbot")
+    log = base_log.copy()
+    log.loc[30, "t"] = log.loc[29, "t"] - 0.001
+    write_log(log, tmp_path / "n.csv", "csv")
+    with pytest.raises(InputError, match=r"n\.csv: column 't': time goes backwards at row 30"):
+        read_log(tmp_path / "n.csv", "simbot")
+
+
+def test_clock_jump_backwards_is_named(tmp_path, base_log):
+    t = base_log["t"].to_numpy().copy()
+    t[60:] -= 0.2025  # the robot's clock was set back
+    with pytest.raises(InputError, match=r"time goes backwards at row 60.*clock jump"):
+        read_log(_stamps_changed(tmp_path, base_log, t), "simbot")
+
+
+def test_nan_and_inf_are_named(tmp_path, base_log):
+    log = base_log.copy()
+    log.loc[20, "rate_y"] = np.inf
+    with pytest.raises(InputError, match=r"'/imu/data'.*angular_velocity\.y.*rate_y.*NaN/inf.*"
+                                         r"row 20"):
+        read_log(_mcap_of(tmp_path, log), "simbot")
+    log = base_log.copy()
+    log.loc[7, "tau_x"] = np.nan
+    path = tmp_path / "c.csv"
+    write_log(log, path, "csv")
+    with pytest.raises(InputError, match=r"c\.csv: column 'tau_x'.*row 7"):
+        read_log(path, "simbot")
+
+
+def test_profile_maps_a_field_that_does_not_exist(tmp_path, base_log):
+    text = (ROOT / "pipelines/robots/simbot.toml").read_text()
+    text = text.replace('field = "angular_velocity.z"', 'field = "angular_velocity.zz"')
+    prof = tmp_path / "p.toml"
+    prof.write_text(text)
+    with pytest.raises(ConfigError, match=r"p\.toml: key 'source\.map\[5\]' \(rate_z\).*no "
+                                          r"field 'angular_velocity\.zz'.*close: "
+                                          r"angular_velocity\.z"):
+        read_log(SAMPLE / "station_keeping_simbot.mcap", profiles.load(prof))
+
+
+def test_wrong_unit_in_a_source_map_is_a_profile_error(tmp_path):
+    text = EXAMPLE.read_text().replace('field = "pitch_deg"\nunit = "deg"',
+                                       'field = "pitch_deg"\nunit = "mm"')
+    prof = tmp_path / "p.toml"
+    prof.write_text(text)
+    with pytest.raises(ConfigError, match=r"key 'source\.map\[0\]'.*lean_x.*rad.*mm"):
+        profiles.load(prof)
+
+
+def test_missing_topic_and_missing_column(tmp_path, base_log):
+    with pytest.raises(InputError, match=r"test2\.bag: missing topic\(s\) .*/ballbot/mouse"):
+        read_log(ROOT / "tests/data/robot_localization/test2.bag", "simbot")
+    log = tmp_path / "t.txt"
+    omniwheel_text_log(log, duration=0.2)
+    log.write_text(log.read_text().replace("enc1", "encX"))
+    with pytest.raises(InputError, match=r"t\.txt: no column 'enc1'.*close: encX"):
+        read_log(log, EXAMPLE)
+
+
+def test_text_log_defects(tmp_path):
+    log = tmp_path / "t.txt"
+    omniwheel_text_log(log, duration=0.2)
+    lines = log.read_text().splitlines()
+    bad = [*lines[:5], lines[5].replace(lines[5].split()[2], "oops", 1), *lines[6:]]
+    log.write_text("\n".join(bad) + "\n")
+    with pytest.raises(InputError, match=r"column 'roll_deg': non-numeric value 'oops'"):
+        read_log(log, EXAMPLE)
+    log.write_text(lines[0] + "\n" + lines[1] + "\n")
+    with pytest.raises(InputError, match="header but no rows"):
+        read_log(log, EXAMPLE)
+    log.write_bytes(b"\x00\x01\x02garbage\xff\xfe")
+    with pytest.raises((FormatError, InputError)):
+        read_log(log, EXAMPLE)
+
+
+def test_fractional_counts_are_rejected(tmp_path, base_log):
+    log = base_log.copy()
+    path = tmp_path / "c.csv"
+    write_log(log, path, "csv")
+    df = pd.read_csv(path)
+    df["mouse0_x"] = df["mouse0_x"] + 0.5
+    df.to_csv(path, index=False)
+    with pytest.raises(InputError, match=r"mouse0_x.*integer count"):
+        read_log(path, "simbot")
+
+
+def test_inputs_are_never_modified(tmp_path):
+    from ballbot_analysis.io.hashing import sha256_path
+
+    names = ["station_keeping_simbot.bag", "station_keeping_simbot_ros2_sqlite3"]
+    before = {n: sha256_path(SAMPLE / n) for n in names}
+    for n in names:
+        read_log(SAMPLE / n, "simbot")
+    assert before == {n: sha256_path(SAMPLE / n) for n in names}
