@@ -32,6 +32,7 @@ sample-data: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/sim_batch.py
+	$(BIN)/python benchmarks/ingest.py
 
 clean:
 	rm -rf $(VENV) .pytest_cache .mypy_cache .ruff_cache

@@ -62,12 +62,13 @@ class Source:
 
 
 def _segment(items: list[tuple[int, bytes]]) -> Segment:
-    lengths = np.fromiter((len(d) for _, d in items), np.int64, len(items))
-    starts = np.zeros(len(items), np.int64)
-    if len(items) > 1:
-        starts[1:] = np.cumsum(lengths[:-1])
-    times = np.fromiter((t for t, _ in items), np.int64, len(items))
-    return Segment(b"".join(d for _, d in items), starts, lengths, times)
+    if not items:
+        return Segment(b"", np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0, np.int64))
+    times_t, datas = zip(*items, strict=True)
+    lengths = np.fromiter(map(len, datas), np.int64, len(datas))
+    starts = np.zeros(len(datas), np.int64)
+    np.cumsum(lengths[:-1], out=starts[1:])
+    return Segment(b"".join(datas), starts, lengths, np.array(times_t, np.int64))
 
 
 # --------------------------------------------------------------------------- ROS 1 bag
@@ -338,10 +339,10 @@ class Db3Source(Source):
                     "FROM message_definitions"):
                 defs[t] = (enc, text)
         try:
-            rows = self._db.execute(
-                "SELECT topics.id, name, type, serialization_format, count(messages.id) "
-                "FROM topics LEFT JOIN messages ON topics.id = messages.topic_id "
-                "GROUP BY topics.id ORDER BY topics.id").fetchall()
+            counts = dict(self._db.execute(
+                "SELECT topic_id, count(*) FROM messages GROUP BY topic_id").fetchall())
+            rows = [(*r, counts.get(r[0], 0)) for r in self._db.execute(
+                "SELECT id, name, type, serialization_format FROM topics ORDER BY id")]
         except sqlite3.DatabaseError as err:
             raise FormatError(f"{path}: sqlite3 storage is damaged ({err})") from err
         self._ids: dict[str, list[int]] = {}
