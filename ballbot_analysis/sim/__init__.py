@@ -22,7 +22,7 @@ from ..motor import drive_from_profile
 from ..profiles import Profile
 from ..sensors import ImuModel, MouseArray, odometry_from_profile
 from . import scenarios as _scn
-from .cpi import run_cpi_series
+from .cpi import run_cpi_series, run_yaw_turns
 from .engine import LoopConfig, Traces, run
 from .log import canonical_frame
 from .plant import PlantBatch
@@ -120,8 +120,9 @@ def simulate(scenario: str, profile: Profile | str, seed: int = 0, duration: flo
     if isinstance(odometry, MouseArray):
         truth["cpi_true"] = odometry.cpi_true[0].tolist()
         truth["cpi_nominal"] = odometry.cpi_nominal.tolist()
-    if scenario == "cpi-series":
-        traces, meta = run_cpi_series(prof, rng, dt, imu, odometry, dict(options), duration)
+    if scenario in ("cpi-series", "yaw-turns"):
+        run_kinematic = run_cpi_series if scenario == "cpi-series" else run_yaw_turns
+        traces, meta = run_kinematic(prof, rng, dt, imu, odometry, dict(options), duration)
         mode = "calibration"
     else:
         inp = _scn.build(scenario, t, rng, options)
@@ -199,8 +200,8 @@ def simulate_batch(scenario: str, profile: Profile | str, params: Sequence[Plana
     ``cpi_true`` the true CPI per axis of every member (default: drawn per member).
     """
     prof = _profiles.load(profile)
-    if scenario == "cpi-series":
-        raise ConfigError("scenario 'cpi-series' is kinematic; use simulate() per series")
+    if scenario in ("cpi-series", "yaw-turns"):
+        raise ConfigError(f"scenario '{scenario}' is kinematic; use simulate() per run")
     plist = list(params) if params is not None else [PlanarParams.from_profile(prof)] * (size or 1)
     B = len(plist)
     if B == 0:

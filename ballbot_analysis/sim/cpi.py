@@ -20,6 +20,7 @@ if TYPE_CHECKING:
     from ..profiles import Profile
 
 OPTIONS = ("facing_sensor", "direction_deg", "ref_distance", "strokes", "speed", "pause")
+TURN_OPTIONS = ("amplitude_deg", "rate_deg_s", "turns", "pause")
 
 
 def stroke_profile(dt: float, ref_distance: float, strokes: int, speed: float, pause: float,
@@ -102,3 +103,48 @@ def run_cpi_series(profile: Profile, rng: np.random.Generator, dt: float, imu: I
             "facing_sensor": facing, "strokes": int(options.get("strokes", 6)),
             "yaw_rad": yaw}
     return traces, meta
+
+
+def run_yaw_turns(profile: Profile, rng: np.random.Generator, dt: float, imu: ImuModel,
+                  mouse: MouseArray, options: dict[str, Any],
+                  duration: float | None) -> tuple[Traces, dict[str, Any]]:
+    """The robot hangs in the frame and its body is turned back and forth about z, the
+    ball held still: the ball's rotation relative to the body is ``(0, 0, -yaw')``."""
+    unknown = sorted(set(options) - set(TURN_OPTIONS))
+    if unknown:
+        raise ConfigError(f"scenario 'yaw-turns': unknown option(s) {', '.join(unknown)}; "
+                          f"known: {', '.join(TURN_OPTIONS)}")
+    if profile.odometry.type != "mouse":
+        raise ConfigError(f"scenario 'yaw-turns': robot profile '{profile.name}' has no mouse "
+                          "sensors")
+    amp = np.deg2rad(float(options.get("amplitude_deg", 180.0)))
+    rate = np.deg2rad(float(options.get("rate_deg_s", 45.0)))
+    t, yaw = stroke_profile(dt, amp, int(options.get("turns", 4)), rate,
+                            float(options.get("pause", 0.3)))
+    if duration is not None and duration + 1e-9 < t[-1]:
+        raise ConfigError(f"scenario 'yaw-turns': duration {duration} s is shorter than the "
+                          f"{t[-1]:.2f} s the turns need")
+    n = t.size
+    x = np.zeros((n, N_STATE))
+    x[:, YAW] = yaw
+    x[:, OMEGA.start + 2] = -yaw
+    dyaw = np.gradient(yaw, dt)
+    store: dict[str, list[np.ndarray]] = {k: [] for k in (
+        "lean", "yaw", "rates", "odometry", "tau", "tau_requested", "force", "x_ref",
+        "lean_ref", "state", "true_rates", "pos_est")}
+    prev = x[0, OMEGA][None, :]
+    zeros2, zeros3 = np.zeros((1, 2)), np.zeros((1, 3))
+    for k in range(n):
+        rates = np.array([[0.0, 0.0, dyaw[k]]])
+        lm, ym, rm = imu.measure(rng, zeros2, np.array([yaw[k]]), rates)
+        counts = mouse.counts(rng, x[k, OMEGA][None, :] - prev)
+        prev = x[k, OMEGA][None, :]
+        for name, v in (("lean", lm), ("yaw", ym), ("rates", rm), ("odometry", counts),
+                        ("tau", zeros3), ("tau_requested", zeros3), ("force", zeros2),
+                        ("x_ref", zeros2), ("lean_ref", zeros2), ("state", x[k][None, :]),
+                        ("true_rates", rates), ("pos_est", zeros2)):
+            store[name].append(v)
+    traces = Traces(t, {k: np.stack(v, 1) for k, v in store.items()}, np.zeros(1, bool),
+                    np.full(1, np.nan), np.full(1, -1))
+    return traces, {"amplitude_deg": float(np.rad2deg(amp)), "turns": int(options.get(
+        "turns", 4))}

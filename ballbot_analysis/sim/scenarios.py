@@ -17,8 +17,8 @@ import numpy as np
 from ..control.trajectory import MinJerkPlan, plan_point_to_point
 from ..errors import ConfigError
 
-SCENARIOS = ("balancing", "station-keeping", "trajectory", "cpi-series", "identification",
-             "fall", "step")
+SCENARIOS = ("balancing", "station-keeping", "trajectory", "cpi-series", "yaw-turns",
+             "identification", "fall", "step")
 
 
 @dataclass(frozen=True)
@@ -178,9 +178,10 @@ def _step(inp: ScenarioInputs, step_m: float = 0.2, t_step: float = 1.0,
 
 
 DEFAULT_DURATION = {"balancing": 30.0, "station-keeping": 40.0, "trajectory": 15.0,
-                    "cpi-series": 20.0, "identification": 60.0, "fall": 5.0, "step": 15.0}
+                    "cpi-series": 20.0, "yaw-turns": 20.0, "identification": 60.0, "fall": 5.0,
+                    "step": 15.0}
 MODES = {"balancing": "balancing", "station-keeping": "station_keeping",
-         "trajectory": "trajectory", "cpi-series": "calibration",
+         "trajectory": "trajectory", "cpi-series": "calibration", "yaw-turns": "calibration",
          "identification": "station_keeping", "fall": "balancing", "step": "station_keeping"}
 _BUILDERS: dict[str, Callable[..., None]] = {
     "balancing": _balancing, "station-keeping": _station_keeping, "trajectory": _trajectory,

@@ -1,0 +1,72 @@
+"""Yaw-axis calibration from turns on the spot (MODEL.md §7, last paragraph).
+
+Under a pure rotation about z every y axis should read alike: the relative scales
+equalise them. When the log has the IMU yaw, the absolute scale of each axis follows
+from the travel the yaw implies, ``S_y · (0, 0, -Δyaw)``: cumulative counts are fitted
+against the turned angle (levels, so that white IMU noise does not bias the slope).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import pandas as pd
+
+from ..errors import InputError
+from ..profiles import Profile
+from ..sensors import INCH, sensor_matrix
+from .results import YAW_SCHEMA, Calibration, SensorResult, layout_of
+
+
+class YawCalibrator:
+    def __init__(self, profile: Profile, min_turn_deg: float = 30.0) -> None:
+        self.profile = profile
+        self.min_turn_deg = min_turn_deg
+
+    def fit(self, runs: Sequence[pd.DataFrame]) -> YawCalibrator:
+        prof = self.profile
+        layout = layout_of(prof)
+        odo = prof.odometry
+        assert odo.type == "mouse"
+        n = layout["n_sensors"]
+        S = sensor_matrix(odo, prof.ball.radius)[1::2]
+        nominal = odo.cpi()[1::2]
+        meas, pred = [], []
+        absolute = True
+        for r in runs:
+            src = str(r.attrs.get("source", "run"))
+            cols = [f"mouse{i}_y" for i in range(n)]
+            missing = [c for c in cols if c not in r.columns]
+            if missing:
+                raise InputError(f"{src}: missing sensor column(s) {', '.join(missing)}")
+            d = r[cols].to_numpy(float) * INCH / nominal
+            if not np.any(d):
+                raise InputError(f"{src}: every yaw-axis count is zero: no turn was measured")
+            # levels, not increments: white IMU noise on yaw would bias a fit of increments
+            meas.append(np.cumsum(d, axis=0))
+            if "yaw" in r.columns and np.ptp(r["yaw"]) > np.deg2rad(self.min_turn_deg):
+                turned = r["yaw"].to_numpy(float) - float(r["yaw"].iloc[0])
+                pred.append(np.outer(-turned, S[:, 2]))
+            else:
+                absolute = False
+        m = np.vstack(meas)
+        if absolute:
+            p = np.vstack(pred)
+            k = (m * p).sum(0) / (p * p).sum(0)
+        else:  # relative only: each axis against the mean of all
+            ref = m.mean(1, keepdims=True)
+            k = (m * ref).sum(0) / (ref * ref).sum(0)
+        rel = k / k.mean()
+        cpi_ref = float(odo.nominal_cpi)
+        sensors = [SensorResult(j, "y", None, float(k[j] if absolute else rel[j]),
+                                float(nominal[j] * (k[j] if absolute else rel[j])), None, None)
+                   for j in range(n)]
+        self.scales_ = k if absolute else rel
+        self.relative_scales_ = rel
+        self.absolute_ = absolute
+        self.result_ = Calibration(YAW_SCHEMA, "imu-yaw" if absolute else "relative", cpi_ref,
+                                   None, [], sensors, layout,
+                                   {"absolute": absolute,
+                                    "relative_scales": rel.tolist()})
+        return self

@@ -1,0 +1,153 @@
+"""Global position reconstruction (MODEL.md §5–§6).
+
+Per tick: odometry increments (mouse counts or wheel angles) give the ball's rotation
+relative to the body, ``ΔΩ_rel = S⁺ d`` (or ``J Δwheel``); the body's own rotation
+increment comes from the gyro or from the logged orientation; both are rotated into the
+world with the mid-tick orientation ``R = Rz(yaw) Ry(lean_x) Rx(-lean_y)``; rolling
+without slip gives ``Δx = r_w ΔΩ_y``, ``Δy = -r_w ΔΩ_x``. Count increments are
+integrated directly (never resampled). The small-angle form ``x = r_w (theta + phi)``
+rotated by yaw is computed beside it, as a diagnostic.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import pandas as pd
+from scipy.spatial.transform import Rotation
+
+from .errors import InputError
+from .frames import rotation
+from .profiles import Profile
+from .sensors import INCH, sensor_matrix
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
+COLUMNS = ["t", "x", "y", "vx", "vy", "omega_x", "omega_y", "omega_z", "heading"]
+
+
+def _need(log: pd.DataFrame, cols: list[str], what: str) -> None:
+    missing = [c for c in cols if c not in log.columns]
+    if missing:
+        src = log.attrs.get("source", "the log")
+        raise InputError(f"{src}: missing column(s) {', '.join(missing)} needed for {what}")
+
+
+def relative_rotation_increments(log: pd.DataFrame, profile: Profile,
+                                 cpi: np.ndarray | None = None) -> np.ndarray:
+    """ΔΩ_rel per tick (N, 3), body frame, from the odometry columns of ``log``.
+
+    ``cpi`` is the effective CPI per mouse axis (x0, y0, x1, ...); default: the profile's.
+    """
+    odo = profile.odometry
+    if odo.type == "mouse":
+        n = len(odo.sensors)
+        cols = [f"mouse{i}_{a}" for i in range(n) for a in "xy"]
+        _need(log, cols, "mouse odometry")
+        counts = log[cols].to_numpy(float)
+        scale = INCH / (odo.cpi() if cpi is None else np.asarray(cpi, float))
+        S = sensor_matrix(odo, profile.ball.radius)
+        return (counts * scale) @ np.linalg.pinv(S).T
+    from .motor import OmniwheelDrive, drive_from_profile
+
+    drive = drive_from_profile(profile)
+    assert isinstance(drive, OmniwheelDrive)
+    cols = [f"wheel{i}" for i in range(drive.n)]
+    _need(log, cols, "wheel-encoder odometry")
+    wheels = log[cols].to_numpy(float)
+    d = np.diff(wheels, axis=0, prepend=wheels[:1])
+    return drive.ball_rate(d)
+
+
+def trajectory(log: pd.DataFrame, profile: Profile, calibration: Any = None,
+               use_gyro: bool | None = None) -> pd.DataFrame:
+    """Reconstruct the ball centre's path in the world frame.
+
+    Returns ``t, x, y, vx, vy, omega_x, omega_y, omega_z, heading`` (world ball angular
+    velocity, body heading) plus ``x_small, y_small`` (small-angle form) and, in attrs,
+    diagnostics: the largest small-angle difference and the patch radius.
+    ``calibration``: a :class:`~ballbot_analysis.calibration.Calibration` or a list of
+    them (CPI and yaw), or a path to their JSON. ``use_gyro``: default, when logged.
+    """
+    from .calibration import effective_cpi
+
+    _need(log, ["t", "lean_x", "lean_y", "yaw"], "the orientation")
+    t = log["t"].to_numpy(float)
+    if t.size < 2:
+        raise InputError(f"{log.attrs.get('source', 'the log')}: fewer than two ticks")
+    cpi = effective_cpi(profile, calibration) if profile.odometry.type == "mouse" else None
+    d_rel = relative_rotation_increments(log, profile, cpi)
+    yaw = log["yaw"].to_numpy(float)
+    lx, ly = log["lean_x"].to_numpy(float), log["lean_y"].to_numpy(float)
+    R = rotation(yaw, lx, ly)
+    R_prev = R[np.r_[0, np.arange(t.size - 1)]]
+    step = R_prev.inv() * R
+    R_mid = R_prev * Rotation.from_rotvec(0.5 * step.as_rotvec())
+    gyro = {"rate_x", "rate_y", "rate_z"} <= set(log.columns)
+    if use_gyro is None:
+        use_gyro = gyro
+    if use_gyro:
+        _need(log, ["rate_x", "rate_y", "rate_z"], "gyro-based body rotation")
+        w = log[["rate_x", "rate_y", "rate_z"]].to_numpy(float)
+        dt = np.diff(t, prepend=t[0])
+        w_mid = 0.5 * (w + np.vstack([w[:1], w[:-1]]))
+        d_body_w = R_mid.apply(w_mid * dt[:, None])
+    else:
+        d_body_w = (R * R_prev.inv()).as_rotvec()
+    d_ball_w = R_mid.apply(d_rel) + d_body_w
+    r = profile.ball.radius
+    dx, dy = r * d_ball_w[:, 1], -r * d_ball_w[:, 0]
+    dx[0] = dy[0] = 0.0
+    x, y = np.cumsum(dx), np.cumsum(dy)
+    dt = np.diff(t)
+    rate = np.vstack([np.zeros((1, 3)), d_ball_w[1:] / dt[:, None]])
+    # small-angle form: x_h = r (theta + phi) per plane, rotated by the mid-tick yaw
+    d_theta = np.column_stack([d_rel[:, 1], -d_rel[:, 0]])
+    d_phi = np.vstack([np.zeros((1, 2)), np.diff(np.column_stack([lx, ly]), axis=0)])
+    dh = r * (d_theta + d_phi)
+    yaw_mid = 0.5 * (yaw + np.r_[yaw[0], yaw[:-1]])
+    c, s = np.cos(yaw_mid), np.sin(yaw_mid)
+    dxs, dys = c * dh[:, 0] - s * dh[:, 1], s * dh[:, 0] + c * dh[:, 1]
+    dxs[0] = dys[0] = 0.0
+    out = pd.DataFrame({"t": t, "x": x, "y": y,
+                        "vx": np.r_[0.0, dx[1:] / dt], "vy": np.r_[0.0, dy[1:] / dt],
+                        "omega_x": rate[:, 0], "omega_y": rate[:, 1], "omega_z": rate[:, 2],
+                        "heading": yaw, "x_small": np.cumsum(dxs), "y_small": np.cumsum(dys)})
+    diff = np.hypot(out["x"] - out["x_small"], out["y"] - out["y_small"])
+    out.attrs = {"source": log.attrs.get("source"), "robot": profile.name,
+                 "odometry": profile.odometry.type, "body_rotation": "gyro" if use_gyro
+                 else "orientation", "calibrated": calibration is not None,
+                 "small_angle_diff_max_m": float(diff.max()),
+                 "patch_radius_m": patch_radius(out), "path_length_m":
+                 float(np.hypot(np.diff(x), np.diff(y)).sum())}
+    return out
+
+
+def patch_radius(traj: pd.DataFrame) -> float:
+    """Radius of the smallest circle about the mean position holding the whole path."""
+    x, y = traj["x"].to_numpy(), traj["y"].to_numpy()
+    return float(np.max(np.hypot(x - x.mean(), y - y.mean())))
+
+
+def plot_trajectory(traj: pd.DataFrame, truth: pd.DataFrame | None = None) -> Figure:
+    """The path coloured by time, its patch circle, and the truth when given."""
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(6, 5.5), layout="constrained")
+    ax = fig.subplots()
+    sc = ax.scatter(traj["x"], traj["y"], c=traj["t"], s=2, cmap="viridis")
+    fig.colorbar(sc, ax=ax, label="t [s]")
+    if truth is not None and {"true_x", "true_y"} <= set(truth.columns):
+        ax.plot(truth["true_x"], truth["true_y"], "k--", lw=0.8, label="truth")
+    ax.plot(traj["x_small"], traj["y_small"], color="tab:red", lw=0.6, alpha=0.6,
+            label="small-angle")
+    cx, cy, rad = traj["x"].mean(), traj["y"].mean(), patch_radius(traj)
+    a = np.linspace(0, 2 * np.pi, 200)
+    ax.plot(cx + rad * np.cos(a), cy + rad * np.sin(a), color="0.6", lw=0.6,
+            label=f"patch radius {rad:.3f} m")
+    ax.set(xlabel="x [m]", ylabel="y [m]", title="reconstructed ball path")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.legend(loc="best", fontsize=8)
+    return fig
