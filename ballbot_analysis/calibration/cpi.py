@@ -16,6 +16,7 @@ distances solve ``S_sens l_sens = l_avg``; ``k_i = l_sens_i / l_ref`` gives
 from __future__ import annotations
 
 from collections.abc import Sequence
+from itertools import pairwise
 from typing import Literal
 
 import numpy as np
@@ -47,8 +48,8 @@ def turning_points(s: np.ndarray, hysteresis: float = 0.2) -> np.ndarray:
     filled[: known[0]] = sign[known[0]]
     edges = np.nonzero(np.diff(filled) != 0)[0] + 1
     bounds = np.r_[0, edges, s.size]
-    return np.array([a + int(np.argmax(np.abs(s[a:b]))) for a, b in
-                     zip(bounds[:-1], bounds[1:], strict=True) if b > a], int)
+    return np.array([a + int(np.argmax(np.abs(s[a:b]))) for a, b in pairwise(bounds)
+                     if b > a], int)
 
 
 def end_values(s: np.ndarray, turns: np.ndarray, tol: float) -> np.ndarray:
@@ -184,7 +185,7 @@ def solve(profile: Profile, series: Sequence[SeriesResult], method: Method,
 
         fit = least_squares(resid, np.r_[k, meas], xtol=1e-15, ftol=1e-15, gtol=1e-15)
         k = fit.x[:n]
-        J = fit.jac[0::2, :n]  # sensitivity of the lengths to the scales
+        J = np.asarray(fit.jac)[0::2, :n]  # sensitivity of the lengths to the scales
     Jinv = np.linalg.inv(J)
     cov = Jinv @ np.diag(var / ref_distance_m**2) @ Jinv.T
     return k, cov

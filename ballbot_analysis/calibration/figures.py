@@ -39,7 +39,7 @@ def calibration_figures(cal: Calibration) -> list[Any]:
                             ha="center", fontsize=7)
             ax.set(ylabel="along axis [m]", title=f"{s.source}: strokes {s.mean_m * 1000:.2f}"
                    f" ± {s.std_m * 1000:.2f} mm")
-        np.atleast_1d(fig.axes)[-1].set_xlabel("t [s]")
+        fig.axes[-1].set_xlabel("t [s]")
         figs.append(fig)
     fig = Figure(figsize=(6, 3.5), layout="constrained")
     ax = fig.subplots()
