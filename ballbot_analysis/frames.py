@@ -56,3 +56,53 @@ def relative_ball_rate(lean_x: np.ndarray, lean_y: np.ndarray, omega_ball_yawfra
     b2 = sp * a0 + cp * a2
     rel = np.stack([b0, cr * a1 + sr * b2, -sr * a1 + cr * b2], -1)
     return rel - np.asarray(w_body, float)
+
+
+# -- vectorised unit-quaternion helpers (x, y, z, w order, as scipy), for hot paths over
+#    millions of ticks where scipy's Rotation objects cost more than the arithmetic.
+def quat_from_euler(yaw: np.ndarray, lean_x: np.ndarray, lean_y: np.ndarray) -> np.ndarray:
+    """Quaternions (N, 4) of ``R = Rz(yaw) Ry(lean_x) Rx(-lean_y)``."""
+    hy, hp, hr = 0.5 * np.asarray(yaw), 0.5 * np.asarray(lean_x), -0.5 * np.asarray(lean_y)
+    cy, sy, cp, sp, cr, sr = np.cos(hy), np.sin(hy), np.cos(hp), np.sin(hp), np.cos(hr), \
+        np.sin(hr)
+    return np.stack([sr * cp * cy - cr * sp * sy, cr * sp * cy + sr * cp * sy,
+                     cr * cp * sy - sr * sp * cy, cr * cp * cy + sr * sp * sy], -1)
+
+
+def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Hamilton product a ⊗ b (rotation b first, then a)."""
+    ax, ay, az, aw = np.moveaxis(a, -1, 0)
+    bx, by, bz, bw = np.moveaxis(b, -1, 0)
+    return np.stack([aw * bx + ax * bw + ay * bz - az * by,
+                     aw * by - ax * bz + ay * bw + az * bx,
+                     aw * bz + ax * by - ay * bx + az * bw,
+                     aw * bw - ax * bx - ay * by - az * bz], -1)
+
+
+def quat_conj(q: np.ndarray) -> np.ndarray:
+    return q * np.array([-1.0, -1.0, -1.0, 1.0])
+
+
+def quat_apply(q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Rotate vectors v (N, 3) by unit quaternions q (N, 4)."""
+    u, w = q[..., :3], q[..., 3:4]
+    t = 2.0 * np.cross(u, v)
+    return v + w * t + np.cross(u, t)
+
+
+def quat_to_rotvec(q: np.ndarray) -> np.ndarray:
+    """Rotation vectors (N, 3) of unit quaternions, angle in [0, π]."""
+    q = np.where(q[..., 3:4] < 0, -q, q)
+    u = q[..., :3]
+    s = np.linalg.norm(u, axis=-1)
+    angle = 2.0 * np.arctan2(s, q[..., 3])
+    small = s < 1e-12
+    scale = np.where(small, 2.0, angle / np.where(small, 1.0, s))
+    return u * scale[..., None]
+
+
+def quat_midpoint(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The slerp half-way point of unit quaternions a, b (the normalised sum)."""
+    b = np.where(np.sum(a * b, axis=-1, keepdims=True) < 0, -b, b)
+    m = a + b
+    return m / np.linalg.norm(m, axis=-1, keepdims=True)

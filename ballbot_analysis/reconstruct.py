@@ -15,10 +15,9 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pandas as pd
-from scipy.spatial.transform import Rotation
 
 from .errors import InputError
-from .frames import rotation
+from .frames import quat_apply, quat_conj, quat_from_euler, quat_midpoint, quat_mul, quat_to_rotvec
 from .profiles import Profile
 from .sensors import INCH, sensor_matrix
 
@@ -81,10 +80,9 @@ def trajectory(log: pd.DataFrame, profile: Profile, calibration: Any = None,
     d_rel = relative_rotation_increments(log, profile, cpi)
     yaw = log["yaw"].to_numpy(float)
     lx, ly = log["lean_x"].to_numpy(float), log["lean_y"].to_numpy(float)
-    R = rotation(yaw, lx, ly)
-    R_prev = R[np.r_[0, np.arange(t.size - 1)]]
-    step = R_prev.inv() * R
-    R_mid = R_prev * Rotation.from_rotvec(0.5 * step.as_rotvec())
+    q = quat_from_euler(yaw, lx, ly)
+    q_prev = np.vstack([q[:1], q[:-1]])
+    q_mid = quat_midpoint(q_prev, q)
     gyro = {"rate_x", "rate_y", "rate_z"} <= set(log.columns)
     if use_gyro is None:
         use_gyro = gyro
@@ -93,10 +91,10 @@ def trajectory(log: pd.DataFrame, profile: Profile, calibration: Any = None,
         w = log[["rate_x", "rate_y", "rate_z"]].to_numpy(float)
         dt = np.diff(t, prepend=t[0])
         w_mid = 0.5 * (w + np.vstack([w[:1], w[:-1]]))
-        d_body_w = R_mid.apply(w_mid * dt[:, None])
+        d_body_w = quat_apply(q_mid, w_mid * dt[:, None])
     else:
-        d_body_w = (R * R_prev.inv()).as_rotvec()
-    d_ball_w = R_mid.apply(d_rel) + d_body_w
+        d_body_w = quat_to_rotvec(quat_mul(q, quat_conj(q_prev)))
+    d_ball_w = quat_apply(q_mid, d_rel) + d_body_w
     r = profile.ball.radius
     dx, dy = r * d_ball_w[:, 1], -r * d_ball_w[:, 0]
     dx[0] = dy[0] = 0.0
@@ -111,7 +109,7 @@ def trajectory(log: pd.DataFrame, profile: Profile, calibration: Any = None,
     c, s = np.cos(yaw_mid), np.sin(yaw_mid)
     dxs, dys = c * dh[:, 0] - s * dh[:, 1], s * dh[:, 0] + c * dh[:, 1]
     dxs[0] = dys[0] = 0.0
-    out = pd.DataFrame({"t": t, "x": x, "y": y,
+    out = pd.DataFrame(copy=False, data={"t": t, "x": x, "y": y,
                         "vx": np.r_[0.0, dx[1:] / dt], "vy": np.r_[0.0, dy[1:] / dt],
                         "omega_x": rate[:, 0], "omega_y": rate[:, 1], "omega_z": rate[:, 2],
                         "heading": yaw, "x_small": np.cumsum(dxs), "y_small": np.cumsum(dys)})

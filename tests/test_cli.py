@@ -162,3 +162,56 @@ def test_ingest_failure_leaves_nothing(tmp_path):
     res = _ok(["ingest", str(bad), "--robot", "simbot", "--out", str(out), "--recover"])
     manifest = json.loads((out / "manifest.json").read_text())
     assert manifest["inputs"][0]["lost"]["file_bytes"] == len(data) // 3
+
+
+def test_calibrate_and_reconstruct_commands(tmp_path):
+    cpi = "[3300,3400,3500,3400,3450,3400]"
+    runs = []
+    for i in range(3):
+        out = tmp_path / f"s{i}.mcap"
+        _ok(["simulate", "cpi-series", "--out", str(out), "--seed", str(i), "--set",
+             f"facing_sensor={i}", "--set", f"cpi_true={cpi}", "--set", "strokes=3",
+             "--set", "speed=0.3"])
+        runs.append(str(out))
+    cal = tmp_path / "cal.json"
+    res = _ok(["calibrate", "cpi", *runs, "--robot", "simbot", "--stopper-spacing", "0.5",
+               "--offset", "0.1", "--out", str(cal)])
+    assert "cpi_effective" in res.output
+    data = json.loads(cal.read_text())
+    assert data["schema"] == "ballbot.cpi/1" and data["ref_distance_m"] == pytest.approx(0.3)
+    got = [s["cpi_effective"] for s in data["sensors"]]
+    assert got == pytest.approx([3300, 3500, 3450], rel=2e-3)
+    for f in data["figures"]:
+        assert (tmp_path / f).stat().st_size > 1000
+    turns = tmp_path / "turns.parquet"
+    _ok(["simulate", "yaw-turns", "--out", str(turns), "--set", f"cpi_true={cpi}"])
+    yaw = tmp_path / "yaw.json"
+    _ok(["calibrate", "yaw", str(turns), "--robot", "simbot", "--out", str(yaw)])
+    assert json.loads(yaw.read_text())["absolute"] is True
+    drive = tmp_path / "drive.bag"
+    _ok(["simulate", "trajectory", "--out", str(drive), "--duration", "6", "--set",
+         f"cpi_true={cpi}", "--set", "goal=[0.8,0.3]"])
+    traj = tmp_path / "traj.parquet"
+    _ok(["reconstruct", str(drive), "--robot", "simbot", "--calibration", str(cal),
+         "--calibration", str(yaw), "--out", str(traj)])
+    tr, truth = read_parquet(traj), read_csv_truth(drive)
+    assert abs(tr["x"].iloc[-1] - truth["true_x"].iloc[-1]) < 2e-3
+    assert (tmp_path / "traj.png").exists() and (tmp_path / "traj.json").exists()
+    # bad input: too few series, wrong format, a calibration for another layout
+    _fails(["calibrate", "cpi", runs[0], "--robot", "simbot", "--ref-distance", "0.3",
+            "--out", str(tmp_path / "x.json")], "one series per sensor")
+    _fails(["calibrate", "cpi", *runs, "--robot", "simbot", "--out", str(tmp_path / "x.json")],
+           "--ref-distance")
+    other = json.loads(cal.read_text())
+    other["layout"]["n_sensors"] = 4
+    (tmp_path / "other.json").write_text(json.dumps(other))
+    _fails(["reconstruct", str(drive), "--robot", "simbot", "--calibration",
+            str(tmp_path / "other.json"), "--out", str(tmp_path / "t2.parquet")],
+           "different sensor layout")
+    assert not (tmp_path / "x.json").exists() and not (tmp_path / "t2.parquet").exists()
+
+
+def read_csv_truth(path):
+    from ballbot_analysis.io import read_log
+
+    return read_log(path, "simbot")

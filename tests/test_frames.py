@@ -76,3 +76,26 @@ def test_plant_relative_rate_equals_frames(simbot):
     w_b = frames.body_rates(lx, ly, dyaw, x[3], x[7])
     want = frames.relative_ball_rate(lx, ly, np.stack([-roll[1], roll[0], 0 * lx], -1), w_b)
     np.testing.assert_allclose(dx[OMEGA].T, want, atol=1e-12)
+
+
+def test_quaternion_helpers_match_scipy():
+    from scipy.spatial.transform import Rotation
+
+    rng = np.random.default_rng(4)
+    yaw, lx, ly = rng.uniform(-3, 3, 50), rng.uniform(-1, 1, 50), rng.uniform(-1, 1, 50)
+    q = frames.quat_from_euler(yaw, lx, ly)
+    R = frames.rotation(yaw, lx, ly)
+    np.testing.assert_allclose(np.abs(np.sum(q * R.as_quat(), axis=1)), 1.0, atol=1e-12)
+    v = rng.normal(size=(50, 3))
+    np.testing.assert_allclose(frames.quat_apply(q, v), R.apply(v), atol=1e-12)
+    q2 = frames.quat_from_euler(yaw + 0.1, lx - 0.05, ly + 0.02)
+    R2 = Rotation.from_quat(q2)
+    np.testing.assert_allclose(Rotation.from_quat(frames.quat_mul(q2, q)).as_matrix(),
+                               (R2 * R).as_matrix(), atol=1e-12)
+    rel = frames.quat_mul(q2, frames.quat_conj(q))
+    np.testing.assert_allclose(frames.quat_to_rotvec(rel), (R2 * R.inv()).as_rotvec(),
+                               atol=1e-10)
+    mid = frames.quat_midpoint(q, q2)
+    half = R * Rotation.from_rotvec(0.5 * (R.inv() * R2).as_rotvec())
+    np.testing.assert_allclose(Rotation.from_quat(mid).as_matrix(), half.as_matrix(),
+                               atol=1e-10)

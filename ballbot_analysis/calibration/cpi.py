@@ -165,7 +165,14 @@ def solve(profile: Profile, series: Sequence[SeriesResult], method: Method,
     dirs = [s.direction_deg for s in order]
     l_avg = np.array([s.mean_m for s in order])
     var = np.array([s.std_m**2 / len(s.strokes) for s in order])
-    A = l1_shares(profile, dirs) if method == "l1" else pinv_sensitivity(profile, dirs)
+    if method == "l1":  # the report's: the series runs along its facing sensor
+        odo = profile.odometry
+        assert odo.type == "mouse"
+        facing = [float(np.rad2deg(np.arctan2(odo.sensors[i].direction[1],
+                                              odo.sensors[i].direction[0]))) for i in range(n)]
+        A = l1_shares(profile, facing)
+    else:
+        A = pinv_sensitivity(profile, dirs)
     k = np.linalg.solve(A, l_avg) / ref_distance_m
     J = A
     if method == "pinv":
