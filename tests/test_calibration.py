@@ -39,13 +39,13 @@ def clean(simbot):
 
 def test_noise_free_pinv_within_0p1_percent(simbot, clean):
     cpi, runs = clean
-    cal = CpiCalibrator(simbot, ref_distance_m=0.30).fit(runs)
+    cal = CpiCalibrator(profile=simbot, ref_distance_m=0.30).fit(runs)
     eff = np.array([s.cpi_effective for s in cal.result_.sensors])
     np.testing.assert_allclose(eff, cpi[0::2], rtol=1e-3)
     setting = np.array([s.cpi_setting for s in cal.result_.sensors])
     np.testing.assert_allclose(setting * eff, cal.result_.cpi_ref**2, rtol=1e-12)
     # the data, not the order of the runs, says which sensor each series faces
-    shuffled = CpiCalibrator(simbot, ref_distance_m=0.30).fit(runs[::-1])
+    shuffled = CpiCalibrator(profile=simbot, ref_distance_m=0.30).fit(runs[::-1])
     np.testing.assert_allclose([s.cpi_effective for s in shuffled.result_.sensors], eff)
     assert [s.facing_sensor for s in cal.series_] == [0, 1, 2]
 
@@ -53,13 +53,13 @@ def test_noise_free_pinv_within_0p1_percent(simbot, clean):
 def test_l1_equals_its_closed_form(simbot, clean):
     """Shares 1/2, 1/4, 1/4 invert to l_sens = 4 l_avg - sum(l_avg)."""
     _, runs = clean
-    cal = CpiCalibrator(simbot, method="l1", ref_distance_m=0.30).fit(runs)
+    cal = CpiCalibrator(profile=simbot, method="l1", ref_distance_m=0.30).fit(runs)
     l_avg = np.array([s.mean_m for s in cal.series_])
     np.testing.assert_allclose([s.distance_m for s in cal.result_.sensors],
                                4 * l_avg - l_avg.sum(), rtol=1e-12)
     np.testing.assert_allclose(l1_shares(simbot, [0, -120, 120]),
                                np.full((3, 3), 0.25) + 0.25 * np.eye(3), atol=1e-12)
-    pinv = CpiCalibrator(simbot, ref_distance_m=0.30).fit(runs)
+    pinv = CpiCalibrator(profile=simbot, ref_distance_m=0.30).fit(runs)
     assert not np.allclose([s.cpi_effective for s in cal.result_.sensors],
                            [s.cpi_effective for s in pinv.result_.sensors], rtol=1e-3)
 
@@ -80,7 +80,7 @@ def test_noisy_series_truth_within_3_sigma(simbot):
     zs = []
     for rep in range(4):
         cpi = _true_cpi(simbot, 100 + rep)
-        cal = CpiCalibrator(simbot, ref_distance_m=0.30).fit(
+        cal = CpiCalibrator(profile=simbot, ref_distance_m=0.30).fit(
             _series(simbot, cpi, noise=True, seed=10 * rep))
         eff = np.array([s.cpi_effective for s in cal.result_.sensors])
         std = np.array([s.cpi_effective_std for s in cal.result_.sensors])
@@ -93,7 +93,7 @@ def test_noisy_series_truth_within_3_sigma(simbot):
 
 def test_json_schema_round_trip_and_figures(simbot, clean, tmp_path):
     _, runs = clean
-    res = CpiCalibrator(simbot, ref_distance_m=0.30).fit(runs).result_
+    res = CpiCalibrator(profile=simbot, ref_distance_m=0.30).fit(runs).result_
     d = res.to_dict()
     assert d["schema"] == "ballbot.cpi/1" and d["method"] == "pinv"
     assert set(d["series"][0]) >= {"source", "direction_deg", "facing_sensor", "strokes",
@@ -133,7 +133,7 @@ def test_yaw_calibration_absolute_and_relative(simbot):
 
 def test_bad_series(simbot, clean):
     cpi, runs = clean
-    cal = CpiCalibrator(simbot, ref_distance_m=0.30)
+    cal = CpiCalibrator(profile=simbot, ref_distance_m=0.30)
     one = sim.simulate("cpi-series", simbot, seed=9, facing_sensor=0, strokes=1, noise=False,
                        cpi_true=cpi)
     with pytest.raises(InputError, match=r"found 1 stroke\(s\)"):
@@ -153,7 +153,20 @@ def test_bad_series(simbot, clean):
     with pytest.raises(InputError, match="no dominant axis"):
         cal.fit([wander, *runs[1:]])
     with pytest.raises(ConfigError, match="ref_distance_m"):
-        CpiCalibrator(simbot).fit(runs)
+        CpiCalibrator(profile=simbot).fit(runs)
     with pytest.raises(ConfigError, match="CPI calibration needs mouse sensors"):
-        CpiCalibrator(__import__("ballbot_analysis").profiles.load("ball_rider"),
-                      ref_distance_m=0.3).fit(runs)
+        CpiCalibrator(ref_distance_m=0.3).fit(runs, profile="ball_rider")
+
+
+def test_profile_from_the_runs(clean):
+    _, runs = clean
+    cal = CpiCalibrator(method="pinv", ref_distance_m=0.30).fit(runs)  # attrs["robot"]
+    assert cal.result_.layout["robot"] == "simbot"
+    with pytest.raises(ConfigError, match="no robot profile given"):
+        CpiCalibrator(ref_distance_m=0.30).fit([_anonymous(runs[0]), *runs[1:]])
+
+
+def _anonymous(df):
+    out = df.copy()
+    out.attrs = {k: v for k, v in df.attrs.items() if k != "robot"}
+    return out

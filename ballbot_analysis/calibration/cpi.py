@@ -33,6 +33,19 @@ from .results import CPI_SCHEMA, Calibration, SensorResult, SeriesResult, layout
 Method = Literal["pinv", "l1"]
 
 
+def resolve_profile(profile: Profile | str | None, runs: Sequence[pd.DataFrame]) -> Profile:
+    """The profile given, else the one the runs were ingested or simulated with."""
+    from .. import profiles
+
+    if profile is not None:
+        return profiles.load(profile)
+    names = {r.attrs.get("robot") for r in runs}
+    if len(names) != 1 or None in names:
+        raise ConfigError("no robot profile given and the runs do not name one robot "
+                          f"(attrs['robot']: {sorted(map(str, names))})")
+    return profiles.load(str(names.pop()))
+
+
 def turning_points(s: np.ndarray, hysteresis: float = 0.2) -> np.ndarray:
     """Indices of the extremum of each half-wave of the centred signal ``s``.
 
@@ -201,20 +214,25 @@ def solve(profile: Profile, series: Sequence[SeriesResult], method: Method,
 class CpiCalibrator:
     """CPI calibration from one back-and-forth series per sensor (scikit-learn style).
 
-    >>> cal = CpiCalibrator(profile, ref_distance_m=0.30).fit([run0, run1, run2])
+    >>> cal = CpiCalibrator(method="pinv", ref_distance_m=0.30).fit([run0, run1, run2])
     >>> cal.result_.to_dict()["sensors"][0]["cpi_effective"]
+
+    The robot profile comes from ``profile`` (here or in ``fit``), else from the runs'
+    ``attrs["robot"]`` (set by ingest and by the simulator).
     """
 
-    def __init__(self, profile: Profile, method: Method = "pinv", cpi_ref: float | None = None,
-                 ref_distance_m: float | None = None, min_explained: float = 0.95) -> None:
-        self.profile = profile
+    def __init__(self, method: Method = "pinv", cpi_ref: float | None = None,
+                 ref_distance_m: float | None = None, profile: Profile | str | None = None,
+                 min_explained: float = 0.95) -> None:
         self.method = method
         self.cpi_ref = cpi_ref
         self.ref_distance_m = ref_distance_m
+        self.profile = profile
         self.min_explained = min_explained
 
-    def fit(self, runs: Sequence[pd.DataFrame]) -> CpiCalibrator:
-        prof = self.profile
+    def fit(self, runs: Sequence[pd.DataFrame],
+            profile: Profile | str | None = None) -> CpiCalibrator:
+        prof = resolve_profile(profile or self.profile, runs)
         layout = layout_of(prof)
         if self.method not in ("pinv", "l1"):
             raise ConfigError(f"method: expected 'pinv' or 'l1', found {self.method!r}")

@@ -20,12 +20,15 @@ from .results import YAW_SCHEMA, Calibration, SensorResult, layout_of
 
 
 class YawCalibrator:
-    def __init__(self, profile: Profile, min_turn_deg: float = 30.0) -> None:
+    def __init__(self, profile: Profile | str | None = None, min_turn_deg: float = 30.0) -> None:
         self.profile = profile
         self.min_turn_deg = min_turn_deg
 
-    def fit(self, runs: Sequence[pd.DataFrame]) -> YawCalibrator:
-        prof = self.profile
+    def fit(self, runs: Sequence[pd.DataFrame],
+            profile: Profile | str | None = None) -> YawCalibrator:
+        from .cpi import resolve_profile
+
+        prof = resolve_profile(profile or self.profile, runs)
         layout = layout_of(prof)
         odo = prof.odometry
         assert odo.type == "mouse"

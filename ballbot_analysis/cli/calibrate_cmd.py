@@ -49,8 +49,8 @@ def cpi(runs: list[Path] = typer.Argument(..., help="One back-and-forth series p
         ref_distance = stopper_spacing - 2 * offset
     prof = profiles.load(robot)
     logs = [read_log(r, prof, recover=recover) for r in runs]
-    cal = CpiCalibrator(prof, method=method, cpi_ref=cpi_ref,  # type: ignore[arg-type]
-                        ref_distance_m=ref_distance).fit(logs)
+    cal = CpiCalibrator(method=method, cpi_ref=cpi_ref,  # type: ignore[arg-type]
+                        ref_distance_m=ref_distance, profile=prof).fit(logs)
     res = cal.result_
     figures = _save_figures(res.plot(), out, ["paths", "strokes", "sensors"])
     write_json(out, {**res.to_dict(), "figures": figures})
