@@ -41,6 +41,30 @@ def stroke_profile(dt: float, ref_distance: float, strokes: int, speed: float, p
     return np.arange(x.size) * dt, x
 
 
+def kinematic_traces(t: np.ndarray, x: np.ndarray, rates: np.ndarray, imu: ImuModel,
+                     mouse: MouseArray, rng: np.random.Generator) -> Traces:
+    """Sensor readings along a prescribed state history ``x`` (n, 15) with body rates
+    (n, 3): the robot is moved by hand, so no controller and no torque."""
+    n = t.size
+    zeros2, zeros3 = np.zeros((1, 2)), np.zeros((1, 3))
+    store: dict[str, list[np.ndarray]] = {k: [] for k in (
+        "lean", "yaw", "rates", "odometry", "tau", "tau_requested", "force", "x_ref",
+        "lean_ref", "state", "true_rates", "pos_est")}
+    prev = x[0, OMEGA][None, :]
+    for k in range(n):
+        lean = x[k, [1, 5]][None, :]
+        lm, ym, rm = imu.measure(rng, lean, x[k, YAW][None], rates[k][None, :])
+        counts = mouse.counts(rng, x[k, OMEGA][None, :] - prev)
+        prev = x[k, OMEGA][None, :]
+        for name, v in (("lean", lm), ("yaw", ym), ("rates", rm), ("odometry", counts),
+                        ("tau", zeros3), ("tau_requested", zeros3), ("force", zeros2),
+                        ("x_ref", zeros2), ("lean_ref", zeros2), ("state", x[k][None, :]),
+                        ("true_rates", rates[k][None, :]), ("pos_est", zeros2)):
+            store[name].append(v)
+    return Traces(t, {k: np.stack(v, 1) for k, v in store.items()}, np.zeros(1, bool),
+                  np.full(1, np.nan), np.full(1, -1))
+
+
 def run_cpi_series(profile: Profile, rng: np.random.Generator, dt: float, imu: ImuModel,
                    mouse: MouseArray, options: dict[str, Any],
                    duration: float | None) -> tuple[Traces, dict[str, Any]]:
@@ -82,23 +106,7 @@ def run_cpi_series(profile: Profile, rng: np.random.Generator, dt: float, imu: I
     c, sn = np.cos(yaw), np.sin(yaw)
     x[:, OMEGA.start] = sn * s / r_w
     x[:, OMEGA.start + 1] = c * s / r_w
-    lean, yaw_arr, rates = np.zeros((1, 2)), np.array([yaw]), np.zeros((1, 3))
-    store: dict[str, list[np.ndarray]] = {k: [] for k in (
-        "lean", "yaw", "rates", "odometry", "tau", "tau_requested", "force", "x_ref",
-        "lean_ref", "state", "true_rates", "pos_est")}
-    prev = x[0, OMEGA][None, :]
-    for k in range(n):
-        lm, ym, rm = imu.measure(rng, lean, yaw_arr, rates)
-        counts = mouse.counts(rng, x[k, OMEGA][None, :] - prev)
-        prev = x[k, OMEGA][None, :]
-        for name, v in (("lean", lm), ("yaw", ym), ("rates", rm), ("odometry", counts),
-                        ("tau", np.zeros((1, 3))), ("tau_requested", np.zeros((1, 3))),
-                        ("force", np.zeros((1, 2))), ("x_ref", np.zeros((1, 2))),
-                        ("lean_ref", np.zeros((1, 2))), ("state", x[k][None, :]),
-                        ("true_rates", np.zeros((1, 3))), ("pos_est", np.zeros((1, 2)))):
-            store[name].append(v)
-    traces = Traces(t, {k: np.stack(v, 1) for k, v in store.items()}, np.zeros(1, bool),
-                    np.full(1, np.nan), np.full(1, -1))
+    traces = kinematic_traces(t, x, np.zeros((n, 3)), imu, mouse, rng)
     meta = {"ref_distance_m": l_ref, "direction_body_deg": float(np.rad2deg(direction)),
             "facing_sensor": facing, "strokes": int(options.get("strokes", 6)),
             "yaw_rad": yaw}
@@ -128,23 +136,8 @@ def run_yaw_turns(profile: Profile, rng: np.random.Generator, dt: float, imu: Im
     x = np.zeros((n, N_STATE))
     x[:, YAW] = yaw
     x[:, OMEGA.start + 2] = -yaw
-    dyaw = np.gradient(yaw, dt)
-    store: dict[str, list[np.ndarray]] = {k: [] for k in (
-        "lean", "yaw", "rates", "odometry", "tau", "tau_requested", "force", "x_ref",
-        "lean_ref", "state", "true_rates", "pos_est")}
-    prev = x[0, OMEGA][None, :]
-    zeros2, zeros3 = np.zeros((1, 2)), np.zeros((1, 3))
-    for k in range(n):
-        rates = np.array([[0.0, 0.0, dyaw[k]]])
-        lm, ym, rm = imu.measure(rng, zeros2, np.array([yaw[k]]), rates)
-        counts = mouse.counts(rng, x[k, OMEGA][None, :] - prev)
-        prev = x[k, OMEGA][None, :]
-        for name, v in (("lean", lm), ("yaw", ym), ("rates", rm), ("odometry", counts),
-                        ("tau", zeros3), ("tau_requested", zeros3), ("force", zeros2),
-                        ("x_ref", zeros2), ("lean_ref", zeros2), ("state", x[k][None, :]),
-                        ("true_rates", rates), ("pos_est", zeros2)):
-            store[name].append(v)
-    traces = Traces(t, {k: np.stack(v, 1) for k, v in store.items()}, np.zeros(1, bool),
-                    np.full(1, np.nan), np.full(1, -1))
+    rates = np.zeros((n, 3))
+    rates[:, 2] = np.gradient(yaw, dt)
+    traces = kinematic_traces(t, x, rates, imu, mouse, rng)
     return traces, {"amplitude_deg": float(np.rad2deg(amp)), "turns": int(options.get(
         "turns", 4))}
