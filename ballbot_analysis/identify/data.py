@@ -1,0 +1,69 @@
+"""Per-plane signals for identification, from a canonical log (MODEL.md §8).
+
+Plane x: theta from the rolling rotation about +y, phi = lean_x, phi' = gyro y,
+T = tau_y. Plane y: theta from the rotation about -x, phi = lean_y, phi' = -gyro x,
+T = -tau_x. theta' comes from count increments (centred over two ticks, so that it
+sits on the tick like the gyro), never from differentiated angles.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from ..errors import InputError
+from ..profiles import Profile
+from ..reconstruct import relative_rotation_increments
+
+
+@dataclass(frozen=True)
+class PlaneData:
+    plane: str
+    t: np.ndarray
+    theta: np.ndarray
+    phi: np.ndarray
+    dtheta: np.ndarray
+    dphi: np.ndarray
+    torque: np.ndarray  # zero-order held from each tick to the next
+    source: str
+
+    @property
+    def dt(self) -> float:
+        return float(np.median(np.diff(self.t)))
+
+    def state(self) -> np.ndarray:
+        return np.column_stack([self.theta, self.phi, self.dtheta, self.dphi])
+
+
+def plane_data(log: pd.DataFrame, profile: Profile, calibration: Any = None
+               ) -> dict[str, PlaneData]:
+    src = str(log.attrs.get("source", "log"))
+    need = ["t", "lean_x", "lean_y", "rate_x", "rate_y", "tau_x", "tau_y"]
+    missing = [c for c in need if c not in log.columns]
+    if missing:
+        raise InputError(f"{src}: identification needs column(s) {', '.join(missing)} "
+                         "(torque, lean and gyro)")
+    cpi = None
+    if profile.odometry.type == "mouse":
+        from ..calibration import effective_cpi
+
+        cpi = effective_cpi(profile, calibration)
+    d_rel = relative_rotation_increments(log, profile, cpi)
+    t = log["t"].to_numpy(float)
+    dt = np.diff(t)
+    if np.any(~np.isfinite(log[need].to_numpy(float))):
+        raise InputError(f"{src}: NaN or inf in {', '.join(need)}: identification needs "
+                         "gap-free signals (cut the log around its gaps)")
+    out = {}
+    for plane, inc, lean, rate, torque in (
+            ("x", d_rel[:, 1], log["lean_x"], log["rate_y"], log["tau_y"]),
+            ("y", -d_rel[:, 0], log["lean_y"], -log["rate_x"], -log["tau_x"])):
+        theta = np.cumsum(inc)
+        rate_mean = np.r_[0.0, inc[1:] / dt]  # mean over (t_k-1, t_k]
+        dtheta = 0.5 * (rate_mean + np.r_[rate_mean[1:], rate_mean[-1]])
+        out[plane] = PlaneData(plane, t, theta, lean.to_numpy(float), dtheta,
+                               np.asarray(rate, float), np.asarray(torque, float), src)
+    return out
