@@ -39,7 +39,11 @@ def body_rates(lean_x: np.ndarray, lean_y: np.ndarray, d_yaw: np.ndarray,
     dp, dr = np.asarray(d_lean_x, float), -np.asarray(d_lean_y, float)
     dy = np.asarray(d_yaw, float)
     sp, cp, sr, cr = np.sin(p), np.cos(p), np.sin(r), np.cos(r)
-    return np.stack([dr - dy * sp, dp * cr + dy * cp * sr, -dp * sr + dy * cp * cr], -1)
+    out = np.empty((*np.broadcast_shapes(p.shape, dp.shape, dy.shape, dr.shape), 3))
+    out[..., 0] = dr - dy * sp
+    out[..., 1] = dp * cr + dy * cp * sr
+    out[..., 2] = -dp * sr + dy * cp * cr
+    return out
 
 
 def relative_ball_rate(lean_x: np.ndarray, lean_y: np.ndarray, omega_ball_yawframe: np.ndarray,

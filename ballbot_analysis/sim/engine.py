@@ -83,6 +83,13 @@ def _rotate(v: np.ndarray, yaw: np.ndarray, inverse: bool = False) -> np.ndarray
     return out
 
 
+def _pair(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(B, 2) from two (B,) columns (faster than np.stack on the last axis)."""
+    out = np.empty((a.shape[0], 2))
+    out[:, 0], out[:, 1] = a, b
+    return out
+
+
 def _limit(cfg: LoopConfig, tau: np.ndarray) -> np.ndarray:
     tau = np.clip(tau, -cfg.torque_max, cfg.torque_max)
     return cfg.drive.limit(tau)
@@ -130,7 +137,7 @@ def run(plant: PlantBatch, law: ControlLaw | None, inp: ScenarioInputs, cfg: Loo
         else:
             raw = odometry.read(d_omega)
             d_est = odometry.rotation_estimate(raw)
-        d_theta = np.stack([d_est[:, 1], -d_est[:, 0]], -1)
+        d_theta = _pair(d_est[:, 1], -d_est[:, 0])
         theta_est = theta_est + d_theta
         dtheta_est = d_theta / dt if k else zeros2
         d_lean = zeros2 if prev_lean_m is None else lean_m - prev_lean_m
@@ -146,7 +153,7 @@ def run(plant: PlantBatch, law: ControlLaw | None, inp: ScenarioInputs, cfg: Loo
                         phi_plan=k_lean * _rotate(a_ref, yaw_m, inverse=True),
                         dphi_plan=k_lean * _rotate(j_ref, yaw_m, inverse=True))
         meas = Measurement(theta=theta_est, phi=lean_m, dtheta=dtheta_est,
-                           dphi=np.stack([rates_m[:, 1], -rates_m[:, 0]], -1),
+                           dphi=_pair(rates_m[:, 1], -rates_m[:, 0]),
                            position_error=_rotate(x_ref - pos_est, yaw_m, inverse=True))
         torque = law(meas, ref, dt) if (law is not None and inp.controller_on) else zeros2.copy()
         if inp.torque_dither is not None:
@@ -155,9 +162,10 @@ def run(plant: PlantBatch, law: ControlLaw | None, inp: ScenarioInputs, cfg: Loo
         if cfg.yaw_control and inp.yaw_ref is not None and inp.yaw_rate_ref is not None:
             tau_z = cfg.yaw_kp * (inp.yaw_ref[k] - yaw_m) + cfg.yaw_kd * (
                 inp.yaw_rate_ref[k] - rates_m[:, 2])
-        tau_cmd = np.stack([-torque[:, 1], torque[:, 0], tau_z], -1)
+        tau_cmd = np.empty((B, 3))
+        tau_cmd[:, 0], tau_cmd[:, 1], tau_cmd[:, 2] = -torque[:, 1], torque[:, 0], tau_z
         tau = _limit(cfg, tau_cmd)
-        plane_torque = np.stack([tau[:, 1], -tau[:, 0]], -1)
+        plane_torque = _pair(tau[:, 1], -tau[:, 0])
         f_world = zeros2 if inp.push_force is None else np.broadcast_to(inp.push_force[k], (B, 2))
         h = np.zeros(B) if inp.push_height is None else np.full(B, inp.push_height[k])
 
