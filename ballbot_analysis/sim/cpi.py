@@ -41,6 +41,18 @@ def stroke_profile(dt: float, ref_distance: float, strokes: int, speed: float, p
     return np.arange(x.size) * dt, x
 
 
+def _check(scenario: str, options: dict[str, Any], known: tuple[str, ...],
+           profile: Profile) -> None:
+    """Unknown options and robots without mouse sensors are errors that say so."""
+    unknown = sorted(set(options) - set(known))
+    if unknown:
+        raise ConfigError(f"scenario '{scenario}': unknown option(s) {', '.join(unknown)}; "
+                          f"known: {', '.join(known)}")
+    if profile.odometry.type != "mouse":
+        raise ConfigError(f"scenario '{scenario}': robot profile '{profile.name}' has no mouse "
+                          f"sensors (key 'odometry.type' = '{profile.odometry.type}')")
+
+
 def kinematic_traces(t: np.ndarray, x: np.ndarray, rates: np.ndarray, imu: ImuModel,
                      mouse: MouseArray, rng: np.random.Generator) -> Traces:
     """Sensor readings along a prescribed state history ``x`` (n, 15) with body rates
@@ -68,13 +80,8 @@ def kinematic_traces(t: np.ndarray, x: np.ndarray, rates: np.ndarray, imu: ImuMo
 def run_cpi_series(profile: Profile, rng: np.random.Generator, dt: float, imu: ImuModel,
                    mouse: MouseArray, options: dict[str, Any],
                    duration: float | None) -> tuple[Traces, dict[str, Any]]:
-    unknown = sorted(set(options) - set(OPTIONS))
-    if unknown:
-        raise ConfigError(f"scenario 'cpi-series': unknown option(s) {', '.join(unknown)}; "
-                          f"known: {', '.join(OPTIONS)}")
-    if profile.odometry.type != "mouse":
-        raise ConfigError(f"scenario 'cpi-series': robot profile '{profile.name}' has no mouse "
-                          f"sensors (key 'odometry.type' = '{profile.odometry.type}')")
+    _check("cpi-series", options, OPTIONS, profile)
+    assert profile.odometry.type == "mouse"
     sensors = profile.odometry.sensors
     if "direction_deg" in options:
         direction = np.deg2rad(float(options["direction_deg"]))
@@ -118,13 +125,7 @@ def run_yaw_turns(profile: Profile, rng: np.random.Generator, dt: float, imu: Im
                   duration: float | None) -> tuple[Traces, dict[str, Any]]:
     """The robot hangs in the frame and its body is turned back and forth about z, the
     ball held still: the ball's rotation relative to the body is ``(0, 0, -yaw')``."""
-    unknown = sorted(set(options) - set(TURN_OPTIONS))
-    if unknown:
-        raise ConfigError(f"scenario 'yaw-turns': unknown option(s) {', '.join(unknown)}; "
-                          f"known: {', '.join(TURN_OPTIONS)}")
-    if profile.odometry.type != "mouse":
-        raise ConfigError(f"scenario 'yaw-turns': robot profile '{profile.name}' has no mouse "
-                          "sensors")
+    _check("yaw-turns", options, TURN_OPTIONS, profile)
     amp = np.deg2rad(float(options.get("amplitude_deg", 180.0)))
     rate = np.deg2rad(float(options.get("rate_deg_s", 45.0)))
     t, yaw = stroke_profile(dt, amp, int(options.get("turns", 4)), rate,
