@@ -244,3 +244,32 @@ def test_bad_files_and_topics(tmp_path):
     folder.mkdir()
     with pytest.raises(FormatError, match=r"no metadata\.yaml"):
         read_topic(folder, "/imu")
+
+
+def test_sequences_of_messages_become_plain_data(tmp_path):
+    """A variable-size array of messages (PointCloud.points) reads per message and its
+    cells hold dicts, which Parquet stores."""
+    import pyarrow.parquet as pq
+    from rosbags.rosbag2 import Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    from ballbot_analysis.io import write_parquet
+
+    store = get_typestore(Stores.ROS2_HUMBLE)
+    T = store.types
+    path = tmp_path / "pc"
+    with Writer(path, version=9) as w:
+        c = w.add_connection("/cloud", "sensor_msgs/msg/PointCloud", typestore=store)
+        for i in range(4):
+            pts = [T["geometry_msgs/msg/Point32"](x=float(j), y=float(i), z=0.5)
+                   for j in range(i + 1)]
+            msg = T["sensor_msgs/msg/PointCloud"](
+                header=T["std_msgs/msg/Header"](stamp=T["builtin_interfaces/msg/Time"](
+                    sec=1, nanosec=i), frame_id="map"), points=pts, channels=[])
+            w.write(c, 1_000_000_000 + i, bytes(store.serialize_cdr(msg, c.msgtype)))
+    df = read_topic(path, "/cloud")
+    assert df.attrs["decoder"] == "per-message"
+    assert df["points"].iloc[3][2] == {"x": 2.0, "y": 3.0, "z": 0.5}
+    write_parquet(df, tmp_path / "pc.parquet")
+    back = pq.read_table(tmp_path / "pc.parquet").to_pandas()
+    assert len(back["points"].iloc[3]) == 4

@@ -78,6 +78,16 @@ def out_dtype(base: str) -> np.dtype:
     return np.dtype(bool) if base == "bool" else np.dtype(_PRIM[base])
 
 
+def plain(v: Any) -> Any:
+    """Messages inside sequences become dicts (and their arrays lists), so that a cell
+    holds plain data that Parquet and JSON can store."""
+    if hasattr(v, "__dataclass_fields__"):
+        return {k: plain(getattr(v, k)) for k in v.__dataclass_fields__ if k != "__msgtype__"}
+    if isinstance(v, list | tuple):
+        return [plain(x) for x in v]
+    return v
+
+
 def _get(obj: Any, path: tuple[str, ...]) -> Any:
     for p in path:
         obj = getattr(obj, p)
@@ -97,7 +107,7 @@ def decode_slow(store: Any, msgtype: str, ser: Serialization, payloads: list[byt
                 for i in range(leaf.count):
                     cols[f"{leaf.name}[{i}]"].append(v[i])
             elif leaf.kind == "sequence":
-                cols[leaf.name].append(np.array(v) if isinstance(v, np.ndarray) else v)
+                cols[leaf.name].append(np.array(v) if isinstance(v, np.ndarray) else plain(v))
             else:
                 cols[leaf.name].append(v)
     out: dict[str, Any] = {}
