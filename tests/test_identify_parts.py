@@ -46,3 +46,25 @@ def test_multiple_shooting_recovers_the_truth_noise_free(clean_log, simbot):
               np.array([1.5e-4, np.deg2rad(0.05), np.deg2rad(0.05)]))
     np.testing.assert_allclose(res.params, truth, rtol=2e-3)
     assert res.condition > 1 and res.cov.shape == (4, 4)
+
+
+def test_planar_identifier_on_a_noisy_log(simbot):
+    """20 s with 0.05° lean and 0.05°/s gyro noise, true robot 20-30 % off its profile."""
+    from ballbot_analysis.identify import PlanarIdentifier
+
+    log = sim.simulate("identification", simbot, seed=3, duration=20, param_scale=SCALE,
+                       cpi_true=simbot.odometry.cpi())
+    truth = np.array(list(log.attrs["truth"]["lumped"].values()))
+    ident = PlanarIdentifier().fit([log])  # the profile comes from the log's attrs
+    res = ident.result_
+    std = np.sqrt(np.diag(ident.cov_))
+    assert np.all(np.abs(res.lumped() - truth) < 3 * std)
+    np.testing.assert_allclose(res.lumped(), truth, rtol=0.02)
+    assert res.checks["consistent"]
+    phys = log.attrs["truth"]["params"]
+    assert res.physical["m_b"] == pytest.approx(phys["m_b"], rel=0.02)
+    assert res.physical["l_b"] == pytest.approx(phys["l_b"], rel=0.02)
+    d = res.to_dict()
+    assert d["schema"] == "ballbot.params/1"
+    assert set(d["combined"]["alpha"]) == {"value", "std", "ci95"}
+    assert d["validation"]["x"]["nrmse_wheel"] < 0.05

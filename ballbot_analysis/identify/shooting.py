@@ -86,8 +86,9 @@ class ShootingFit:
 
 
 def fit(seg: Segments, p0: np.ndarray, r_w: float, sigma: np.ndarray,
-        friction: bool = False) -> ShootingFit:
-    """Fit the lumped constants (log-scaled about ``p0``) and every segment's state."""
+        friction: bool = False, fix_params: bool = False) -> ShootingFit:
+    """Fit the lumped constants (log-scaled about ``p0``) and every segment's state;
+    ``fix_params`` fits the states only (validation on held-out segments)."""
     n_p = 6 if friction else 4
     n_s = seg.count
     x0 = _x0_guess(seg)
@@ -119,6 +120,11 @@ def fit(seg: Segments, p0: np.ndarray, r_w: float, sigma: np.ndarray,
 
     st = least_squares(f_states, np.zeros(4 * n_s), jac_sparsity=states_only, x_scale="jac",
                        method="trf", xtol=1e-8, ftol=1e-8, max_nfev=30)
+    if fix_params:
+        p, x = unpack(np.r_[np.zeros(n_p), st.x])
+        zero = np.zeros((n_p, n_p))
+        return ShootingFit(p, x, zero, zero, np.zeros((0, n_p)), float(st.cost),
+                           st.fun.size, n_s, float("nan"), int(st.nfev))
     # stage 2: everything together
     z0 = np.r_[np.zeros(n_p), st.x]
     sol = least_squares(f, z0, jac_sparsity=sparsity, x_scale="jac", method="trf",
