@@ -1,0 +1,127 @@
+"""``ballbot identify`` and ``ballbot report``."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import typer
+
+from .. import profiles
+from ..errors import ConfigError
+from ..io import read_log, write_json
+
+
+def _write_profile(prof: profiles.Profile, result: dict[str, Any], path: Path) -> None:
+    """A copy of the profile's file with the identified body values."""
+    import tomllib
+
+    from ..io.atomic import atomic_path
+
+    src = Path(profiles.source_of(prof))
+    data = tomllib.loads(src.read_text(encoding="utf-8"))
+    phys = result["physical"]
+    data["body"].update({"mass": phys["m_b"], "com_distance": phys["l_b"],
+                         "inertia": phys["I_b"]})
+    data["name"] = path.stem
+    data["description"] = f"{prof.description} (body identified by ballbot identify)"
+    profiles.load_dict(data, str(path))  # still valid
+
+    def dump(d: dict[str, Any], prefix: str = "") -> list[str]:
+        lines: list[str] = []
+        tables: list[tuple[str, Any]] = []
+        for k, v in d.items():
+            if isinstance(v, dict):
+                tables.append((k, v))
+            elif isinstance(v, list) and v and isinstance(v[0], dict):
+                tables.append((k, v))
+            else:
+                lines.append(f"{k} = {json.dumps(v)}")
+        for k, v in tables:
+            name = f"{prefix}{k}"
+            if isinstance(v, list):
+                for item in v:
+                    lines += ["", f"[[{name}]]", *dump(item, f"{name}.")]
+            else:
+                lines += ["", f"[{name}]", *dump(v, f"{name}.")]
+        return lines
+
+    with atomic_path(path) as tmp:
+        tmp.write_text("\n".join(dump(data)) + "\n", encoding="utf-8")
+
+
+def register(app: typer.Typer) -> None:
+    @app.command(epilog="Examples:\n\n  ballbot identify id.bag --robot simbot --out params.json"
+                        "\n\n  ballbot identify a.mcap b.mcap --robot simbot --out params.json "
+                        "--write-profile pipelines/robots/simbot_identified.toml")
+    def identify(logs: list[Path] = typer.Argument(...),
+                 robot: str = typer.Option(..., "--robot"),
+                 out: Path = typer.Option(..., "--out", help="params.json (ballbot.params/1)"),
+                 write_profile: Path | None = typer.Option(None, "--write-profile",
+                                                           help="Also write a profile with "
+                                                                "the identified body."),
+                 calibration: list[Path] | None = typer.Option(None, "--calibration"),
+                 recover: bool = typer.Option(False, "--recover")) -> None:
+        """Identify the planar model's lumped constants (MODEL.md §8)."""
+        from ..identify import PlanarIdentifier
+
+        prof = profiles.load(robot)
+        dfs = [read_log(p, prof, recover=recover) for p in logs]
+        cal = list(calibration) if calibration else None
+        res = PlanarIdentifier(profile=prof).fit(dfs, calibration=cal).result_
+        d = res.to_dict()
+        d["inputs"] = [{"path": str(p), "sha256": df.attrs.get("sha256")}
+                       for p, df in zip(logs, dfs, strict=True)]
+        write_json(out, d)
+        for n in ("alpha", "beta", "gamma", "eps"):
+            e = d["combined"][n]
+            typer.echo(f"{n:<6} {e['value']:.6g} ± {e['std']:.3g}  95% [{e['ci95'][0]:.6g}, "
+                       f"{e['ci95'][1]:.6g}]")
+        c = d["checks"]
+        typer.echo(f"eps/beta {c['eps_over_beta']:.4g} vs g/r_w {c['g_over_r_w']:.4g} "
+                   f"({'consistent' if c['consistent'] else 'NOT consistent'})")
+        for w in res.warnings:
+            typer.echo(f"warning: {w}", err=True)
+        if write_profile is not None:
+            _write_profile(prof, d, write_profile)
+            typer.echo(f"wrote {write_profile}")
+        typer.echo(f"wrote {out}")
+
+    @app.command(epilog="Examples:\n\n  ballbot report sk.bag --robot simbot --out reports/sk"
+                        "\n\n  ballbot report run.mcap --robot simbot --params params.json "
+                        "--out reports/run --check 'lean_max_deg<=0.5' --check "
+                        "'pushes_detected>=1'")
+    def report(log: Path = typer.Argument(...),
+               robot: str = typer.Option(..., "--robot"),
+               out: Path = typer.Option(..., "--out", help="Report folder."),
+               kind: str = typer.Option("auto", "--kind",
+                                        help="auto, balancing, station-keeping, trajectory"),
+               calibration: list[Path] | None = typer.Option(None, "--calibration"),
+               params: Path | None = typer.Option(None, "--params",
+                                                  help="params.json from ballbot identify"),
+               check: list[str] | None = typer.Option(None, "--check",
+                                                      help="NAME<=NUMBER; failing checks "
+                                                           "exit with code 1"),
+               no_sim: bool = typer.Option(False, "--no-sim", help="Skip the re-simulation."),
+               recover: bool = typer.Option(False, "--recover")) -> None:
+        """Balancing / station-keeping / trajectory report, log beside simulation."""
+        from ..report import build_report, write_report
+
+        prof = profiles.load(robot)
+        df = read_log(log, prof, recover=recover)
+        par = None
+        if params is not None:
+            try:
+                par = json.loads(params.read_text(encoding="utf-8"))
+            except (OSError, json.JSONDecodeError) as err:
+                raise ConfigError(f"{params}: not a readable params JSON ({err})") from err
+        rep = build_report(df, prof, kind, list(calibration) if calibration else None, par,
+                           list(check or []), simulate=not no_sim)
+        rep.source = str(log)
+        files = write_report(rep, out)
+        typer.echo(f"{rep.kind} report: wrote {', '.join(files)} in {out}")
+        for c in rep.checks:
+            typer.echo(f"{'PASS' if c['passed'] else 'FAIL'} {c['check']} (value {c['value']})")
+        if not rep.passed:
+            raise typer.Exit(code=1)

@@ -1,0 +1,7 @@
+"""Balancing / station-keeping / trajectory reports against the plant simulator."""
+
+from .build import KINDS, SCHEMA, Report, build_report, evaluate_checks, write_report
+from .metrics import detect_pushes
+
+__all__ = ["KINDS", "SCHEMA", "Report", "build_report", "detect_pushes", "evaluate_checks",
+           "write_report"]

@@ -1,0 +1,221 @@
+"""Reports: metrics of a log beside the same scenario re-simulated (issue 5).
+
+``build_report`` computes the metrics of the log (``ballbot.metrics/1``), re-simulates
+the scenario on the plant with the identified parameters (or the profile's), the
+profile's controller and the detected pushes, computes the same metrics there, and makes
+the figures. ``write_report`` writes ``report.html`` (self-contained, figures
+embedded), ``metrics.json`` and the PNGs, atomically.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import io
+import operator
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from .. import __version__
+from ..errors import ConfigError
+from ..profiles import Profile
+from . import metrics as M
+
+SCHEMA = "ballbot.metrics/1"
+KINDS = ("balancing", "station-keeping", "trajectory")
+_OPS = {"<=": operator.le, ">=": operator.ge, "<": operator.lt, ">": operator.gt,
+        "==": operator.eq}
+
+
+def detect_kind(log: pd.DataFrame) -> str:
+    if M.detect_pushes(log):
+        return "station-keeping"
+    if {"x_ref", "y_ref"} <= set(log.columns) and (np.ptp(log["x_ref"]) > 0.05
+                                                   or np.ptp(log["y_ref"]) > 0.05):
+        return "trajectory"
+    if "mode" in log.columns and len(log):
+        mode = str(pd.Series(log["mode"]).astype(str).mode().iloc[0])
+        if mode == "station_keeping":
+            return "station-keeping"
+    return "balancing"
+
+
+def compute_metrics(log: pd.DataFrame, profile: Profile, kind: str,
+                    calibration: Any = None) -> dict[str, Any]:
+    pos, why = M.position(log, profile, calibration)
+    out = {"balancing": M.balancing(log, profile, pos)}
+    if why:
+        out["balancing"]["missing"]["position"] = why
+    if kind == "station-keeping":
+        out["station_keeping"] = M.station_keeping(log, pos)
+    if kind == "trajectory":
+        out["trajectory"] = M.trajectory_metrics(log, pos)
+    return out
+
+
+def flat(metrics: dict[str, Any]) -> dict[str, Any]:
+    """Scalar metrics by name (the names ``--check`` uses)."""
+    out: dict[str, Any] = {}
+    for group in metrics.values():
+        for k, v in group.items():
+            if isinstance(v, int | float | bool) or v is None:
+                out[k] = v
+    return out
+
+
+def parse_check(expr: str) -> tuple[str, str, float]:
+    m = re.fullmatch(r"\s*([A-Za-z0-9_]+)\s*(<=|>=|==|<|>)\s*([-+0-9.eE]+)\s*", expr)
+    if not m:
+        raise ConfigError(f"option --check {expr!r}: expected NAME<=NUMBER (or <, >=, >, ==), "
+                          "e.g. lean_max_deg<=0.15")
+    return m.group(1), m.group(2), float(m.group(3))
+
+
+def evaluate_checks(checks: list[str], metrics: dict[str, Any]) -> list[dict[str, Any]]:
+    values = flat(metrics)
+    out = []
+    for expr in checks:
+        name, op, limit = parse_check(expr)
+        if name not in values:
+            raise ConfigError(f"option --check {expr!r}: no metric '{name}' in this report "
+                              f"(have: {', '.join(sorted(values))})")
+        v = values[name]
+        ok = v is not None and bool(_OPS[op](v, limit))
+        out.append({"check": expr, "value": v, "passed": ok})
+    return out
+
+
+def _resimulate(log: pd.DataFrame, profile: Profile, kind: str,
+                params: dict[str, Any] | None) -> pd.DataFrame | None:
+    from .. import sim
+
+    duration = float(log["t"].iloc[-1] - log["t"].iloc[0])
+    if duration <= 0.1:
+        return None
+    phys = None
+    if params and "physical" in params:
+        phys = {k: params["physical"][k] for k in ("m_b", "l_b", "I_b")}
+    opts: dict[str, Any] = {}
+    scenario = {"balancing": "balancing", "station-keeping": "station-keeping",
+                "trajectory": "trajectory"}[kind]
+    if kind == "station-keeping":
+        opts["pushes"] = [{"t": p["t"] - float(log["t"].iloc[0]), "duration": p["duration_s"],
+                           "force": p["peak_force_n"], "direction_deg": p["direction_deg"]}
+                          for p in M.detect_pushes(log)]
+    if kind == "trajectory":
+        goal = log[["x_ref", "y_ref"]].iloc[-1].to_numpy(float)
+        moving = np.nonzero(np.hypot(log["x_ref"].to_numpy(), log["y_ref"].to_numpy())
+                            > 1e-9)[0]
+        opts.update({"goal": goal.tolist(), "t_start": float(log["t"].iloc[moving[0]]) if
+                     moving.size else 1.0})
+    return sim.simulate(scenario, profile, seed=0, duration=duration, noise=False,
+                        params=phys, **opts)
+
+
+@dataclass
+class Report:
+    kind: str
+    metrics: dict[str, Any]
+    simulated: dict[str, Any] | None
+    checks: list[dict[str, Any]]
+    figures: dict[str, Any] = field(default_factory=dict)
+    source: str = ""
+
+    @property
+    def passed(self) -> bool:
+        return all(c["passed"] for c in self.checks)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"schema": SCHEMA, "source": self.source, "kind": self.kind,
+                "package_version": __version__, "metrics": self.metrics,
+                "simulation": self.simulated, "checks": self.checks, "passed": self.passed}
+
+
+def build_report(log: pd.DataFrame, profile: Profile, kind: str = "auto",
+                 calibration: Any = None, params: dict[str, Any] | None = None,
+                 checks: list[str] | None = None, simulate: bool = True) -> Report:
+    kind = detect_kind(log) if kind == "auto" else kind
+    if kind not in KINDS:
+        raise ConfigError(f"option --kind: expected auto or one of {', '.join(KINDS)}, "
+                          f"found {kind!r}")
+    metrics = compute_metrics(log, profile, kind, calibration)
+    sim_log = _resimulate(log, profile, kind, params) if simulate else None
+    sim_metrics = compute_metrics(sim_log, profile, kind) if sim_log is not None else None
+    rep = Report(kind, metrics, sim_metrics, evaluate_checks(checks or [], metrics),
+                 source=str(log.attrs.get("source", "")))
+    from .figures import report_figures
+
+    rep.figures = report_figures(log, sim_log, profile, calibration)
+    return rep
+
+
+def _png(fig: Any) -> bytes:
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=90, metadata={"Software": None})
+    return buf.getvalue()
+
+
+def _table(rows: dict[str, Any], sim_rows: dict[str, Any] | None) -> str:
+    head = "<tr><th>metric</th><th>log</th>" + ("<th>simulation</th>" if sim_rows else "") \
+        + "</tr>"
+    body = []
+    for k, v in rows.items():
+        s = "" if sim_rows is None else f"<td>{_fmt(sim_rows.get(k))}</td>"
+        body.append(f"<tr><td>{html.escape(k)}</td><td>{_fmt(v)}</td>{s}</tr>")
+    return f"<table>{head}{''.join(body)}</table>"
+
+
+def _fmt(v: Any) -> str:
+    if isinstance(v, float):
+        return f"{v:.4g}"
+    return html.escape("-" if v is None else str(v))
+
+
+def write_report(rep: Report, out: str | Path) -> list[str]:
+    """report.html, metrics.json and one PNG per figure, in the folder ``out``."""
+    from ..io import write_json
+    from ..io.atomic import atomic_path
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    names = []
+    imgs = []
+    for name, fig in rep.figures.items():
+        data = _png(fig)
+        with atomic_path(out / f"{name}.png") as tmp:
+            tmp.write_bytes(data)
+        names.append(f"{name}.png")
+        imgs.append(f"<h3>{html.escape(name)}</h3><img alt='{html.escape(name)}' "
+                    f"src='data:image/png;base64,{base64.b64encode(data).decode()}'>")
+    sections = []
+    for group, vals in rep.metrics.items():
+        scalars = {k: v for k, v in vals.items() if not isinstance(v, dict | list)}
+        sim_vals = (rep.simulated or {}).get(group) if rep.simulated else None
+        sections.append(f"<h2>{html.escape(group)}</h2>" + _table(scalars, sim_vals))
+        if vals.get("pushes"):
+            sections.append("<h3>pushes</h3><pre>" + html.escape(
+                "\n".join(str(p) for p in vals["pushes"])) + "</pre>")
+        if vals.get("missing"):
+            sections.append("<p class='missing'>not computed: " + "; ".join(
+                f"{html.escape(k)} ({html.escape(v)})" for k, v in vals["missing"].items())
+                + "</p>")
+    checks = "".join(f"<li class='{'ok' if c['passed'] else 'fail'}'>{html.escape(c['check'])}"
+                     f": {_fmt(c['value'])} — {'pass' if c['passed'] else 'FAIL'}</li>"
+                     for c in rep.checks)
+    page = ("<!doctype html><html><head><meta charset='utf-8'><title>ballbot report</title>"
+            "<style>body{font-family:sans-serif;max-width:1100px;margin:auto}"
+            "td,th{padding:2px 10px;border-bottom:1px solid #ddd}.fail{color:#b00}"
+            ".ok{color:#070}.missing{color:#666}img{max-width:100%}</style></head><body>"
+            f"<h1>{html.escape(rep.kind)} report</h1><p>{html.escape(rep.source)} — "
+            f"ballbot-analysis {__version__}</p>"
+            + (f"<h2>checks</h2><ul>{checks}</ul>" if rep.checks else "")
+            + "".join(sections) + "".join(imgs) + "</body></html>")
+    with atomic_path(out / "report.html") as tmp:
+        tmp.write_text(page, encoding="utf-8")
+    write_json(out / "metrics.json", rep.to_dict())
+    return ["report.html", "metrics.json", *names]

@@ -1,0 +1,112 @@
+"""Reports: metrics against truth, re-simulation, files, checks and missing signals."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from ballbot_analysis import sim
+from ballbot_analysis.cli import app
+from ballbot_analysis.io import write_log
+from ballbot_analysis.report import build_report, detect_pushes, write_report
+
+PUSHES = [{"t": 3.0, "duration": 2.0, "force": 10.0, "direction_deg": 0.0},
+          {"t": 20.0, "duration": 2.0, "force": 8.0, "direction_deg": 90.0},
+          {"t": 37.0, "duration": 1.5, "force": 9.0, "direction_deg": 200.0}]
+
+
+@pytest.fixture(scope="module")
+def sk_log(simbot):
+    return sim.simulate("station-keeping", simbot, seed=4, duration=50, pushes=PUSHES,
+                        cpi_true=simbot.odometry.cpi())
+
+
+def test_three_pushes_detected_and_displacement_within_5_mm(sk_log, simbot):
+    rep = build_report(sk_log, simbot)
+    assert rep.kind == "station-keeping"
+    sk = rep.metrics["station_keeping"]
+    assert sk["pushes_detected"] == 3
+    t = sk_log["t"].to_numpy()
+    for got, want in zip(sk["pushes"], PUSHES, strict=True):
+        assert got["t"] == pytest.approx(want["t"], abs=0.01)
+        assert got["duration_s"] == pytest.approx(want["duration"], abs=0.01)
+        assert got["peak_force_n"] == pytest.approx(want["force"])
+        a = int(np.searchsorted(t, want["t"]))
+        b = int(np.searchsorted(t, want["t"] + 15.0))
+        true = np.hypot(sk_log["true_x"][a:b] - sk_log["true_x"][a],
+                        sk_log["true_y"][a:b] - sk_log["true_y"][a]).max()
+        assert abs(got["displacement_max_m"] - true) < 0.005
+    # the re-simulation sees the same pushes and moves the same way (same plant)
+    sim_sk = rep.simulated["station_keeping"]
+    assert sim_sk["pushes_detected"] == 3
+    assert sim_sk["displacement_max_m"] == pytest.approx(sk["displacement_max_m"], rel=0.1)
+
+
+def test_report_files_and_checks(sk_log, simbot, tmp_path):
+    rep = build_report(sk_log, simbot, checks=["pushes_detected==3", "lean_max_deg<=0.1"])
+    assert [c["passed"] for c in rep.checks] == [True, False] and not rep.passed
+    files = write_report(rep, tmp_path / "r")
+    html = (tmp_path / "r" / "report.html").read_text()
+    assert "data:image/png;base64," in html and "FAIL" in html
+    assert json.loads((tmp_path / "r" / "metrics.json").read_text())["schema"] == \
+        "ballbot.metrics/1"
+    assert all((tmp_path / "r" / f).exists() for f in files)
+
+
+def test_balancing_metrics_against_truth(simbot):
+    log = sim.simulate("balancing", simbot, seed=2, duration=10)
+    m = build_report(log, simbot, simulate=False).metrics["balancing"]
+    assert m["lean_x_max_deg"] == pytest.approx(np.rad2deg(log["lean_x"].abs().max()))
+    assert m["torque_x_max_nm"] == pytest.approx(log["tau_x"].abs().max())
+    assert m["fall_time_s"] is None and m["balanced_duration_s"] == pytest.approx(10.0)
+    fall = sim.simulate("fall", simbot, seed=0, noise=False, initial_lean_deg=1.0)
+    mf = build_report(fall, simbot, simulate=False).metrics["balancing"]
+    assert mf["fall_time_s"] is not None and mf["fall_time_s"] < fall["t"].iloc[-1] + 1e-9
+
+
+def test_trajectory_metrics(simbot):
+    log = sim.simulate("trajectory", simbot, seed=2, duration=14, goal=[0.7, 0.0],
+                       cpi_true=simbot.odometry.cpi())
+    rep = build_report(log, simbot, simulate=False)
+    tr = rep.metrics["trajectory"]
+    assert rep.kind == "trajectory"
+    assert tr["arrival_time_s"] is not None and tr["lateness_s"] < 5
+    assert tr["lean_during_move_max_deg"] > 0.5
+
+
+def test_third_party_log_without_torque_or_mouse(tmp_path):
+    """A text log of another robot: what cannot be computed is said, not faked."""
+    from helpers import omniwheel_text_log
+
+    from ballbot_analysis.io import read_log
+
+    omniwheel_text_log(tmp_path / "run.txt", duration=2.0)
+    example = Path(__file__).resolve().parents[1] / "pipelines/robots/omniwheel_text_example.toml"
+    from ballbot_analysis import profiles
+
+    prof = profiles.load(example)
+    log = read_log(tmp_path / "run.txt", prof)
+    rep = build_report(log, prof, simulate=False)
+    m = rep.metrics["balancing"]
+    assert "torque" in m["missing"] and "lean_max_deg" in m
+    write_report(rep, tmp_path / "r")
+    assert "not computed" in (tmp_path / "r" / "report.html").read_text()
+
+
+def test_report_command_exit_codes(sk_log, tmp_path):
+    path = write_log(sk_log.iloc[:2000].copy(), tmp_path / "sk.parquet", "parquet")
+    runner = CliRunner()
+    ok = runner.invoke(app, ["report", str(path), "--robot", "simbot", "--out",
+                             str(tmp_path / "a"), "--check", "pushes_detected>=1", "--no-sim"])
+    assert ok.exit_code == 0, ok.output
+    bad = runner.invoke(app, ["report", str(path), "--robot", "simbot", "--out",
+                              str(tmp_path / "b"), "--check", "lean_max_deg<=0.01", "--no-sim"])
+    assert bad.exit_code == 1 and "FAIL" in bad.output
+    err = runner.invoke(app, ["report", str(path), "--robot", "simbot", "--out",
+                              str(tmp_path / "c"), "--check", "wobble<=1"])
+    assert err.exit_code == 2 and "no metric 'wobble'" in err.output
+    assert detect_pushes(sk_log.drop(columns=["force_x", "force_y"])) == []
