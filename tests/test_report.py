@@ -66,6 +66,7 @@ def test_balancing_metrics_against_truth(simbot):
     fall = sim.simulate("fall", simbot, seed=0, noise=False, initial_lean_deg=1.0)
     mf = build_report(fall, simbot, simulate=False).metrics["balancing"]
     assert mf["fall_time_s"] is not None and mf["fall_time_s"] < fall["t"].iloc[-1] + 1e-9
+    assert mf["lean_at_fall_deg"] >= 30.0
 
 
 def test_trajectory_metrics(simbot):

@@ -70,6 +70,7 @@ def balancing(log: pd.DataFrame, profile: Profile, pos: pd.DataFrame | None,
         m["tilt_max_deg"] = float(_deg(np.nanmax(tl)))
         fallen = np.nonzero(_deg(tl) >= fall_deg)[0]
         m["fall_time_s"] = float(t[fallen[0]]) if fallen.size else None
+        m["lean_at_fall_deg"] = float(_deg(tl[fallen[0]])) if fallen.size else None
         m["balanced_duration_s"] = float((t[fallen[0]] if fallen.size else t[-1]) - t[0])
         fs = 1.0 / float(np.median(np.diff(t)))
         if t.size > 64:
@@ -99,9 +100,11 @@ def balancing(log: pd.DataFrame, profile: Profile, pos: pd.DataFrame | None,
 def station_keeping(log: pd.DataFrame, pos: pd.DataFrame | None, tolerance_m: float = 0.05,
                     window_s: float = 15.0) -> dict[str, Any]:
     pushes = detect_pushes(log)
-    out: dict[str, Any] = {"pushes_detected": len(pushes), "pushes": pushes, "missing": {}}
+    out: dict[str, Any] = {"pushes_detected": len(pushes), "pushes": pushes,
+                           "push_source": "force sensor", "missing": {}}
     if not pushes:
-        out["missing"]["pushes"] = "no force sensor signal above 1 N in the log"
+        out["missing"]["pushes"] = ("no force sensor signal above 1 N in the log (detection "
+                                    "from the position / lean signature is not built yet)")
     if pos is None:
         out["missing"]["position"] = "no position: the log has no usable odometry"
         return out
