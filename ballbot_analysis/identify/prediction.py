@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..model import Lumped, accelerations_lumped
+from ..model import Lumped, accelerations_lumped, rk4_step
 
 
 def predict(p: np.ndarray, r_w: float, x0: np.ndarray, torque: np.ndarray, dt: float,
@@ -26,11 +26,11 @@ def predict(p: np.ndarray, r_w: float, x0: np.ndarray, torque: np.ndarray, dt: f
     x = x0
     for j in range(N):
         T = torque[:, j]
-        k1 = f(x, T)
-        k2 = f(x + 0.5 * dt * k1, T)
-        k3 = f(x + 0.5 * dt * k2, T)
-        k4 = f(x + dt * k3, T)
-        x = x + (dt / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
+
+        def held(y: np.ndarray, T: np.ndarray = T) -> np.ndarray:
+            return f(y, T)
+
+        x = rk4_step(held, x, dt)
         out[:, j] = x
     return out
 

@@ -16,6 +16,7 @@ from .planar import (
     computed_torque,
     energy,
     mass_matrix,
+    rk4_step,
 )
 
 __all__ = [
@@ -32,4 +33,5 @@ __all__ = [
     "mass_matrix",
     "poles",
     "reduced_linear",
+    "rk4_step",
 ]

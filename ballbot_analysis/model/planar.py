@@ -8,6 +8,7 @@ batch of robots at once.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, replace
 from typing import TYPE_CHECKING, NamedTuple
 
@@ -152,3 +153,12 @@ def computed_torque(params: PlanarParams, state: np.ndarray, theta_dd: ArrayLike
     phi_dd = (eps * s + beta * s * dph**2 - m12 * theta_dd) / m22
     friction = params.mu_v * dth + params.mu_c * np.tanh(dth / params.coulomb_smoothing)
     return np.asarray(alpha * theta_dd + m12 * phi_dd - beta * s * dph**2 + friction)
+
+
+def rk4_step(f: Callable[[np.ndarray], np.ndarray], x: np.ndarray, h: float) -> np.ndarray:
+    """One classic Runge–Kutta step of ``x' = f(x)`` (inputs held over the step)."""
+    k1 = f(x)
+    k2 = f(x + 0.5 * h * k1)
+    k3 = f(x + 0.5 * h * k2)
+    k4 = f(x + h * k3)
+    return x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)

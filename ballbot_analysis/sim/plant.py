@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..model import Lumped, PlanarParams, accelerations_lumped
+from ..model import Lumped, PlanarParams, accelerations_lumped, rk4_step
 
 N_STATE = 15
 TX, PX, DTX, DPX, TY, PY, DTY, DPY, YAW, DYAW = range(10)
@@ -106,11 +106,7 @@ def rk4(p: PlantBatch, x: np.ndarray, dt: float, n_sub: int, *inputs: np.ndarray
     """Classic RK4 over one control tick of length ``dt`` with ``n_sub`` substeps."""
     h = dt / n_sub
     for _ in range(n_sub):
-        k1 = derivatives(p, x, *inputs)
-        k2 = derivatives(p, x + 0.5 * h * k1, *inputs)
-        k3 = derivatives(p, x + 0.5 * h * k2, *inputs)
-        k4 = derivatives(p, x + h * k3, *inputs)
-        x = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        x = rk4_step(lambda y: derivatives(p, y, *inputs), x, h)
     return x
 
 
