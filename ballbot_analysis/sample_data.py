@@ -48,8 +48,9 @@ _SK = "station keeping, one 10 N push for 1 s at t = 0.5 s; the same run in ever
 
 def samples() -> list[Sample]:
     cpi = _cpi_true_simbot()
+    same = {"cpi_true": cpi}  # one robot: the calibration series calibrate the other logs
     out = [Sample("balancing_simbot.parquet", "balancing", "simbot", "parquet", 101, 8.0,
-                  note="inner PID loop only, from a 0.3° / -0.15° initial lean")]
+                  dict(same), note="inner PID loop only, from a 0.3° / -0.15° initial lean")]
     for fmt, name in (("csv", "station_keeping_simbot.csv"),
                       ("parquet", "station_keeping_simbot.parquet"),
                       ("mcap", "station_keeping_simbot.mcap"),
@@ -57,9 +58,10 @@ def samples() -> list[Sample]:
                       ("ros2-sqlite3", "station_keeping_simbot_ros2_sqlite3"),
                       ("ros2-mcap", "station_keeping_simbot_ros2_mcap")):
         out.append(Sample(name, "station-keeping", "simbot", fmt, 102, 3.0,
-                          {"pushes": _PUSH}, note=_SK))
+                          {"pushes": _PUSH, **same}, note=_SK))
     out.append(Sample("trajectory_simbot.parquet", "trajectory", "simbot", "parquet", 103, 8.0,
-                      {"goal": [0.5, 0.0], "t_start": 1.0}, note="point to point 0.5 m along x"))
+                      {"goal": [0.5, 0.0], "t_start": 1.0, **same},
+                      note="point to point 0.5 m along x"))
     for i in range(3):
         out.append(Sample(f"cpi_series_simbot_sensor{i}.parquet", "cpi-series", "simbot",
                           "parquet", 110 + i, None,
@@ -67,9 +69,9 @@ def samples() -> list[Sample]:
                            "speed": 0.25, "cpi_true": cpi},
                           note=f"CPI series facing sensor {i}, 0.30 m strokes, true CPI shared"))
     out.append(Sample("identification_simbot.parquet", "identification", "simbot", "parquet",
-                      104, 10.0, {"param_scale": {"m_b": 1.2, "I_b": 0.8}},
+                      104, 10.0, {"param_scale": {"m_b": 1.2, "I_b": 0.8}, **same},
                       note="multisine torque excitation; true m_b ×1.2, I_b ×0.8 vs profile"))
-    out.append(Sample("fall_simbot.parquet", "fall", "simbot", "parquet", 105, 3.0,
+    out.append(Sample("fall_simbot.parquet", "fall", "simbot", "parquet", 105, 3.0, dict(same),
                       note="motor off from 1° lean; the log ends at the fall"))
     out.append(Sample("step_ball_rider.parquet", "step", "ball_rider", "parquet", 106, 5.0,
                       note="ball rider, reduced LQR, 0.2 m position step at t = 1 s"))

@@ -90,15 +90,22 @@ def test_simulate_bad_input(tmp_path):
     assert list(tmp_path.iterdir()) == []  # nothing half-written
 
 
-def test_demo_prints_a_table_and_writes_a_run_directory(tmp_path):
-    res = _ok(["demo", "--out", str(tmp_path / "demo")])
-    assert "station-keeping" in res.output and "fall" in res.output
-    summary = json.loads((tmp_path / "demo" / "summary.json").read_text())
-    fall = next(r for r in summary["runs"] if r["scenario"] == "fall")
-    assert fall["fall_time_s"] > 0
+def test_demo_runs_the_pipeline_on_the_sample_data(tmp_path):
+    res = _ok(["demo", "--out", str(tmp_path / "demo"), "--samples", str(ROOT / "sample_data")])
+    assert "station_keeping_simbot.bag" in res.output and "CPI calibration" in res.output
+    s = json.loads((tmp_path / "demo" / "summary.json").read_text())
+    assert max(s["formats_agree_max_abs"].values()) < 1e-12
+    assert max(abs(e) for e in s["calibration"]["relative_error"]) < 1e-3
+    r = s["reconstruction"]
+    assert r["max_error_m_calibrated"] < 1e-3 < r["max_error_m_nominal_cpi"]
+    assert s["logs"]["fall_simbot.parquet"]["fall_time_s"] > 0
     manifest = json.loads((tmp_path / "demo" / "manifest.json").read_text())
+    assert len(manifest["inputs"]) == 14 and all(len(i["sha256"]) == 64
+                                                 for i in manifest["inputs"])
     for name in manifest["outputs"]:
-        assert (tmp_path / "demo" / name).stat().st_size > 1000
+        assert (tmp_path / "demo" / name).exists()
+    assert (tmp_path / "demo" / "report" / "report.html").exists()
+    _fails(["demo", "--samples", str(tmp_path / "none")], "no such folder")
 
 
 def test_sample_data_regenerates_byte_identical(tmp_path):

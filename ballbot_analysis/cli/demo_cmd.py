@@ -7,17 +7,14 @@ from pathlib import Path
 
 import typer
 
-from .. import __version__
-from ..io import write_json
-from ..plots import overview
-from ..sample_data import make_sample_data, run_sample, samples
-from ..summary import log_summary
+from ..errors import ConfigError
+from ..sample_data import make_sample_data
 
 
 def _table(rows: list[dict[str, object]]) -> str:
-    cols = ["scenario", "robot", "duration_s", "lean_max_deg", "torque_max_nm",
+    cols = ["scenario", "duration_s", "lean_max_deg", "torque_max_nm",
             "displacement_max_m", "final_offset_m", "fall_time_s"]
-    head = ["scenario", "robot", "T [s]", "lean max [°]", "|τ| max [N m]", "disp. max [m]",
+    head = ["log", "T [s]", "lean max [°]", "|τ| max [N m]", "disp. max [m]",
             "final [m]", "fall [s]"]
 
     def cell(v: object) -> str:
@@ -35,30 +32,34 @@ def _table(rows: list[dict[str, object]]) -> str:
 
 def register(app: typer.Typer) -> None:
     @app.command(epilog="Example:\n\n  ballbot demo --out reports/demo")
-    def demo(out: Path = typer.Option(Path("reports/demo"), "--out",
-                                      help="Run directory for summary.json and manifest.json."),
+    def demo(out: Path = typer.Option(Path("reports/demo"), "--out", help="Run directory."),
+             samples: Path = typer.Option(Path("sample_data"), "--samples",
+                                          help="The sample data folder."),
              ) -> None:
-        """Simulate the sample scenarios, print a summary table, save one figure per run."""
-        rows, seen = [], set()
-        for s in samples():
-            key = (s.scenario, s.robot, s.seed)
-            if key in seen:
-                continue
-            seen.add(key)
-            df = run_sample(s)
-            figure = f"{s.name.split('.')[0]}.png"
-            out.mkdir(parents=True, exist_ok=True)
-            overview(df, f"{s.scenario} — {s.robot} (seed {s.seed})").savefig(out / figure,
-                                                                                dpi=90)
-            rows.append({"scenario": s.scenario, "robot": s.robot, "seed": s.seed,
-                         "sample_file": s.name, "figure": figure, **log_summary(df)})
+        """The main job on the shipped sample data: ingest every format, calibrate the
+        mouse sensors, reconstruct a drive, write a report; print a summary."""
+        from ..demo import run_demo
+
+        if not samples.is_dir():
+            raise ConfigError(f"option --samples {samples}: no such folder (run from the "
+                              "repository, or regenerate it with `ballbot sample-data`)")
+        s = run_demo(samples, out)
+        rows = [{"scenario": name, "robot": "", **m} for name, m in s["logs"].items()]
         typer.echo(_table(rows))
-        write_json(out / "summary.json", {"schema": "ballbot.demo/1", "runs": rows})
-        write_json(out / "manifest.json", {"schema": "ballbot.manifest/1", "command": "demo",
-                                           "package_version": __version__, "inputs": [],
-                                           "outputs": ["summary.json"]
-                                           + [r["figure"] for r in rows]})
-        typer.echo(f"\nwrote {out / 'summary.json'}")
+        typer.echo("\ningest: every format of the station-keeping run agrees with its CSV to "
+                   f"{max(s['formats_agree_max_abs'].values()):.1e}")
+        c = s["calibration"]
+        typer.echo("CPI calibration (pinv): " + ", ".join(
+            f"{e:.1f} (truth {t:.1f}, {r:+.3%})" for e, t, r in
+            zip(c["cpi_effective"], c["cpi_true"], c["relative_error"], strict=True)))
+        r = s["reconstruction"]
+        typer.echo(f"reconstruction of the {r['path_length_m']:.2f} m drive: max error "
+                   f"{r['max_error_m_calibrated'] * 1000:.2f} mm calibrated, "
+                   f"{r['max_error_m_nominal_cpi'] * 1000:.2f} mm with nominal CPI")
+        sk = s["report"]["metrics"].get("station_keeping", {})
+        typer.echo(f"report ({s['report']['kind']}): {sk.get('pushes_detected', 0)} push(es), "
+                   f"largest displacement {sk.get('displacement_max_m', float('nan')):.3f} m")
+        typer.echo(f"\nwrote {out}/summary.json, cal.json, trajectory.parquet, report/")
 
     @app.command("sample-data", epilog="Example:\n\n  ballbot sample-data --out sample_data")
     def sample_data(out: Path = typer.Option(Path("sample_data"), "--out", help="Folder.")) -> None:

@@ -1,0 +1,78 @@
+"""The demo: the main job on the shipped sample data.
+
+1. ingest every sample log (each format of the same station-keeping run must agree);
+2. calibrate the mouse sensors' CPI from the three calibration series;
+3. reconstruct the trajectory run with that calibration and compare with its truth;
+4. write a station-keeping report;
+5. summarise every sample log.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from . import __version__, profiles
+from .calibration import CpiCalibrator
+from .io import read_log, write_json, write_parquet
+from .io.atomic import atomic_path
+from .reconstruct import plot_trajectory, trajectory
+from .report import build_report, write_report
+from .summary import log_summary
+
+SK = "station_keeping_simbot"
+
+
+def run_demo(samples: str | Path, out: str | Path) -> dict[str, Any]:
+    samples, out = Path(samples), Path(out)
+    simbot = profiles.load("simbot")
+    files = sorted(p for p in samples.iterdir() if p.name != "README.md"
+                   and not p.name.endswith(".meta.json"))
+    logs = {p.name: read_log(p, "ball_rider" if "ball_rider" in p.name else simbot)
+            for p in files}
+    ref = logs[f"{SK}.csv"]
+    agree = {}
+    for name, df in logs.items():
+        if name.startswith(SK):
+            cols = [c for c in df.columns if c in ref.columns and c != "mode"]
+            agree[name] = float(max(np.max(np.abs(df[c].to_numpy(float) - ref[c].to_numpy(float)))
+                                    for c in cols))
+    series = [logs[f"cpi_series_simbot_sensor{i}.parquet"] for i in range(3)]
+    cal = CpiCalibrator(method="pinv", ref_distance_m=0.30, profile=simbot).fit(series).result_
+    true_cpi = np.asarray(series[0].attrs["truth"]["cpi_true"])[0::2]
+    cpi_err = [s.cpi_effective / t - 1 for s, t in zip(cal.sensors, true_cpi, strict=True)]
+    out.mkdir(parents=True, exist_ok=True)
+    cal.save(out / "cal.json")
+    for fig, name in zip(cal.plot(), ("paths", "strokes", "sensors"), strict=True):
+        with atomic_path(out / f"cal_{name}.png") as tmp:
+            fig.savefig(tmp, dpi=80, format="png")
+    drive = logs["trajectory_simbot.parquet"]
+    traj = trajectory(drive, simbot, calibration=cal)
+    traj_raw = trajectory(drive, simbot)
+    err = float(np.max(np.hypot(traj["x"] - drive["true_x"], traj["y"] - drive["true_y"])))
+    err_raw = float(np.max(np.hypot(traj_raw["x"] - drive["true_x"],
+                                    traj_raw["y"] - drive["true_y"])))
+    write_parquet(traj, out / "trajectory.parquet")
+    with atomic_path(out / "trajectory.png") as tmp:
+        plot_trajectory(traj, drive).savefig(tmp, dpi=80, format="png")
+    rep = build_report(logs[f"{SK}.bag"], simbot, calibration=cal)
+    rep.source = str(samples / f"{SK}.bag")
+    write_report(rep, out / "report")
+    summary = {"schema": "ballbot.demo/2", "package_version": __version__,
+               "formats_agree_max_abs": agree,
+               "calibration": {"cpi_effective": [s.cpi_effective for s in cal.sensors],
+                               "cpi_true": true_cpi.tolist(), "relative_error": cpi_err},
+               "reconstruction": {"max_error_m_calibrated": err,
+                                  "max_error_m_nominal_cpi": err_raw,
+                                  "path_length_m": traj.attrs["path_length_m"]},
+               "report": {"kind": rep.kind, "metrics": rep.metrics},
+               "logs": {name: log_summary(df) for name, df in logs.items()}}
+    write_json(out / "summary.json", summary)
+    write_json(out / "manifest.json", {
+        "schema": "ballbot.manifest/1", "command": "demo", "package_version": __version__,
+        "inputs": [{"path": p.name, "sha256": logs[p.name].attrs["sha256"]} for p in files],
+        "outputs": ["summary.json", "cal.json", "cal_paths.png", "cal_strokes.png",
+                    "cal_sensors.png", "trajectory.parquet", "trajectory.png", "report/"]})
+    return summary
