@@ -17,7 +17,7 @@ import numpy as np
 from . import __version__, profiles
 from .calibration import CpiCalibrator
 from .io import read_log, write_json, write_parquet
-from .io.atomic import atomic_path
+from .io.figures import write_png
 from .reconstruct import plot_trajectory, trajectory
 from .report import build_report, write_report
 from .summary import log_summary
@@ -46,8 +46,7 @@ def run_demo(samples: str | Path, out: str | Path) -> dict[str, Any]:
     out.mkdir(parents=True, exist_ok=True)
     cal.save(out / "cal.json")
     for fig, name in zip(cal.plot(), ("paths", "strokes", "sensors"), strict=True):
-        with atomic_path(out / f"cal_{name}.png") as tmp:
-            fig.savefig(tmp, dpi=80, format="png")
+        write_png(fig, out / f"cal_{name}.png", dpi=80)
     drive = logs["trajectory_simbot.parquet"]
     traj = trajectory(drive, simbot, calibration=cal)
     traj_raw = trajectory(drive, simbot)
@@ -55,8 +54,7 @@ def run_demo(samples: str | Path, out: str | Path) -> dict[str, Any]:
     err_raw = float(np.max(np.hypot(traj_raw["x"] - drive["true_x"],
                                     traj_raw["y"] - drive["true_y"])))
     write_parquet(traj, out / "trajectory.parquet")
-    with atomic_path(out / "trajectory.png") as tmp:
-        plot_trajectory(traj, drive).savefig(tmp, dpi=80, format="png")
+    write_png(plot_trajectory(traj, drive), out / "trajectory.png", dpi=80)
     rep = build_report(logs[f"{SK}.bag"], simbot, calibration=cal)
     rep.source = str(samples / f"{SK}.bag")
     write_report(rep, out / "report")

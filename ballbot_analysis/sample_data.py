@@ -17,7 +17,6 @@ import pandas as pd
 
 from . import profiles
 from .io import write_log
-from .io.hashing import sha256_path
 from .sim import simulate
 
 
@@ -82,11 +81,6 @@ def run_sample(s: Sample) -> pd.DataFrame:
     opts = dict(s.options)
     sim_kw = {k: opts.pop(k) for k in ("cpi_true", "param_scale", "params") if k in opts}
     return simulate(s.scenario, s.robot, seed=s.seed, duration=s.duration, **sim_kw, **opts)
-
-
-def digest(path: Path) -> str:
-    """sha256 of a file, or of a folder's files (names and contents, sorted)."""
-    return sha256_path(path)
 
 
 def size_of(path: Path) -> int:

@@ -109,7 +109,8 @@ def test_demo_runs_the_pipeline_on_the_sample_data(tmp_path):
 
 
 def test_sample_data_regenerates_byte_identical(tmp_path):
-    from ballbot_analysis.sample_data import digest, size_of
+    from ballbot_analysis.io.hashing import sha256_path as digest
+    from ballbot_analysis.sample_data import size_of
 
     _ok(["sample-data", "--out", str(tmp_path / "sd")])
     shipped = ROOT / "sample_data"

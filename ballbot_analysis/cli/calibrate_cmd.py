@@ -10,7 +10,7 @@ from .. import profiles
 from ..calibration import CpiCalibrator, YawCalibrator
 from ..errors import ConfigError
 from ..io import read_log, write_json, write_parquet
-from ..io.atomic import atomic_path
+from ..io.figures import write_png
 
 app = typer.Typer(no_args_is_help=True, help="Mouse-sensor calibration.\n\nExamples:\n\n"
                   "  ballbot calibrate cpi s0.bag s1.bag s2.bag --robot simbot "
@@ -21,10 +21,7 @@ app = typer.Typer(no_args_is_help=True, help="Mouse-sensor calibration.\n\nExamp
 def _save_figures(figs: list, out: Path, names: list[str]) -> list[str]:
     written = []
     for fig, name in zip(figs, names, strict=False):
-        path = out.with_name(f"{out.stem}_{name}.png")
-        with atomic_path(path) as tmp:
-            fig.savefig(tmp, dpi=90, format="png")
-        written.append(path.name)
+        written.append(write_png(fig, out.with_name(f"{out.stem}_{name}.png")).name)
     return written
 
 
@@ -102,8 +99,7 @@ def register(root: typer.Typer) -> None:
         traj.attrs.update({"source": str(log), "source_sha256": df.attrs.get("sha256")})
         write_parquet(traj, out)
         png = out.with_suffix(".png")
-        with atomic_path(png) as tmp:
-            plot_trajectory(traj, df).savefig(tmp, dpi=90, format="png")
+        write_png(plot_trajectory(traj, df), png)
         a = traj.attrs
         typer.echo(f"wrote {out} and {png.name}: path {a['path_length_m']:.3f} m, patch "
                    f"radius {a['patch_radius_m']:.3f} m, small-angle difference up to "

@@ -53,7 +53,6 @@ class ControlLaw:
     gains: CascadeGains = field(default_factory=CascadeGains)
     K: np.ndarray = field(default_factory=lambda: np.zeros(4))
     V: float = 0.0
-    station_keeping: bool = True
     integral: np.ndarray | None = None
 
     def reset(self, batch: int) -> None:
@@ -67,7 +66,7 @@ class ControlLaw:
     def _pid(self, m: Measurement, ref: Reference, dt: float) -> np.ndarray:
         g, lb, rw = self.gains, self.params.l_b, self.params.r_w
         phi_d = ref.phi_plan
-        if self.station_keeping:
+        if g.station_keeping:
             phi_d = phi_d + g.kp_s * m.position_error + g.kd_s * (ref.velocity - rw * m.dtheta)
         x_d = lb * np.sin(phi_d)
         dx_d = lb * np.cos(phi_d) * ref.dphi_plan
@@ -83,7 +82,7 @@ class ControlLaw:
         """``u = V r - K x`` with the reference r = current odometry + position error."""
         rw = self.params.r_w
         k0, k1, k2, k3 = self.K.ravel()
-        sk = 1.0 if self.station_keeping else 0.0
+        sk = 1.0 if self.gains.station_keeping else 0.0
         if self.kind == "lqr":
             theta_r = m.theta + sk * m.position_error / rw
             u = (self.V * theta_r - k0 * m.theta - k1 * (m.phi - ref.phi_plan)
@@ -107,11 +106,11 @@ def control_law_from_profile(profile: Profile, kind: Kind | None = None,
     gains = CascadeGains(kp=c.pid.kp, ki=c.pid.ki, kd=c.pid.kd, kp_s=c.station.kp,
                          kd_s=c.station.kd, station_keeping=station_keeping)
     if kind == "pid":
-        return ControlLaw("pid", params, gains, station_keeping=station_keeping)
+        return ControlLaw("pid", params, gains)
     if kind == "lqr":
         d = design_lqr(params, c.lqr.q_matrix(), c.lqr.r)
     elif kind == "lqr_reduced":
         d = design_lqr_reduced(params, c.lqr_reduced.q_matrix(), c.lqr_reduced.r)
     else:
         raise ValueError(f"controller: expected 'pid', 'lqr' or 'lqr_reduced', found {kind!r}")
-    return ControlLaw(kind, params, gains, K=d.K.ravel(), V=d.V, station_keeping=station_keeping)
+    return ControlLaw(kind, params, gains, K=d.K.ravel(), V=d.V)

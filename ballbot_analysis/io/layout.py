@@ -193,9 +193,7 @@ def decode_bulk(lv: list[Leaf], ser: Serialization, buf: bytes | memoryview, sta
         s0 = int(starts[0])
         region = bytes(view[s0:s0 + (n - 1) * stride + L]) + b"\x00" * (stride - L)
         records = np.frombuffer(region, np.uint8).reshape(n, stride)
-        block = records[:, :L].reshape(-1) if stride != L else records.reshape(-1)
-        if stride != L:
-            block = np.ascontiguousarray(records[:, :L]).reshape(-1)
+        block = np.ascontiguousarray(records[:, :L]).reshape(-1)
     else:  # copy the payloads next to each other (one slice per message)
         block = np.frombuffer(b"".join([view[s:s + L] for s in starts.tolist()]), np.uint8)
     names = [f[0] for f in fields if not f[1] == "V0"]

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import base64
 import html
-import io
 import operator
 import re
 from dataclasses import dataclass, field
@@ -154,12 +153,6 @@ def build_report(log: pd.DataFrame, profile: Profile, kind: str = "auto",
     return rep
 
 
-def _png(fig: Any) -> bytes:
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=90, metadata={"Software": None})
-    return buf.getvalue()
-
-
 def _table(rows: dict[str, Any], sim_rows: dict[str, Any] | None) -> str:
     head = "<tr><th>metric</th><th>log</th>" + ("<th>simulation</th>" if sim_rows else "") \
         + "</tr>"
@@ -180,13 +173,14 @@ def write_report(rep: Report, out: str | Path) -> list[str]:
     """report.html, metrics.json and one PNG per figure, in the folder ``out``."""
     from ..io import write_json
     from ..io.atomic import atomic_path
+    from ..io.figures import png_bytes
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     names = []
     imgs = []
     for name, fig in rep.figures.items():
-        data = _png(fig)
+        data = png_bytes(fig)
         with atomic_path(out / f"{name}.png") as tmp:
             tmp.write_bytes(data)
         names.append(f"{name}.png")

@@ -61,7 +61,7 @@ def kinematic_traces(t: np.ndarray, x: np.ndarray, rates: np.ndarray, imu: ImuMo
     zeros2, zeros3 = np.zeros((1, 2)), np.zeros((1, 3))
     store: dict[str, list[np.ndarray]] = {k: [] for k in (
         "lean", "yaw", "rates", "odometry", "tau", "tau_requested", "force", "x_ref",
-        "lean_ref", "state", "true_rates", "pos_est")}
+        "lean_ref", "state", "true_rates")}
     prev = x[0, OMEGA][None, :]
     for k in range(n):
         lean = x[k, [1, 5]][None, :]
@@ -71,7 +71,7 @@ def kinematic_traces(t: np.ndarray, x: np.ndarray, rates: np.ndarray, imu: ImuMo
         for name, v in (("lean", lm), ("yaw", ym), ("rates", rm), ("odometry", counts),
                         ("tau", zeros3), ("tau_requested", zeros3), ("force", zeros2),
                         ("x_ref", zeros2), ("lean_ref", zeros2), ("state", x[k][None, :]),
-                        ("true_rates", rates[k][None, :]), ("pos_est", zeros2)):
+                        ("true_rates", rates[k][None, :])):
             store[name].append(v)
     return Traces(t, {k: np.stack(v, 1) for k, v in store.items()}, np.zeros(1, bool),
                   np.full(1, np.nan), np.full(1, -1))

@@ -180,7 +180,6 @@ def run(plant: PlantBatch, law: ControlLaw | None, inp: ScenarioInputs, cfg: Loo
         keep("lean_ref", ref.phi_plan)
         keep("state", x.T)
         keep("true_rates", rates)
-        keep("pos_est", pos_est)
         if progress is not None and (k % 200 == 0 or k == n - 1):
             progress(k + 1, n)
         if k == n - 1:
