@@ -66,5 +66,5 @@ def test_planar_identifier_on_a_noisy_log(simbot):
     assert res.physical["l_b"] == pytest.approx(phys["l_b"], rel=0.02)
     d = res.to_dict()
     assert d["schema"] == "ballbot.params/1"
-    assert set(d["combined"]["alpha"]) == {"value", "std", "ci95"}
+    assert {"value", "std", "ci95"} <= set(d["combined"]["alpha"])
     assert d["validation"]["x"]["nrmse_wheel"] < 0.05

@@ -1,9 +1,10 @@
 """``PlanarIdentifier``: the lumped constants of the planar model from logs (MODEL.md §8).
 
-Work in progress (issue 5): per-plane multiple-shooting fits with a cluster-robust
-covariance over segments, the combined estimate as the inverse-covariance-weighted mean
-of the planes, derived physical parameters, the ε/β physics check, held-out validation.
-Interval coverage has not been checked yet, and the fit is slower than the goal.
+Per plane a multiple-shooting fit (:mod:`.shooting`) with a bootstrap over segments for
+the spread (percentile 95 % intervals); the combined estimate is the inverse-covariance
+weighted mean of the two planes (independent data), its replicates the same mean of the
+planes' replicates. Derived physical parameters, the ε/β physics check, held-out
+validation and a condition-number warning complete the result.
 """
 
 from __future__ import annotations
@@ -23,11 +24,19 @@ from .shooting import ShootingFit, fit, residuals, segments
 
 SCHEMA = "ballbot.params/1"
 NAMES = ("alpha", "beta", "gamma", "eps")
+FRICTION_NAMES = ("mu_v", "mu_c")
 
 
-def _entry(value: float, std: float) -> dict[str, Any]:
-    return {"value": float(value), "std": float(std),
-            "ci95": [float(value - 1.96 * std), float(value + 1.96 * std)]}
+def _entries(names: Sequence[str], value: np.ndarray, boot: np.ndarray,
+             cov_jacobian: np.ndarray) -> dict[str, Any]:
+    """Value, bootstrap std and percentile 95 % interval; the Jacobian-only std beside
+    them shows how optimistic it would have been."""
+    lo, hi = np.percentile(boot, [2.5, 97.5], axis=0)
+    sd = np.std(boot, axis=0, ddof=1)
+    return {n: {"value": float(value[i]), "std": float(sd[i]),
+                "ci95": [float(lo[i]), float(hi[i])],
+                "std_jacobian": float(np.sqrt(cov_jacobian[i, i]))}
+            for i, n in enumerate(names)}
 
 
 @dataclass(frozen=True)
@@ -58,12 +67,16 @@ class PlanarIdentifier:
 
     def __init__(self, profile: Profile | str | None = None, segment_s: float = 0.5,
                  holdout_every: int = 5, sigma: Sequence[float] | None = None,
-                 condition_warn: float = 1e4) -> None:
+                 condition_warn: float = 1e4, friction: bool = False,
+                 bootstrap: int = 2000, seed: int = 0) -> None:
         self.profile = profile
         self.segment_s = segment_s
         self.holdout_every = holdout_every
         self.sigma = sigma
         self.condition_warn = condition_warn
+        self.friction = friction
+        self.bootstrap = bootstrap
+        self.seed = seed
 
     def fit(self, logs: Sequence[pd.DataFrame], profile: Profile | str | None = None,
             calibration: Any = None) -> PlanarIdentifier:
@@ -82,7 +95,15 @@ class PlanarIdentifier:
         for log in logs:
             for k, d in plane_data(log, prof, calibration).items():
                 per_plane[k].append(d)
-        p0 = np.array(PlanarParams.from_profile(prof).lumped(), float)
+        if self.bootstrap < 50:
+            raise ConfigError(f"bootstrap: expected at least 50 replicates, found "
+                              f"{self.bootstrap}")
+        pp = PlanarParams.from_profile(prof)
+        p0 = np.array(pp.lumped(), float)
+        names = NAMES
+        if self.friction:
+            p0 = np.r_[p0, pp.mu_v, pp.mu_c]
+            names = NAMES + FRICTION_NAMES
         fits: dict[str, ShootingFit] = {}
         val: dict[str, Any] = {}
         warnings: list[str] = []
@@ -93,24 +114,31 @@ class PlanarIdentifier:
             if train.count < 8:
                 raise InputError(f"identification: plane {k}: only {train.count} training "
                                  f"segments of {self.segment_s} s; a longer log is needed")
-            fits[k] = fit(train, p0, prof.ball.radius, sigma)
+            fits[k] = fit(train, p0, prof.ball.radius, sigma, friction=self.friction,
+                          bootstrap=self.bootstrap, seed=self.seed + len(fits))
             held = segments(data, self.segment_s, [~m for m in keep])
             val[k] = self._validate(held, fits[k].params, prof.ball.radius, sigma)
             if fits[k].condition > self.condition_warn:
                 warnings.append(f"plane {k}: condition number {fits[k].condition:.3g} > "
                                 f"{self.condition_warn:g}: the log does not excite the "
                                 "parameters well; intervals are wide")
-        planes = {k: {n: _entry(f.params[i], np.sqrt(f.cov[i, i])) for i, n in enumerate(NAMES)}
+        planes = {k: _entries(names, f.params, f.boot, f.cov_naive)
                   | {"segments": f.n_segments, "condition": f.condition}
                   for k, f in fits.items()}
-        # combined: inverse-covariance weighted mean of the two planes (independent data)
+        # combined: inverse-covariance weighted mean of the two planes (independent data);
+        # its replicates are the same mean of the planes' independent replicates
         infos = [np.linalg.pinv(f.cov) for f in fits.values()]
-        cov = np.linalg.pinv(sum(infos))
-        value = cov @ sum(i @ f.params for i, f in zip(infos, fits.values(), strict=True))
-        combined = {n: _entry(value[i], np.sqrt(cov[i, i])) for i, n in enumerate(NAMES)}
-        self.fits_, self.params_, self.cov_ = fits, value, cov
-        self.result_ = IdentificationResult(planes, combined, self._physical(prof, value),
-                                            self._checks(prof, value, cov), val, warnings)
+        cov_mean = np.linalg.pinv(sum(infos))
+        mats = [cov_mean @ i for i in infos]
+        value = sum(m @ f.params for m, f in zip(mats, fits.values(), strict=True))
+        boot = sum(f.boot @ m.T for m, f in zip(mats, fits.values(), strict=True))
+        naive = np.linalg.pinv(sum(np.linalg.pinv(f.cov_naive) for f in fits.values()))
+        cov = np.cov(np.asarray(boot).T)
+        combined = _entries(names, np.asarray(value), np.asarray(boot), naive)
+        self.fits_, self.params_, self.cov_ = fits, np.asarray(value), cov
+        self.result_ = IdentificationResult(
+            planes, combined, self._physical(prof, self.params_),
+            self._checks(prof, self.params_, cov), val, warnings)
         return self
 
     @staticmethod
@@ -120,8 +148,8 @@ class PlanarIdentifier:
         constants fixed)."""
         if held.count == 0:
             return {"segments": 0}
-        f = fit(held, params, r_w, sigma, fix_params=True)
-        res = residuals(f.params, f.x0, held, r_w, sigma).reshape(held.count, held.n + 1, 3)
+        f = fit(held, params, r_w, sigma, friction=params.size > len(NAMES), fix_params=True)
+        res = residuals(f.params, f.x0, held, r_w, sigma)
         meas_phi = np.concatenate([d.phi[s[:, None] + np.arange(1, held.n + 1)]
                                    for d, s in zip(held.data, held.starts, strict=True)])
         meas_th = np.concatenate([d.theta[s[:, None] + np.arange(1, held.n + 1)]
@@ -145,7 +173,8 @@ class PlanarIdentifier:
     def _checks(prof: Profile, p: np.ndarray, cov: np.ndarray) -> dict[str, Any]:
         ratio = p[3] / p[1]
         # delta method for eps/beta
-        g = np.array([0.0, -p[3] / p[1] ** 2, 0.0, 1.0 / p[1]])
+        g = np.zeros(p.size)
+        g[1], g[3] = -p[3] / p[1] ** 2, 1.0 / p[1]
         std = float(np.sqrt(g @ cov @ g))
         expect = prof.environment.gravity / prof.ball.radius
         return {"eps_over_beta": float(ratio), "eps_over_beta_std": std,

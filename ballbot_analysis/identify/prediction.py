@@ -10,11 +10,19 @@ import numpy as np
 from ..model import Lumped, accelerations_lumped, rk4_step
 
 
-def predict(p: np.ndarray, r_w: float, x0: np.ndarray, torque: np.ndarray, dt: float,
+def predict(p: np.ndarray, r_w: float, x0: np.ndarray, torque: np.ndarray, dt: float | np.ndarray,
             smoothing: float = 1e-3) -> np.ndarray:
-    """States (K, N, 4) after 1..N ticks from ``x0`` (K, 4) with torques (K, N) held."""
-    lumped = Lumped(p[0], p[1], p[2], p[3])
-    mu_v, mu_c = (p[4], p[5]) if p.size > 4 else (0.0, 0.0)
+    """States (K, N, 4) after 1..N ticks from ``x0`` (K, 4) with torques (K, N) held.
+
+    ``p`` is ``(alpha, beta, gamma, eps[, mu_v, mu_c])``, one set for every window
+    (shape ``(n_p,)``) or one per window (``(K, n_p)``): finite-difference
+    sensitivities of all windows then cost a single call. ``dt`` is one step or
+    one per window (``(K, 1)``).
+    """
+    p = np.asarray(p, float)
+    cols = p.T if p.ndim == 2 else p
+    lumped = Lumped(cols[0], cols[1], cols[2], cols[3])
+    mu_v, mu_c = (cols[4], cols[5]) if p.shape[-1] > 4 else (0.0, 0.0)
 
     def f(x: np.ndarray, T: np.ndarray) -> np.ndarray:
         a_th, a_ph = accelerations_lumped(lumped, r_w, x[:, 1], x[:, 2], x[:, 3], T, 0.0, 0.0,
@@ -23,7 +31,7 @@ def predict(p: np.ndarray, r_w: float, x0: np.ndarray, torque: np.ndarray, dt: f
 
     K, N = torque.shape
     out = np.empty((K, N, 4))
-    x = x0
+    x = np.asarray(x0, float)
     for j in range(N):
         T = torque[:, j]
 
@@ -33,5 +41,3 @@ def predict(p: np.ndarray, r_w: float, x0: np.ndarray, torque: np.ndarray, dt: f
         x = rk4_step(held, x, dt)
         out[:, j] = x
     return out
-
-

@@ -1,21 +1,42 @@
-"""Multiple shooting (MODEL.md §8, step 2): the log is cut into short segments
-(default 0.5 s, about twice the unstable time constant); every segment's initial state
-is estimated together with the lumped constants; every segment is simulated with the
-logged, zero-order-held torque (vectorised over segments) and fitted to the measured
-wheel angle, lean and gyro rate, each weighted by its noise level, with
-``scipy.optimize.least_squares`` and a sparse Jacobian.
+"""Multiple shooting (MODEL.md §8, step 2), solved by variable projection.
+
+The log is cut into short segments (default 0.5 s, about twice the unstable time
+constant). Every segment is simulated from its own initial state with the logged,
+zero-order-held torque and fitted to the measured wheel angle, lean and gyro rate, each
+weighted by its noise level; the initial state is tied to the measurement at the start.
+
+The segment states enter only their own segment, so they are projected out: for given
+constants every segment's 4-state Gauss–Newton problem is solved at once (batched 4×4
+systems), and ``scipy.optimize.least_squares`` moves the constants alone on the reduced
+residual with the Kaufman Jacobian ``(I - P_s) J_p``. All finite-difference
+sensitivities (the segments' states and the constants) come from one vectorised
+prediction call per evaluation (rows = segments × perturbations), which is what makes
+the fit fast; the wheel angle enters the dynamics only through its initial value, whose
+sensitivity is exact.
+
+Intervals: the segments are the independent units (MODEL.md §8: Jacobian intervals of
+closed-loop data are optimistic), so the spread comes from a bootstrap over segments.
+Each replicate re-weights the segments' reduced normal equations and takes the Newton
+step from the estimate (a one-step bootstrap; :func:`refit_weighted` does full refits
+to check it).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from scipy.optimize import least_squares
-from scipy.sparse import lil_matrix
 
+from ..errors import InputError
 from .data import PlaneData
 from .prediction import predict
+
+N_LUMPED = 4
+STATE_FD = 1e-4   # central-difference step of the scaled states
+PARAM_FD = 1e-5   # central-difference step of the log constants / scaled friction
+FRICTION_SCALE = np.array([1e-2, 1e-2])  # N m s/rad, N m: typical magnitudes
 
 
 @dataclass(frozen=True)
@@ -31,11 +52,14 @@ class Segments:
 
 def segments(data: list[PlaneData], seconds: float = 0.5,
              keep: list[np.ndarray] | None = None) -> Segments:
-    """Non-overlapping segments; ``keep`` (per plane data, boolean per segment) selects."""
+    """Non-overlapping segments of ``seconds`` (ticks from the median rate of all
+    logs); ``keep`` (per plane data, boolean per segment) selects."""
+    if not data:
+        raise InputError("identification: expected at least one log, found none")
+    dt = float(np.median([d.dt for d in data]))
+    n = max(5, round(seconds / dt))
     starts = []
-    n = 1
     for i, d in enumerate(data):
-        n = max(5, round(seconds / d.dt))
         s = np.arange(1, d.t.size - n - 1, n)
         if keep is not None:
             s = s[keep[i][: s.size]]
@@ -43,112 +67,229 @@ def segments(data: list[PlaneData], seconds: float = 0.5,
     return Segments(data, starts, n)
 
 
-def _x0_guess(seg: Segments) -> np.ndarray:
-    out = []
-    for d, s in zip(seg.data, seg.starts, strict=True):
-        out.append(d.state()[s])
-    return np.vstack(out)
+@dataclass(frozen=True)
+class _Stack:
+    """All segments' measurements and inputs as arrays (K segments)."""
+
+    meas: np.ndarray     # (K, n+1, 3): theta - theta(start), phi, phi'
+    x_meas: np.ndarray   # (K, 4) measured start state (theta relative: 0)
+    torque: np.ndarray   # (K, n)
+    dt: np.ndarray       # (K,)
+
+    @classmethod
+    def of(cls, seg: Segments) -> _Stack:
+        meas, xm, tq, dts = [], [], [], []
+        for d, s in zip(seg.data, seg.starts, strict=True):
+            steps = s[:, None] + np.arange(seg.n + 1)[None, :]
+            th = d.theta[steps] - d.theta[s][:, None]
+            meas.append(np.stack([th, d.phi[steps], d.dphi[steps]], -1))
+            xm.append(np.column_stack([np.zeros(s.size), d.phi[s], d.dtheta[s], d.dphi[s]]))
+            tq.append(d.torque[steps[:, :-1]])
+            dts.append(np.full(s.size, d.dt))
+        return cls(np.concatenate(meas), np.concatenate(xm), np.concatenate(tq),
+                   np.concatenate(dts))
 
 
-def residuals(params: np.ndarray, x0: np.ndarray, seg: Segments, r_w: float,
-              sigma: np.ndarray) -> np.ndarray:
-    """Weighted residuals ordered segment by segment (N ticks × 3 signals each)."""
-    res = []
-    row = 0
-    for d, s in zip(seg.data, seg.starts, strict=True):
-        steps = s[:, None] + np.arange(seg.n)[None, :]
-        x = x0[row:row + s.size]
-        row += s.size
-        pred = predict(params, r_w, x, d.torque[steps], d.dt)
-        nxt = steps + 1
-        r = np.stack([(pred[:, :, 0] - d.theta[nxt]) / sigma[0],
-                      (pred[:, :, 1] - d.phi[nxt]) / sigma[1],
-                      (pred[:, :, 3] - d.dphi[nxt]) / sigma[2]], -1)
-        # the initial state is measured too: tie it to the measurement at the start
-        r0 = np.stack([(x[:, 0] - d.theta[s]) / sigma[0], (x[:, 1] - d.phi[s]) / sigma[1],
-                       (x[:, 3] - d.dphi[s]) / sigma[2]], -1)
-        res.append(np.concatenate([r0[:, None, :], r], 1).reshape(s.size, -1))
-    return np.vstack(res).reshape(-1)
+class _Problem:
+    """Residuals, batched sensitivities and the inner state solve of one fit."""
+
+    def __init__(self, seg: Segments, p0: np.ndarray, r_w: float, sigma: np.ndarray,
+                 friction: bool, weights: np.ndarray | None = None) -> None:
+        self.st = _Stack.of(seg)
+        self.K = seg.count
+        self.n = seg.n
+        self.r_w = r_w
+        self.sigma = np.asarray(sigma, float)
+        self.p0 = np.asarray(p0, float)[:N_LUMPED]
+        self.n_p = N_LUMPED + (2 if friction else 0)
+        self.scale_x = np.array([sigma[0] * 10, sigma[1] * 10, 0.05, sigma[2] * 10])
+        self.sqrt_w = np.sqrt(weights) if weights is not None else np.ones(self.K)
+        self.x = self.st.x_meas.copy()   # warm start of the inner solve
+
+    def params(self, z: np.ndarray) -> np.ndarray:
+        """Constants from the fit variables: log-scaled lumped, scaled friction."""
+        z = np.asarray(z, float)
+        lumped = self.p0 * np.exp(z[..., :N_LUMPED])
+        if self.n_p == N_LUMPED:
+            return lumped
+        return np.concatenate([lumped, z[..., N_LUMPED:] * FRICTION_SCALE], -1)
+
+    def _run(self, p: np.ndarray, x: np.ndarray, reps: int) -> np.ndarray:
+        """Weighted residuals (K, reps, M) of ``reps`` stacked variants per segment:
+        ``p`` (K, reps, n_p) or (n_p,), ``x`` (K, reps, 4)."""
+        K = self.K
+        pp = p.reshape(K * reps, -1) if p.ndim == 3 else p
+        tq = np.repeat(self.st.torque, reps, axis=0)
+        dt = np.repeat(self.st.dt, reps)[:, None]
+        pred = predict(pp, self.r_w, x.reshape(K * reps, 4), tq, dt)
+        traj = np.concatenate([x.reshape(K * reps, 1, 4), pred], 1)[:, :, [0, 1, 3]]
+        r = (traj.reshape(K, reps, self.n + 1, 3) - self.st.meas[:, None]) / self.sigma
+        return r.reshape(K, reps, -1) * self.sqrt_w[:, None, None]
+
+    def residual(self, p: np.ndarray, x: np.ndarray) -> np.ndarray:
+        return self._run(p, x[:, None, :], 1)[:, 0]
+
+    def state_jacobian(self, p: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Residual (K, M) and its Jacobian (K, M, 4) w.r.t. the scaled states."""
+        xs = np.repeat(x[:, None, :], 7, axis=1)
+        for j, c in enumerate((1, 2, 3)):
+            xs[:, 1 + 2 * j, c] += STATE_FD * self.scale_x[c]
+            xs[:, 2 + 2 * j, c] -= STATE_FD * self.scale_x[c]
+        r = self._run(p, xs, 7)
+        J = np.empty(r.shape[:1] + r.shape[2:] + (4,))
+        J[..., 1:] = ((r[:, 1::2] - r[:, 2::2]) / (2 * STATE_FD)).transpose(0, 2, 1)
+        # theta enters the dynamics only through its initial value: exact sensitivity
+        J[..., 0] = 0.0
+        J[:, 0::3, 0] = self.scale_x[0] / self.sigma[0] * self.sqrt_w[:, None]
+        return r[:, 0], J
+
+    def param_jacobian(self, z: np.ndarray, x: np.ndarray) -> np.ndarray:
+        """Jacobian (K, M, n_p) of the residual w.r.t. the fit variables ``z``."""
+        n_p = self.n_p
+        zs = np.repeat(z[None, :], 2 * n_p, axis=0)
+        idx = np.arange(n_p)
+        zs[2 * idx, idx] += PARAM_FD
+        zs[2 * idx + 1, idx] -= PARAM_FD
+        ps = np.broadcast_to(self.params(zs), (self.K, 2 * n_p, n_p))
+        r = self._run(ps, np.repeat(x[:, None, :], 2 * n_p, axis=1), 2 * n_p)
+        return ((r[:, 0::2] - r[:, 1::2]) / (2 * PARAM_FD)).transpose(0, 2, 1)
+
+    def solve_states(self, p: np.ndarray, x: np.ndarray, max_iter: int = 20, tol: float = 1e-7
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Every segment's least-squares initial state for constants ``p`` (batched
+        Gauss–Newton on 4×4 systems): states, residual and state Jacobian there."""
+        for _ in range(max_iter):
+            r, J = self.state_jacobian(p, x)
+            H = np.einsum("kmi,kmj->kij", J, J)
+            g = np.einsum("kmi,km->ki", J, r)
+            dz = -np.linalg.solve(H, g[..., None])[..., 0]
+            if np.max(np.abs(dz)) < tol:
+                break
+            x = x + dz * self.scale_x
+        return x, r, J
+
+    @staticmethod
+    def project(Jp: np.ndarray, Js: np.ndarray) -> np.ndarray:
+        """``(I - Js (Js'Js)^-1 Js') Jp`` per segment (the Kaufman VarPro Jacobian)."""
+        H = np.einsum("kmi,kmj->kij", Js, Js)
+        coef = np.linalg.solve(H, np.einsum("kmi,kmp->kip", Js, Jp))
+        return Jp - np.einsum("kmi,kip->kmp", Js, coef)
 
 
 @dataclass(frozen=True)
 class ShootingFit:
-    params: np.ndarray       # lumped constants (and friction when fitted)
-    x0: np.ndarray           # per-segment initial states
-    cov: np.ndarray          # cluster-robust (segments) covariance of params
+    params: np.ndarray       # lumped constants (then mu_v, mu_c when fitted)
+    x0: np.ndarray           # per-segment initial states (theta relative to its start)
+    cov: np.ndarray          # bootstrap-over-segments covariance of params
+    cov_sandwich: np.ndarray  # segment-cluster sandwich, for comparison
     cov_naive: np.ndarray    # Jacobian-only covariance, for comparison
-    jac_global: np.ndarray   # residual Jacobian w.r.t. the params (scaled)
+    boot: np.ndarray         # (B, n_p) bootstrap replicates of params
     cost: float
     n_residuals: int
     n_segments: int
     condition: float
     nfev: int
+    reduced: tuple[np.ndarray, np.ndarray, np.ndarray]  # per segment A_i, u_i; z-hat
+
+    def ci95(self) -> np.ndarray:
+        """Percentile 95 % intervals (n_p, 2) from the bootstrap replicates."""
+        return np.percentile(self.boot, [2.5, 97.5], axis=0).T
 
 
 def fit(seg: Segments, p0: np.ndarray, r_w: float, sigma: np.ndarray,
-        friction: bool = False, fix_params: bool = False) -> ShootingFit:
-    """Fit the lumped constants (log-scaled about ``p0``) and every segment's state;
-    ``fix_params`` fits the states only (validation on held-out segments)."""
-    n_p = 6 if friction else 4
-    n_s = seg.count
-    x0 = _x0_guess(seg)
-    scale_x = np.array([sigma[0] * 10, sigma[1] * 10, 0.05, sigma[2] * 10])
-
-    def unpack(z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        g = z[:n_p]
-        p = np.empty(n_p)
-        p[:4] = p0[:4] * np.exp(g[:4])
-        if friction:
-            p[4:] = g[4:]
-        return p, x0 + z[n_p:].reshape(n_s, 4) * scale_x
+        friction: bool = False, fix_params: bool = False, bootstrap: int = 2000,
+        seed: int = 0, weights: np.ndarray | None = None) -> ShootingFit:
+    """Fit the constants (log-scaled about ``p0``; viscous and Coulomb friction too with
+    ``friction``) and every segment's state; ``fix_params`` fits the states only
+    (validation on held-out segments). ``weights`` multiply the segments' squared
+    residuals (bootstrap refits)."""
+    prob = _Problem(seg, p0, r_w, sigma, friction, weights)
+    n_p = prob.n_p
+    z0 = np.zeros(n_p)
+    if friction and np.asarray(p0).size > N_LUMPED:
+        z0[N_LUMPED:] = np.asarray(p0, float)[N_LUMPED:n_p] / FRICTION_SCALE
+    if fix_params:
+        x, r, _ = prob.solve_states(prob.params(z0), prob.x)
+        zero = np.zeros((n_p, n_p))
+        return ShootingFit(prob.params(z0), x, zero, zero, zero, np.zeros((0, n_p)),
+                           0.5 * float(np.sum(r**2)), r.size, prob.K, float("nan"), 1,
+                           (np.zeros((prob.K, n_p, n_p)), np.zeros((prob.K, n_p)), z0))
+    cache: dict[str, Any] = {}
 
     def f(z: np.ndarray) -> np.ndarray:
-        p, x = unpack(z)
-        return residuals(p, x, seg, r_w, sigma)
+        x, r, Js = prob.solve_states(prob.params(z), prob.x)
+        prob.x = x
+        cache.update(z=z.copy(), x=x, Js=Js)
+        return r.reshape(-1)
 
-    per_seg = (seg.n + 1) * 3
-    m = n_s * per_seg
-    sparsity = lil_matrix((m, n_p + 4 * n_s), dtype=int)
-    sparsity[:, :n_p] = 1
-    for i in range(n_s):
-        sparsity[i * per_seg:(i + 1) * per_seg, n_p + 4 * i:n_p + 4 * i + 4] = 1
-    # stage 1: the segments' states with the constants held (block diagonal, cheap)
-    states_only = sparsity[:, n_p:]
+    def jac(z: np.ndarray) -> np.ndarray:
+        if "z" not in cache or not np.array_equal(cache["z"], z):
+            f(z)
+        Jp = prob.param_jacobian(z, cache["x"])
+        return prob.project(Jp, cache["Js"]).reshape(-1, n_p)
 
-    def f_states(zs: np.ndarray) -> np.ndarray:
-        return f(np.r_[np.zeros(n_p), zs])
+    sol = least_squares(f, z0, jac=jac, method="lm", x_scale="jac", xtol=1e-10, ftol=1e-12,
+                        gtol=1e-10, max_nfev=200)
+    z = sol.x
+    r = f(z).reshape(prob.K, -1)
+    J = jac(z).reshape(prob.K, -1, n_p)
+    A = np.einsum("kmi,kmj->kij", J, J)
+    u = np.einsum("kmi,km->ki", J, r)
+    s2 = float(np.sum(r**2)) / max(1, r.size - n_p - 4 * prob.K)
+    cov_z_naive, cov_z_sand = _jacobian_covariances(A, u, s2)
+    d = _dp_dz(prob, z)
+    sandwich = cov_z_sand * np.outer(d, d)
+    if bootstrap > 0:
+        boot = prob.params(_one_step_bootstrap(A, u, z, bootstrap, seed))
+        cov = np.cov(boot.T).reshape(n_p, n_p)
+    else:
+        boot, cov = np.zeros((0, n_p)), sandwich
+    Jn = np.sqrt(np.diag(A.sum(0)))
+    ev = np.linalg.eigvalsh(A.sum(0) / np.outer(Jn, Jn))
+    return ShootingFit(prob.params(z), cache["x"], cov, sandwich,
+                       cov_z_naive * np.outer(d, d), boot,
+                       0.5 * float(np.sum(r**2)), r.size, prob.K,
+                       float(np.sqrt(ev[-1] / max(ev[0], 1e-300))), int(sol.nfev), (A, u, z))
 
-    st = least_squares(f_states, np.zeros(4 * n_s), jac_sparsity=states_only, x_scale="jac",
-                       method="trf", xtol=1e-8, ftol=1e-8, max_nfev=30)
-    if fix_params:
-        p, x = unpack(np.r_[np.zeros(n_p), st.x])
-        zero = np.zeros((n_p, n_p))
-        return ShootingFit(p, x, zero, zero, np.zeros((0, n_p)), float(st.cost),
-                           st.fun.size, n_s, float("nan"), int(st.nfev))
-    # stage 2: everything together
-    z0 = np.r_[np.zeros(n_p), st.x]
-    sol = least_squares(f, z0, jac_sparsity=sparsity, x_scale="jac", method="trf",
-                        xtol=1e-8, ftol=1e-9, gtol=1e-8, max_nfev=100)
-    p, x = unpack(sol.x)
-    J = sol.jac.toarray() if hasattr(sol.jac, "toarray") else np.asarray(sol.jac)
-    r = sol.fun
-    JtJ = J.T @ J
-    bread = np.linalg.pinv(JtJ)
-    meat = np.zeros_like(JtJ)
-    for i in range(n_s):
-        rows = slice(i * per_seg, (i + 1) * per_seg)
-        g = J[rows].T @ r[rows]
-        meat += np.outer(g, g)
-    dof = max(1, m - J.shape[1])
-    s2 = float(r @ r) / dof
-    cov_z = bread @ meat @ bread * (n_s / max(n_s - 1, 1))
-    naive_z = bread * s2
-    # from log-scale to parameters: dp/dz = p for the lumped constants
-    jac_p = np.ones(n_p)
-    jac_p[:4] = p[:4]
-    cov = cov_z[:n_p, :n_p] * np.outer(jac_p, jac_p)
-    naive = naive_z[:n_p, :n_p] * np.outer(jac_p, jac_p)
-    Jg = J[:, :n_p]
-    sv = np.linalg.svd(Jg / np.linalg.norm(Jg, axis=0), compute_uv=False)
-    return ShootingFit(p, x, cov, naive, Jg, float(sol.cost), m, n_s,
-                       float(sv[0] / max(sv[-1], 1e-300)), int(sol.nfev))
+
+def _dp_dz(prob: _Problem, z: np.ndarray) -> np.ndarray:
+    d = np.ones(prob.n_p)
+    d[:N_LUMPED] = prob.params(z)[:N_LUMPED]
+    if prob.n_p > N_LUMPED:
+        d[N_LUMPED:] = FRICTION_SCALE
+    return d
+
+
+def _jacobian_covariances(A: np.ndarray, u: np.ndarray, s2: float
+                          ) -> tuple[np.ndarray, np.ndarray]:
+    """Naive ``s² (J'J)^-1`` and the segment-cluster sandwich (fit-variable units)."""
+    K = A.shape[0]
+    bread = np.linalg.inv(A.sum(0))
+    return s2 * bread, bread @ (u.T @ u) @ bread * (K / max(K - 1, 1))
+
+
+def _one_step_bootstrap(A: np.ndarray, u: np.ndarray, z: np.ndarray, B: int, seed: int
+                        ) -> np.ndarray:
+    """Replicates of ``z``: segments drawn with replacement, one Newton step on their
+    re-weighted reduced normal equations from the estimate."""
+    K = A.shape[0]
+    rng = np.random.default_rng(seed)
+    W = rng.multinomial(K, np.full(K, 1.0 / K), size=B).astype(float)
+    H = np.einsum("bk,kij->bij", W, A)
+    g = W @ u
+    return z - np.linalg.solve(H, g[..., None])[..., 0]
+
+
+def refit_weighted(seg: Segments, p0: np.ndarray, r_w: float, sigma: np.ndarray,
+                   weights: np.ndarray, friction: bool = False) -> np.ndarray:
+    """Constants from a full nonlinear refit with segment weights (checks the one-step
+    bootstrap)."""
+    return fit(seg, p0, r_w, sigma, friction=friction, bootstrap=0, weights=weights).params
+
+
+def residuals(params: np.ndarray, x0: np.ndarray, seg: Segments, r_w: float,
+              sigma: np.ndarray) -> np.ndarray:
+    """Weighted residuals (K, n+1, 3) of the segments from states ``x0`` (theta relative
+    to the segment's start)."""
+    prob = _Problem(seg, params, r_w, sigma, friction=np.asarray(params).size > N_LUMPED)
+    return prob.residual(np.asarray(params, float), x0).reshape(prob.K, seg.n + 1, 3)

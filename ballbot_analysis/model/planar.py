@@ -155,7 +155,8 @@ def computed_torque(params: PlanarParams, state: np.ndarray, theta_dd: ArrayLike
     return np.asarray(alpha * theta_dd + m12 * phi_dd - beta * s * dph**2 + friction)
 
 
-def rk4_step(f: Callable[[np.ndarray], np.ndarray], x: np.ndarray, h: float) -> np.ndarray:
+def rk4_step(f: Callable[[np.ndarray], np.ndarray], x: np.ndarray, h: float | np.ndarray
+             ) -> np.ndarray:
     """One classic Runge–Kutta step of ``x' = f(x)`` (inputs held over the step)."""
     k1 = f(x)
     k2 = f(x + 0.5 * h * k1)
