@@ -28,19 +28,24 @@ def test_sixty_second_log_within_one_percent(simbot):
 
 
 def test_intervals_cover_the_truth(simbot):
-    """95 % intervals from independent short logs contain the truth about 95 % of the time."""
-    inside, z = [], []
-    for rep in range(6):
-        log = sim.simulate("identification", simbot, seed=200 + rep, duration=10,
+    """Bootstrap-over-segments 95 % intervals from independent 15-s logs contain the truth
+    about 95 % of the time; Jacobian-only intervals would be clearly optimistic."""
+    inside, z_boot, z_jac = [], [], []
+    for rep in range(10):
+        log = sim.simulate("identification", simbot, seed=200 + rep, duration=15,
                            param_scale=SCALE, cpi_true=simbot.odometry.cpi())
         truth = np.array(list(log.attrs["truth"]["lumped"].values()))
-        res = PlanarIdentifier(profile=simbot).fit([log]).result_.to_dict()["combined"]
-        for i, n in enumerate(("alpha", "beta", "gamma", "eps")):
-            lo, hi = res[n]["ci95"]
-            inside.append(lo <= truth[i] <= hi)
-            z.append((res[n]["value"] - truth[i]) / res[n]["std"])
-    assert np.mean(inside) >= 0.8  # 24 intervals: >= 20 inside (P < 3 % at 95 % coverage)
-    assert 0.5 < np.sqrt(np.mean(np.square(z))) < 1.6  # neither optimistic nor inflated
+        res = PlanarIdentifier(profile=simbot).fit([log]).result_.to_dict()
+        for plane in ("x", "y"):  # the planes' data are independent
+            for i, n in enumerate(("alpha", "beta", "gamma", "eps")):
+                e = res["planes"][plane][n]
+                inside.append(e["ci95"][0] <= truth[i] <= e["ci95"][1])
+                z_boot.append((e["value"] - truth[i]) / e["std"])
+                z_jac.append((e["value"] - truth[i]) / e["std_jacobian"])
+    rms_boot, rms_jac = (np.sqrt(np.mean(np.square(z))) for z in (z_boot, z_jac))
+    assert np.mean(inside) >= 0.85  # 80 intervals (20 fits)
+    assert 0.7 < rms_boot < 1.35  # neither inflated nor much too optimistic
+    assert rms_jac > 1.15 * rms_boot
 
 
 def test_identify_command_and_profile(tmp_path, simbot):
@@ -60,6 +65,14 @@ def test_identify_command_and_profile(tmp_path, simbot):
     truth = log.attrs["truth"]["params"]
     assert mine.body.mass == pytest.approx(truth["m_b"], rel=0.03)
     assert mine.odometry == simbot.odometry  # only the body changed
+    res = runner.invoke(app, ["identify", str(path), "--robot", "simbot", "--friction",
+                              "--bootstrap", "200", "--out", str(tmp_path / "pf.json"),
+                              "--write-profile", str(tmp_path / "mine_f.toml")])
+    assert res.exit_code == 0, res.output
+    assert "mu_v" in res.output
+    pf = json.loads((tmp_path / "pf.json").read_text())["combined"]
+    assert profiles.load(tmp_path / "mine_f.toml").friction.viscous == pytest.approx(
+        max(0.0, pf["mu_v"]["value"]))
     short = sim.simulate("balancing", simbot, seed=1, duration=2)
     write_log(short, tmp_path / "short.parquet", "parquet")
     res = runner.invoke(app, ["identify", str(tmp_path / "short.parquet"), "--robot",

@@ -68,3 +68,105 @@ def test_planar_identifier_on_a_noisy_log(simbot):
     assert d["schema"] == "ballbot.params/1"
     assert {"value", "std", "ci95"} <= set(d["combined"]["alpha"])
     assert d["validation"]["x"]["nrmse_wheel"] < 0.05
+
+
+@pytest.fixture(scope="module")
+def noisy_x(simbot):
+    log = sim.simulate("identification", simbot, seed=11, duration=10, param_scale=SCALE,
+                       cpi_true=simbot.odometry.cpi())
+    return plane_data(log, simbot)["x"]
+
+
+SIGMA = np.array([1.5e-4, np.deg2rad(0.05), np.deg2rad(0.05)])
+
+
+def test_projected_jacobian_is_the_gradient_of_the_profiled_cost(noisy_x, simbot):
+    """Variable projection: with the segment states solved for, J_red' r is the
+    gradient of the profiled cost; check it against central differences of that cost."""
+    from ballbot_analysis.identify.shooting import _Problem
+
+    p0 = np.array(PlanarParams.from_profile(simbot).lumped())
+    prob = _Problem(segments([noisy_x], 0.5), p0, simbot.ball.radius, SIGMA, False)
+
+    def cost(z):
+        _, r, _ = prob.solve_states(prob.params(z), prob.st.x_meas, tol=1e-11, max_iter=50)
+        return 0.5 * np.sum(r**2)
+
+    z = np.array([0.1, 0.15, -0.2, 0.05])
+    x, r, Js = prob.solve_states(prob.params(z), prob.st.x_meas, tol=1e-11, max_iter=50)
+    J = prob.project(prob.param_jacobian(z, x), Js)
+    grad = np.einsum("kmp,km->p", J, r)
+    h = 1e-5
+    fd = np.array([(cost(z + h * e) - cost(z - h * e)) / (2 * h) for e in np.eye(4)])
+    np.testing.assert_allclose(grad, fd, rtol=1e-4)
+    # the wheel angle's exact sensitivity equals its finite difference
+    xs = x.copy()
+    xs[:, 0] += 1e-3 * prob.scale_x[0]
+    np.testing.assert_allclose((prob.residual(prob.params(z), xs) - r) / 1e-3, Js[..., 0],
+                               atol=1e-6)
+
+
+def test_one_step_bootstrap_replicates_match_full_refits(noisy_x, simbot):
+    """The cheap replicates (a Newton step on re-weighted reduced normal equations) are
+    what a full nonlinear refit of the re-drawn segments gives."""
+    from ballbot_analysis.identify.shooting import refit_weighted
+
+    seg = segments([noisy_x], 0.5)
+    p0 = np.array(PlanarParams.from_profile(simbot).lumped())
+    f = fit(seg, p0, simbot.ball.radius, SIGMA)
+    A, u, _ = f.reduced
+    sd = np.sqrt(np.diag(f.cov))
+    rng = np.random.default_rng(1)
+    moved = []
+    for _ in range(3):
+        w = rng.multinomial(seg.count, np.full(seg.count, 1 / seg.count)).astype(float)
+        one = f.params * np.exp(-np.linalg.solve(np.einsum("k,kij->ij", w, A), w @ u))
+        full = refit_weighted(seg, f.params, simbot.ball.radius, SIGMA, w)
+        np.testing.assert_allclose(one, full, atol=0.1 * sd.max(), rtol=0)
+        moved.append(np.abs(full - f.params) / sd)
+    assert np.max(moved) > 0.5  # the replicates do move: the check has teeth
+    lo, hi = f.ci95().T
+    assert np.all((lo < f.params) & (f.params < hi))
+    np.testing.assert_allclose(np.sqrt(np.diag(f.cov)), np.sqrt(np.diag(f.cov_sandwich)),
+                               rtol=0.2)
+
+
+def test_friction_is_identified(simbot):
+    """Viscous and Coulomb friction in the true plant: fitted, they are recovered and the
+    lumped constants stay within 1 %; left out, the constants are biased by several %."""
+    from ballbot_analysis.identify import PlanarIdentifier
+
+    log = sim.simulate("identification", simbot, seed=7, duration=20, param_scale=SCALE,
+                       params={"mu_v": 0.03, "mu_c": 0.02}, cpi_true=simbot.odometry.cpi())
+    truth = np.array(list(log.attrs["truth"]["lumped"].values()))
+    with_f = PlanarIdentifier(profile=simbot, friction=True).fit([log])
+    est, std = with_f.params_, np.sqrt(np.diag(with_f.cov_))
+    np.testing.assert_allclose(est[:4], truth, rtol=0.015)
+    np.testing.assert_allclose(est[4:], [0.03, 0.02], rtol=0.1)
+    assert np.all(np.abs(est[4:] - [0.03, 0.02]) < 3 * std[4:])
+    assert set(with_f.result_.combined) == {"alpha", "beta", "gamma", "eps", "mu_v", "mu_c"}
+    without = PlanarIdentifier(profile=simbot).fit([log]).params_
+    assert np.max(np.abs(without / truth - 1)) > 0.03
+
+
+def test_projected_jacobian_is_the_derivative_of_the_profiled_residual(clean_log, simbot):
+    """Near a noise-free optimum the Kaufman Jacobian (I - P_s) J_p is the total
+    derivative of the residual with the states re-solved; J_p alone is not."""
+    from ballbot_analysis.identify.shooting import _Problem
+
+    truth = np.array(list(clean_log.attrs["truth"]["lumped"].values()))
+    p0 = np.array(PlanarParams.from_profile(simbot).lumped())
+    prob = _Problem(segments([plane_data(clean_log, simbot)["x"]], 0.5), p0,
+                    simbot.ball.radius, SIGMA, False)
+
+    def solved(z):
+        return prob.solve_states(prob.params(z), prob.st.x_meas, tol=1e-11, max_iter=50)
+
+    z = np.log(truth / p0)
+    x, _, Js = solved(z)
+    Jp = prob.param_jacobian(z, x)
+    h = 1e-5
+    fd = np.stack([(solved(z + h * e)[1] - solved(z - h * e)[1]) / (2 * h)
+                   for e in np.eye(4)], -1)
+    assert np.linalg.norm(prob.project(Jp, Js) - fd) < 1e-3 * np.linalg.norm(fd)
+    assert np.linalg.norm(Jp - fd) > np.linalg.norm(fd)

@@ -24,6 +24,10 @@ def _write_profile(prof: profiles.Profile, result: dict[str, Any], path: Path) -
     phys = result["physical"]
     data["body"].update({"mass": phys["m_b"], "com_distance": phys["l_b"],
                          "inertia": phys["I_b"]})
+    if "mu_v" in result["combined"]:
+        data.setdefault("friction", {}).update(
+            {"viscous": max(0.0, result["combined"]["mu_v"]["value"]),
+             "coulomb": max(0.0, result["combined"]["mu_c"]["value"])})
     data["name"] = path.stem
     data["description"] = f"{prof.description} (body identified by ballbot identify)"
     profiles.load_dict(data, str(path))  # still valid
@@ -62,20 +66,28 @@ def register(app: typer.Typer) -> None:
                                                            help="Also write a profile with "
                                                                 "the identified body."),
                  calibration: list[Path] | None = typer.Option(None, "--calibration"),
+                 friction: bool = typer.Option(False, "--friction",
+                                               help="Also fit viscous and Coulomb friction."),
+                 segment: float = typer.Option(0.5, "--segment", min=0.05,
+                                               help="Shooting segment length, s."),
+                 bootstrap: int = typer.Option(2000, "--bootstrap", min=50,
+                                               help="Bootstrap replicates over segments."),
+                 seed: int = typer.Option(0, "--seed", help="Bootstrap seed."),
                  recover: bool = typer.Option(False, "--recover")) -> None:
-        """Identify the planar model's lumped constants (MODEL.md §8)."""
+        """Identify the planar model's lumped constants (MODEL.md §8): multiple shooting
+        per plane, bootstrap-over-segments intervals, ε/β check, held-out validation."""
         from ..identify import PlanarIdentifier
 
         prof = profiles.load(robot)
         dfs = [read_log(p, prof, recover=recover) for p in logs]
         cal = list(calibration) if calibration else None
-        res = PlanarIdentifier(profile=prof).fit(dfs, calibration=cal).result_
+        res = PlanarIdentifier(profile=prof, friction=friction, segment_s=segment,
+                               bootstrap=bootstrap, seed=seed).fit(dfs, calibration=cal).result_
         d = res.to_dict()
         d["inputs"] = [{"path": str(p), "sha256": df.attrs.get("sha256")}
                        for p, df in zip(logs, dfs, strict=True)]
         write_json(out, d)
-        for n in ("alpha", "beta", "gamma", "eps"):
-            e = d["combined"][n]
+        for n, e in d["combined"].items():
             typer.echo(f"{n:<6} {e['value']:.6g} ± {e['std']:.3g}  95% [{e['ci95'][0]:.6g}, "
                        f"{e['ci95'][1]:.6g}]")
         c = d["checks"]

@@ -1,12 +1,11 @@
-"""Parameter identification of the planar model (MODEL.md §8) — work in progress.
+"""Parameter identification of the planar model (MODEL.md §8).
 
-Building blocks that exist and are tested: per-plane signals from a canonical log
-(:mod:`.data`), the momentum-form equation error (:mod:`.equation_error`), vectorised
-N-step prediction (:mod:`.prediction`) and multiple shooting with segment states and a
-cluster-robust covariance (:mod:`.shooting`). ``PlanarIdentifier`` wraps them (per
-plane, combined, physical parameters, physics check, held-out validation). Not yet
-built: bootstrap intervals with a coverage test, friction, the ``ballbot identify``
-command, and the speed the issue asks for (see the open issue).
+Per-plane signals from a canonical log (:mod:`.data`), the momentum-form equation error
+(:mod:`.equation_error`), vectorised N-step prediction (:mod:`.prediction`), multiple
+shooting by variable projection with bootstrap-over-segments intervals
+(:mod:`.shooting`). ``PlanarIdentifier`` wraps them: per plane and combined, optional
+viscous and Coulomb friction, physical parameters, the ε/β check, held-out validation
+and a condition-number warning.
 """
 
 from .data import PlaneData, plane_data

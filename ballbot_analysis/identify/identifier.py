@@ -100,7 +100,7 @@ class PlanarIdentifier:
                               f"{self.bootstrap}")
         pp = PlanarParams.from_profile(prof)
         p0 = np.array(pp.lumped(), float)
-        names = NAMES
+        names: tuple[str, ...] = NAMES
         if self.friction:
             p0 = np.r_[p0, pp.mu_v, pp.mu_c]
             names = NAMES + FRICTION_NAMES

@@ -115,7 +115,7 @@ class _Problem:
         return np.concatenate([lumped, z[..., N_LUMPED:] * FRICTION_SCALE], -1)
 
     def _run(self, p: np.ndarray, x: np.ndarray, reps: int) -> np.ndarray:
-        """Weighted residuals (K, reps, M) of ``reps`` stacked variants per segment:
+        """Residuals (K, reps, M) of ``reps`` stacked variants per segment:
         ``p`` (K, reps, n_p) or (n_p,), ``x`` (K, reps, 4)."""
         K = self.K
         pp = p.reshape(K * reps, -1) if p.ndim == 3 else p
@@ -124,7 +124,7 @@ class _Problem:
         pred = predict(pp, self.r_w, x.reshape(K * reps, 4), tq, dt)
         traj = np.concatenate([x.reshape(K * reps, 1, 4), pred], 1)[:, :, [0, 1, 3]]
         r = (traj.reshape(K, reps, self.n + 1, 3) - self.st.meas[:, None]) / self.sigma
-        return r.reshape(K, reps, -1) * self.sqrt_w[:, None, None]
+        return r.reshape(K, reps, -1)
 
     def residual(self, p: np.ndarray, x: np.ndarray) -> np.ndarray:
         return self._run(p, x[:, None, :], 1)[:, 0]
@@ -140,7 +140,7 @@ class _Problem:
         J[..., 1:] = ((r[:, 1::2] - r[:, 2::2]) / (2 * STATE_FD)).transpose(0, 2, 1)
         # theta enters the dynamics only through its initial value: exact sensitivity
         J[..., 0] = 0.0
-        J[:, 0::3, 0] = self.scale_x[0] / self.sigma[0] * self.sqrt_w[:, None]
+        J[:, 0::3, 0] = self.scale_x[0] / self.sigma[0]
         return r[:, 0], J
 
     def param_jacobian(self, z: np.ndarray, x: np.ndarray) -> np.ndarray:
@@ -220,13 +220,13 @@ def fit(seg: Segments, p0: np.ndarray, r_w: float, sigma: np.ndarray,
         x, r, Js = prob.solve_states(prob.params(z), prob.x)
         prob.x = x
         cache.update(z=z.copy(), x=x, Js=Js)
-        return r.reshape(-1)
+        return (r * prob.sqrt_w[:, None]).reshape(-1)
 
     def jac(z: np.ndarray) -> np.ndarray:
         if "z" not in cache or not np.array_equal(cache["z"], z):
             f(z)
         Jp = prob.param_jacobian(z, cache["x"])
-        return prob.project(Jp, cache["Js"]).reshape(-1, n_p)
+        return (prob.project(Jp, cache["Js"]) * prob.sqrt_w[:, None, None]).reshape(-1, n_p)
 
     sol = least_squares(f, z0, jac=jac, method="lm", x_scale="jac", xtol=1e-10, ftol=1e-12,
                         gtol=1e-10, max_nfev=200)
