@@ -28,14 +28,19 @@ def test_plane_signals_follow_the_truth(clean_log, simbot):
     np.testing.assert_array_equal(d["y"].torque, -clean_log["tau_x"])
 
 
-def test_equation_error_on_true_states_and_its_noise_bias(clean_log, simbot):
+def test_equation_error_on_true_states_and_its_noise_bias(clean_log, simbot, noisy_x):
     truth = np.array(list(clean_log.attrs["truth"]["lumped"].values()))
     X = clean_log[["true_theta_x", "true_lean_x", "true_dtheta_x", "true_dlean_x"]].to_numpy()
     exact = PlaneData("x", clean_log["t"].to_numpy(), *X.T, clean_log["tau_y"].to_numpy(), "t")
-    np.testing.assert_allclose(equation_error(exact), truth, rtol=0.05)
-    # with theta' from quantised counts the regressors are noisy: biased toward zero
-    biased = equation_error(plane_data(clean_log, simbot)["x"])
-    assert np.all(biased < truth)
+    np.testing.assert_allclose(equation_error(exact), truth, rtol=5e-3)
+    # quantised counts enter as summed increments: no bias from quantisation
+    np.testing.assert_allclose(equation_error(plane_data(clean_log, simbot)["x"]), truth,
+                               rtol=5e-3)
+    # a shorter window resolves less of the dynamics than a longer one
+    err = [np.abs(equation_error(exact, w) / truth - 1).max() for w in (0.5, 2.0)]
+    assert err[1] < err[0]
+    # lean and gyro noise in the regressors bias it toward zero (MODEL.md §8)
+    assert np.all(equation_error(noisy_x) < truth)
 
 
 def test_multiple_shooting_recovers_the_truth_noise_free(clean_log, simbot):
@@ -170,3 +175,20 @@ def test_projected_jacobian_is_the_derivative_of_the_profiled_residual(clean_log
                    for e in np.eye(4)], -1)
     assert np.linalg.norm(prob.project(Jp, Js) - fd) < 1e-3 * np.linalg.norm(fd)
     assert np.linalg.norm(Jp - fd) > np.linalg.norm(fd)
+
+
+def test_a_far_off_profile_still_converges(simbot):
+    """True body 2.5x heavier, 60 % higher, 60 % less inertia than the profile says."""
+    from ballbot_analysis.identify import PlanarIdentifier
+
+    log = sim.simulate("identification", simbot, seed=9, duration=20,
+                       param_scale={"m_b": 2.5, "l_b": 1.6, "I_b": 0.4},
+                       cpi_true=simbot.odometry.cpi())
+    truth = np.array(list(log.attrs["truth"]["lumped"].values()))
+    p0 = np.array(PlanarParams.from_profile(simbot).lumped())
+    assert np.max(np.abs(p0 / truth - 1)) > 0.5
+    ident = PlanarIdentifier(profile=simbot).fit([log])
+    np.testing.assert_allclose(ident.params_, truth, rtol=0.02)
+    start = ident.result_.planes["x"]["start"]
+    assert start["used"] in ("profile", "equation-error")
+    assert set(start["equation_error"]) == {"alpha", "beta", "gamma", "eps"}

@@ -16,11 +16,12 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from ..errors import ConfigError, InputError
+from ..errors import ConfigError, InputError, SimulationError
 from ..model import PlanarParams
 from ..profiles import Profile
 from .data import PlaneData, plane_data
-from .shooting import ShootingFit, fit, residuals, segments
+from .equation_error import equation_error
+from .shooting import ShootingFit, fit, profiled_cost, residuals, segments
 
 SCHEMA = "ballbot.params/1"
 NAMES = ("alpha", "beta", "gamma", "eps")
@@ -105,6 +106,7 @@ class PlanarIdentifier:
             p0 = np.r_[p0, pp.mu_v, pp.mu_c]
             names = NAMES + FRICTION_NAMES
         fits: dict[str, ShootingFit] = {}
+        starts: dict[str, dict[str, Any]] = {}
         val: dict[str, Any] = {}
         warnings: list[str] = []
         for k, data in per_plane.items():
@@ -114,7 +116,8 @@ class PlanarIdentifier:
             if train.count < 8:
                 raise InputError(f"identification: plane {k}: only {train.count} training "
                                  f"segments of {self.segment_s} s; a longer log is needed")
-            fits[k] = fit(train, p0, prof.ball.radius, sigma, friction=self.friction,
+            start, starts[k] = self._start(data, train, p0, prof.ball.radius, sigma)
+            fits[k] = fit(train, start, prof.ball.radius, sigma, friction=self.friction,
                           bootstrap=self.bootstrap, seed=self.seed + len(fits))
             held = segments(data, self.segment_s, [~m for m in keep])
             val[k] = self._validate(held, fits[k].params, prof.ball.radius, sigma)
@@ -123,7 +126,7 @@ class PlanarIdentifier:
                                 f"{self.condition_warn:g}: the log does not excite the "
                                 "parameters well; intervals are wide")
         planes = {k: _entries(names, f.params, f.boot, f.cov_naive)
-                  | {"segments": f.n_segments, "condition": f.condition}
+                  | {"segments": f.n_segments, "condition": f.condition, "start": starts[k]}
                   for k, f in fits.items()}
         # combined: inverse-covariance weighted mean of the two planes (independent data);
         # its replicates are the same mean of the planes' independent replicates
@@ -140,6 +143,28 @@ class PlanarIdentifier:
             planes, combined, self._physical(prof, self.params_),
             self._checks(prof, self.params_, cov), val, warnings)
         return self
+
+    def _start(self, data: list[PlaneData], train: Any, p0: np.ndarray, r_w: float,
+               sigma: np.ndarray) -> tuple[np.ndarray, dict[str, Any]]:
+        """The better start, by profiled shooting cost, of the equation-error guess
+        (MODEL.md §8 step 1; biased toward zero by noise) and the profile's values."""
+        guesses = [equation_error(d, friction=self.friction) for d in data]
+        ee = np.median(guesses, axis=0)
+        physical = bool(np.all(ee[:4] > 0) and ee[0] * ee[2] > ee[1] ** 2)
+        cost_p = profiled_cost(train, p0, r_w, sigma)
+        cost_e = profiled_cost(train, ee, r_w, sigma) if physical else float("inf")
+        use_ee = cost_e < cost_p
+        info = {"equation_error": dict(zip(NAMES + FRICTION_NAMES, map(float, ee),
+                                           strict=False)),
+                "used": "equation-error" if use_ee else "profile",
+                "cost_equation_error": cost_e if np.isfinite(cost_e) else None,
+                "cost_profile": cost_p if np.isfinite(cost_p) else None}
+        if not (use_ee or np.isfinite(cost_p)):
+            raise SimulationError("identification: the shooting predictions diverge from "
+                                  "both the profile's constants and the equation-error "
+                                  f"guess {ee.tolist()}; check the torque sign and units "
+                                  "of the log and the profile")
+        return (ee if use_ee else p0), info
 
     @staticmethod
     def _validate(held: Any, params: np.ndarray, r_w: float, sigma: np.ndarray

@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 from scipy.optimize import least_squares
 
-from ..errors import InputError
+from ..errors import InputError, SimulationError
 from .data import PlaneData
 from .prediction import predict
 
@@ -65,6 +65,10 @@ def segments(data: list[PlaneData], seconds: float = 0.5,
             s = s[keep[i][: s.size]]
         starts.append(s)
     return Segments(data, starts, n)
+
+
+class _Diverged(Exception):
+    """A segment's prediction left the finite numbers (constants far off)."""
 
 
 @dataclass(frozen=True)
@@ -159,8 +163,12 @@ class _Problem:
         """Every segment's least-squares initial state for constants ``p`` (batched
         Gauss–Newton on 4×4 systems): states, residual and state Jacobian there."""
         for _ in range(max_iter):
-            r, J = self.state_jacobian(p, x)
+            with np.errstate(all="ignore"):
+                r, J = self.state_jacobian(p, x)
+            if not (np.all(np.isfinite(r)) and np.all(np.isfinite(J))):
+                raise _Diverged
             H = np.einsum("kmi,kmj->kij", J, J)
+            H += 1e-12 * np.trace(H, axis1=1, axis2=2)[:, None, None] * np.eye(4)
             g = np.einsum("kmi,km->ki", J, r)
             dz = -np.linalg.solve(H, g[..., None])[..., 0]
             if np.max(np.abs(dz)) < tol:
@@ -217,7 +225,15 @@ def fit(seg: Segments, p0: np.ndarray, r_w: float, sigma: np.ndarray,
     cache: dict[str, Any] = {}
 
     def f(z: np.ndarray) -> np.ndarray:
-        x, r, Js = prob.solve_states(prob.params(z), prob.x)
+        try:
+            x, r, Js = prob.solve_states(prob.params(z), prob.x)
+        except _Diverged:
+            if not cache:
+                raise SimulationError(
+                    "identification: the segments' predictions diverge at the starting "
+                    f"constants {prob.params(z).tolist()}; start from a closer profile"
+                ) from None
+            return np.full(prob.K * prob.st.meas[0].size, 1e8)  # reject this step
         prob.x = x
         cache.update(z=z.copy(), x=x, Js=Js)
         return (r * prob.sqrt_w[:, None]).reshape(-1)
@@ -250,6 +266,17 @@ def fit(seg: Segments, p0: np.ndarray, r_w: float, sigma: np.ndarray,
                        cov_z_naive * np.outer(d, d), boot,
                        0.5 * float(np.sum(r**2)), r.size, prob.K,
                        float(np.sqrt(ev[-1] / max(ev[0], 1e-300))), int(sol.nfev), (A, u, z))
+
+
+def profiled_cost(seg: Segments, p: np.ndarray, r_w: float, sigma: np.ndarray) -> float:
+    """Half the squared residual with every segment's state solved for constants ``p``
+    (``inf`` when the predictions diverge): compares starting points."""
+    prob = _Problem(seg, p, r_w, sigma, friction=np.asarray(p).size > N_LUMPED)
+    try:
+        _, r, _ = prob.solve_states(np.asarray(p, float), prob.x)
+    except _Diverged:
+        return float("inf")
+    return 0.5 * float(np.sum(r**2))
 
 
 def _dp_dz(prob: _Problem, z: np.ndarray) -> np.ndarray:
