@@ -40,10 +40,57 @@ def test_three_pushes_detected_and_displacement_within_5_mm(sk_log, simbot):
         true = np.hypot(sk_log["true_x"][a:b] - sk_log["true_x"][a],
                         sk_log["true_y"][a:b] - sk_log["true_y"][a]).max()
         assert abs(got["displacement_max_m"] - true) < 0.005
-    # the re-simulation sees the same pushes and moves the same way (same plant)
+    # the re-simulation sees the same pushes and moves the same way (same plant), with
+    # the controller the log records
+    assert rep.simulation_setup["controller"] == sk_log.attrs["controller"]
+    assert rep.simulation_setup["controller_from"] == "log"
+    assert rep.simulation_setup["pushes_replayed"] == 3
     sim_sk = rep.simulated["station_keeping"]
     assert sim_sk["pushes_detected"] == 3
     assert sim_sk["displacement_max_m"] == pytest.approx(sk["displacement_max_m"], rel=0.1)
+
+
+def _true_displacement(log, t0, window=15.0):
+    t = log["t"].to_numpy()
+    a, b = int(np.searchsorted(t, t0)), int(np.searchsorted(t, t0 + window))
+    return np.hypot(log["true_x"][a:b] - log["true_x"][a],
+                    log["true_y"][a:b] - log["true_y"][a]).max()
+
+
+def test_pushes_from_the_momentum_balance_without_a_force_sensor(sk_log, simbot):
+    """No force sensor: the ball's momentum balance (torque, lean, gyro, odometry) finds
+    the three pushes, their timing, force and direction; the displacement stays within
+    5 mm of the truth."""
+    log = sk_log.drop(columns=["force_x", "force_y"])
+    log.attrs = dict(sk_log.attrs)
+    rep = build_report(log, simbot, kind="station-keeping")
+    sk = rep.metrics["station_keeping"]
+    assert sk["push_source"] == "ball momentum balance" and sk["pushes_detected"] == 3
+    for got, want in zip(sk["pushes"], PUSHES, strict=True):
+        assert got["t"] == pytest.approx(want["t"], abs=0.05)
+        assert got["duration_s"] == pytest.approx(want["duration"], abs=0.1)
+        assert got["mean_force_n"] == pytest.approx(want["force"], rel=0.05)
+        assert abs((got["direction_deg"] - want["direction_deg"] + 180) % 360 - 180) < 3
+        assert abs(got["displacement_max_m"] - _true_displacement(sk_log, want["t"])) < 0.005
+    assert rep.simulated["station_keeping"]["pushes_detected"] == 3  # replayed
+
+
+def test_pushes_from_the_body_balance_without_torque(sk_log, simbot):
+    """No torque either: the body's balance gives the timing and direction; the force
+    assumes the push at the centre of mass, so it scales by the lever arms."""
+    log = sk_log.drop(columns=["force_x", "force_y", "tau_x", "tau_y"])
+    log.attrs = dict(sk_log.attrs)
+    sk = build_report(log, simbot, kind="station-keeping", simulate=False
+                      ).metrics["station_keeping"]
+    assert sk["push_source"] == "body momentum balance" and sk["pushes_detected"] == 3
+    assert "push_force" in sk["missing"]
+    h = sk_log.attrs["truth"]["pushes"][0]["height"]
+    r, l_b = simbot.ball.radius, simbot.body.com_distance
+    for got, want in zip(sk["pushes"], PUSHES, strict=True):
+        assert got["t"] == pytest.approx(want["t"], abs=0.05)
+        assert got["mean_force_n"] == pytest.approx(want["force"] * (r + h) / (r + l_b),
+                                                    rel=0.06)
+        assert abs((got["direction_deg"] - want["direction_deg"] + 180) % 360 - 180) < 3
 
 
 def test_report_files_and_checks(sk_log, simbot, tmp_path):

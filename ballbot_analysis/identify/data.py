@@ -38,14 +38,17 @@ class PlaneData:
         return np.column_stack([self.theta, self.phi, self.dtheta, self.dphi])
 
 
-def plane_data(log: pd.DataFrame, profile: Profile, calibration: Any = None
-               ) -> dict[str, PlaneData]:
+def plane_data(log: pd.DataFrame, profile: Profile, calibration: Any = None,
+               torque: bool = True) -> dict[str, PlaneData]:
+    """Both planes' signals; ``torque=False`` for logs without it (torque left NaN)."""
     src = str(log.attrs.get("source", "log"))
-    need = ["t", "lean_x", "lean_y", "rate_x", "rate_y", "tau_x", "tau_y"]
+    need = ["t", "lean_x", "lean_y", "rate_x", "rate_y"] + (["tau_x", "tau_y"] if torque
+                                                              else [])
     missing = [c for c in need if c not in log.columns]
     if missing:
-        raise InputError(f"{src}: identification needs column(s) {', '.join(missing)} "
-                         "(torque, lean and gyro)")
+        raise InputError(f"{src}: expected column(s) {', '.join(missing)} (lean, gyro"
+                         f"{' and torque' if torque else ''}); the log has "
+                         f"{', '.join(map(str, log.columns))}")
     cpi = None
     if profile.odometry.type == "mouse":
         from ..calibration import effective_cpi
@@ -58,12 +61,14 @@ def plane_data(log: pd.DataFrame, profile: Profile, calibration: Any = None
         raise InputError(f"{src}: NaN or inf in {', '.join(need)}: identification needs "
                          "gap-free signals (cut the log around its gaps)")
     out = {}
-    for plane, inc, lean, rate, torque in (
-            ("x", d_rel[:, 1], log["lean_x"], log["rate_y"], log["tau_y"]),
-            ("y", -d_rel[:, 0], log["lean_y"], -log["rate_x"], -log["tau_x"])):
+    nan = pd.Series(np.full(t.size, np.nan))
+    tau_x, tau_y = (log["tau_x"], log["tau_y"]) if torque else (nan, nan)
+    for plane, inc, lean, rate, tq in (
+            ("x", d_rel[:, 1], log["lean_x"], log["rate_y"], tau_y),
+            ("y", -d_rel[:, 0], log["lean_y"], -log["rate_x"], -tau_x)):
         theta = np.cumsum(inc)
         rate_mean = np.r_[0.0, inc[1:] / dt]  # mean over (t_k-1, t_k]
         dtheta = 0.5 * (rate_mean + np.r_[rate_mean[1:], rate_mean[-1]])
         out[plane] = PlaneData(plane, t, theta, lean.to_numpy(float), dtheta,
-                               np.asarray(rate, float), np.asarray(torque, float), src)
+                               np.asarray(rate, float), np.asarray(tq, float), src)
     return out

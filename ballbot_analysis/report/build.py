@@ -15,12 +15,13 @@ import operator
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 import pandas as pd
 
 from .. import __version__
+from ..control.runtime import Kind
 from ..errors import ConfigError
 from ..profiles import Profile
 from . import metrics as M
@@ -32,6 +33,8 @@ _OPS = {"<=": operator.le, ">=": operator.ge, "<": operator.lt, ">": operator.gt
 
 
 def detect_kind(log: pd.DataFrame) -> str:
+    """From the log alone: pushes on the force sensor, a moving reference, or the
+    controller mode; balancing otherwise."""
     if M.detect_pushes(log):
         return "station-keeping"
     if {"x_ref", "y_ref"} <= set(log.columns) and (np.ptp(log["x_ref"]) > 0.05
@@ -45,13 +48,14 @@ def detect_kind(log: pd.DataFrame) -> str:
 
 
 def compute_metrics(log: pd.DataFrame, profile: Profile, kind: str,
-                    calibration: Any = None) -> dict[str, Any]:
+                    calibration: Any = None, params: dict[str, Any] | None = None
+                    ) -> dict[str, Any]:
     pos, why = M.position(log, profile, calibration)
     out = {"balancing": M.balancing(log, profile, pos)}
     if why:
         out["balancing"]["missing"]["position"] = why
     if kind == "station-keeping":
-        out["station_keeping"] = M.station_keeping(log, pos)
+        out["station_keeping"] = M.station_keeping(log, pos, profile, params, calibration)
     if kind == "trajectory":
         out["trajectory"] = M.trajectory_metrics(log, pos)
     return out
@@ -89,13 +93,27 @@ def evaluate_checks(checks: list[str], metrics: dict[str, Any]) -> list[dict[str
     return out
 
 
+CONTROLLERS = ("pid", "lqr", "lqr_reduced")
+
+
 def _resimulate(log: pd.DataFrame, profile: Profile, kind: str,
-                params: dict[str, Any] | None) -> pd.DataFrame | None:
+                params: dict[str, Any] | None, metrics: dict[str, Any]
+                ) -> tuple[pd.DataFrame | None, dict[str, Any]]:
+    """The log's scenario on the plant: identified body (or the profile's), the
+    controller type the log records (canonical logs carry no gains: those are the
+    profile's), the detected pushes. Returns the log and how it was set up."""
     from .. import sim
 
     duration = float(log["t"].iloc[-1] - log["t"].iloc[0])
+    logged = str(log.attrs.get("controller", ""))
+    controller = logged if logged in CONTROLLERS else profile.controller.type
+    setup: dict[str, Any] = {
+        "plant": "identified" if params and "physical" in params else "profile",
+        "controller": controller,
+        "controller_from": "log" if logged in CONTROLLERS else "profile",
+        "gains_from": "profile", "duration_s": duration}
     if duration <= 0.1:
-        return None
+        return None, setup
     phys = None
     if params and "physical" in params:
         phys = {k: params["physical"][k] for k in ("m_b", "l_b", "I_b")}
@@ -103,9 +121,12 @@ def _resimulate(log: pd.DataFrame, profile: Profile, kind: str,
     scenario = {"balancing": "balancing", "station-keeping": "station-keeping",
                 "trajectory": "trajectory"}[kind]
     if kind == "station-keeping":
+        # pushes of unknown force (found from the position only) cannot be replayed
         opts["pushes"] = [{"t": p["t"] - float(log["t"].iloc[0]), "duration": p["duration_s"],
-                           "force": p["peak_force_n"], "direction_deg": p["direction_deg"]}
-                          for p in M.detect_pushes(log)]
+                           "force": p["mean_force_n"], "direction_deg": p["direction_deg"]}
+                          for p in metrics["station_keeping"]["pushes"]
+                          if p["mean_force_n"] is not None]
+        setup["pushes_replayed"] = len(opts["pushes"])
     if kind == "trajectory":
         goal = log[["x_ref", "y_ref"]].iloc[-1].to_numpy(float)
         moving = np.nonzero(np.hypot(log["x_ref"].to_numpy(), log["y_ref"].to_numpy())
@@ -113,7 +134,7 @@ def _resimulate(log: pd.DataFrame, profile: Profile, kind: str,
         opts.update({"goal": goal.tolist(), "t_start": float(log["t"].iloc[moving[0]]) if
                      moving.size else 1.0})
     return sim.simulate(scenario, profile, seed=0, duration=duration, noise=False,
-                        params=phys, **opts)
+                        params=phys, controller=cast(Kind, controller), **opts), setup
 
 
 @dataclass
@@ -122,6 +143,7 @@ class Report:
     metrics: dict[str, Any]
     simulated: dict[str, Any] | None
     checks: list[dict[str, Any]]
+    simulation_setup: dict[str, Any] | None = None
     figures: dict[str, Any] = field(default_factory=dict)
     source: str = ""
 
@@ -132,7 +154,8 @@ class Report:
     def to_dict(self) -> dict[str, Any]:
         return {"schema": SCHEMA, "source": self.source, "kind": self.kind,
                 "package_version": __version__, "metrics": self.metrics,
-                "simulation": self.simulated, "checks": self.checks, "passed": self.passed}
+                "simulation": self.simulated, "simulation_setup": self.simulation_setup,
+                "checks": self.checks, "passed": self.passed}
 
 
 def build_report(log: pd.DataFrame, profile: Profile, kind: str = "auto",
@@ -142,11 +165,12 @@ def build_report(log: pd.DataFrame, profile: Profile, kind: str = "auto",
     if kind not in KINDS:
         raise ConfigError(f"option --kind: expected auto or one of {', '.join(KINDS)}, "
                           f"found {kind!r}")
-    metrics = compute_metrics(log, profile, kind, calibration)
-    sim_log = _resimulate(log, profile, kind, params) if simulate else None
+    metrics = compute_metrics(log, profile, kind, calibration, params)
+    sim_log, setup = (_resimulate(log, profile, kind, params, metrics) if simulate
+                      else (None, None))
     sim_metrics = compute_metrics(sim_log, profile, kind) if sim_log is not None else None
     rep = Report(kind, metrics, sim_metrics, evaluate_checks(checks or [], metrics),
-                 source=str(log.attrs.get("source", "")))
+                 simulation_setup=setup, source=str(log.attrs.get("source", "")))
     from .figures import report_figures
 
     rep.figures = report_figures(log, sim_log, profile, calibration)
@@ -208,6 +232,10 @@ def write_report(rep: Report, out: str | Path) -> list[str]:
             f"<h1>{html.escape(rep.kind)} report</h1><p>{html.escape(rep.source)} — "
             f"ballbot-analysis {__version__}</p>"
             + (f"<h2>checks</h2><ul>{checks}</ul>" if rep.checks else "")
+            + (("<p>re-simulation: " + ", ".join(
+                f"{html.escape(str(k))} {html.escape(str(v))}"
+                for k, v in rep.simulation_setup.items()) + "</p>")
+               if rep.simulation_setup else "")
             + "".join(sections) + "".join(imgs) + "</body></html>")
     with atomic_path(out / "report.html") as tmp:
         tmp.write_text(page, encoding="utf-8")

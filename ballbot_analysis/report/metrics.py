@@ -32,26 +32,123 @@ def position(log: pd.DataFrame, profile: Profile, calibration: Any = None
         return None, str(err)
 
 
+def _spans(on: np.ndarray) -> list[tuple[int, int]]:
+    edges = np.diff(np.r_[0, on.astype(int), 0])
+    return list(zip(np.nonzero(edges == 1)[0], np.nonzero(edges == -1)[0], strict=True))
+
+
+def pushes_from_force(t: np.ndarray, fx: np.ndarray, fy: np.ndarray, threshold_n: float,
+                      min_duration_s: float = 0.05, half_max: bool = False
+                      ) -> list[dict[str, Any]]:
+    """Spans where |F| exceeds ``threshold_n``; with ``half_max`` (a smoothed, noisy
+    estimate) each span is then re-cut where |F| exceeds half its peak, so that the
+    start and duration are those of the push, not of the smoothing."""
+    f = np.nan_to_num(np.hypot(fx, fy))
+    dt = float(np.median(np.diff(t)))
+    out: list[dict[str, Any]] = []
+    for a, b in _spans(f > threshold_n):
+        if half_max:
+            level = 0.5 * np.percentile(f[a:b], 90)
+            while a > 0 and f[a - 1] > level:
+                a -= 1
+            while b < f.size and f[b] > level:
+                b += 1
+            lo, hi = max(_spans(f[a:b] > level), key=lambda s: s[1] - s[0])
+            a, b = a + int(lo), a + int(hi)
+        if t[b - 1] - t[a] + dt < min_duration_s:
+            continue
+        if out and t[a] <= out[-1]["t"] + out[-1]["duration_s"]:
+            continue  # the same push, re-cut
+        k = a + int(np.argmax(f[a:b]))
+        peak = float(np.percentile(f[a:b], 90)) if half_max else float(f[k])
+        mx, my = (float(np.mean(v[a:b])) for v in (fx, fy))
+        out.append({"t": float(t[a]), "duration_s": float(t[b - 1] - t[a] + dt),
+                    "peak_force_n": peak,
+                    "mean_force_n": float(np.hypot(mx, my)),
+                    "direction_deg": float(np.rad2deg(np.arctan2(my, mx))) % 360.0})
+    return out
+
+
 def detect_pushes(log: pd.DataFrame, threshold_n: float = 1.0,
                   min_duration_s: float = 0.05) -> list[dict[str, Any]]:
     """Pushes from the force sensor: spans where |F| exceeds ``threshold_n``."""
     if not {"force_x", "force_y"} <= set(log.columns):
         return []
-    f = np.hypot(log["force_x"].to_numpy(float), log["force_y"].to_numpy(float))
-    t = log["t"].to_numpy(float)
-    on = np.nan_to_num(f) > threshold_n
-    edges = np.diff(np.r_[0, on.astype(int), 0])
-    starts, ends = np.nonzero(edges == 1)[0], np.nonzero(edges == -1)[0]
-    out: list[dict[str, Any]] = []
-    for a, b in zip(starts, ends, strict=True):
-        if t[b - 1] - t[a] + (t[1] - t[0]) < min_duration_s:
+    return pushes_from_force(log["t"].to_numpy(float), log["force_x"].to_numpy(float),
+                             log["force_y"].to_numpy(float), threshold_n, min_duration_s)
+
+
+def estimate_force(log: pd.DataFrame, profile: Profile, params: dict[str, Any] | None = None,
+                   calibration: Any = None, smooth_s: float = 0.2, equation: str = "ball"
+                   ) -> pd.DataFrame:
+    """The horizontal push on the body from a momentum balance (MODEL.md §2), per plane.
+
+    ``equation="ball"``: ``r_w F = d/dt[α(θ' + φ') + β cos φ φ'] - T (+ friction)``;
+    exact whatever the push height, needs the torque. ``equation="body"`` (no torque):
+    ``(r_w + h cos φ) F = d/dt p_φ + β sin φ (θ' φ' + φ'²) - ε sin φ`` with the push
+    assumed at the centre of mass (``h = l_b``) and the push-free baseline (median,
+    e.g. an IMU mounting offset times ε) removed. θ' and the final derivative come from
+    Savitzky–Golay fits over ``smooth_s``; the constants from ``params``
+    (``ballbot.params/1``) or the profile.
+    """
+    from scipy.signal import savgol_filter
+
+    from ..identify import plane_data
+    from ..model import PlanarParams
+
+    pp = PlanarParams.from_profile(profile)
+    a, b, g, e = (float(v) for v in pp.lumped())
+    mu_v, mu_c = pp.mu_v, pp.mu_c
+    if params and "combined" in params:
+        comb = params["combined"]
+        a, b, g, e = (float(comb[k]["value"]) for k in ("alpha", "beta", "gamma", "eps"))
+        mu_v = comb.get("mu_v", {}).get("value", mu_v)
+        mu_c = comb.get("mu_c", {}).get("value", mu_c)
+    r_w = profile.ball.radius
+    out = {"t": log["t"].to_numpy(float)}
+    for k, d in plane_data(log, profile, calibration, torque=equation == "ball").items():
+        dt = d.dt
+        n = max(5, round(smooth_s / dt) | 1)
+        th_d = savgol_filter(d.theta, n, 3, deriv=1, delta=dt)
+        c, s = np.cos(d.phi), np.sin(d.phi)
+        if equation == "ball":
+            mom = a * (th_d + d.dphi) + b * c * d.dphi
+            drive = d.torque - mu_v * th_d - mu_c * np.tanh(th_d / pp.coulomb_smoothing)
+            lever = np.full(d.t.size, r_w)
+        else:
+            mom = (a + b * c) * th_d + (a + g + 2 * b * c) * d.dphi
+            drive = e * s - b * s * (th_d * d.dphi + d.dphi**2)
+            lever = r_w + profile.body.com_distance * c
+        impulse = mom - np.r_[0.0, np.cumsum(drive[:-1]) * dt]
+        f = savgol_filter(impulse, n, 3, deriv=1, delta=dt) / lever
+        out[f"force_{k}"] = f - np.median(f) if equation == "body" else f
+    return pd.DataFrame(out)
+
+
+def find_pushes(log: pd.DataFrame, profile: Profile, params: dict[str, Any] | None = None,
+                calibration: Any = None) -> tuple[list[dict[str, Any]], str, str | None]:
+    """Pushes, how they were found and, if they were not, why: the force sensor when
+    it is logged, else the ball's momentum balance (torque, lean, gyro and odometry),
+    else the body's (lean, gyro and odometry: the position / lean signature of a push
+    read through the model). Excursions of the position alone are not used: the
+    station-keeping return oscillates, and every swing would count as a push."""
+    from ..errors import BallbotError
+
+    if {"force_x", "force_y"} <= set(log.columns) and np.any(np.isfinite(log["force_x"])):
+        return detect_pushes(log), "force sensor", None
+    why = []
+    for equation in ("ball", "body"):
+        try:
+            est = estimate_force(log, profile, params, calibration, equation=equation)
+        except BallbotError as err:
+            why.append(f"{equation} momentum balance: {err}")
             continue
-        k = a + int(np.argmax(f[a:b]))
-        out.append({"t": float(t[a]), "duration_s": float(t[b - 1] - t[a] + (t[1] - t[0])),
-                    "peak_force_n": float(f[k]),
-                    "direction_deg": float(np.rad2deg(np.arctan2(log["force_y"].iloc[k],
-                                                                 log["force_x"].iloc[k])))})
-    return out
+        fx, fy = est["force_x"].to_numpy(), est["force_y"].to_numpy()
+        noise = max(1.4826 * float(np.median(np.abs(v - np.median(v)))) for v in (fx, fy))
+        pushes = pushes_from_force(est["t"].to_numpy(), fx, fy, max(1.5, 5 * noise), 0.2,
+                                   half_max=True)
+        return pushes, f"{equation} momentum balance", None
+    return [], "none", "; ".join(why)
 
 
 def balancing(log: pd.DataFrame, profile: Profile, pos: pd.DataFrame | None,
@@ -97,14 +194,18 @@ def balancing(log: pd.DataFrame, profile: Profile, pos: pd.DataFrame | None,
     return m
 
 
-def station_keeping(log: pd.DataFrame, pos: pd.DataFrame | None, tolerance_m: float = 0.05,
-                    window_s: float = 15.0) -> dict[str, Any]:
-    pushes = detect_pushes(log)
+def station_keeping(log: pd.DataFrame, pos: pd.DataFrame | None, profile: Profile,
+                    params: dict[str, Any] | None = None, calibration: Any = None,
+                    tolerance_m: float = 0.05, window_s: float = 15.0) -> dict[str, Any]:
+    pushes, source, why = find_pushes(log, profile, params, calibration)
     out: dict[str, Any] = {"pushes_detected": len(pushes), "pushes": pushes,
-                           "push_source": "force sensor", "missing": {}}
-    if not pushes:
-        out["missing"]["pushes"] = ("no force sensor signal above 1 N in the log (detection "
-                                    "from the position / lean signature is not built yet)")
+                           "push_source": source, "missing": {}}
+    if why:
+        out["missing"]["pushes"] = f"no way to detect pushes: {why}"
+    elif source == "body momentum balance":
+        out["missing"]["push_force"] = ("no torque in the log: push forces from the body's "
+                                        "momentum balance, assuming the push acts at the "
+                                        "centre of mass height")
     if pos is None:
         out["missing"]["position"] = "no position: the log has no usable odometry"
         return out
