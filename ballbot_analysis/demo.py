@@ -3,8 +3,9 @@
 1. ingest every sample log (each format of the same station-keeping run must agree);
 2. calibrate the mouse sensors' CPI from the three calibration series;
 3. reconstruct the trajectory run with that calibration and compare with its truth;
-4. write a station-keeping report;
-5. summarise every sample log.
+4. identify the planar model's constants from the identification run (vs its truth);
+5. write a station-keeping report, re-simulated with the identified constants;
+6. summarise every sample log.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ import numpy as np
 
 from . import __version__, profiles
 from .calibration import CpiCalibrator
+from .identify import PlanarIdentifier
 from .io import read_log, write_json, write_parquet
 from .io.figures import write_png
 from .reconstruct import plot_trajectory, trajectory
@@ -55,7 +57,16 @@ def run_demo(samples: str | Path, out: str | Path) -> dict[str, Any]:
                                     traj_raw["y"] - drive["true_y"])))
     write_parquet(traj, out / "trajectory.parquet")
     write_png(plot_trajectory(traj, drive), out / "trajectory.png", dpi=80)
-    rep = build_report(logs[f"{SK}.bag"], simbot, calibration=cal)
+    ident_log = logs["identification_simbot.parquet"]
+    ident = PlanarIdentifier(profile=simbot).fit([ident_log], calibration=cal).result_
+    params = ident.to_dict()
+    write_json(out / "params.json", params)
+    names = ("alpha", "beta", "gamma", "eps")
+    truth = np.array([ident_log.attrs["truth"]["lumped"][n] for n in names])
+    id_err = (ident.lumped() / truth - 1).tolist()
+    id_z = [(params["combined"][n]["value"] - v) / params["combined"][n]["std"]
+            for n, v in zip(names, truth, strict=True)]
+    rep = build_report(logs[f"{SK}.bag"], simbot, calibration=cal, params=params)
     rep.source = str(samples / f"{SK}.bag")
     write_report(rep, out / "report")
     summary = {"schema": "ballbot.demo/2", "package_version": __version__,
@@ -65,6 +76,9 @@ def run_demo(samples: str | Path, out: str | Path) -> dict[str, Any]:
                "reconstruction": {"max_error_m_calibrated": err,
                                   "max_error_m_nominal_cpi": err_raw,
                                   "path_length_m": traj.attrs["path_length_m"]},
+               "identification": {"duration_s": float(np.ptp(ident_log["t"])),
+                                  "relative_error": id_err, "error_over_std": id_z,
+                                  "checks": ident.checks, "warnings": ident.warnings},
                "report": {"kind": rep.kind, "metrics": rep.metrics},
                "logs": {name: log_summary(df) for name, df in logs.items()}}
     write_json(out / "summary.json", summary)
@@ -72,5 +86,6 @@ def run_demo(samples: str | Path, out: str | Path) -> dict[str, Any]:
         "schema": "ballbot.manifest/1", "command": "demo", "package_version": __version__,
         "inputs": [{"path": p.name, "sha256": logs[p.name].attrs["sha256"]} for p in files],
         "outputs": ["summary.json", "cal.json", "cal_paths.png", "cal_strokes.png",
-                    "cal_sensors.png", "trajectory.parquet", "trajectory.png", "report/"]})
+                    "cal_sensors.png", "trajectory.parquet", "trajectory.png", "params.json",
+                    "report/"]})
     return summary

@@ -68,7 +68,7 @@ def samples() -> list[Sample]:
                            "speed": 0.25, "cpi_true": cpi},
                           note=f"CPI series facing sensor {i}, 0.30 m strokes, true CPI shared"))
     out.append(Sample("identification_simbot.parquet", "identification", "simbot", "parquet",
-                      104, 10.0, {"param_scale": {"m_b": 1.2, "I_b": 0.8}, **same},
+                      104, 30.0, {"param_scale": {"m_b": 1.2, "I_b": 0.8}, **same},
                       note="multisine torque excitation; true m_b ×1.2, I_b ×0.8 vs profile"))
     out.append(Sample("fall_simbot.parquet", "fall", "simbot", "parquet", 105, 3.0, dict(same),
                       note="motor off from 1° lean; the log ends at the fall"))

@@ -1,7 +1,12 @@
 """Identification of a 60-s log and a full station-keeping report: wall times.
 
-The issue's goals are under 5 s for the identification and under 10 s for the report;
-the script prints both times against those goals.
+The issue's goals are under 5 s for the identification and under 10 s for the report.
+The baseline for the identification is the obvious use of the same model: one
+``scipy.optimize.least_squares`` over the constants and all segment states together,
+with a sparse finite-difference Jacobian (one prediction call per colour group), the
+way this project did it before variable projection. Both fit the same training
+segments from the same start; the script prints both times, the ratio and the
+estimates' agreement.
 
     python benchmarks/identify_report.py
 """
@@ -12,10 +17,33 @@ import tempfile
 import time
 
 import numpy as np
+from scipy.optimize import least_squares
+from scipy.sparse import lil_matrix
 
 from ballbot_analysis import profiles, sim
-from ballbot_analysis.identify import PlanarIdentifier
+from ballbot_analysis.identify import PlanarIdentifier, plane_data, segments
+from ballbot_analysis.identify.shooting import _Problem
+from ballbot_analysis.model import PlanarParams
 from ballbot_analysis.report import build_report, write_report
+
+
+def baseline_fit(seg, p0, r_w, sigma) -> np.ndarray:
+    """All-in-one sparse least squares (states and constants), FD Jacobian."""
+    prob = _Problem(seg, p0, r_w, sigma, friction=False)
+    K = prob.K
+
+    def f(z):
+        x = prob.st.x_meas + z[4:].reshape(K, 4) * prob.scale_x
+        return prob.residual(prob.params(z[:4]), x).reshape(-1)
+
+    per = (seg.n + 1) * 3
+    sp = lil_matrix((K * per, 4 + 4 * K), dtype=int)
+    sp[:, :4] = 1
+    for i in range(K):
+        sp[i * per:(i + 1) * per, 4 + 4 * i:8 + 4 * i] = 1
+    sol = least_squares(f, np.zeros(4 + 4 * K), jac_sparsity=sp, x_scale="jac",
+                        method="trf", xtol=1e-8, ftol=1e-9, gtol=1e-8, max_nfev=100)
+    return prob.params(sol.x[:4])
 
 
 def main() -> None:
@@ -28,18 +56,36 @@ def main() -> None:
     ident = PlanarIdentifier(profile=prof).fit([log])
     t_id = time.perf_counter() - t0
     err = np.max(np.abs(ident.result_.lumped() / truth - 1))
+
+    p0 = np.array(PlanarParams.from_profile(prof).lumped())
+    sigma = np.array([1.5e-4, np.deg2rad(0.05), np.deg2rad(0.05)])
+    t0 = time.perf_counter()
+    base = {}
+    for k, d in plane_data(log, prof).items():
+        all_seg = segments([d], 0.5)
+        keep = [np.arange(all_seg.starts[0].size) % 5 != 0]
+        base[k] = baseline_fit(segments([d], 0.5, keep), p0, prof.ball.radius, sigma)
+    t_base = time.perf_counter() - t0
+    agree = max(np.max(np.abs(base[k] / ident.fits_[k].params - 1)) for k in base)
+
     sk = sim.simulate("station-keeping", prof, seed=4, duration=50, cpi_true=prof.odometry.cpi(),
                       pushes=[{"t": 3, "duration": 2, "force": 10},
                               {"t": 20, "duration": 2, "force": 8, "direction_deg": 90},
                               {"t": 37, "duration": 1.5, "force": 9, "direction_deg": 200}])
+    sk = sk.drop(columns=["force_x", "force_y"])  # pushes from the momentum balance
     t0 = time.perf_counter()
-    rep = build_report(sk, prof, params=ident.result_.to_dict())
+    rep = build_report(sk, prof, kind="station-keeping", params=ident.result_.to_dict())
     with tempfile.TemporaryDirectory() as tmp:
         write_report(rep, tmp)
     t_rep = time.perf_counter() - t0
-    print(f"identification, 60 s log, both planes: {t_id:6.1f} s (goal 5 s, "
-          f"{t_id / 5:.1f}x over); worst relative error {err:.2%}")
-    print(f"station-keeping report, 50 s log, with re-simulation: {t_rep:6.1f} s (goal 10 s)")
+    print(f"identification, 60 s log, both planes (fit, 2000 bootstrap replicates, start "
+          f"choice, validation): {t_id:6.2f} s (goal 5 s); worst relative error {err:.2%}")
+    print(f"baseline: one sparse least_squares per plane over constants and states (fit "
+          f"only): {t_base:6.2f} s; ratio {t_base / t_id:.1f}x; per-plane estimates agree "
+          f"to {agree:.1e}")
+    print(f"station-keeping report, 50 s log, pushes from the momentum balance, with "
+          f"re-simulation: {t_rep:6.2f} s (goal 10 s); pushes detected: "
+          f"{rep.metrics['station_keeping']['pushes_detected']}")
 
 
 if __name__ == "__main__":

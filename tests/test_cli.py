@@ -99,6 +99,9 @@ def test_demo_runs_the_pipeline_on_the_sample_data(tmp_path):
     r = s["reconstruction"]
     assert r["max_error_m_calibrated"] < 1e-3 < r["max_error_m_nominal_cpi"]
     assert s["logs"]["fall_simbot.parquet"]["fall_time_s"] > 0
+    ident = s["identification"]  # a 30-s log: about a percent, honest intervals
+    assert max(abs(e) for e in ident["relative_error"]) < 0.03
+    assert max(abs(z) for z in ident["error_over_std"]) < 3
     manifest = json.loads((tmp_path / "demo" / "manifest.json").read_text())
     assert len(manifest["inputs"]) == 14 and all(len(i["sha256"]) == 64
                                                  for i in manifest["inputs"])
@@ -118,7 +121,7 @@ def test_sample_data_regenerates_byte_identical(tmp_path):
     assert names == sorted(p.name for p in (tmp_path / "sd").iterdir())
     for name in names:
         assert digest(shipped / name) == digest(tmp_path / "sd" / name), name
-    assert sum(size_of(shipped / n) for n in names) < 5 * 1024 * 1024
+    assert sum(size_of(shipped / n) for n in names) < 6 * 1024 * 1024  # small: a clone stays quick
 
 
 def test_ingest_inspect_export(tmp_path):

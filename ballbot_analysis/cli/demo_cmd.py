@@ -37,7 +37,8 @@ def register(app: typer.Typer) -> None:
                                           help="The sample data folder."),
              ) -> None:
         """The main job on the shipped sample data: ingest every format, calibrate the
-        mouse sensors, reconstruct a drive, write a report; print a summary."""
+        mouse sensors, reconstruct a drive, identify the model, write a report; print a
+        summary."""
         from ..demo import run_demo
 
         if not samples.is_dir():
@@ -56,10 +57,18 @@ def register(app: typer.Typer) -> None:
         typer.echo(f"reconstruction of the {r['path_length_m']:.2f} m drive: max error "
                    f"{r['max_error_m_calibrated'] * 1000:.2f} mm calibrated, "
                    f"{r['max_error_m_nominal_cpi'] * 1000:.2f} mm with nominal CPI")
+        i = s["identification"]
+        typer.echo(f"identification ({i['duration_s']:.0f} s, true body 20 % off its profile): "
+                   "relative errors "
+                   + ", ".join(f"{n} {e:+.2%}" for n, e in
+                               zip(("alpha", "beta", "gamma", "eps"), i["relative_error"],
+                                   strict=True))
+                   + f"; eps/beta vs g/r_w {i['checks']['relative_difference']:+.2%}")
         sk = s["report"]["metrics"].get("station_keeping", {})
         typer.echo(f"report ({s['report']['kind']}): {sk.get('pushes_detected', 0)} push(es), "
                    f"largest displacement {sk.get('displacement_max_m', float('nan')):.3f} m")
-        typer.echo(f"\nwrote {out}/summary.json, cal.json, trajectory.parquet, report/")
+        typer.echo(f"\nwrote {out}/summary.json, cal.json, trajectory.parquet, params.json, "
+                   "report/")
 
     @app.command("sample-data", epilog="Example:\n\n  ballbot sample-data --out sample_data")
     def sample_data(out: Path = typer.Option(Path("sample_data"), "--out", help="Folder.")) -> None:
