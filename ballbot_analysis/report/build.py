@@ -173,7 +173,8 @@ def build_report(log: pd.DataFrame, profile: Profile, kind: str = "auto",
                  simulation_setup=setup, source=str(log.attrs.get("source", "")))
     from .figures import report_figures
 
-    rep.figures = report_figures(log, sim_log, profile, calibration)
+    rep.figures = report_figures(log, sim_log, profile, calibration, params,
+                                 metrics.get("station_keeping"))
     return rep
 
 

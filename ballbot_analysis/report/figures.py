@@ -11,8 +11,12 @@ from ..profiles import Profile
 
 
 def report_figures(log: pd.DataFrame, sim_log: pd.DataFrame | None, profile: Profile,
-                   calibration: Any = None) -> dict[str, Any]:
+                   calibration: Any = None, params: dict[str, Any] | None = None,
+                   station: dict[str, Any] | None = None) -> dict[str, Any]:
+    """Lean (log and simulation), lean spectrum, torque, position, displacement over
+    time and, for station keeping, the push force with the detected pushes."""
     from matplotlib.figure import Figure
+    from scipy.signal import welch
 
     from . import metrics as M
 
@@ -29,6 +33,22 @@ def report_figures(log: pd.DataFrame, sim_log: pd.DataFrame | None, profile: Pro
         ax.legend(fontsize=8, loc="upper right")
     axes[-1].set_xlabel("t [s]")
     figs["lean"] = fig
+    t = log["t"].to_numpy(float)
+    if {"lean_x", "lean_y"} <= set(log.columns) and t.size > 64:
+        fig = Figure(figsize=(7, 4), layout="constrained")
+        ax = fig.subplots()
+        for name, src in (("log", log), ("simulation", sim_log)):
+            if src is None or "lean_x" not in src:
+                continue
+            fs = 1.0 / float(np.median(np.diff(src["t"])))
+            for col, ls in (("lean_x", "-"), ("lean_y", "--")):
+                v = np.rad2deg(src[col].to_numpy(float))
+                v = v[np.isfinite(v)]
+                f, pxx = welch(v - v.mean(), fs=fs, nperseg=min(1024, v.size))
+                ax.loglog(f[1:], pxx[1:], ls, lw=0.8, label=f"{col} {name}")
+        ax.set(xlabel="frequency [Hz]", ylabel="PSD [deg²/Hz]", title="lean spectrum")
+        ax.legend(fontsize=8)
+        figs["lean_spectrum"] = fig
     if {"tau_x", "tau_y"} <= set(log.columns):
         fig = Figure(figsize=(10, 3), layout="constrained")
         ax = fig.subplots()
@@ -52,4 +72,48 @@ def report_figures(log: pd.DataFrame, sim_log: pd.DataFrame | None, profile: Pro
         ax.set_aspect("equal", adjustable="datalim")
         ax.legend(fontsize=8)
         figs["position"] = fig
+        fig = Figure(figsize=(10, 3), layout="constrained")
+        ax = fig.subplots()
+        ax.plot(pos["t"], np.hypot(pos["x"] - pos["x"].iloc[0], pos["y"] - pos["y"].iloc[0]),
+                lw=0.8, label="log")
+        if sim_log is not None and {"true_x", "true_y"} <= set(sim_log.columns):
+            ax.plot(sim_log["t"] + t[0], np.hypot(sim_log["true_x"] - sim_log["true_x"].iloc[0],
+                                                  sim_log["true_y"] - sim_log["true_y"].iloc[0]),
+                    lw=0.8, label="simulation")
+        ax.set(xlabel="t [s]", ylabel="distance from start [m]")
+        ax.legend(fontsize=8)
+        figs["displacement"] = fig
+    if station is not None:
+        figs.update(_push_figure(log, profile, calibration, params, station))
     return figs
+
+
+def _push_figure(log: pd.DataFrame, profile: Profile, calibration: Any,
+                 params: dict[str, Any] | None, station: dict[str, Any]) -> dict[str, Any]:
+    from matplotlib.figure import Figure
+
+    from ..errors import BallbotError
+    from . import metrics as M
+
+    source = station.get("push_source", "none")
+    if source == "force sensor":
+        f = log[["t", "force_x", "force_y"]]
+    elif source.endswith("momentum balance"):
+        try:
+            f = M.estimate_force(log, profile, params, calibration,
+                                 equation=source.split()[0])
+        except BallbotError:
+            return {}
+    else:
+        return {}
+    fig = Figure(figsize=(10, 3), layout="constrained")
+    ax = fig.subplots()
+    ax.plot(f["t"], f["force_x"], lw=0.6, label="force x")
+    ax.plot(f["t"], f["force_y"], lw=0.6, label="force y")
+    for p in station.get("pushes", []):
+        if p.get("duration_s"):
+            ax.axvspan(p["t"], p["t"] + p["duration_s"], color="0.85", zorder=0)
+    ax.set(xlabel="t [s]", ylabel="push force [N]", title=f"pushes ({source}; shaded: "
+           "detected)")
+    ax.legend(fontsize=8)
+    return {"push_force": fig}

@@ -88,8 +88,8 @@ def estimate_force(log: pd.DataFrame, profile: Profile, params: dict[str, Any] |
     ``(r_w + h cos φ) F = d/dt p_φ + β sin φ (θ' φ' + φ'²) - ε sin φ`` with the push
     assumed at the centre of mass (``h = l_b``) and the push-free baseline (median,
     e.g. an IMU mounting offset times ε) removed. θ' and the final derivative come from
-    Savitzky–Golay fits over ``smooth_s``; the constants from ``params``
-    (``ballbot.params/1``) or the profile.
+    Savitzky–Golay fits over ``smooth_s`` (NaN within half a window of the ends); the
+    constants from ``params`` (``ballbot.params/1``) or the profile.
     """
     from scipy.signal import savgol_filter
 
@@ -121,7 +121,8 @@ def estimate_force(log: pd.DataFrame, profile: Profile, params: dict[str, Any] |
             lever = r_w + profile.body.com_distance * c
         impulse = mom - np.r_[0.0, np.cumsum(drive[:-1]) * dt]
         f = savgol_filter(impulse, n, 3, deriv=1, delta=dt) / lever
-        out[f"force_{k}"] = f - np.median(f) if equation == "body" else f
+        f[:n // 2] = f[-(n // 2):] = np.nan  # the fit's edges: not an estimate
+        out[f"force_{k}"] = f - np.nanmedian(f) if equation == "body" else f
     return pd.DataFrame(out)
 
 
@@ -144,7 +145,7 @@ def find_pushes(log: pd.DataFrame, profile: Profile, params: dict[str, Any] | No
             why.append(f"{equation} momentum balance: {err}")
             continue
         fx, fy = est["force_x"].to_numpy(), est["force_y"].to_numpy()
-        noise = max(1.4826 * float(np.median(np.abs(v - np.median(v)))) for v in (fx, fy))
+        noise = max(1.4826 * float(np.nanmedian(np.abs(v - np.nanmedian(v)))) for v in (fx, fy))
         pushes = pushes_from_force(est["t"].to_numpy(), fx, fy, max(1.5, 5 * noise), 0.2,
                                    half_max=True)
         return pushes, f"{equation} momentum balance", None
