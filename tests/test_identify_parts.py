@@ -192,3 +192,16 @@ def test_a_far_off_profile_still_converges(simbot):
     start = ident.result_.planes["x"]["start"]
     assert start["used"] in ("profile", "equation-error")
     assert set(start["equation_error"]) == {"alpha", "beta", "gamma", "eps"}
+
+
+def test_a_log_without_excitation_gets_a_warning(simbot):
+    """Plain balancing excites the constants little: the identifier says so; an
+    excitation log of the same length does not get the warning."""
+    from ballbot_analysis.identify import PlanarIdentifier
+
+    log = sim.simulate("balancing", simbot, seed=1, duration=20, cpi_true=simbot.odometry.cpi())
+    res = PlanarIdentifier(profile=simbot).fit([log]).result_
+    assert any("does not excite" in w for w in res.warnings)
+    exc = sim.simulate("identification", simbot, seed=1, duration=20, param_scale=SCALE,
+                       cpi_true=simbot.odometry.cpi())
+    assert PlanarIdentifier(profile=simbot).fit([exc]).result_.warnings == []

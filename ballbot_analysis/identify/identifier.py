@@ -68,13 +68,15 @@ class PlanarIdentifier:
 
     def __init__(self, profile: Profile | str | None = None, segment_s: float = 0.5,
                  holdout_every: int = 5, sigma: Sequence[float] | None = None,
-                 condition_warn: float = 1e4, friction: bool = False,
+                 condition_warn: float = 1e4, rel_std_warn: float = 0.05,
+                 friction: bool = False,
                  bootstrap: int = 2000, seed: int = 0) -> None:
         self.profile = profile
         self.segment_s = segment_s
         self.holdout_every = holdout_every
         self.sigma = sigma
         self.condition_warn = condition_warn
+        self.rel_std_warn = rel_std_warn
         self.friction = friction
         self.bootstrap = bootstrap
         self.seed = seed
@@ -121,10 +123,7 @@ class PlanarIdentifier:
                           bootstrap=self.bootstrap, seed=self.seed + len(fits))
             held = segments(data, self.segment_s, [~m for m in keep])
             val[k] = self._validate(held, fits[k].params, prof.ball.radius, sigma)
-            if fits[k].condition > self.condition_warn:
-                warnings.append(f"plane {k}: condition number {fits[k].condition:.3g} > "
-                                f"{self.condition_warn:g}: the log does not excite the "
-                                "parameters well; intervals are wide")
+            warnings += self._excitation_warnings(k, fits[k])
         planes = {k: _entries(names, f.params, f.boot, f.cov_naive)
                   | {"segments": f.n_segments, "condition": f.condition, "start": starts[k]}
                   for k, f in fits.items()}
@@ -166,6 +165,23 @@ class PlanarIdentifier:
                                   "of the log and the profile")
         return (ee if use_ee else p0), info
 
+    def _excitation_warnings(self, plane: str, f: ShootingFit) -> list[str]:
+        """The log does not excite the constants: they are nearly collinear (condition
+        number of the column-normalised reduced Jacobian), or simply poorly determined
+        (relative standard deviation)."""
+        out = []
+        if f.condition > self.condition_warn:
+            out.append(f"plane {plane}: condition number {f.condition:.3g} > "
+                       f"{self.condition_warn:g}: the constants are nearly collinear in this "
+                       "log; excite it more (torque dither, pushes)")
+        rel = np.sqrt(np.diag(f.cov))[:4] / np.abs(f.params[:4])
+        if np.max(rel) > self.rel_std_warn:
+            worst = NAMES[int(np.argmax(rel))]
+            out.append(f"plane {plane}: {worst} is known only to {np.max(rel):.1%} (warning "
+                       f"above {self.rel_std_warn:.0%}): the log does not excite the "
+                       "constants well; use an excitation log or more of them")
+        return out
+
     @staticmethod
     def _validate(held: Any, params: np.ndarray, r_w: float, sigma: np.ndarray
                   ) -> dict[str, Any]:
@@ -184,7 +200,10 @@ class PlanarIdentifier:
         err_th = res[:, 1:, 0] * sigma[0]
         return {"segments": held.count,
                 "nrmse_lean": float(np.sqrt(np.mean(err_phi**2)) / np.std(meas_phi)),
-                "nrmse_wheel": float(np.sqrt(np.mean(err_th**2)) / np.std(meas_th))}
+                "nrmse_wheel": float(np.sqrt(np.mean(err_th**2)) / np.std(meas_th)),
+                # about 1 when the model explains everything but the sensor noise
+                "residual_over_noise": {n: float(np.sqrt(np.mean(res[:, 1:, i] ** 2)))
+                                        for i, n in enumerate(("wheel", "lean", "gyro"))}}
 
     @staticmethod
     def _physical(prof: Profile, p: np.ndarray) -> dict[str, Any]:
