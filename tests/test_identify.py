@@ -79,3 +79,8 @@ def test_identify_command_and_profile(tmp_path, simbot):
                               "simbot", "--out", str(tmp_path / "p2.json")])
     assert res.exit_code == 2 and "longer log is needed" in res.output
     assert not (tmp_path / "p2.json").exists()
+    write_log(log.drop(columns=["tau_x", "tau_y"]), tmp_path / "no_tau.parquet", "parquet")
+    res = runner.invoke(app, ["identify", str(tmp_path / "no_tau.parquet"), "--robot",
+                              "simbot", "--out", str(tmp_path / "p3.json")])
+    assert res.exit_code == 2 and "tau_x, tau_y" in res.output and "no_tau" in res.output
+    assert not (tmp_path / "p3.json").exists()
