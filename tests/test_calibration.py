@@ -170,3 +170,14 @@ def _anonymous(df):
     out = df.copy()
     out.attrs = {k: v for k, v in df.attrs.items() if k != "robot"}
     return out
+
+
+def test_learned_attributes_before_fit_say_so():
+    from ballbot_analysis.errors import NotFittedError
+
+    with pytest.raises(NotFittedError, match="CpiCalibrator is not fitted: call fit"):
+        CpiCalibrator().result_  # noqa: B018
+    with pytest.raises(NotFittedError, match="YawCalibrator is not fitted"):
+        YawCalibrator().result_  # noqa: B018
+    with pytest.raises(AttributeError, match="no attribute 'nonsense'"):
+        CpiCalibrator().nonsense  # noqa: B018

@@ -61,6 +61,14 @@ def test_identify_command_and_profile(tmp_path, simbot):
     assert res.exit_code == 0, res.output
     d = json.loads((tmp_path / "params.json").read_text())
     assert d["schema"] == "ballbot.params/1" and d["inputs"][0]["sha256"]
+    assert (tmp_path / "params.png").read_bytes()[:4] == b"\x89PNG"
+    # the report takes it; a file of another schema is refused, exit 2
+    bad = tmp_path / "cal_like.json"
+    bad.write_text(json.dumps({"schema": "ballbot.cpi/1"}))
+    res = runner.invoke(app, ["report", str(path), "--robot", "simbot", "--params", str(bad),
+                              "--out", str(tmp_path / "rep"), "--no-sim"])
+    assert res.exit_code == 2 and "ballbot.params/1" in res.output
+    assert not (tmp_path / "rep").exists()
     mine = profiles.load(tmp_path / "mine.toml")
     truth = log.attrs["truth"]["params"]
     assert mine.body.mass == pytest.approx(truth["m_b"], rel=0.03)

@@ -53,9 +53,13 @@ def test_multiple_shooting_recovers_the_truth_noise_free(clean_log, simbot):
     assert res.condition > 1 and res.cov.shape == (4, 4)
 
 
-def test_planar_identifier_on_a_noisy_log(simbot):
+def test_planar_identifier_on_a_noisy_log(simbot, tmp_path):
     """20 s with 0.05° lean and 0.05°/s gyro noise, true robot 20-30 % off its profile."""
-    from ballbot_analysis.identify import PlanarIdentifier
+    from ballbot_analysis.errors import NotFittedError
+    from ballbot_analysis.identify import IdentificationResult, PlanarIdentifier
+
+    with pytest.raises(NotFittedError, match="PlanarIdentifier is not fitted"):
+        PlanarIdentifier().result_  # noqa: B018
 
     log = sim.simulate("identification", simbot, seed=3, duration=20, param_scale=SCALE,
                        cpi_true=simbot.odometry.cpi())
@@ -71,6 +75,9 @@ def test_planar_identifier_on_a_noisy_log(simbot):
     assert res.physical["l_b"] == pytest.approx(phys["l_b"], rel=0.02)
     d = res.to_dict()
     assert d["schema"] == "ballbot.params/1"
+    res.save(tmp_path / "p.json")
+    assert IdentificationResult.load(tmp_path / "p.json").to_dict() == d
+    assert res.plot().axes  # intervals per plane and combined
     assert {"value", "std", "ci95"} <= set(d["combined"]["alpha"])
     assert d["validation"]["x"]["nrmse_wheel"] < 0.05
 

@@ -24,7 +24,7 @@ import pandas as pd
 from scipy.optimize import least_squares
 from sklearn.decomposition import PCA
 
-from ..errors import ConfigError, InputError
+from ..errors import ConfigError, Fitted, InputError
 from ..profiles import Profile
 from ..reconstruct import trajectory
 from ..sensors import sensor_matrix
@@ -211,7 +211,7 @@ def solve(profile: Profile, series: Sequence[SeriesResult], method: Method,
     return k, cov
 
 
-class CpiCalibrator:
+class CpiCalibrator(Fitted):
     """CPI calibration from one back-and-forth series per sensor (scikit-learn style).
 
     >>> cal = CpiCalibrator(method="pinv", ref_distance_m=0.30).fit([run0, run1, run2])

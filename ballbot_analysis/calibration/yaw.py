@@ -13,13 +13,13 @@ from collections.abc import Sequence
 import numpy as np
 import pandas as pd
 
-from ..errors import InputError
+from ..errors import Fitted, InputError
 from ..profiles import Profile
 from ..sensors import INCH, sensor_matrix
 from .results import YAW_SCHEMA, Calibration, SensorResult, layout_of
 
 
-class YawCalibrator:
+class YawCalibrator(Fitted):
     def __init__(self, profile: Profile | str | None = None, min_turn_deg: float = 30.0) -> None:
         self.profile = profile
         self.min_turn_deg = min_turn_deg

@@ -9,7 +9,6 @@ from typing import Any
 import typer
 
 from .. import profiles
-from ..errors import ConfigError
 from ..io import read_log, write_json
 
 
@@ -87,6 +86,9 @@ def register(app: typer.Typer) -> None:
         d["inputs"] = [{"path": str(p), "sha256": df.attrs.get("sha256")}
                        for p, df in zip(logs, dfs, strict=True)]
         write_json(out, d)
+        from ..io.figures import write_png
+
+        write_png(res.plot(), out.with_suffix(".png"), dpi=90)
         for n, e in d["combined"].items():
             typer.echo(f"{n:<6} {e['value']:.6g} ± {e['std']:.3g}  95% [{e['ci95'][0]:.6g}, "
                        f"{e['ci95'][1]:.6g}]")
@@ -98,7 +100,7 @@ def register(app: typer.Typer) -> None:
         if write_profile is not None:
             _write_profile(prof, d, write_profile)
             typer.echo(f"wrote {write_profile}")
-        typer.echo(f"wrote {out}")
+        typer.echo(f"wrote {out} and {out.with_suffix('.png')}")
 
     @app.command(epilog="Examples:\n\n  ballbot report sk.bag --robot simbot --out reports/sk"
                         "\n\n  ballbot report run.mcap --robot simbot --params params.json "
@@ -124,10 +126,9 @@ def register(app: typer.Typer) -> None:
         df = read_log(log, prof, recover=recover)
         par = None
         if params is not None:
-            try:
-                par = json.loads(params.read_text(encoding="utf-8"))
-            except (OSError, json.JSONDecodeError) as err:
-                raise ConfigError(f"{params}: not a readable params JSON ({err})") from err
+            from ..identify import IdentificationResult
+
+            par = IdentificationResult.load(params).to_dict()
         rep = build_report(df, prof, kind, list(calibration) if calibration else None, par,
                            list(check or []), simulate=not no_sim)
         rep.source = str(log)

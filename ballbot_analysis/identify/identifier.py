@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from ..errors import ConfigError, InputError, SimulationError
+from ..errors import ConfigError, Fitted, InputError, SimulationError
 from ..model import PlanarParams
 from ..profiles import Profile
 from .data import PlaneData, plane_data
@@ -57,13 +57,60 @@ class IdentificationResult:
     def lumped(self) -> np.ndarray:
         return np.array([self.combined[n]["value"] for n in NAMES])
 
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> IdentificationResult:
+        if d.get("schema") != SCHEMA:
+            raise InputError(f"identification result: expected schema {SCHEMA}, found "
+                             f"{d.get('schema')!r}")
+        return cls(d["planes"], d["combined"], d["physical"], d["checks"], d["validation"],
+                   list(d.get("warnings", [])))
+
+    def save(self, path: Any) -> None:
+        from ..io import write_json
+
+        write_json(path, self.to_dict())
+
+    @classmethod
+    def load(cls, path: Any) -> IdentificationResult:
+        import json
+        from pathlib import Path
+
+        try:
+            return cls.from_dict(json.loads(Path(path).read_text(encoding="utf-8")))
+        except (OSError, ValueError, KeyError) as err:
+            raise InputError(f"{path}: not a readable {SCHEMA} file ({err})") from err
+
+    def plot(self, ax: Any = None) -> Any:
+        """Each constant per plane and combined with its 95 % interval, relative to the
+        combined value (the planes should agree within their intervals)."""
+        from matplotlib.figure import Figure
+
+        fig = ax.figure if ax is not None else Figure(figsize=(7, 3.5), layout="constrained")
+        ax = ax if ax is not None else fig.subplots()
+        names = list(self.combined)
+        rows = [("combined", self.combined), *((f"plane {k}", v) for k, v in self.planes.items())]
+        for j, (label, est) in enumerate(rows):
+            x = np.arange(len(names)) + (j - 1) * 0.22
+            ref = np.array([self.combined[n]["value"] for n in names])
+            scale = np.where(np.abs(ref) > 0, np.abs(ref), 1.0)
+            v = np.array([est[n]["value"] for n in names])
+            lo, hi = (np.array([est[n]["ci95"][i] for n in names]) for i in (0, 1))
+            ax.errorbar(x, 100 * (v - ref) / scale, yerr=[100 * (v - lo) / scale,
+                                                           100 * (hi - v) / scale],
+                        fmt="o", capsize=3, label=label)
+        ax.axhline(0, color="0.6", lw=0.6)
+        ax.set_xticks(np.arange(len(names)), names)
+        ax.set(ylabel="relative to combined [%]", title="identified constants, 95 % intervals")
+        ax.legend(fontsize=8)
+        return fig
+
     def to_frame(self) -> pd.DataFrame:
         rows = [{"estimate": k, "param": n, **{kk: v[n][kk] for kk in ("value", "std")}}
                 for k, v in (("combined", self.combined), *self.planes.items()) for n in NAMES]
         return pd.DataFrame(rows)
 
 
-class PlanarIdentifier:
+class PlanarIdentifier(Fitted):
     """Estimate (α, β, γ, ε) per plane and combined (scikit-learn style)."""
 
     def __init__(self, profile: Profile | str | None = None, segment_s: float = 0.5,
