@@ -48,6 +48,18 @@ def test_intervals_cover_the_truth(simbot):
     assert rms_jac > 1.15 * rms_boot
 
 
+def test_several_logs_fit_together(simbot):
+    """Two logs of one robot: one fit over both, tighter than either alone."""
+    logs = [sim.simulate("identification", simbot, seed=s, duration=12, param_scale=SCALE,
+                         cpi_true=simbot.odometry.cpi()) for s in (31, 32)]
+    truth = np.array(list(logs[0].attrs["truth"]["lumped"].values()))
+    both = PlanarIdentifier(profile=simbot).fit(logs)
+    one = PlanarIdentifier(profile=simbot).fit(logs[:1])
+    assert both.result_.planes["x"]["segments"] == 2 * one.result_.planes["x"]["segments"]
+    assert np.all(np.sqrt(np.diag(both.cov_)) < np.sqrt(np.diag(one.cov_)))
+    assert np.all(np.abs(both.params_ - truth) < 3 * np.sqrt(np.diag(both.cov_)))
+
+
 def test_identify_command_and_profile(tmp_path, simbot):
     log = sim.simulate("identification", simbot, seed=5, duration=10, param_scale=SCALE,
                        cpi_true=simbot.odometry.cpi())

@@ -157,4 +157,14 @@ def test_report_command_exit_codes(sk_log, tmp_path):
     err = runner.invoke(app, ["report", str(path), "--robot", "simbot", "--out",
                               str(tmp_path / "c"), "--check", "wobble<=1"])
     assert err.exit_code == 2 and "no metric 'wobble'" in err.output
+    # no force sensor in the file: the push is found from the momentum balance
+    nf = sk_log.iloc[:2000].drop(columns=["force_x", "force_y"])
+    nf.attrs = dict(sk_log.attrs)
+    path = write_log(nf, tmp_path / "nf.mcap", "mcap")
+    res = runner.invoke(app, ["report", str(path), "--robot", "simbot", "--kind",
+                              "station-keeping", "--out", str(tmp_path / "d"), "--no-sim",
+                              "--check", "pushes_detected==1"])
+    assert res.exit_code == 0, res.output
+    m = json.loads((tmp_path / "d" / "metrics.json").read_text())["metrics"]["station_keeping"]
+    assert m["push_source"] == "ball momentum balance"
     assert detect_pushes(sk_log.drop(columns=["force_x", "force_y"])) == []

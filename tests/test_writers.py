@@ -147,3 +147,21 @@ def test_failed_write_leaves_nothing(tmp_path):
         tmp.write_bytes(b"new, incomplete")
         raise RuntimeError("again")
     assert target.read_bytes() == b"old" and sorted(tmp_path.iterdir()) == [target]
+
+
+@pytest.mark.parametrize("fmt", ["mcap", "ros1", "ros2-sqlite3"])
+def test_optional_signals_absent_from_the_log_get_no_topic(log, tmp_path, fmt, simbot):
+    """A log without the push sensor or references writes no such topics; ingest
+    leaves those optional columns out and keeps the rest."""
+    from ballbot_analysis.io import read_log
+
+    lean = log.drop(columns=["force_x", "force_y", "x_ref", "y_ref", "lean_x_ref",
+                             "lean_y_ref"])
+    path = write_log(lean, tmp_path / ("a.bag" if fmt == "ros1" else "a.mcap" if
+                                       fmt == "mcap" else "bag"), fmt)
+    rows = _read_rosbags(path) if fmt != "mcap" else _read_mcap(path)
+    assert set(rows).isdisjoint({"/ballbot/push", "/ballbot/lean_ref",
+                                 "/ballbot/position_ref"})
+    back = read_log(path, simbot)
+    assert "force_x" not in back.columns and "x_ref" not in back.columns
+    np.testing.assert_array_equal(back["tau_y"], log["tau_y"])

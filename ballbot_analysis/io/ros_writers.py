@@ -63,10 +63,17 @@ def topic_messages(df: pd.DataFrame, ros: Literal[1, 2]) -> tuple[Any, list[tupl
         topics.append(("/ballbot/mouse", MOUSE_TYPE))
     if n_wheels:
         topics.append(("/ballbot/wheels", WHEELS_TYPE))
-    topics += [("/ballbot/torque_cmd", "geometry_msgs/msg/Vector3Stamped"),
-               ("/ballbot/push", "geometry_msgs/msg/WrenchStamped"),
-               ("/ballbot/lean_ref", "geometry_msgs/msg/Vector3Stamped"),
-               ("/ballbot/position_ref", "geometry_msgs/msg/Vector3Stamped")]
+    # optional signals: a topic only when the log has its columns
+    has = {name: set(need) <= set(df.columns) for name, need in (
+        ("torque", ("tau_x", "tau_y", "tau_z")), ("push", ("force_x", "force_y")),
+        ("lean_ref", ("lean_x_ref", "lean_y_ref")), ("position_ref", ("x_ref", "y_ref")))}
+    for name, topic, msgtype in (
+            ("torque", "/ballbot/torque_cmd", "geometry_msgs/msg/Vector3Stamped"),
+            ("push", "/ballbot/push", "geometry_msgs/msg/WrenchStamped"),
+            ("lean_ref", "/ballbot/lean_ref", "geometry_msgs/msg/Vector3Stamped"),
+            ("position_ref", "/ballbot/position_ref", "geometry_msgs/msg/Vector3Stamped")):
+        if has[name]:
+            topics.append((topic, msgtype))
     has_truth = "true_x" in df.columns
     if has_truth:
         topics.append(("/ballbot/truth", TRUTH_TYPE))
@@ -113,16 +120,20 @@ def topic_messages(df: pd.DataFrame, ros: Literal[1, 2]) -> tuple[Any, list[tupl
             if wheels is not None:
                 yield stamp, log, "/ballbot/wheels", T[WHEELS_TYPE](header=h, angle=wheels[i])
             v3s = T["geometry_msgs/msg/Vector3Stamped"]
-            yield stamp, log, "/ballbot/torque_cmd", v3s(
-                header=h, vector=vec(cols["tau_x"][i], cols["tau_y"][i], cols["tau_z"][i]))
-            yield stamp, log, "/ballbot/push", T["geometry_msgs/msg/WrenchStamped"](
-                header=h, wrench=T["geometry_msgs/msg/Wrench"](
-                    force=vec(cols["force_x"][i], cols["force_y"][i], 0.0),
-                    torque=vec(0.0, 0.0, 0.0)))
-            yield stamp, log, "/ballbot/lean_ref", v3s(
-                header=h, vector=vec(cols["lean_x_ref"][i], cols["lean_y_ref"][i], 0.0))
-            yield stamp, log, "/ballbot/position_ref", v3s(
-                header=h, vector=vec(cols["x_ref"][i], cols["y_ref"][i], 0.0))
+            if has["torque"]:
+                yield stamp, log, "/ballbot/torque_cmd", v3s(
+                    header=h, vector=vec(cols["tau_x"][i], cols["tau_y"][i], cols["tau_z"][i]))
+            if has["push"]:
+                yield stamp, log, "/ballbot/push", T["geometry_msgs/msg/WrenchStamped"](
+                    header=h, wrench=T["geometry_msgs/msg/Wrench"](
+                        force=vec(cols["force_x"][i], cols["force_y"][i], 0.0),
+                        torque=vec(0.0, 0.0, 0.0)))
+            if has["lean_ref"]:
+                yield stamp, log, "/ballbot/lean_ref", v3s(
+                    header=h, vector=vec(cols["lean_x_ref"][i], cols["lean_y_ref"][i], 0.0))
+            if has["position_ref"]:
+                yield stamp, log, "/ballbot/position_ref", v3s(
+                    header=h, vector=vec(cols["x_ref"][i], cols["y_ref"][i], 0.0))
             if has_truth:
                 yield stamp, log, "/ballbot/truth", T[TRUTH_TYPE](
                     header=h, **{f: float(cols[f"true_{f}"][i]) for f in TRUTH_FIELDS})
