@@ -73,6 +73,10 @@ def test_planar_identifier_on_a_noisy_log(simbot, tmp_path):
     phys = log.attrs["truth"]["params"]
     assert res.physical["m_b"] == pytest.approx(phys["m_b"], rel=0.02)
     assert res.physical["l_b"] == pytest.approx(phys["l_b"], rel=0.02)
+    assert res.physical["I_b"] == pytest.approx(phys["I_b"], rel=0.03)
+    for plane in ("x", "y"):  # held out: lean and gyro residuals are the sensor noise
+        ratio = res.validation[plane]["residual_over_noise"]
+        assert 0.9 < ratio["lean"] < 1.1 and 0.9 < ratio["gyro"] < 1.1
     d = res.to_dict()
     assert d["schema"] == "ballbot.params/1"
     res.save(tmp_path / "p.json")
