@@ -216,3 +216,27 @@ def test_a_log_without_excitation_gets_a_warning(simbot):
     exc = sim.simulate("identification", simbot, seed=1, duration=20, param_scale=SCALE,
                        cpi_true=simbot.odometry.cpi())
     assert PlanarIdentifier(profile=simbot).fit([exc]).result_.warnings == []
+
+
+def test_imu_lean_offset_and_gyro_bias_are_fitted(simbot):
+    """A tilted IMU (lean offset) and an uncalibrated gyro: both are recovered per plane
+    and the constants stay within 1 %; not fitted, the gyro bias biases ε by >10 %."""
+    from ballbot_analysis.identify import PlanarIdentifier
+
+    imu = simbot.imu.model_copy(update={"lean_bias": np.deg2rad(0.3),
+                                        "gyro_bias": np.deg2rad(0.3)})
+    biased = simbot.model_copy(update={"imu": imu})
+    log = sim.simulate("identification", biased, seed=12, duration=20, param_scale=SCALE,
+                       cpi_true=simbot.odometry.cpi())
+    truth = np.array(list(log.attrs["truth"]["lumped"].values()))
+    ident = PlanarIdentifier(profile=simbot).fit([log])
+    np.testing.assert_allclose(ident.params_, truth, rtol=0.01)
+    for plane, lean, true_lean, rate, sign in (("x", "lean_x", "true_lean_x", "rate_y", 1),
+                                               ("y", "lean_y", "true_lean_y", "rate_x", -1)):
+        b = ident.result_.planes[plane]["sensor_bias"][0]
+        offset = np.rad2deg(np.mean(log[lean] - log[true_lean]))
+        gyro = np.rad2deg(np.mean(sign * log[rate] - log[f"true_d{lean}"]))
+        assert abs(b["lean_offset_deg"] - offset) < 4 * b["lean_offset_std_deg"] + 0.005
+        assert abs(b["gyro_bias_deg_s"] - gyro) < 4 * b["gyro_bias_std_deg_s"] + 0.005
+    plain = PlanarIdentifier(profile=simbot, sensor_bias=False).fit([log]).params_
+    assert np.max(np.abs(plain / truth - 1)) > 0.1

@@ -72,6 +72,9 @@ def register(app: typer.Typer) -> None:
                  bootstrap: int = typer.Option(2000, "--bootstrap", min=50,
                                                help="Bootstrap replicates over segments."),
                  seed: int = typer.Option(0, "--seed", help="Bootstrap seed."),
+                 sensor_bias: bool = typer.Option(True, "--sensor-bias/--no-sensor-bias",
+                                                  help="Fit each log's constant lean offset "
+                                                       "and gyro bias per plane."),
                  recover: bool = typer.Option(False, "--recover")) -> None:
         """Identify the planar model's lumped constants (MODEL.md §8): multiple shooting
         per plane, bootstrap-over-segments intervals, ε/β check, held-out validation."""
@@ -81,7 +84,8 @@ def register(app: typer.Typer) -> None:
         dfs = [read_log(p, prof, recover=recover) for p in logs]
         cal = list(calibration) if calibration else None
         res = PlanarIdentifier(profile=prof, friction=friction, segment_s=segment,
-                               bootstrap=bootstrap, seed=seed).fit(dfs, calibration=cal).result_
+                               bootstrap=bootstrap, seed=seed, sensor_bias=sensor_bias
+                               ).fit(dfs, calibration=cal).result_
         d = res.to_dict()
         d["inputs"] = [{"path": str(p), "sha256": df.attrs.get("sha256")}
                        for p, df in zip(logs, dfs, strict=True)]
@@ -92,6 +96,12 @@ def register(app: typer.Typer) -> None:
         for n, e in d["combined"].items():
             typer.echo(f"{n:<6} {e['value']:.6g} ± {e['std']:.3g}  95% [{e['ci95'][0]:.6g}, "
                        f"{e['ci95'][1]:.6g}]")
+        for plane, v in d["planes"].items():
+            for b in v["sensor_bias"]:
+                typer.echo(f"plane {plane} {Path(b['source']).name}: lean offset "
+                           f"{b['lean_offset_deg']:+.3f}° ± {b['lean_offset_std_deg']:.3f}, "
+                           f"gyro bias {b['gyro_bias_deg_s']:+.3f}°/s ± "
+                           f"{b['gyro_bias_std_deg_s']:.3f}")
         c = d["checks"]
         typer.echo(f"eps/beta {c['eps_over_beta']:.4g} vs g/r_w {c['g_over_r_w']:.4g} "
                    f"({'consistent' if c['consistent'] else 'NOT consistent'})")

@@ -116,7 +116,7 @@ class PlanarIdentifier(Fitted):
     def __init__(self, profile: Profile | str | None = None, segment_s: float = 0.5,
                  holdout_every: int = 5, sigma: Sequence[float] | None = None,
                  condition_warn: float = 1e4, rel_std_warn: float = 0.05,
-                 friction: bool = False,
+                 friction: bool = False, sensor_bias: bool = True,
                  bootstrap: int = 2000, seed: int = 0) -> None:
         self.profile = profile
         self.segment_s = segment_s
@@ -125,6 +125,7 @@ class PlanarIdentifier(Fitted):
         self.condition_warn = condition_warn
         self.rel_std_warn = rel_std_warn
         self.friction = friction
+        self.sensor_bias = sensor_bias
         self.bootstrap = bootstrap
         self.seed = seed
 
@@ -167,12 +168,15 @@ class PlanarIdentifier(Fitted):
                                  f"segments of {self.segment_s} s; a longer log is needed")
             start, starts[k] = self._start(data, train, p0, prof.ball.radius, sigma)
             fits[k] = fit(train, start, prof.ball.radius, sigma, friction=self.friction,
-                          bootstrap=self.bootstrap, seed=self.seed + len(fits))
+                          bootstrap=self.bootstrap, seed=self.seed + len(fits),
+                          sensor_bias=self.sensor_bias)
             held = segments(data, self.segment_s, [~m for m in keep])
-            val[k] = self._validate(held, fits[k].params, prof.ball.radius, sigma)
+            val[k] = self._validate(held, fits[k].params, prof.ball.radius, sigma,
+                                    fits[k].bias)
             warnings += self._excitation_warnings(k, fits[k])
         planes = {k: _entries(names, f.params, f.boot, f.cov_naive)
-                  | {"segments": f.n_segments, "condition": f.condition, "start": starts[k]}
+                  | {"segments": f.n_segments, "condition": f.condition, "start": starts[k],
+                     "sensor_bias": self._bias_entries(f, per_plane[k])}
                   for k, f in fits.items()}
         # combined: inverse-covariance weighted mean of the two planes (independent data);
         # its replicates are the same mean of the planes' independent replicates
@@ -212,6 +216,17 @@ class PlanarIdentifier(Fitted):
                                   "of the log and the profile")
         return (ee if use_ee else p0), info
 
+    def _bias_entries(self, f: ShootingFit, data: list[PlaneData]) -> list[dict[str, Any]]:
+        """Per log: the plane's lean offset and lean-rate (gyro) bias, fitted or not."""
+        if not self.sensor_bias:
+            return []
+        return [{"source": d.source,
+                 "lean_offset_deg": float(np.rad2deg(b[0])),
+                 "lean_offset_std_deg": float(np.rad2deg(sd[0])),
+                 "gyro_bias_deg_s": float(np.rad2deg(b[1])),
+                 "gyro_bias_std_deg_s": float(np.rad2deg(sd[1]))}
+                for d, b, sd in zip(data, f.bias, f.bias_std, strict=True)]
+
     def _excitation_warnings(self, plane: str, f: ShootingFit) -> list[str]:
         """The log does not excite the constants: they are nearly collinear (condition
         number of the column-normalised reduced Jacobian), or simply poorly determined
@@ -230,14 +245,16 @@ class PlanarIdentifier(Fitted):
         return out
 
     @staticmethod
-    def _validate(held: Any, params: np.ndarray, r_w: float, sigma: np.ndarray
+    def _validate(held: Any, params: np.ndarray, r_w: float, sigma: np.ndarray,
+                  bias: np.ndarray | None = None
                   ) -> dict[str, Any]:
         """NRMSE of lean and wheel angle on held-out segments (their states fitted, the
         constants fixed)."""
         if held.count == 0:
             return {"segments": 0}
-        f = fit(held, params, r_w, sigma, friction=params.size > len(NAMES), fix_params=True)
-        res = residuals(f.params, f.x0, held, r_w, sigma)
+        f = fit(held, params, r_w, sigma, friction=params.size > len(NAMES), fix_params=True,
+                bias=bias)
+        res = residuals(f.params, f.x0, held, r_w, sigma, bias)
         meas_phi = np.concatenate([d.phi[s[:, None] + np.arange(1, held.n + 1)]
                                    for d, s in zip(held.data, held.starts, strict=True)])
         meas_th = np.concatenate([d.theta[s[:, None] + np.arange(1, held.n + 1)]

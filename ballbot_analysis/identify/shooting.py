@@ -37,6 +37,7 @@ N_LUMPED = 4
 STATE_FD = 1e-4   # central-difference step of the scaled states
 PARAM_FD = 1e-5   # central-difference step of the log constants / scaled friction
 FRICTION_SCALE = np.array([1e-2, 1e-2])  # N m s/rad, N m: typical magnitudes
+BIAS_SCALE = np.array([1e-3, 1e-3])      # rad, rad/s: lean offset, gyro bias
 
 
 @dataclass(frozen=True)
@@ -79,11 +80,13 @@ class _Stack:
     x_meas: np.ndarray   # (K, 4) measured start state (theta relative: 0)
     torque: np.ndarray   # (K, n)
     dt: np.ndarray       # (K,)
+    log: np.ndarray      # (K,) index of the segment's log in ``seg.data``
 
     @classmethod
     def of(cls, seg: Segments) -> _Stack:
-        meas, xm, tq, dts = [], [], [], []
-        for d, s in zip(seg.data, seg.starts, strict=True):
+        meas, xm, tq, dts, logs = [], [], [], [], []
+        for i, (d, s) in enumerate(zip(seg.data, seg.starts, strict=True)):
+            logs.append(np.full(s.size, i))
             steps = s[:, None] + np.arange(seg.n + 1)[None, :]
             th = d.theta[steps] - d.theta[s][:, None]
             meas.append(np.stack([th, d.phi[steps], d.dphi[steps]], -1))
@@ -91,15 +94,18 @@ class _Stack:
             tq.append(d.torque[steps[:, :-1]])
             dts.append(np.full(s.size, d.dt))
         return cls(np.concatenate(meas), np.concatenate(xm), np.concatenate(tq),
-                   np.concatenate(dts))
+                   np.concatenate(dts), np.concatenate(logs).astype(int))
 
 
 class _Problem:
     """Residuals, batched sensitivities and the inner state solve of one fit."""
 
     def __init__(self, seg: Segments, p0: np.ndarray, r_w: float, sigma: np.ndarray,
-                 friction: bool, weights: np.ndarray | None = None) -> None:
+                 friction: bool, weights: np.ndarray | None = None,
+                 sensor_bias: bool = False, bias: np.ndarray | None = None) -> None:
         self.st = _Stack.of(seg)
+        self.n_logs = len(seg.data)
+        self.n_b = 2 * self.n_logs if sensor_bias else 0
         self.K = seg.count
         self.n = seg.n
         self.r_w = r_w
@@ -109,6 +115,26 @@ class _Problem:
         self.scale_x = np.array([sigma[0] * 10, sigma[1] * 10, 0.05, sigma[2] * 10])
         self.sqrt_w = np.sqrt(weights) if weights is not None else np.ones(self.K)
         self.x = self.st.x_meas.copy()   # warm start of the inner solve
+        self.set_bias(np.zeros((self.n_logs, 2)) if bias is None else np.asarray(bias, float))
+
+    def set_bias(self, bias: np.ndarray) -> None:
+        """Per log (lean offset, gyro bias): measured = true + bias."""
+        self.bias = np.asarray(bias, float).reshape(self.n_logs, 2)
+        off = np.zeros((self.K, 1, 3))
+        off[:, 0, 1:] = self.bias[self.st.log]
+        self.meas = self.st.meas - off
+        self.x_meas = self.st.x_meas.copy()
+        self.x_meas[:, [1, 3]] -= self.bias[self.st.log]
+
+    def bias_jacobian(self) -> np.ndarray:
+        """Exact Jacobian (K, M, n_b) of the residual w.r.t. the scaled biases."""
+        M = (self.n + 1) * 3
+        J = np.zeros((self.K, M, self.n_b))
+        if self.n_b:
+            k = np.arange(self.K)
+            J[k, 1::3, 2 * self.st.log] = BIAS_SCALE[0] / self.sigma[1]
+            J[k, 2::3, 2 * self.st.log + 1] = BIAS_SCALE[1] / self.sigma[2]
+        return J
 
     def params(self, z: np.ndarray) -> np.ndarray:
         """Constants from the fit variables: log-scaled lumped, scaled friction."""
@@ -127,7 +153,7 @@ class _Problem:
         dt = np.repeat(self.st.dt, reps)[:, None]
         pred = predict(pp, self.r_w, x.reshape(K * reps, 4), tq, dt)
         traj = np.concatenate([x.reshape(K * reps, 1, 4), pred], 1)[:, :, [0, 1, 3]]
-        r = (traj.reshape(K, reps, self.n + 1, 3) - self.st.meas[:, None]) / self.sigma
+        r = (traj.reshape(K, reps, self.n + 1, 3) - self.meas[:, None]) / self.sigma
         return r.reshape(K, reps, -1)
 
     def residual(self, p: np.ndarray, x: np.ndarray) -> np.ndarray:
@@ -198,6 +224,8 @@ class ShootingFit:
     condition: float
     nfev: int
     reduced: tuple[np.ndarray, np.ndarray, np.ndarray]  # per segment A_i, u_i; z-hat
+    bias: np.ndarray         # (logs, 2) lean offset rad, gyro bias rad/s (zero: not fitted)
+    bias_std: np.ndarray     # (logs, 2)
 
     def ci95(self) -> np.ndarray:
         """Percentile 95 % intervals (n_p, 2) from the bootstrap replicates."""
@@ -206,32 +234,40 @@ class ShootingFit:
 
 def fit(seg: Segments, p0: np.ndarray, r_w: float, sigma: np.ndarray,
         friction: bool = False, fix_params: bool = False, bootstrap: int = 2000,
-        seed: int = 0, weights: np.ndarray | None = None) -> ShootingFit:
+        seed: int = 0, weights: np.ndarray | None = None, sensor_bias: bool = False,
+        bias: np.ndarray | None = None) -> ShootingFit:
     """Fit the constants (log-scaled about ``p0``; viscous and Coulomb friction too with
-    ``friction``) and every segment's state; ``fix_params`` fits the states only
-    (validation on held-out segments). ``weights`` multiply the segments' squared
-    residuals (bootstrap refits)."""
-    prob = _Problem(seg, p0, r_w, sigma, friction, weights)
-    n_p = prob.n_p
-    z0 = np.zeros(n_p)
+    ``friction``) and every segment's state; with ``sensor_bias`` also every log's
+    constant lean offset and gyro bias (a tilted IMU, an uncalibrated gyro).
+    ``fix_params`` fits the states only, with ``bias`` held (validation on held-out
+    segments). ``weights`` multiply the segments' squared residuals (bootstrap refits)."""
+    prob = _Problem(seg, p0, r_w, sigma, friction, weights, sensor_bias, bias)
+    n_p, n_b = prob.n_p, prob.n_b
+    n_z = n_p + n_b
+    z0 = np.zeros(n_z)
     if friction and np.asarray(p0).size > N_LUMPED:
-        z0[N_LUMPED:] = np.asarray(p0, float)[N_LUMPED:n_p] / FRICTION_SCALE
+        z0[N_LUMPED:n_p] = np.asarray(p0, float)[N_LUMPED:n_p] / FRICTION_SCALE
+    if n_b:
+        z0[n_p:] = (prob.bias / BIAS_SCALE).reshape(-1)
     if fix_params:
-        x, r, _ = prob.solve_states(prob.params(z0), prob.x)
+        x, r, _ = prob.solve_states(prob.params(z0[:n_p]), prob.x)
         zero = np.zeros((n_p, n_p))
-        return ShootingFit(prob.params(z0), x, zero, zero, zero, np.zeros((0, n_p)),
+        return ShootingFit(prob.params(z0[:n_p]), x, zero, zero, zero, np.zeros((0, n_p)),
                            0.5 * float(np.sum(r**2)), r.size, prob.K, float("nan"), 1,
-                           (np.zeros((prob.K, n_p, n_p)), np.zeros((prob.K, n_p)), z0))
+                           (np.zeros((prob.K, n_z, n_z)), np.zeros((prob.K, n_z)), z0),
+                           prob.bias, np.zeros_like(prob.bias))
     cache: dict[str, Any] = {}
 
     def f(z: np.ndarray) -> np.ndarray:
+        if n_b:
+            prob.set_bias(z[n_p:].reshape(-1, 2) * BIAS_SCALE)
         try:
-            x, r, Js = prob.solve_states(prob.params(z), prob.x)
+            x, r, Js = prob.solve_states(prob.params(z[:n_p]), prob.x)
         except _Diverged:
             if not cache:
                 raise SimulationError(
                     "identification: the segments' predictions diverge at the starting "
-                    f"constants {prob.params(z).tolist()}; start from a closer profile"
+                    f"constants {prob.params(z[:n_p]).tolist()}; start from a closer profile"
                 ) from None
             return np.full(prob.K * prob.st.meas[0].size, 1e8)  # reject this step
         prob.x = x
@@ -241,31 +277,42 @@ def fit(seg: Segments, p0: np.ndarray, r_w: float, sigma: np.ndarray,
     def jac(z: np.ndarray) -> np.ndarray:
         if "z" not in cache or not np.array_equal(cache["z"], z):
             f(z)
-        Jp = prob.param_jacobian(z, cache["x"])
-        return (prob.project(Jp, cache["Js"]) * prob.sqrt_w[:, None, None]).reshape(-1, n_p)
+        Jp = prob.param_jacobian(z[:n_p], cache["x"])
+        if n_b:
+            Jp = np.concatenate([Jp, prob.bias_jacobian()], -1)
+        return (prob.project(Jp, cache["Js"]) * prob.sqrt_w[:, None, None]).reshape(-1, n_z)
 
     sol = least_squares(f, z0, jac=jac, method="lm", x_scale="jac", xtol=1e-10, ftol=1e-12,
                         gtol=1e-10, max_nfev=200)
     z = sol.x
     r = f(z).reshape(prob.K, -1)
-    J = jac(z).reshape(prob.K, -1, n_p)
+    J = jac(z).reshape(prob.K, -1, n_z)
     A = np.einsum("kmi,kmj->kij", J, J)
     u = np.einsum("kmi,km->ki", J, r)
-    s2 = float(np.sum(r**2)) / max(1, r.size - n_p - 4 * prob.K)
+    s2 = float(np.sum(r**2)) / max(1, r.size - n_z - 4 * prob.K)
     cov_z_naive, cov_z_sand = _jacobian_covariances(A, u, s2)
-    d = _dp_dz(prob, z)
-    sandwich = cov_z_sand * np.outer(d, d)
+    d = _dp_dz(prob, z[:n_p])
+    sandwich = cov_z_sand[:n_p, :n_p] * np.outer(d, d)
+    bias_std = np.sqrt(np.diag(cov_z_sand)[n_p:]).reshape(-1, 2) * BIAS_SCALE
     if bootstrap > 0:
-        boot = prob.params(_one_step_bootstrap(A, u, z, bootstrap, seed))
+        boot_z = _one_step_bootstrap(A, u, z, bootstrap, seed)
+        boot = prob.params(boot_z[:, :n_p])
         cov = np.cov(boot.T).reshape(n_p, n_p)
+        if n_b:
+            bias_std = np.std(boot_z[:, n_p:], axis=0, ddof=1).reshape(-1, 2) * BIAS_SCALE
     else:
         boot, cov = np.zeros((0, n_p)), sandwich
-    Jn = np.sqrt(np.diag(A.sum(0)))
-    ev = np.linalg.eigvalsh(A.sum(0) / np.outer(Jn, Jn))
-    return ShootingFit(prob.params(z), cache["x"], cov, sandwich,
-                       cov_z_naive * np.outer(d, d), boot,
+    # condition of the constants with the states and biases projected out
+    H = A.sum(0)
+    S = H[:n_p, :n_p] - H[:n_p, n_p:] @ np.linalg.solve(H[n_p:, n_p:], H[n_p:, :n_p]) \
+        if n_b else H
+    Sn = np.sqrt(np.diag(S))
+    ev = np.linalg.eigvalsh(S / np.outer(Sn, Sn))
+    return ShootingFit(prob.params(z[:n_p]), cache["x"], cov, sandwich,
+                       cov_z_naive[:n_p, :n_p] * np.outer(d, d), boot,
                        0.5 * float(np.sum(r**2)), r.size, prob.K,
-                       float(np.sqrt(ev[-1] / max(ev[0], 1e-300))), int(sol.nfev), (A, u, z))
+                       float(np.sqrt(ev[-1] / max(ev[0], 1e-300))), int(sol.nfev), (A, u, z),
+                       prob.bias.copy(), bias_std)
 
 
 def profiled_cost(seg: Segments, p: np.ndarray, r_w: float, sigma: np.ndarray) -> float:
@@ -308,15 +355,18 @@ def _one_step_bootstrap(A: np.ndarray, u: np.ndarray, z: np.ndarray, B: int, see
 
 
 def refit_weighted(seg: Segments, p0: np.ndarray, r_w: float, sigma: np.ndarray,
-                   weights: np.ndarray, friction: bool = False) -> np.ndarray:
+                   weights: np.ndarray, friction: bool = False, sensor_bias: bool = False
+                   ) -> np.ndarray:
     """Constants from a full nonlinear refit with segment weights (checks the one-step
     bootstrap)."""
-    return fit(seg, p0, r_w, sigma, friction=friction, bootstrap=0, weights=weights).params
+    return fit(seg, p0, r_w, sigma, friction=friction, bootstrap=0, weights=weights,
+               sensor_bias=sensor_bias).params
 
 
 def residuals(params: np.ndarray, x0: np.ndarray, seg: Segments, r_w: float,
-              sigma: np.ndarray) -> np.ndarray:
+              sigma: np.ndarray, bias: np.ndarray | None = None) -> np.ndarray:
     """Weighted residuals (K, n+1, 3) of the segments from states ``x0`` (theta relative
-    to the segment's start)."""
-    prob = _Problem(seg, params, r_w, sigma, friction=np.asarray(params).size > N_LUMPED)
+    to the segment's start), the measurements corrected by ``bias`` (logs, 2)."""
+    prob = _Problem(seg, params, r_w, sigma, friction=np.asarray(params).size > N_LUMPED,
+                    bias=bias)
     return prob.residual(np.asarray(params, float), x0).reshape(prob.K, seg.n + 1, 3)
