@@ -110,10 +110,25 @@ def test_balancing_metrics_against_truth(simbot):
     assert m["lean_x_max_deg"] == pytest.approx(np.rad2deg(log["lean_x"].abs().max()))
     assert m["torque_x_max_nm"] == pytest.approx(log["tau_x"].abs().max())
     assert m["fall_time_s"] is None and m["balanced_duration_s"] == pytest.approx(10.0)
-    fall = sim.simulate("fall", simbot, seed=0, noise=False, initial_lean_deg=1.0)
-    mf = build_report(fall, simbot, simulate=False).metrics["balancing"]
+    fall = sim.simulate("fall", simbot, seed=0, initial_lean_deg=1.0)
+    rf = build_report(fall, simbot)
+    mf = rf.metrics["balancing"]
     assert mf["fall_time_s"] is not None and mf["fall_time_s"] < fall["t"].iloc[-1] + 1e-9
     assert mf["lean_at_fall_deg"] >= 30.0
+    # zero torque throughout: re-simulated with the motors off from the log's first
+    # lean, the same plant falls at the same time
+    assert rf.simulation_setup["controller"] == "off"
+    assert rf.simulated["balancing"]["fall_time_s"] == pytest.approx(mf["fall_time_s"],
+                                                                     abs=0.05)
+
+
+def test_resimulation_starts_from_the_logs_first_state(simbot):
+    log = sim.simulate("balancing", simbot, seed=2, duration=3, initial_lean_deg=0.6)
+    rep = build_report(log, simbot)
+    lean0 = rep.simulation_setup["initial_state"]["lean_deg"]
+    np.testing.assert_allclose(lean0, np.rad2deg(log[["lean_x", "lean_y"]].iloc[0]))
+    # the simulation starts there (the scenario's own default start is 0.3°)
+    assert rep.simulated["balancing"]["lean_x_max_deg"] >= abs(lean0[0]) - 1e-9 > 0.5
 
 
 def test_trajectory_metrics(simbot):

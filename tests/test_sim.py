@@ -167,3 +167,16 @@ def test_torque_and_stator_limits_hold_in_the_loop(simbot):
     assert np.abs(tau).max() <= simbot.controller.torque_max + 1e-12
     forces = drive_from_profile(simbot).forces(tau)
     assert np.abs(forces).max() <= simbot.drive.force_max * (1 + 1e-12)
+
+
+def test_initial_state_option(simbot):
+    log = sim.simulate("station-keeping", simbot, seed=0, duration=0.1, noise=False,
+                       pushes=[], initial_state={"lean_deg": [0.4, -0.2],
+                                                 "lean_rate_deg_s": [1.0, 0.0]})
+    np.testing.assert_allclose(np.rad2deg(log[["true_lean_x", "true_lean_y"]].iloc[0]),
+                               [0.4, -0.2], atol=1e-12)
+    assert log["true_dlean_x"].iloc[0] == pytest.approx(np.deg2rad(1.0))
+    with pytest.raises(ConfigError, match="initial_state"):
+        sim.simulate("balancing", simbot, duration=0.1, initial_state={"lean": [1, 2]})
+    with pytest.raises(ConfigError, match=r"initial_state\.velocity"):
+        sim.simulate("balancing", simbot, duration=0.1, initial_state={"velocity": [1]})

@@ -96,6 +96,21 @@ def evaluate_checks(checks: list[str], metrics: dict[str, Any]) -> list[dict[str
 CONTROLLERS = ("pid", "lqr", "lqr_reduced")
 
 
+def _initial_state(log: pd.DataFrame) -> dict[str, list[float]]:
+    """The log's first lean and lean rate (gyro, plane convention), for the simulator."""
+    out: dict[str, list[float]] = {}
+    first = log.iloc[0]
+    if {"lean_x", "lean_y"} <= set(log.columns):
+        lean = [float(np.rad2deg(first["lean_x"])), float(np.rad2deg(first["lean_y"]))]
+        if np.all(np.isfinite(lean)):
+            out["lean_deg"] = lean
+    if {"rate_x", "rate_y"} <= set(log.columns):
+        rate = [float(np.rad2deg(first["rate_y"])), float(np.rad2deg(-first["rate_x"]))]
+        if np.all(np.isfinite(rate)):
+            out["lean_rate_deg_s"] = rate
+    return out
+
+
 def _resimulate(log: pd.DataFrame, profile: Profile, kind: str,
                 params: dict[str, Any] | None, metrics: dict[str, Any]
                 ) -> tuple[pd.DataFrame | None, dict[str, Any]]:
@@ -120,14 +135,20 @@ def _resimulate(log: pd.DataFrame, profile: Profile, kind: str,
     opts: dict[str, Any] = {}
     scenario = {"balancing": "balancing", "station-keeping": "station-keeping",
                 "trajectory": "trajectory"}[kind]
-    if kind == "station-keeping":
-        # pushes of unknown force (found from the position only) cannot be replayed
+    if {"tau_x", "tau_y"} <= set(log.columns) and not np.any(
+            np.nan_to_num(log[["tau_x", "tau_y"]].to_numpy(float))):
+        scenario = "fall"  # no torque at all: the motors were off
+        opts["motor_off"] = True
+        setup.update(controller="off", controller_from="log (zero torque)")
+    opts["initial_state"] = _initial_state(log)
+    setup["initial_state"] = opts["initial_state"]
+    if kind == "station-keeping" and scenario != "fall":
         opts["pushes"] = [{"t": p["t"] - float(log["t"].iloc[0]), "duration": p["duration_s"],
                            "force": p["mean_force_n"], "direction_deg": p["direction_deg"]}
                           for p in metrics["station_keeping"]["pushes"]
                           if p["mean_force_n"] is not None]
         setup["pushes_replayed"] = len(opts["pushes"])
-    if kind == "trajectory":
+    if kind == "trajectory" and scenario != "fall":
         goal = log[["x_ref", "y_ref"]].iloc[-1].to_numpy(float)
         moving = np.nonzero(np.hypot(log["x_ref"].to_numpy(), log["y_ref"].to_numpy())
                             > 1e-9)[0]

@@ -188,13 +188,36 @@ _BUILDERS: dict[str, Callable[..., None]] = {
     "identification": _identification, "fall": _fall, "step": _step}
 
 
+COMMON_OPTIONS = ("initial_state",)
+_INITIAL_KEYS = {"lean_deg": "initial_lean", "lean_rate_deg_s": "initial_rate",
+                 "velocity": "initial_velocity"}
+
+
 def option_names(scenario: str) -> list[str]:
     import inspect
 
     fn = _BUILDERS.get(scenario)
     if fn is None:
         return []
-    return [n for n in inspect.signature(fn).parameters if n not in ("inp", "rng")]
+    return [n for n in inspect.signature(fn).parameters if n not in ("inp", "rng")] \
+        + list(COMMON_OPTIONS)
+
+
+def _initial_state(inp: ScenarioInputs, value: Any) -> None:
+    """``initial_state = {lean_deg: [x, y], lean_rate_deg_s: [x, y], velocity: [vx, vy]}``
+    (any subset; m/s for the velocity), applied after the scenario's own start."""
+    if not isinstance(value, Mapping) or set(value) - set(_INITIAL_KEYS):
+        raise ConfigError(f"option 'initial_state': expected a table with keys among "
+                          f"{', '.join(_INITIAL_KEYS)}, found {value!r}")
+    for key, attr in _INITIAL_KEYS.items():
+        if key in value:
+            pair = np.asarray(value[key], float)
+            if pair.shape != (2,) or not np.all(np.isfinite(pair)):
+                raise ConfigError(f"option 'initial_state.{key}': expected two finite "
+                                  f"numbers, found {value[key]!r}")
+            if key != "velocity":
+                pair = np.deg2rad(pair)
+            setattr(inp, attr, (float(pair[0]), float(pair[1])))
 
 
 def build(scenario: str, t: np.ndarray, rng: np.random.Generator,
@@ -210,11 +233,14 @@ def build(scenario: str, t: np.ndarray, rng: np.random.Generator,
     inp = ScenarioInputs(scenario, MODES[scenario], t)
     fn = _BUILDERS[scenario]
     kwargs = dict(options)
+    init = kwargs.pop("initial_state", None)
     if "rng" in __import__("inspect").signature(fn).parameters:
         kwargs["rng"] = rng
     try:
         fn(inp, **kwargs)
     except (TypeError, ValueError) as err:
         raise ConfigError(f"scenario '{scenario}': bad option value: {err}") from err
+    if init is not None:
+        _initial_state(inp, init)
     inp.meta.setdefault("options", {k: v for k, v in options.items() if k != "pushes"})
     return inp
