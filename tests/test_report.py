@@ -61,9 +61,9 @@ def test_pushes_from_the_momentum_balance_without_a_force_sensor(sk_log, simbot)
     """No force sensor: the ball's momentum balance (torque, lean, gyro, odometry) finds
     the three pushes, their timing, force and direction; the displacement stays within
     5 mm of the truth."""
-    log = sk_log.drop(columns=["force_x", "force_y"])
+    log = sk_log.drop(columns=["force_x", "force_y", "mode"])
     log.attrs = dict(sk_log.attrs)
-    rep = build_report(log, simbot, kind="station-keeping")
+    rep = build_report(log, simbot)  # auto: no sensor, no mode; the pushes say it
     sk = rep.metrics["station_keeping"]
     assert sk["push_source"] == "ball momentum balance" and sk["pushes_detected"] == 3
     for got, want in zip(sk["pushes"], PUSHES, strict=True):
@@ -106,6 +106,9 @@ def test_report_files_and_checks(sk_log, simbot, tmp_path):
 
 def test_balancing_metrics_against_truth(simbot):
     log = sim.simulate("balancing", simbot, seed=2, duration=10)
+    from ballbot_analysis.report.build import detect_kind
+
+    assert detect_kind(log.drop(columns=["mode"]), simbot) == "balancing"  # no false pushes
     m = build_report(log, simbot, simulate=False).metrics["balancing"]
     assert m["lean_x_max_deg"] == pytest.approx(np.rad2deg(log["lean_x"].abs().max()))
     assert m["torque_x_max_nm"] == pytest.approx(log["tau_x"].abs().max())

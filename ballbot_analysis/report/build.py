@@ -32,9 +32,10 @@ _OPS = {"<=": operator.le, ">=": operator.ge, "<": operator.lt, ">": operator.gt
         "==": operator.eq}
 
 
-def detect_kind(log: pd.DataFrame) -> str:
-    """From the log alone: pushes on the force sensor, a moving reference, or the
-    controller mode; balancing otherwise."""
+def detect_kind(log: pd.DataFrame, profile: Profile | None = None,
+                params: dict[str, Any] | None = None, calibration: Any = None) -> str:
+    """Pushes on the force sensor, a moving reference, the controller mode, or (with
+    a profile) pushes found from the momentum balance; balancing otherwise."""
     if M.detect_pushes(log):
         return "station-keeping"
     if {"x_ref", "y_ref"} <= set(log.columns) and (np.ptp(log["x_ref"]) > 0.05
@@ -44,6 +45,10 @@ def detect_kind(log: pd.DataFrame) -> str:
         mode = str(pd.Series(log["mode"]).astype(str).mode().iloc[0])
         if mode == "station_keeping":
             return "station-keeping"
+        if mode in ("trajectory", "balancing"):
+            return mode
+    if profile is not None and M.find_pushes(log, profile, params, calibration)[0]:
+        return "station-keeping"
     return "balancing"
 
 
@@ -182,7 +187,7 @@ class Report:
 def build_report(log: pd.DataFrame, profile: Profile, kind: str = "auto",
                  calibration: Any = None, params: dict[str, Any] | None = None,
                  checks: list[str] | None = None, simulate: bool = True) -> Report:
-    kind = detect_kind(log) if kind == "auto" else kind
+    kind = detect_kind(log, profile, params, calibration) if kind == "auto" else kind
     if kind not in KINDS:
         raise ConfigError(f"option --kind: expected auto or one of {', '.join(KINDS)}, "
                           f"found {kind!r}")
