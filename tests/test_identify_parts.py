@@ -240,3 +240,26 @@ def test_imu_lean_offset_and_gyro_bias_are_fitted(simbot):
         assert abs(b["gyro_bias_deg_s"] - gyro) < 4 * b["gyro_bias_std_deg_s"] + 0.005
     plain = PlanarIdentifier(profile=simbot, sensor_bias=False).fit([log]).params_
     assert np.max(np.abs(plain / truth - 1)) > 0.1
+
+
+def test_gaps_are_skipped_not_filled(simbot):
+    """NaN stretches in lean, counts and torque, and missing ticks: the segments that
+    touch them are left out (and counted), the rest identify the robot as before."""
+    from ballbot_analysis.identify import PlanarIdentifier
+
+    log = sim.simulate("identification", simbot, seed=21, duration=20, param_scale=SCALE,
+                       cpi_true=simbot.odometry.cpi())
+    truth = np.array(list(log.attrs["truth"]["lumped"].values()))
+    gappy = log.copy()
+    t = gappy["t"].to_numpy()
+    for a, b, col in ((3.0, 3.3, "lean_x"), (8.0, 8.1, "mouse0_x"), (14.0, 14.5, "tau_y")):
+        gappy.loc[(t >= a) & (t < b), col] = np.nan
+    gappy = gappy.drop(index=gappy.index[(t >= 17) & (t < 17.2)]).reset_index(drop=True)
+    gappy.attrs = dict(log.attrs)
+    ident = PlanarIdentifier(profile=simbot).fit([gappy])
+    plane = ident.result_.planes["x"]
+    assert plane["segments_with_gaps_skipped"] >= 4  # one or two per gap
+    np.testing.assert_allclose(ident.params_, truth, rtol=0.015)
+    assert np.all(np.abs(ident.params_ - truth) < 3 * np.sqrt(np.diag(ident.cov_)))
+    # the input is not modified
+    assert gappy["lean_x"].isna().sum() == int(np.sum((t >= 3.0) & (t < 3.3)))

@@ -4,6 +4,10 @@ Plane x: theta from the rolling rotation about +y, phi = lean_x, phi' = gyro y,
 T = tau_y. Plane y: theta from the rotation about -x, phi = lean_y, phi' = -gyro x,
 T = -tau_x. theta' comes from count increments (centred over two ticks, so that it
 sits on the tick like the gyro), never from differentiated angles.
+
+Gaps (NaN in any signal, a missing tick) are not filled: ``valid`` marks the ticks whose
+signals and neighbouring increments are all there and whose step is the log's usual
+one, and the estimators use only windows made entirely of valid ticks.
 """
 
 from __future__ import annotations
@@ -29,6 +33,10 @@ class PlaneData:
     dphi: np.ndarray
     torque: np.ndarray  # zero-order held from each tick to the next
     source: str
+    valid: np.ndarray | None = None  # ticks usable by the estimators (None: all)
+
+    def usable(self) -> np.ndarray:
+        return np.ones(self.t.size, bool) if self.valid is None else self.valid
 
     @property
     def dt(self) -> float:
@@ -57,9 +65,16 @@ def plane_data(log: pd.DataFrame, profile: Profile, calibration: Any = None,
     d_rel = relative_rotation_increments(log, profile, cpi)
     t = log["t"].to_numpy(float)
     dt = np.diff(t)
-    if np.any(~np.isfinite(log[need].to_numpy(float))):
-        raise InputError(f"{src}: NaN or inf in {', '.join(need)}: identification needs "
-                         "gap-free signals (cut the log around its gaps)")
+    finite = np.all(np.isfinite(log[need].to_numpy(float)), axis=1)
+    finite &= np.all(np.isfinite(d_rel), axis=1)
+    step = np.r_[dt, np.median(dt)]
+    regular = np.abs(step / np.median(dt) - 1) < 0.2
+    # tick k needs its signals, the increments into k and k+1, and a regular step
+    valid = finite & np.r_[finite[1:], False] & regular & np.r_[True, regular[:-1]]
+    if not valid.any():
+        raise InputError(f"{src}: no tick has all of {', '.join(need)} and the odometry "
+                         "(all NaN, or no regular time step)")
+    d_rel = np.nan_to_num(d_rel)
     out = {}
     nan = pd.Series(np.full(t.size, np.nan))
     tau_x, tau_y = (log["tau_x"], log["tau_y"]) if torque else (nan, nan)
@@ -70,5 +85,5 @@ def plane_data(log: pd.DataFrame, profile: Profile, calibration: Any = None,
         rate_mean = np.r_[0.0, inc[1:] / dt]  # mean over (t_k-1, t_k]
         dtheta = 0.5 * (rate_mean + np.r_[rate_mean[1:], rate_mean[-1]])
         out[plane] = PlaneData(plane, t, theta, lean.to_numpy(float), dtheta,
-                               np.asarray(rate, float), np.asarray(tq, float), src)
+                               np.asarray(rate, float), np.asarray(tq, float), src, valid)
     return out

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..errors import InputError
 from .data import PlaneData
 
 
@@ -44,8 +45,11 @@ def equation_error(d: PlaneData, window_s: float = 1.0, friction: bool = False,
     ph, gyro = d.phi, d.dphi
     inc = np.r_[0.0, np.diff(d.theta)]       # increment over (t_k-1, t_k]
     rows, rhs = [], []
+    ok = d.usable()
     for a in range(0, d.t.size - n - 1, max(1, n // 2)):
         k = slice(a, a + n + 1)
+        if not ok[k].all():
+            continue
         p, q = ph[k], gyro[k]
         sp, cp = np.sin(p), np.cos(p)
         # increments of ticks a+1..a+n, weighted at mid-interval
@@ -67,6 +71,9 @@ def equation_error(d: PlaneData, window_s: float = 1.0, friction: bool = False,
             row2 += [0.0, 0.0]
         rows += [row1, row2]
         rhs += [b1, 0.0]
+    if not rows:
+        raise InputError(f"{d.source}: plane {d.plane}: no gap-free window of {L:.2f} s for "
+                         "the equation error")
     A, y = np.array(rows), np.array(rhs)
     scale = np.linalg.norm(A, axis=0)
     scale[scale == 0] = 1.0

@@ -157,6 +157,7 @@ class PlanarIdentifier(Fitted):
             names = NAMES + FRICTION_NAMES
         fits: dict[str, ShootingFit] = {}
         starts: dict[str, dict[str, Any]] = {}
+        skipped: dict[str, int] = {}
         val: dict[str, Any] = {}
         warnings: list[str] = []
         for k, data in per_plane.items():
@@ -164,8 +165,11 @@ class PlanarIdentifier(Fitted):
             keep = [np.arange(s.size) % self.holdout_every != 0 for s in all_seg.starts]
             train = segments(data, self.segment_s, keep)
             if train.count < 8:
+                gaps = (f" ({all_seg.skipped} more contain gaps)" if all_seg.skipped else "")
                 raise InputError(f"identification: plane {k}: only {train.count} training "
-                                 f"segments of {self.segment_s} s; a longer log is needed")
+                                 f"segments of {self.segment_s} s{gaps}; a longer log is "
+                                 "needed")
+            skipped[k] = all_seg.skipped
             start, starts[k] = self._start(data, train, p0, prof.ball.radius, sigma)
             fits[k] = fit(train, start, prof.ball.radius, sigma, friction=self.friction,
                           bootstrap=self.bootstrap, seed=self.seed + len(fits),
@@ -175,7 +179,8 @@ class PlanarIdentifier(Fitted):
                                     fits[k].bias)
             warnings += self._excitation_warnings(k, fits[k])
         planes = {k: _entries(names, f.params, f.boot, f.cov_naive)
-                  | {"segments": f.n_segments, "condition": f.condition, "start": starts[k],
+                  | {"segments": f.n_segments, "segments_with_gaps_skipped": skipped[k],
+                     "condition": f.condition, "start": starts[k],
                      "sensor_bias": self._bias_entries(f, per_plane[k])}
                   for k, f in fits.items()}
         # combined: inverse-covariance weighted mean of the two planes (independent data);
@@ -198,8 +203,13 @@ class PlanarIdentifier(Fitted):
                sigma: np.ndarray) -> tuple[np.ndarray, dict[str, Any]]:
         """The better start, by profiled shooting cost, of the equation-error guess
         (MODEL.md §8 step 1; biased toward zero by noise) and the profile's values."""
-        guesses = [equation_error(d, friction=self.friction) for d in data]
-        ee = np.median(guesses, axis=0)
+        guesses = []
+        for d in data:
+            try:
+                guesses.append(equation_error(d, friction=self.friction))
+            except InputError:
+                continue  # no gap-free window in this log
+        ee = np.median(guesses, axis=0) if guesses else np.full(p0.size, np.nan)
         physical = bool(np.all(ee[:4] > 0) and ee[0] * ee[2] > ee[1] ** 2)
         cost_p = profiled_cost(train, p0, r_w, sigma)
         cost_e = profiled_cost(train, ee, r_w, sigma) if physical else float("inf")

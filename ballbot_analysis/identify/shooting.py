@@ -45,6 +45,7 @@ class Segments:
     data: list[PlaneData]
     starts: list[np.ndarray]   # per plane data, start tick of each segment
     n: int                     # ticks per segment
+    skipped: int = 0           # segments left out because they contain a gap
 
     @property
     def count(self) -> int:
@@ -54,18 +55,23 @@ class Segments:
 def segments(data: list[PlaneData], seconds: float = 0.5,
              keep: list[np.ndarray] | None = None) -> Segments:
     """Non-overlapping segments of ``seconds`` (ticks from the median rate of all
-    logs); ``keep`` (per plane data, boolean per segment) selects."""
+    logs) that contain no gap; ``keep`` (per plane data, boolean per segment) selects."""
     if not data:
         raise InputError("identification: expected at least one log, found none")
     dt = float(np.median([d.dt for d in data]))
     n = max(5, round(seconds / dt))
     starts = []
+    skipped = 0
     for i, d in enumerate(data):
         s = np.arange(1, d.t.size - n - 1, n)
+        bad = np.r_[0, np.cumsum(~d.usable())]  # invalid ticks before each index
+        clean = bad[s + n + 1] - bad[s] == 0
+        skipped += int(np.sum(~clean))
+        s = s[clean]
         if keep is not None:
             s = s[keep[i][: s.size]]
         starts.append(s)
-    return Segments(data, starts, n)
+    return Segments(data, starts, n, skipped)
 
 
 class _Diverged(Exception):
