@@ -263,3 +263,19 @@ def test_gaps_are_skipped_not_filled(simbot):
     assert np.all(np.abs(ident.params_ - truth) < 3 * np.sqrt(np.diag(ident.cov_)))
     # the input is not modified
     assert gappy["lean_x"].isna().sum() == int(np.sum((t >= 3.0) & (t < 3.3)))
+
+
+def test_logs_of_different_rates_fit_together(simbot):
+    """A 100-Hz and a 200-Hz log of the same robot (noise-free): segments keep their own
+    time step, and the joint fit recovers the truth."""
+    from ballbot_analysis.identify import PlanarIdentifier
+
+    slow = simbot.model_copy(update={"controller": simbot.controller.model_copy(
+        update={"rate": 100.0})})
+    logs = [sim.simulate("identification", p, seed=41, duration=10, noise=False,
+                         param_scale=SCALE, cpi_true=simbot.odometry.cpi())
+            for p in (slow, simbot)]
+    assert np.median(np.diff(logs[0]["t"])) == pytest.approx(2 * np.median(np.diff(logs[1]["t"])))
+    truth = np.array(list(logs[0].attrs["truth"]["lumped"].values()))
+    ident = PlanarIdentifier(profile=simbot).fit(logs)
+    np.testing.assert_allclose(ident.params_, truth, rtol=5e-3)
