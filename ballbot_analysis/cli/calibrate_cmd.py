@@ -11,6 +11,7 @@ from ..calibration import CpiCalibrator, YawCalibrator
 from ..errors import ConfigError
 from ..io import read_log, write_json, write_parquet
 from ..io.figures import write_png
+from .options import calibration_option, recover_option, robot_option
 
 app = typer.Typer(no_args_is_help=True, help="Mouse-sensor calibration.\n\nExamples:\n\n"
                   "  ballbot calibrate cpi s0.bag s1.bag s2.bag --robot simbot "
@@ -27,7 +28,7 @@ def _save_figures(figs: list, out: Path, names: list[str]) -> list[str]:
 
 @app.command()
 def cpi(runs: list[Path] = typer.Argument(..., help="One back-and-forth series per sensor."),
-        robot: str = typer.Option(..., "--robot", help="Profile name or path."),
+        robot: str = robot_option(),
         out: Path = typer.Option(..., "--out", help="Calibration JSON (figures beside it)."),
         ref_distance: float | None = typer.Option(None, "--ref-distance",
                                                   help="Reference travel l_ref (m)."),
@@ -38,7 +39,7 @@ def cpi(runs: list[Path] = typer.Argument(..., help="One back-and-forth series p
         cpi_ref: float | None = typer.Option(None, "--cpi-ref",
                                              help="CPI_ref (default: the nominal CPI)."),
         method: str = typer.Option("pinv", "--method", help="pinv (exact) or l1 (report)."),
-        recover: bool = typer.Option(False, "--recover")) -> None:
+        recover: bool = recover_option()) -> None:
     """CPI calibration of the rolling axes (MODEL.md §7), JSON schema ballbot.cpi/1."""
     if ref_distance is None:
         if stopper_spacing is None or offset is None:
@@ -60,9 +61,9 @@ def cpi(runs: list[Path] = typer.Argument(..., help="One back-and-forth series p
 
 @app.command()
 def yaw(runs: list[Path] = typer.Argument(..., help="Logs of turns on the spot."),
-        robot: str = typer.Option(..., "--robot"),
+        robot: str = robot_option(),
         out: Path = typer.Option(..., "--out"),
-        recover: bool = typer.Option(False, "--recover")) -> None:
+        recover: bool = recover_option()) -> None:
     """Yaw-axis scales: relative always, absolute from the IMU yaw when logged."""
     prof = profiles.load(robot)
     logs = [read_log(r, prof, recover=recover) for r in runs]
@@ -82,12 +83,11 @@ def register(root: typer.Typer) -> None:
                          "traj.parquet\n\n  ballbot reconstruct run.mcap --robot simbot "
                          "--calibration cal.json --calibration yaw.json --out traj.parquet")
     def reconstruct(log: Path = typer.Argument(...),
-                    robot: str = typer.Option(..., "--robot"),
+                    robot: str = robot_option(),
                     out: Path = typer.Option(..., "--out", help="Trajectory .parquet "
                                              "(plot beside it)."),
-                    calibration: list[Path] | None = typer.Option(
-                        None, "--calibration", help="CPI and/or yaw calibration JSON."),
-                    recover: bool = typer.Option(False, "--recover")) -> None:
+                    calibration: list[Path] | None = calibration_option(),
+                    recover: bool = recover_option()) -> None:
         """Global position of the ball from odometry and orientation (MODEL.md §6)."""
         from ..reconstruct import plot_trajectory, trajectory
 

@@ -15,6 +15,7 @@ from ..errors import ConfigError
 from ..io import read_log, read_topic, write_csv, write_json, write_parquet
 from ..io.hashing import sha256_path
 from ..io.inspect import format_inspection, inspect_log
+from .options import recover_option, robot_option
 
 
 def register(app: typer.Typer) -> None:
@@ -47,7 +48,7 @@ def register(app: typer.Typer) -> None:
                                                  help="Also show which canonical columns "
                                                       "this profile can fill."),
                 as_json: bool = typer.Option(False, "--json"),
-                recover: bool = typer.Option(False, "--recover")) -> None:
+                recover: bool = recover_option()) -> None:
         """Topics or columns, types, counts, rates, time range, gaps and clock offsets."""
         info = inspect_log(log, robot, recover=recover)
         typer.echo(json.dumps(info, indent=2, default=str) if as_json
@@ -57,11 +58,9 @@ def register(app: typer.Typer) -> None:
                         "--out ingested/\n\n  ballbot ingest log.txt --robot my_robot.toml "
                         "--out ingested/")
     def ingest(logs: list[Path] = typer.Argument(..., help="One or more logs."),
-               robot: str = typer.Option(..., "--robot", help="Profile name or path."),
+               robot: str = robot_option(),
                out: Path = typer.Option(..., "--out", help="Output folder."),
-               recover: bool = typer.Option(False, "--recover",
-                                            help="Read what is intact of damaged files; the "
-                                                 "manifest says what was lost.")) -> None:
+               recover: bool = recover_option()) -> None:
         """Ingest logs into canonical Parquet files plus manifest.json."""
         prof = profiles.load(robot)
         names = [p.name.removesuffix(".mcap").removesuffix(".bag").split(".")[0] or "log"

@@ -44,3 +44,27 @@ def parse_push(text: str) -> dict[str, float]:
     if missing:
         raise ConfigError(f"option --push: missing {', '.join(sorted(missing))} in {text!r}")
     return out
+
+
+# The options most commands share, with one help text each.
+def robot_option(default: Any = ...) -> Any:
+    import typer
+
+    return typer.Option(default, "--robot", help="Robot profile: a name (simbot, ball_rider) "
+                                                 "or the path of a .toml profile.")
+
+
+def calibration_option() -> Any:
+    import typer
+
+    return typer.Option(None, "--calibration", help="CPI (ballbot.cpi/1) and/or yaw "
+                                                    "(ballbot.yaw/1) calibration JSON; repeat "
+                                                    "the option for both.")
+
+
+def recover_option() -> Any:
+    import typer
+
+    return typer.Option(False, "--recover", help="Read what is intact of damaged files "
+                                                 "(truncated MCAP, broken bag index); "
+                                                 "what was lost is reported.")

@@ -10,6 +10,7 @@ import typer
 
 from .. import profiles
 from ..io import read_log, write_json
+from .options import calibration_option, recover_option, robot_option
 
 
 def _write_profile(prof: profiles.Profile, result: dict[str, Any], path: Path) -> None:
@@ -59,12 +60,12 @@ def register(app: typer.Typer) -> None:
                         "\n\n  ballbot identify a.mcap b.mcap --robot simbot --out params.json "
                         "--write-profile pipelines/robots/simbot_identified.toml")
     def identify(logs: list[Path] = typer.Argument(...),
-                 robot: str = typer.Option(..., "--robot"),
+                 robot: str = robot_option(),
                  out: Path = typer.Option(..., "--out", help="params.json (ballbot.params/1)"),
                  write_profile: Path | None = typer.Option(None, "--write-profile",
                                                            help="Also write a profile with "
                                                                 "the identified body."),
-                 calibration: list[Path] | None = typer.Option(None, "--calibration"),
+                 calibration: list[Path] | None = calibration_option(),
                  friction: bool = typer.Option(False, "--friction",
                                                help="Also fit viscous and Coulomb friction."),
                  segment: float = typer.Option(0.5, "--segment", min=0.05,
@@ -75,7 +76,7 @@ def register(app: typer.Typer) -> None:
                  sensor_bias: bool = typer.Option(True, "--sensor-bias/--no-sensor-bias",
                                                   help="Fit each log's constant lean offset "
                                                        "and gyro bias per plane."),
-                 recover: bool = typer.Option(False, "--recover")) -> None:
+                 recover: bool = recover_option()) -> None:
         """Identify the planar model's lumped constants (MODEL.md §8): multiple shooting
         per plane, bootstrap-over-segments intervals, ε/β check, held-out validation."""
         from ..identify import PlanarIdentifier
@@ -117,18 +118,18 @@ def register(app: typer.Typer) -> None:
                         "--out reports/run --check 'lean_max_deg<=0.5' --check "
                         "'pushes_detected>=1'")
     def report(log: Path = typer.Argument(...),
-               robot: str = typer.Option(..., "--robot"),
+               robot: str = robot_option(),
                out: Path = typer.Option(..., "--out", help="Report folder."),
                kind: str = typer.Option("auto", "--kind",
                                         help="auto, balancing, station-keeping, trajectory"),
-               calibration: list[Path] | None = typer.Option(None, "--calibration"),
+               calibration: list[Path] | None = calibration_option(),
                params: Path | None = typer.Option(None, "--params",
                                                   help="params.json from ballbot identify"),
                check: list[str] | None = typer.Option(None, "--check",
                                                       help="NAME<=NUMBER; failing checks "
                                                            "exit with code 1"),
                no_sim: bool = typer.Option(False, "--no-sim", help="Skip the re-simulation."),
-               recover: bool = typer.Option(False, "--recover")) -> None:
+               recover: bool = recover_option()) -> None:
         """Balancing / station-keeping / trajectory report, log beside simulation."""
         from ..report import build_report, write_report
 

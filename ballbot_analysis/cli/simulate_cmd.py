@@ -12,7 +12,7 @@ import typer
 from ..errors import ConfigError
 from ..io import FORMATS, write_log
 from ..sim import SCENARIOS, simulate
-from .options import parse_pairs, parse_push
+from .options import parse_pairs, parse_push, robot_option
 
 _BY_SUFFIX = {".csv": "csv", ".parquet": "parquet", ".mcap": "mcap", ".bag": "ros1"}
 
@@ -59,7 +59,7 @@ def register(app: typer.Typer) -> None:
                         "ros2-sqlite3 --param-scale m_b=1.25 --duration 60")
     def simulate_(
         scenario: str = typer.Argument(..., help=f"One of: {', '.join(SCENARIOS)}."),
-        robot: str = typer.Option("simbot", "--robot", help="Profile name or path."),
+        robot: str = robot_option("simbot"),
         out: Path = typer.Option(..., "--out", help="Output file (rosbag2: folder)."),
         fmt: str | None = typer.Option(None, "--format",
                                        help=f"One of {', '.join(FORMATS)} (default: from the "
