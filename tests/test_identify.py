@@ -74,7 +74,14 @@ def test_identify_command_and_profile(tmp_path, simbot):
     d = json.loads((tmp_path / "params.json").read_text())
     assert d["schema"] == "ballbot.params/1" and d["inputs"][0]["sha256"]
     assert (tmp_path / "params.png").read_bytes()[:4] == b"\x89PNG"
-    # the report takes it; a file of another schema is refused, exit 2
+    # the report takes it: the re-simulation runs the identified body
+    res = runner.invoke(app, ["report", str(path), "--robot", "simbot", "--params",
+                              str(tmp_path / "params.json"), "--out", str(tmp_path / "rp")])
+    assert res.exit_code == 0, res.output
+    setup = json.loads((tmp_path / "rp" / "metrics.json").read_text())["simulation_setup"]
+    assert setup["plant"] == "identified"
+    assert setup["body"] == {k: d["physical"][k] for k in ("m_b", "l_b", "I_b")}
+    # a file of another schema is refused, exit 2
     bad = tmp_path / "cal_like.json"
     bad.write_text(json.dumps({"schema": "ballbot.cpi/1"}))
     res = runner.invoke(app, ["report", str(path), "--robot", "simbot", "--params", str(bad),

@@ -137,6 +137,7 @@ def _resimulate(log: pd.DataFrame, profile: Profile, kind: str,
     phys = None
     if params and "physical" in params:
         phys = {k: params["physical"][k] for k in ("m_b", "l_b", "I_b")}
+        setup["body"] = phys
     opts: dict[str, Any] = {}
     scenario = {"balancing": "balancing", "station-keeping": "station-keeping",
                 "trajectory": "trajectory"}[kind]
