@@ -24,7 +24,14 @@ def test_sixty_second_log_within_one_percent(simbot):
     std = np.sqrt(np.diag(ident.cov_))
     np.testing.assert_allclose(est, truth, rtol=0.01)
     assert np.all(np.abs(est - truth) < 3 * std)
-    assert ident.result_.checks["consistent"]
+    checks = ident.result_.checks
+    assert checks["consistent"]
+    # the ratio's bootstrap spread agrees with the delta method on the covariance
+    g = np.array([0.0, -est[3] / est[1] ** 2, 0.0, 1.0 / est[1]])
+    assert checks["eps_over_beta_std"] == pytest.approx(np.sqrt(g @ ident.cov_ @ g), rel=0.1)
+    phys, true_phys = ident.result_.physical, log.attrs["truth"]["params"]
+    for k in ("m_b", "l_b", "I_b"):
+        assert abs(phys[k] - true_phys[k]) < 3 * phys["uncertainty"][k]["std"]
 
 
 def test_intervals_cover_the_truth(simbot):

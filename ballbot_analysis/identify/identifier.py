@@ -195,8 +195,8 @@ class PlanarIdentifier(Fitted):
         combined = _entries(names, np.asarray(value), np.asarray(boot), naive)
         self.fits_, self.params_, self.cov_ = fits, np.asarray(value), cov
         self.result_ = IdentificationResult(
-            planes, combined, self._physical(prof, self.params_),
-            self._checks(prof, self.params_, cov), val, warnings)
+            planes, combined, self._physical(prof, self.params_, np.asarray(boot)),
+            self._checks(prof, self.params_, np.asarray(boot)), val, warnings)
         return self
 
     def _start(self, data: list[PlaneData], train: Any, p0: np.ndarray, r_w: float,
@@ -280,20 +280,29 @@ class PlanarIdentifier(Fitted):
                                         for i, n in enumerate(("wheel", "lean", "gyro"))}}
 
     @staticmethod
-    def _physical(prof: Profile, p: np.ndarray) -> dict[str, Any]:
+    def _body(prof: Profile, p: np.ndarray) -> dict[str, np.ndarray]:
+        """m_b, l_b, I_b from (α, β, γ) (MODEL.md §8); ``p`` (..., n_p)."""
         r, m_w, I_w = prof.ball.radius, prof.ball.mass, prof.ball.inertia
-        m_b = (p[0] - I_w) / r**2 - m_w
-        l_b = p[1] / (m_b * r)
-        return {"assumed": {"r_w": r, "m_w": m_w, "I_w": I_w}, "m_b": float(m_b),
-                "l_b": float(l_b), "I_b": float(p[2] - m_b * l_b**2)}
+        m_b = (p[..., 0] - I_w) / r**2 - m_w
+        l_b = p[..., 1] / (m_b * r)
+        return {"m_b": m_b, "l_b": l_b, "I_b": p[..., 2] - m_b * l_b**2}
+
+    def _physical(self, prof: Profile, p: np.ndarray, boot: np.ndarray) -> dict[str, Any]:
+        """The body from the combined constants, spread from the bootstrap replicates."""
+        value, reps = self._body(prof, p), self._body(prof, boot)
+        return {"assumed": {"r_w": prof.ball.radius, "m_w": prof.ball.mass,
+                            "I_w": prof.ball.inertia},
+                **{k: float(v) for k, v in value.items()},
+                "uncertainty": {k: {"std": float(np.std(reps[k], ddof=1)),
+                                    "ci95": [float(x) for x in np.percentile(reps[k],
+                                                                             [2.5, 97.5])]}
+                                for k in value}}
 
     @staticmethod
-    def _checks(prof: Profile, p: np.ndarray, cov: np.ndarray) -> dict[str, Any]:
+    def _checks(prof: Profile, p: np.ndarray, boot: np.ndarray) -> dict[str, Any]:
+        """ε/β against g/r_w (MODEL.md §8), its spread from the bootstrap replicates."""
         ratio = p[3] / p[1]
-        # delta method for eps/beta
-        g = np.zeros(p.size)
-        g[1], g[3] = -p[3] / p[1] ** 2, 1.0 / p[1]
-        std = float(np.sqrt(g @ cov @ g))
+        std = float(np.std(boot[:, 3] / boot[:, 1], ddof=1))
         expect = prof.environment.gravity / prof.ball.radius
         return {"eps_over_beta": float(ratio), "eps_over_beta_std": std,
                 "g_over_r_w": float(expect), "relative_difference": float(ratio / expect - 1),
