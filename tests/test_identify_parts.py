@@ -279,3 +279,21 @@ def test_logs_of_different_rates_fit_together(simbot):
     truth = np.array(list(logs[0].attrs["truth"]["lumped"].values()))
     ident = PlanarIdentifier(profile=simbot).fit(logs)
     np.testing.assert_allclose(ident.params_, truth, rtol=5e-3)
+
+
+def test_reversed_or_misscaled_torque_is_reported(simbot):
+    """Torque with the wrong sign: a clear error naming the profile's sign. Torque in
+    mN m: the constants come out 1000x the profile's, and the result warns."""
+    from ballbot_analysis.errors import InputError
+    from ballbot_analysis.identify import PlanarIdentifier
+
+    log = sim.simulate("identification", simbot, seed=3, duration=10, param_scale=SCALE,
+                       cpi_true=simbot.odometry.cpi())
+    flipped = log.assign(tau_x=-log["tau_x"], tau_y=-log["tau_y"])
+    with pytest.raises(InputError, match="sign looks reversed"):
+        PlanarIdentifier(profile=simbot).fit([flipped])
+    milli = log.assign(tau_x=1000 * log["tau_x"], tau_y=1000 * log["tau_y"])
+    res = PlanarIdentifier(profile=simbot, bootstrap=200).fit([milli]).result_
+    assert any("torque unit and scale" in w for w in res.warnings)
+    truth = np.array(list(log.attrs["truth"]["lumped"].values()))
+    np.testing.assert_allclose(res.lumped() / truth, 1000, rtol=0.05)

@@ -194,6 +194,7 @@ class PlanarIdentifier(Fitted):
         cov = np.cov(np.asarray(boot).T)
         combined = _entries(names, np.asarray(value), np.asarray(boot), naive)
         self.fits_, self.params_, self.cov_ = fits, np.asarray(value), cov
+        warnings += self._plausibility_warnings(np.asarray(value), p0, prof)
         self.result_ = IdentificationResult(
             planes, combined, self._physical(prof, self.params_, np.asarray(boot)),
             self._checks(prof, self.params_, np.asarray(boot)), val, warnings)
@@ -210,6 +211,12 @@ class PlanarIdentifier(Fitted):
             except InputError:
                 continue  # no gap-free window in this log
         ee = np.median(guesses, axis=0) if guesses else np.full(p0.size, np.nan)
+        if np.all(ee[:4] < 0):
+            # T -> -T is fitted exactly by -(alpha, beta, gamma, eps): a reversed torque
+            raise InputError(f"{data[0].source}: plane {data[0].plane}: the equation error "
+                             f"gives negative constants {np.round(ee[:4], 6).tolist()}: the "
+                             "torque's sign looks reversed against the lean and odometry; "
+                             "check `sign` of tau_x / tau_y in the profile's [source]")
         physical = bool(np.all(ee[:4] > 0) and ee[0] * ee[2] > ee[1] ** 2)
         cost_p = profiled_cost(train, p0, r_w, sigma)
         cost_e = profiled_cost(train, ee, r_w, sigma) if physical else float("inf")
@@ -236,6 +243,24 @@ class PlanarIdentifier(Fitted):
                  "gyro_bias_deg_s": float(np.rad2deg(b[1])),
                  "gyro_bias_std_deg_s": float(np.rad2deg(sd[1]))}
                 for d, b, sd in zip(data, f.bias, f.bias_std, strict=True)]
+
+    def _plausibility_warnings(self, p: np.ndarray, p0: np.ndarray, prof: Profile
+                               ) -> list[str]:
+        """Far from the profile, or a body no robot has: most often torque units."""
+        out = []
+        ratio = p[:4] / p0[:4]
+        if np.any((ratio > 3) | (ratio < 1 / 3)):
+            worst = int(np.argmax(np.abs(np.log(ratio))))
+            out.append(f"{NAMES[worst]} is {ratio[worst]:.3g}x the profile's value: check the "
+                       "torque unit and scale in the profile's [source] (a factor of all "
+                       "four constants alike), or that the profile describes this robot")
+        body = self._body(prof, p)
+        if not (body["m_b"] > 0 and body["l_b"] > 0 and body["I_b"] > 0):
+            out.append("the identified constants give an impossible body (m_b "
+                       f"{float(body['m_b']):.3g} kg, l_b {float(body['l_b']):.3g} m, I_b "
+                       f"{float(body['I_b']):.3g} kg m²) with the profile's ball (r_w, m_w, "
+                       "I_w): check those, and the torque scale")
+        return out
 
     def _excitation_warnings(self, plane: str, f: ShootingFit) -> list[str]:
         """The log does not excite the constants: they are nearly collinear (condition

@@ -293,6 +293,10 @@ def fit(seg: Segments, p0: np.ndarray, r_w: float, sigma: np.ndarray,
     z = sol.x
     r = f(z).reshape(prob.K, -1)
     J = jac(z).reshape(prob.K, -1, n_z)
+    if not (np.all(np.isfinite(r)) and np.all(np.isfinite(J))) or np.max(np.abs(r)) >= 1e8:
+        raise SimulationError("identification: the fit ended where the segments' "
+                              f"predictions diverge (constants {prob.params(z[:n_p]).tolist()})"
+                              "; check the torque sign and units of the log and profile")
     A = np.einsum("kmi,kmj->kij", J, J)
     u = np.einsum("kmi,km->ki", J, r)
     s2 = float(np.sum(r**2)) / max(1, r.size - n_z - 4 * prob.K)
