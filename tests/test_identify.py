@@ -118,3 +118,15 @@ def test_identify_command_and_profile(tmp_path, simbot):
                               "simbot", "--out", str(tmp_path / "p3.json")])
     assert res.exit_code == 2 and "tau_x, tau_y" in res.output and "no_tau" in res.output
     assert not (tmp_path / "p3.json").exists()
+
+
+def test_an_omniwheel_robot_is_identified_too(ball_rider):
+    """Another robot, other odometry (omniwheel encoders), other controller: the same
+    identifier, configured by the profile alone."""
+    log = sim.simulate("identification", ball_rider, seed=3, duration=20,
+                       param_scale={"m_b": 1.2, "I_b": 0.8})
+    truth = np.array(list(log.attrs["truth"]["lumped"].values()))
+    ident = PlanarIdentifier(profile=ball_rider).fit([log])
+    np.testing.assert_allclose(ident.params_, truth, rtol=0.01)
+    assert np.all(np.abs(ident.params_ - truth) < 3 * np.sqrt(np.diag(ident.cov_)))
+    assert ident.result_.checks["consistent"]
