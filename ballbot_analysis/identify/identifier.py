@@ -3,8 +3,10 @@
 Per plane a multiple-shooting fit (:mod:`.shooting`) with a bootstrap over segments for
 the spread (percentile 95 % intervals); the combined estimate is the inverse-covariance
 weighted mean of the two planes (independent data), its replicates the same mean of the
-planes' replicates. Derived physical parameters, the ε/β physics check, held-out
-validation and a condition-number warning complete the result.
+planes' replicates. The start is the better of the equation-error guess and the
+profile. Derived physical parameters (with bootstrap spread), the ε/β physics check,
+held-out validation, and warnings (poor excitation, far from the profile, impossible
+body) complete the result.
 """
 
 from __future__ import annotations

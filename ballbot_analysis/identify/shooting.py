@@ -12,7 +12,9 @@ residual with the Kaufman Jacobian ``(I - P_s) J_p``. All finite-difference
 sensitivities (the segments' states and the constants) come from one vectorised
 prediction call per evaluation (rows = segments × perturbations), which is what makes
 the fit fast; the wheel angle enters the dynamics only through its initial value, whose
-sensitivity is exact.
+sensitivity is exact. Optionally every log's constant lean offset and gyro bias are
+fitted with the constants (their sensitivities are exact too). Segments that touch a
+gap of the data are left out.
 
 Intervals: the segments are the independent units (MODEL.md §8: Jacobian intervals of
 closed-loop data are optimistic), so the spread comes from a bootstrap over segments.
