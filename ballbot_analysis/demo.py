@@ -20,6 +20,7 @@ from .calibration import CpiCalibrator
 from .identify import PlanarIdentifier
 from .io import read_log, write_json, write_parquet
 from .io.figures import write_png
+from .io.manifest import versions
 from .reconstruct import plot_trajectory, trajectory
 from .report import build_report, write_report
 from .summary import log_summary
@@ -84,6 +85,7 @@ def run_demo(samples: str | Path, out: str | Path) -> dict[str, Any]:
     write_json(out / "summary.json", summary)
     write_json(out / "manifest.json", {
         "schema": "ballbot.manifest/1", "command": "demo", "package_version": __version__,
+        "versions": versions(),
         "inputs": [{"path": p.name, "sha256": logs[p.name].attrs["sha256"]} for p in files],
         "outputs": ["summary.json", "cal.json", "cal_paths.png", "cal_strokes.png",
                     "cal_sensors.png", "trajectory.parquet", "trajectory.png", "params.json",

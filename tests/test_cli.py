@@ -163,13 +163,13 @@ def test_ingest_failure_leaves_nothing(tmp_path):
     res = _fails(["ingest", str(ROOT / "sample_data" / "station_keeping_simbot.bag"), str(bad),
                   "--robot", "simbot", "--out", str(out)], "bad.mcap")
     assert "--recover" in res.output
-    assert list(out.iterdir()) == []  # not even the first, good log's output
+    assert not out.exists()  # not even the first, good log's output, nor the folder
     _fails(["export", str(bad), "--topic", "/imu/data", "--out", str(tmp_path / "x.parquet")],
            "truncated")
     _fails(["inspect", str(tmp_path / "nothing.bag")], "no such file")
     _fails(["ingest", str(ROOT / "tests/data/robot_localization/test2.bag"), "--robot",
             "simbot", "--out", str(out)], "missing topic")
-    assert list(out.iterdir()) == []
+    assert not out.exists()
     res = _ok(["ingest", str(bad), "--robot", "simbot", "--out", str(out), "--recover"])
     manifest = json.loads((out / "manifest.json").read_text())
     assert manifest["inputs"][0]["lost"]["file_bytes"] == len(data) // 3
@@ -194,6 +194,7 @@ def test_calibrate_and_reconstruct_commands(tmp_path):
     assert got == pytest.approx([3300, 3500, 3450], rel=2e-3)
     for f in data["figures"]:
         assert (tmp_path / f).stat().st_size > 1000
+    assert [len(i["sha256"]) for i in data["manifest"]["inputs"]] == [64] * 3
     turns = tmp_path / "turns.parquet"
     _ok(["simulate", "yaw-turns", "--out", str(turns), "--set", f"cpi_true={cpi}"])
     yaw = tmp_path / "yaw.json"
@@ -208,6 +209,8 @@ def test_calibrate_and_reconstruct_commands(tmp_path):
     tr, truth = read_parquet(traj), read_csv_truth(drive)
     assert abs(tr["x"].iloc[-1] - truth["true_x"].iloc[-1]) < 2e-3
     assert (tmp_path / "traj.png").exists() and (tmp_path / "traj.json").exists()
+    man = json.loads((tmp_path / "traj.json").read_text())["manifest"]
+    assert [i["path"] for i in man["inputs"]] == [str(drive), str(cal), str(yaw)]
     # bad input: too few series, wrong format, a calibration for another layout
     _fails(["calibrate", "cpi", runs[0], "--robot", "simbot", "--ref-distance", "0.3",
             "--out", str(tmp_path / "x.json")], "one series per sensor")

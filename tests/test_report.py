@@ -169,6 +169,12 @@ def test_report_command_exit_codes(sk_log, tmp_path):
     ok = runner.invoke(app, ["report", str(path), "--robot", "simbot", "--out",
                              str(tmp_path / "a"), "--check", "pushes_detected>=1", "--no-sim"])
     assert ok.exit_code == 0, ok.output
+    man = json.loads((tmp_path / "a" / "manifest.json").read_text())
+    from ballbot_analysis.io.hashing import sha256_path
+
+    assert man["inputs"][0]["sha256"] == sha256_path(path)
+    assert man["versions"]["ballbot-analysis"] and man["versions"]["numpy"]
+    assert sorted(man["outputs"]) == sorted(p.name for p in (tmp_path / "a").iterdir())
     bad = runner.invoke(app, ["report", str(path), "--robot", "simbot", "--out",
                               str(tmp_path / "b"), "--check", "lean_max_deg<=0.01", "--no-sim"])
     assert bad.exit_code == 1 and "FAIL" in bad.output

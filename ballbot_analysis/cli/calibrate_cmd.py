@@ -11,6 +11,7 @@ from ..calibration import CpiCalibrator, YawCalibrator
 from ..errors import ConfigError
 from ..io import read_log, write_json, write_parquet
 from ..io.figures import write_png
+from ..io.manifest import input_entry, manifest
 from .options import calibration_option, recover_option, robot_option
 
 app = typer.Typer(no_args_is_help=True, help="Mouse-sensor calibration.\n\nExamples:\n\n"
@@ -51,7 +52,10 @@ def cpi(runs: list[Path] = typer.Argument(..., help="One back-and-forth series p
                         ref_distance_m=ref_distance, profile=prof).fit(logs)
     res = cal.result_
     figures = _save_figures(res.plot(), out, ["paths", "strokes", "sensors"])
-    write_json(out, {**res.to_dict(), "figures": figures})
+    write_json(out, {**res.to_dict(), "figures": figures, "manifest": manifest(
+        "calibrate cpi", [input_entry(r, d) for r, d in zip(runs, logs, strict=True)], prof,
+        {"ref_distance_m": ref_distance, "cpi_ref": cpi_ref, "method": method,
+         "recover": recover})})
     for s in res.sensors:
         typer.echo(f"sensor {s.sensor} {s.axis}: cpi_effective {s.cpi_effective:.1f} ± "
                    f"{s.cpi_effective_std:.1f}  cpi_setting {s.cpi_setting:.1f}  "
@@ -68,7 +72,9 @@ def yaw(runs: list[Path] = typer.Argument(..., help="Logs of turns on the spot."
     prof = profiles.load(robot)
     logs = [read_log(r, prof, recover=recover) for r in runs]
     res = YawCalibrator(prof).fit(logs).result_
-    write_json(out, res.to_dict())
+    write_json(out, {**res.to_dict(), "manifest": manifest(
+        "calibrate yaw", [input_entry(r, d) for r, d in zip(runs, logs, strict=True)], prof,
+        {"recover": recover})})
     kind = "absolute (IMU yaw)" if res.extra.get("absolute") else "relative only (no IMU yaw)"
     for s in res.sensors:
         typer.echo(f"sensor {s.sensor} y: scale {s.scale:.5f}  cpi_effective "
@@ -104,4 +110,7 @@ def register(root: typer.Typer) -> None:
         typer.echo(f"wrote {out} and {png.name}: path {a['path_length_m']:.3f} m, patch "
                    f"radius {a['patch_radius_m']:.3f} m, small-angle difference up to "
                    f"{a['small_angle_diff_max_m'] * 1000:.2f} mm")
-        write_json(out.with_suffix(".json"), {"schema": "ballbot.trajectory/1", **a})
+        write_json(out.with_suffix(".json"), {"schema": "ballbot.trajectory/1", **a,
+                                              "manifest": manifest(
+            "reconstruct", [input_entry(log, df), *(input_entry(c) for c in calibration or [])],
+            prof, {"recover": recover})})

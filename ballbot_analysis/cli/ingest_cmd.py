@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import json
-import shutil
-import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -13,8 +11,10 @@ import typer
 from .. import __version__, profiles
 from ..errors import ConfigError
 from ..io import read_log, read_topic, write_csv, write_json, write_parquet
+from ..io.atomic import atomic_files
 from ..io.hashing import sha256_path
 from ..io.inspect import format_inspection, inspect_log
+from ..io.manifest import versions
 from .options import recover_option, robot_option
 
 
@@ -67,9 +67,7 @@ def register(app: typer.Typer) -> None:
                  for p in logs]
         if len(set(names)) != len(names):
             names = [f"{i:03d}_{n}" for i, n in enumerate(names)]
-        out.mkdir(parents=True, exist_ok=True)
-        tmp = Path(tempfile.mkdtemp(prefix=".ingest.", suffix=".partial", dir=out))
-        try:
+        with atomic_files(out) as tmp:
             entries = []
             for path, name in zip(logs, names, strict=True):
                 df = read_log(path, prof, recover=recover)
@@ -86,14 +84,11 @@ def register(app: typer.Typer) -> None:
                 for w in df.attrs.get("warnings", []):
                     typer.echo(f"warning: {w}", err=True)
             manifest = {"schema": "ballbot.manifest/1", "command": "ingest",
-                        "package_version": __version__, "robot": prof.name,
+                        "package_version": __version__, "versions": versions(),
+                        "robot": prof.name,
                         "robot_profile": prof.model_dump(mode="json", by_alias=True),
                         "robot_profile_sha256": sha256_path(profiles.source_of(prof))
                         if Path(profiles.source_of(prof)).exists() else None,
                         "recover": recover, "inputs": entries,
                         "outputs": [e["output"] for e in entries] + ["manifest.json"]}
             write_json(tmp / "manifest.json", manifest)
-            for f in tmp.iterdir():
-                f.replace(out / f.name)
-        finally:
-            shutil.rmtree(tmp, ignore_errors=True)

@@ -10,6 +10,7 @@ import typer
 
 from .. import profiles
 from ..io import read_log, write_json
+from ..io.manifest import input_entry, manifest
 from .options import calibration_option, recover_option, robot_option
 
 
@@ -88,8 +89,11 @@ def register(app: typer.Typer) -> None:
                                bootstrap=bootstrap, seed=seed, sensor_bias=sensor_bias
                                ).fit(dfs, calibration=cal).result_
         d = res.to_dict()
-        d["inputs"] = [{"path": str(p), "sha256": df.attrs.get("sha256")}
-                       for p, df in zip(logs, dfs, strict=True)]
+        d["inputs"] = [input_entry(p, df) for p, df in zip(logs, dfs, strict=True)]
+        d["manifest"] = manifest("identify", d["inputs"], prof, {
+            "calibration": [str(c) for c in calibration or []], "friction": friction,
+            "segment_s": segment, "bootstrap": bootstrap, "seed": seed,
+            "sensor_bias": sensor_bias, "recover": recover})
         write_json(out, d)
         from ..io.figures import write_png
 
@@ -143,7 +147,11 @@ def register(app: typer.Typer) -> None:
         rep = build_report(df, prof, kind, list(calibration) if calibration else None, par,
                            list(check or []), simulate=not no_sim)
         rep.source = str(log)
-        files = write_report(rep, out)
+        inputs = [input_entry(log, df), *(input_entry(p) for p in [*(calibration or []),
+                                                                   *([params] if params else [])])]
+        files = write_report(rep, out, manifest("report", inputs, prof, {
+            "kind": kind, "check": list(check or []), "simulate": not no_sim,
+            "recover": recover}))
         typer.echo(f"{rep.kind} report: wrote {', '.join(files)} in {out}")
         for c in rep.checks:
             typer.echo(f"{'PASS' if c['passed'] else 'FAIL'} {c['check']} (value {c['value']})")

@@ -221,20 +221,26 @@ def _fmt(v: Any) -> str:
     return html.escape("-" if v is None else str(v))
 
 
-def write_report(rep: Report, out: str | Path) -> list[str]:
-    """report.html, metrics.json and one PNG per figure, in the folder ``out``."""
+def write_report(rep: Report, out: str | Path, manifest: dict[str, Any] | None = None
+                 ) -> list[str]:
+    """report.html, metrics.json and one PNG per figure, in the folder ``out``; with a
+    ``manifest`` (:func:`ballbot_analysis.io.manifest.manifest`) also manifest.json
+    listing them."""
+    from ..io.atomic import atomic_files
+
+    with atomic_files(out) as tmp:
+        return _write_report(rep, tmp, manifest)
+
+
+def _write_report(rep: Report, out: Path, manifest: dict[str, Any] | None) -> list[str]:
     from ..io import write_json
-    from ..io.atomic import atomic_path
     from ..io.figures import png_bytes
 
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
     names = []
     imgs = []
     for name, fig in rep.figures.items():
         data = png_bytes(fig)
-        with atomic_path(out / f"{name}.png") as tmp:
-            tmp.write_bytes(data)
+        (out / f"{name}.png").write_bytes(data)
         names.append(f"{name}.png")
         imgs.append(f"<h3>{html.escape(name)}</h3><img alt='{html.escape(name)}' "
                     f"src='data:image/png;base64,{base64.b64encode(data).decode()}'>")
@@ -265,7 +271,10 @@ def write_report(rep: Report, out: str | Path) -> list[str]:
                 for k, v in rep.simulation_setup.items()) + "</p>")
                if rep.simulation_setup else "")
             + "".join(sections) + "".join(imgs) + "</body></html>")
-    with atomic_path(out / "report.html") as tmp:
-        tmp.write_text(page, encoding="utf-8")
+    (out / "report.html").write_text(page, encoding="utf-8")
     write_json(out / "metrics.json", rep.to_dict())
-    return ["report.html", "metrics.json", *names]
+    files = ["report.html", "metrics.json", *names]
+    if manifest is not None:
+        write_json(out / "manifest.json", {**manifest, "outputs": [*files, "manifest.json"]})
+        files.append("manifest.json")
+    return files
