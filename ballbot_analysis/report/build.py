@@ -215,6 +215,15 @@ def _table(rows: dict[str, Any], sim_rows: dict[str, Any] | None) -> str:
     return f"<table>{head}{''.join(body)}</table>"
 
 
+def _rows_table(rows: list[dict[str, Any]]) -> str:
+    """One row per item (e.g. per push), the union of their keys as columns."""
+    cols = list(dict.fromkeys(k for r in rows for k in r))
+    head = "".join(f"<th>{html.escape(c)}</th>" for c in cols)
+    body = "".join("<tr>" + "".join(f"<td>{_fmt(r.get(c))}</td>" for c in cols) + "</tr>"
+                   for r in rows)
+    return f"<table><tr>{head}</tr>{body}</table>"
+
+
 def _fmt(v: Any) -> str:
     if isinstance(v, float):
         return f"{v:.4g}"
@@ -250,8 +259,7 @@ def _write_report(rep: Report, out: Path, manifest: dict[str, Any] | None) -> li
         sim_vals = (rep.simulated or {}).get(group) if rep.simulated else None
         sections.append(f"<h2>{html.escape(group)}</h2>" + _table(scalars, sim_vals))
         if vals.get("pushes"):
-            sections.append("<h3>pushes</h3><pre>" + html.escape(
-                "\n".join(str(p) for p in vals["pushes"])) + "</pre>")
+            sections.append("<h3>pushes</h3>" + _rows_table(vals["pushes"]))
         if vals.get("missing"):
             sections.append("<p class='missing'>not computed: " + "; ".join(
                 f"{html.escape(k)} ({html.escape(v)})" for k, v in vals["missing"].items())
