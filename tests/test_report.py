@@ -192,3 +192,16 @@ def test_report_command_exit_codes(sk_log, tmp_path):
     m = json.loads((tmp_path / "d" / "metrics.json").read_text())["metrics"]["station_keeping"]
     assert m["push_source"] == "ball momentum balance"
     assert detect_pushes(sk_log.drop(columns=["force_x", "force_y"])) == []
+
+
+def test_gaps_do_not_break_push_detection(sk_log, simbot):
+    """NaN stretches in counts, lean and torque: no crash, no push invented at a gap,
+    the three pushes still found."""
+    log = sk_log.drop(columns=["force_x", "force_y"])
+    t = log["t"].to_numpy()
+    for a, b, col in ((10, 10.3, "mouse0_x"), (30, 30.2, "lean_x"), (45, 45.1, "tau_x")):
+        log.loc[(t >= a) & (t < b), col] = np.nan
+    log.attrs = dict(sk_log.attrs)
+    sk = build_report(log, simbot, kind="station-keeping", simulate=False
+                      ).metrics["station_keeping"]
+    assert [round(p["t"]) for p in sk["pushes"]] == [3, 20, 37]

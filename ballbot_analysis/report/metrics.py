@@ -88,7 +88,8 @@ def estimate_force(log: pd.DataFrame, profile: Profile, params: dict[str, Any] |
     ``(r_w + h cos φ) F = d/dt p_φ + β sin φ (θ' φ' + φ'²) - ε sin φ`` with the push
     assumed at the centre of mass (``h = l_b``) and the push-free baseline (median,
     e.g. an IMU mounting offset times ε) removed. θ' and the final derivative come from
-    Savitzky–Golay fits over ``smooth_s`` (NaN within half a window of the ends); the
+    Savitzky–Golay fits over ``smooth_s`` (NaN within half a window of the ends and of
+    gaps); the
     constants from ``params`` (``ballbot.params/1``) or the profile.
     """
     from scipy.signal import savgol_filter
@@ -119,9 +120,15 @@ def estimate_force(log: pd.DataFrame, profile: Profile, params: dict[str, Any] |
             mom = (a + b * c) * th_d + (a + g + 2 * b * c) * d.dphi
             drive = e * s - b * s * (th_d * d.dphi + d.dphi**2)
             lever = r_w + profile.body.com_distance * c
-        impulse = mom - np.r_[0.0, np.cumsum(drive[:-1]) * dt]
+        ok = d.usable()
+        impulse = mom - np.r_[0.0, np.cumsum(np.nan_to_num(drive[:-1])) * dt]
+        # bridge gaps for the filter (the estimate is dropped around them below)
+        impulse = np.interp(d.t, d.t[ok], impulse[ok])
+        lever = np.interp(d.t, d.t[ok], lever[ok])
         f = savgol_filter(impulse, n, 3, deriv=1, delta=dt) / lever
         f[:n // 2] = f[-(n // 2):] = np.nan  # the fit's edges: not an estimate
+        near_gap = np.convolve(~ok, np.ones(n), mode="same") > 0
+        f[near_gap] = np.nan  # nor within half a window of a gap
         out[f"force_{k}"] = f - np.nanmedian(f) if equation == "body" else f
     return pd.DataFrame(out)
 
