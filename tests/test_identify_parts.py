@@ -297,3 +297,18 @@ def test_reversed_or_misscaled_torque_is_reported(simbot):
     assert any("torque unit and scale" in w for w in res.warnings)
     truth = np.array(list(log.attrs["truth"]["lumped"].values()))
     np.testing.assert_allclose(res.lumped() / truth, 1000, rtol=0.05)
+
+
+def test_uncalibrated_odometry_shows_in_the_residuals(simbot):
+    """Mouse CPIs 3 % off their nominal values and no calibration given: the held-out
+    gyro residuals exceed the noise and the result says why that may be; with the
+    true CPI, no warning."""
+    from ballbot_analysis.identify import PlanarIdentifier
+
+    for cpi, warned in ((None, True), (simbot.odometry.cpi(), False)):
+        log = sim.simulate("identification", simbot, seed=4, duration=15, param_scale=SCALE,
+                           cpi_true=cpi)
+        res = PlanarIdentifier(profile=simbot).fit([log]).result_
+        assert any("uncalibrated odometry" in w for w in res.warnings) is warned
+        ratio = max(v["residual_over_noise"]["gyro"] for v in res.validation.values())
+        assert (ratio > 1.1) is warned

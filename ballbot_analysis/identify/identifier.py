@@ -118,6 +118,7 @@ class PlanarIdentifier(Fitted):
     def __init__(self, profile: Profile | str | None = None, segment_s: float = 0.5,
                  holdout_every: int = 5, sigma: Sequence[float] | None = None,
                  condition_warn: float = 1e4, rel_std_warn: float = 0.05,
+                 residual_warn: float = 1.1,
                  friction: bool = False, sensor_bias: bool = True,
                  bootstrap: int = 2000, seed: int = 0) -> None:
         self.profile = profile
@@ -126,6 +127,7 @@ class PlanarIdentifier(Fitted):
         self.sigma = sigma
         self.condition_warn = condition_warn
         self.rel_std_warn = rel_std_warn
+        self.residual_warn = residual_warn
         self.friction = friction
         self.sensor_bias = sensor_bias
         self.bootstrap = bootstrap
@@ -180,6 +182,7 @@ class PlanarIdentifier(Fitted):
             val[k] = self._validate(held, fits[k].params, prof.ball.radius, sigma,
                                     fits[k].bias)
             warnings += self._excitation_warnings(k, fits[k])
+            warnings += self._residual_warnings(k, val[k])
         planes = {k: _entries(names, f.params, f.boot, f.cov_naive)
                   | {"segments": f.n_segments, "segments_with_gaps_skipped": skipped[k],
                      "condition": f.condition, "start": starts[k],
@@ -264,6 +267,20 @@ class PlanarIdentifier(Fitted):
                        "I_w): check those, and the torque scale")
         return out
 
+    def _residual_warnings(self, plane: str, val: dict[str, Any]) -> list[str]:
+        """Held-out lean or gyro residuals clearly above the assumed sensor noise: the
+        model does not explain the log."""
+        ratio = val.get("residual_over_noise", {})
+        high = {k: v for k, v in ratio.items() if k in ("lean", "gyro")
+                and v > self.residual_warn}
+        if not high:
+            return []
+        worst = ", ".join(f"{k} {v:.2f}x" for k, v in high.items())
+        return [f"plane {plane}: held-out residuals exceed the assumed noise ({worst}): "
+                "the model does not explain this log fully; likely causes are uncalibrated "
+                "odometry (pass the CPI calibration), unmodelled friction (fit it), or noise "
+                "levels that the profile understates"]
+
     def _excitation_warnings(self, plane: str, f: ShootingFit) -> list[str]:
         """The log does not excite the constants: they are nearly collinear (condition
         number of the column-normalised reduced Jacobian), or simply poorly determined
@@ -278,7 +295,8 @@ class PlanarIdentifier(Fitted):
             worst = NAMES[int(np.argmax(rel))]
             out.append(f"plane {plane}: {worst} is known only to {np.max(rel):.1%} (warning "
                        f"above {self.rel_std_warn:.0%}): the log does not excite the "
-                       "constants well; use an excitation log or more of them")
+                       "constants well, or the model does not fit it (see the residual "
+                       "warning if any); use an excitation log or more of them")
         return out
 
     @staticmethod
