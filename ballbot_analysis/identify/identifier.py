@@ -23,7 +23,7 @@ from ..model import PlanarParams
 from ..profiles import Profile
 from .data import PlaneData, plane_data
 from .equation_error import equation_error
-from .shooting import ShootingFit, fit, profiled_cost, residuals, segments
+from .shooting import ShootingFit, fit, fixed_constant_residuals, profiled_cost, segments
 
 SCHEMA = "ballbot.params/1"
 NAMES = ("alpha", "beta", "gamma", "eps")
@@ -146,13 +146,13 @@ class PlanarIdentifier(Fitted):
         if sigma.shape != (3,) or np.any(sigma <= 0):
             raise ConfigError("sigma: expected three positive noise levels (wheel angle rad, "
                               f"lean rad, lean rate rad/s), found {sigma.tolist()}")
+        if self.bootstrap < 50:
+            raise ConfigError(f"bootstrap: expected at least 50 replicates, found "
+                              f"{self.bootstrap}")
         per_plane: dict[str, list[PlaneData]] = {"x": [], "y": []}
         for log in logs:
             for k, d in plane_data(log, prof, calibration).items():
                 per_plane[k].append(d)
-        if self.bootstrap < 50:
-            raise ConfigError(f"bootstrap: expected at least 50 replicates, found "
-                              f"{self.bootstrap}")
         pp = PlanarParams.from_profile(prof)
         p0 = np.array(pp.lumped(), float)
         names: tuple[str, ...] = NAMES
@@ -304,24 +304,18 @@ class PlanarIdentifier(Fitted):
                   bias: np.ndarray | None = None
                   ) -> dict[str, Any]:
         """NRMSE of lean and wheel angle on held-out segments (their states fitted, the
-        constants fixed)."""
+        constants and sensor biases fixed)."""
         if held.count == 0:
             return {"segments": 0}
-        f = fit(held, params, r_w, sigma, friction=params.size > len(NAMES), fix_params=True,
-                bias=bias)
-        res = residuals(f.params, f.x0, held, r_w, sigma, bias)
-        meas_phi = np.concatenate([d.phi[s[:, None] + np.arange(1, held.n + 1)]
-                                   for d, s in zip(held.data, held.starts, strict=True)])
-        meas_th = np.concatenate([d.theta[s[:, None] + np.arange(1, held.n + 1)]
-                                  - d.theta[s][:, None]
-                                  for d, s in zip(held.data, held.starts, strict=True)])
-        err_phi = res[:, 1:, 1] * sigma[1]
-        err_th = res[:, 1:, 0] * sigma[0]
+        res, meas = fixed_constant_residuals(held, params, r_w, sigma, bias)
+        res, meas = res[:, 1:], meas[:, 1:]
         return {"segments": held.count,
-                "nrmse_lean": float(np.sqrt(np.mean(err_phi**2)) / np.std(meas_phi)),
-                "nrmse_wheel": float(np.sqrt(np.mean(err_th**2)) / np.std(meas_th)),
+                "nrmse_lean": float(np.sqrt(np.mean((res[..., 1] * sigma[1]) ** 2))
+                                    / np.std(meas[..., 1])),
+                "nrmse_wheel": float(np.sqrt(np.mean((res[..., 0] * sigma[0]) ** 2))
+                                     / np.std(meas[..., 0])),
                 # about 1 when the model explains everything but the sensor noise
-                "residual_over_noise": {n: float(np.sqrt(np.mean(res[:, 1:, i] ** 2)))
+                "residual_over_noise": {n: float(np.sqrt(np.mean(res[..., i] ** 2)))
                                         for i, n in enumerate(("wheel", "lean", "gyro"))}}
 
     @staticmethod

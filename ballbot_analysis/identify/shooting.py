@@ -131,8 +131,6 @@ class _Problem:
         off = np.zeros((self.K, 1, 3))
         off[:, 0, 1:] = self.bias[self.st.log]
         self.meas = self.st.meas - off
-        self.x_meas = self.st.x_meas.copy()
-        self.x_meas[:, [1, 3]] -= self.bias[self.st.log]
 
     def bias_jacobian(self) -> np.ndarray:
         """Exact Jacobian (K, M, n_b) of the residual w.r.t. the scaled biases."""
@@ -241,14 +239,14 @@ class ShootingFit:
 
 
 def fit(seg: Segments, p0: np.ndarray, r_w: float, sigma: np.ndarray,
-        friction: bool = False, fix_params: bool = False, bootstrap: int = 2000,
+        friction: bool = False, bootstrap: int = 2000,
         seed: int = 0, weights: np.ndarray | None = None, sensor_bias: bool = False,
         bias: np.ndarray | None = None) -> ShootingFit:
     """Fit the constants (log-scaled about ``p0``; viscous and Coulomb friction too with
     ``friction``) and every segment's state; with ``sensor_bias`` also every log's
-    constant lean offset and gyro bias (a tilted IMU, an uncalibrated gyro).
-    ``fix_params`` fits the states only, with ``bias`` held (validation on held-out
-    segments). ``weights`` multiply the segments' squared residuals (bootstrap refits)."""
+    constant lean offset and gyro bias (a tilted IMU, an uncalibrated gyro), starting
+    from ``bias``. ``weights`` multiply the segments' squared residuals (bootstrap
+    refits)."""
     prob = _Problem(seg, p0, r_w, sigma, friction, weights, sensor_bias, bias)
     n_p, n_b = prob.n_p, prob.n_b
     n_z = n_p + n_b
@@ -257,13 +255,6 @@ def fit(seg: Segments, p0: np.ndarray, r_w: float, sigma: np.ndarray,
         z0[N_LUMPED:n_p] = np.asarray(p0, float)[N_LUMPED:n_p] / FRICTION_SCALE
     if n_b:
         z0[n_p:] = (prob.bias / BIAS_SCALE).reshape(-1)
-    if fix_params:
-        x, r, _ = prob.solve_states(prob.params(z0[:n_p]), prob.x)
-        zero = np.zeros((n_p, n_p))
-        return ShootingFit(prob.params(z0[:n_p]), x, zero, zero, zero, np.zeros((0, n_p)),
-                           0.5 * float(np.sum(r**2)), r.size, prob.K, float("nan"), 1,
-                           (np.zeros((prob.K, n_z, n_z)), np.zeros((prob.K, n_z)), z0),
-                           prob.bias, np.zeros_like(prob.bias))
     cache: dict[str, Any] = {}
 
     def f(z: np.ndarray) -> np.ndarray:
@@ -375,10 +366,13 @@ def refit_weighted(seg: Segments, p0: np.ndarray, r_w: float, sigma: np.ndarray,
                sensor_bias=sensor_bias).params
 
 
-def residuals(params: np.ndarray, x0: np.ndarray, seg: Segments, r_w: float,
-              sigma: np.ndarray, bias: np.ndarray | None = None) -> np.ndarray:
-    """Weighted residuals (K, n+1, 3) of the segments from states ``x0`` (theta relative
-    to the segment's start), the measurements corrected by ``bias`` (logs, 2)."""
-    prob = _Problem(seg, params, r_w, sigma, friction=np.asarray(params).size > N_LUMPED,
-                    bias=bias)
-    return prob.residual(np.asarray(params, float), x0).reshape(prob.K, seg.n + 1, 3)
+def fixed_constant_residuals(seg: Segments, params: np.ndarray, r_w: float,
+                             sigma: np.ndarray, bias: np.ndarray | None = None
+                             ) -> tuple[np.ndarray, np.ndarray]:
+    """Weighted residuals (K, n+1, 3) with only the segments' states fitted (constants
+    and ``bias`` (logs, 2) held), and the measurements (K, n+1, 3: wheel angle from the
+    segment's start, lean, gyro): validation on held-out segments."""
+    params = np.asarray(params, float)
+    prob = _Problem(seg, params, r_w, sigma, friction=params.size > N_LUMPED, bias=bias)
+    _, r, _ = prob.solve_states(params, prob.x)
+    return r.reshape(prob.K, seg.n + 1, 3), prob.st.meas
