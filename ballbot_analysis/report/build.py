@@ -53,9 +53,12 @@ def detect_kind(log: pd.DataFrame, profile: Profile | None = None,
 
 
 def compute_metrics(log: pd.DataFrame, profile: Profile, kind: str,
-                    calibration: Any = None, params: dict[str, Any] | None = None
+                    calibration: Any = None, params: dict[str, Any] | None = None,
+                    position: tuple[pd.DataFrame | None, str | None] | None = None
                     ) -> dict[str, Any]:
-    pos, why = M.position(log, profile, calibration)
+    """The metrics of ``kind``; ``position`` is :func:`metrics.position` of the log when
+    the caller has it already."""
+    pos, why = position if position is not None else M.position(log, profile, calibration)
     out = {"balancing": M.balancing(log, profile, pos)}
     if why:
         out["balancing"]["missing"]["position"] = why
@@ -192,7 +195,8 @@ def build_report(log: pd.DataFrame, profile: Profile, kind: str = "auto",
     if kind not in KINDS:
         raise ConfigError(f"option --kind: expected auto or one of {', '.join(KINDS)}, "
                           f"found {kind!r}")
-    metrics = compute_metrics(log, profile, kind, calibration, params)
+    position = M.position(log, profile, calibration)
+    metrics = compute_metrics(log, profile, kind, calibration, params, position)
     sim_log, setup = (_resimulate(log, profile, kind, params, metrics) if simulate
                       else (None, None))
     sim_metrics = compute_metrics(sim_log, profile, kind) if sim_log is not None else None
@@ -200,7 +204,7 @@ def build_report(log: pd.DataFrame, profile: Profile, kind: str = "auto",
                  simulation_setup=setup, source=str(log.attrs.get("source", "")))
     from .figures import report_figures
 
-    rep.figures = report_figures(log, sim_log, profile, calibration, params,
+    rep.figures = report_figures(log, sim_log, profile, position[0], calibration, params,
                                  metrics.get("station_keeping"))
     return rep
 

@@ -11,12 +11,13 @@ from ..profiles import Profile
 
 
 def report_figures(log: pd.DataFrame, sim_log: pd.DataFrame | None, profile: Profile,
-                   calibration: Any = None, params: dict[str, Any] | None = None,
+                   pos: pd.DataFrame | None, calibration: Any = None,
+                   params: dict[str, Any] | None = None,
                    station: dict[str, Any] | None = None) -> dict[str, Any]:
     """Lean (log and simulation), lean spectrum, torque, position, displacement over
-    time and, for station keeping, the push force with the detected pushes."""
+    time (``pos``: the log's reconstructed position, if any) and, for station keeping,
+    the push force with the detected pushes."""
     from matplotlib.figure import Figure
-    from scipy.signal import welch
 
     from . import metrics as M
 
@@ -42,9 +43,7 @@ def report_figures(log: pd.DataFrame, sim_log: pd.DataFrame | None, profile: Pro
                 continue
             fs = 1.0 / float(np.median(np.diff(src["t"])))
             for col, ls in (("lean_x", "-"), ("lean_y", "--")):
-                v = np.rad2deg(src[col].to_numpy(float))
-                v = v[np.isfinite(v)]
-                f, pxx = welch(v - v.mean(), fs=fs, nperseg=min(1024, v.size))
+                f, pxx = M.lean_psd(np.rad2deg(src[col].to_numpy(float)), fs)
                 ax.loglog(f[1:], pxx[1:], ls, lw=0.8, label=f"{col} {name}")
         ax.set(xlabel="frequency [Hz]", ylabel="PSD [deg²/Hz]", title="lean spectrum")
         ax.legend(fontsize=8)
@@ -60,7 +59,6 @@ def report_figures(log: pd.DataFrame, sim_log: pd.DataFrame | None, profile: Pro
         ax.set(xlabel="t [s]", ylabel="torque [N m]")
         ax.legend(fontsize=8)
         figs["torque"] = fig
-    pos, _ = M.position(log, profile, calibration)
     if pos is not None:
         fig = Figure(figsize=(6, 5.5), layout="constrained")
         ax = fig.subplots()

@@ -21,6 +21,14 @@ def _deg(x: np.ndarray) -> np.ndarray:
     return np.rad2deg(x)
 
 
+def lean_psd(lean: np.ndarray, fs: float) -> tuple[np.ndarray, np.ndarray]:
+    """Welch spectrum (frequency Hz, PSD per Hz) of a lean signal about its mean, over
+    its finite samples (gaps dropped)."""
+    v = np.asarray(lean, float)
+    v = v[np.isfinite(v)]
+    return welch(v - v.mean(), fs=fs, nperseg=min(1024, v.size))
+
+
 def position(log: pd.DataFrame, profile: Profile, calibration: Any = None
              ) -> tuple[pd.DataFrame | None, str | None]:
     from ..errors import BallbotError
@@ -177,9 +185,8 @@ def balancing(log: pd.DataFrame, profile: Profile, pos: pd.DataFrame | None,
         m["fall_time_s"] = float(t[fallen[0]]) if fallen.size else None
         m["lean_at_fall_deg"] = float(_deg(tl[fallen[0]])) if fallen.size else None
         m["balanced_duration_s"] = float((t[fallen[0]] if fallen.size else t[-1]) - t[0])
-        fs = 1.0 / float(np.median(np.diff(t)))
-        if t.size > 64:
-            f, p = welch(lx - np.nanmean(lx), fs=fs, nperseg=min(1024, t.size))
+        if np.isfinite(lx).sum() > 64:
+            f, p = lean_psd(lx, 1.0 / float(np.median(np.diff(t))))
             m["lean_x_peak_frequency_hz"] = float(f[1:][np.argmax(p[1:])])
     else:
         missing["lean"] = "no lean_x / lean_y in the log"
