@@ -94,6 +94,8 @@ def register(app: typer.Typer) -> None:
             "calibration": [str(c) for c in calibration or []], "friction": friction,
             "segment_s": segment, "bootstrap": bootstrap, "seed": seed,
             "sensor_bias": sensor_bias, "recover": recover})
+        if write_profile is not None:  # first: it is validated before anything is written
+            _write_profile(prof, d, write_profile)
         write_json(out, d)
         from ..io.figures import write_png
 
@@ -113,7 +115,6 @@ def register(app: typer.Typer) -> None:
         for w in res.warnings:
             typer.echo(f"warning: {w}", err=True)
         if write_profile is not None:
-            _write_profile(prof, d, write_profile)
             typer.echo(f"wrote {write_profile}")
         typer.echo(f"wrote {out} and {out.with_suffix('.png')}")
 
