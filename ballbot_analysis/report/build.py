@@ -15,7 +15,7 @@ import operator
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, cast
+from typing import Any, cast, get_args
 
 import numpy as np
 import pandas as pd
@@ -101,7 +101,7 @@ def evaluate_checks(checks: list[str], metrics: dict[str, Any]) -> list[dict[str
     return out
 
 
-CONTROLLERS = ("pid", "lqr", "lqr_reduced")
+CONTROLLERS = get_args(Kind)
 
 
 def _initial_state(log: pd.DataFrame) -> dict[str, list[float]]:
