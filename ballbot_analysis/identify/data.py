@@ -42,9 +42,6 @@ class PlaneData:
     def dt(self) -> float:
         return float(np.median(np.diff(self.t)))
 
-    def state(self) -> np.ndarray:
-        return np.column_stack([self.theta, self.phi, self.dtheta, self.dphi])
-
 
 def plane_data(log: pd.DataFrame, profile: Profile, calibration: Any = None,
                torque: bool = True) -> dict[str, PlaneData]:
