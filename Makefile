@@ -28,7 +28,7 @@ unit: $(STAMP)
 test: lint typecheck unit
 
 sample-data: $(STAMP)
-	$(BIN)/ballbot sample-data --out sample_data
+	$(BIN)/ballbot sample-data --out sample_data --overwrite
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/sim_batch.py

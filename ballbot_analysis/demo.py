@@ -20,16 +20,25 @@ from .calibration import CpiCalibrator
 from .identify import PlanarIdentifier
 from .io import read_log, write_json, write_parquet
 from .io.figures import write_png
-from .io.manifest import versions
+from .io.manifest import manifest
 from .reconstruct import plot_trajectory, trajectory
-from .report import build_report, write_report
+from .report import build_report, write_report_files
 from .summary import log_summary
 
 SK = "station_keeping_simbot"
 
 
-def run_demo(samples: str | Path, out: str | Path) -> dict[str, Any]:
-    samples, out = Path(samples), Path(out)
+def run_demo(samples: str | Path, out: str | Path, overwrite: bool = False) -> dict[str, Any]:
+    """Run the demo on the folder ``samples``; the run folder ``out`` gets every file at
+    once when all succeeded (a previous demo folder is replaced file by file)."""
+    from .io.atomic import staged_outputs
+
+    samples = Path(samples)
+    with staged_outputs("demo", folder=out, inputs=[samples], overwrite=overwrite) as stage:
+        return _run_demo(samples, stage.dir)
+
+
+def _run_demo(samples: Path, out: Path) -> dict[str, Any]:
     simbot = profiles.load("simbot")
     files = sorted(p for p in samples.iterdir() if p.name != "README.md"
                    and not p.name.endswith(".meta.json"))
@@ -46,7 +55,6 @@ def run_demo(samples: str | Path, out: str | Path) -> dict[str, Any]:
     cal = CpiCalibrator(method="pinv", ref_distance_m=0.30, profile=simbot).fit(series).result_
     true_cpi = np.asarray(series[0].attrs["truth"]["cpi_true"])[0::2]
     cpi_err = [s.cpi_effective / t - 1 for s, t in zip(cal.sensors, true_cpi, strict=True)]
-    out.mkdir(parents=True, exist_ok=True)
     cal.save(out / "cal.json")
     for fig, name in zip(cal.plot(), ("paths", "strokes", "sensors"), strict=True):
         write_png(fig, out / f"cal_{name}.png", dpi=80)
@@ -69,7 +77,8 @@ def run_demo(samples: str | Path, out: str | Path) -> dict[str, Any]:
             for n, v in zip(names, truth, strict=True)]
     rep = build_report(logs[f"{SK}.bag"], simbot, calibration=cal, params=params)
     rep.source = str(samples / f"{SK}.bag")
-    write_report(rep, out / "report")
+    (out / "report").mkdir()
+    write_report_files(rep, out / "report", None)
     summary = {"schema": "ballbot.demo/2", "package_version": __version__,
                "formats_agree_max_abs": agree,
                "calibration": {"cpi_effective": [s.cpi_effective for s in cal.sensors],
@@ -83,11 +92,9 @@ def run_demo(samples: str | Path, out: str | Path) -> dict[str, Any]:
                "report": {"kind": rep.kind, "metrics": rep.metrics},
                "logs": {name: log_summary(df) for name, df in logs.items()}}
     write_json(out / "summary.json", summary)
-    write_json(out / "manifest.json", {
-        "schema": "ballbot.manifest/1", "command": "demo", "package_version": __version__,
-        "versions": versions(),
-        "inputs": [{"path": p.name, "sha256": logs[p.name].attrs["sha256"]} for p in files],
-        "outputs": ["summary.json", "cal.json", "cal_paths.png", "cal_strokes.png",
-                    "cal_sensors.png", "trajectory.parquet", "trajectory.png", "params.json",
-                    "report/"]})
+    write_json(out / "manifest.json", manifest(
+        "demo", [{"path": p.name, "sha256": logs[p.name].attrs["sha256"]} for p in files],
+        outputs=["summary.json", "cal.json", "cal_paths.png", "cal_strokes.png",
+                 "cal_sensors.png", "trajectory.parquet", "trajectory.png", "params.json",
+                 "report/"], package_version=__version__))
     return summary

@@ -19,6 +19,11 @@ class ConfigError(BallbotError, ValueError):
     """
 
 
+class OutputError(ConfigError):
+    """An output cannot be written where asked (it is an input, exists and is not ours,
+    is a device, or the folder is not writable). Nothing was written."""
+
+
 class InputError(BallbotError, ValueError):
     """An input log or table is unusable (missing column, NaN, bad time stamps...)."""
 
@@ -29,6 +34,16 @@ class FormatError(InputError):
 
 class SimulationError(BallbotError, RuntimeError):
     """A simulation could not run as asked (bad scenario, unstable integrator...)."""
+
+
+class BallbotWarning(UserWarning):
+    """Something the user should know about a result (recorded in the result too). The CLI
+    prints each once on stderr; warnings of numpy, pandas or matplotlib are not shown."""
+
+
+class RecoveryWarning(BallbotWarning):
+    """A damaged file was read with ``recover=True``: part of it was lost (the result's
+    ``lost`` record says which chunks, messages and time ranges)."""
 
 
 class NotFittedError(BallbotError, AttributeError):

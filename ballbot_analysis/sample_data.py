@@ -88,10 +88,19 @@ def size_of(path: Path) -> int:
         else path.stat().st_size
 
 
-def make_sample_data(out: str | os.PathLike[str]) -> list[dict[str, Any]]:
-    """(Re)generate every sample file into ``out`` and its README; returns the index."""
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+def make_sample_data(out: str | os.PathLike[str], overwrite: bool = False
+                     ) -> list[dict[str, Any]]:
+    """(Re)generate every sample file into ``out`` and its README; returns the index.
+
+    The files appear together when all are written; a folder that holds other files is
+    refused unless ``overwrite`` (then only the sample files are replaced)."""
+    from .io.atomic import staged_outputs
+
+    with staged_outputs("sample-data", folder=out, overwrite=overwrite) as stage:
+        return _make_sample_data(stage.dir)
+
+
+def _make_sample_data(out: Path) -> list[dict[str, Any]]:
     index = []
     cache: dict[tuple[Any, ...], pd.DataFrame] = {}
     for s in samples():

@@ -3,22 +3,51 @@ write results. The project's own errors become exit code 2 here, in one place.""
 
 from __future__ import annotations
 
+import warnings
 from typing import Any
 
 import typer
 from typer.core import TyperGroup
 
-from ..errors import BallbotError
+from ..errors import BallbotError, BallbotWarning
+
+
+def _echo_warning(message: Any, category: type[Warning], *_args: Any, **_kw: Any) -> None:
+    if issubclass(category, BallbotWarning):
+        typer.echo(f"warning: {message}", err=True)
 
 
 class _Group(TyperGroup):
-    """Maps :class:`BallbotError` to a one-paragraph message on stderr and exit code 2."""
+    """The one boundary between the project's errors and the user.
+
+    :class:`BallbotError` becomes a one-paragraph message on stderr and exit code 2; so
+    does an operating-system error on a named file (permission, disk full, name too long)
+    and a request for more memory than the machine has. The project's own warnings are
+    printed once each; numpy, pandas and matplotlib warnings are not shown (what the user
+    should know of them is reported by the project in its results)."""
 
     def invoke(self, ctx: Any) -> Any:
+        import numpy as np
+
         try:
-            return super().invoke(ctx)
+            with warnings.catch_warnings(), np.errstate(all="ignore"):
+                warnings.simplefilter("ignore")
+                warnings.simplefilter("once", BallbotWarning)
+                warnings.showwarning = _echo_warning
+                return super().invoke(ctx)
         except BallbotError as err:
             typer.echo(f"error: {err}", err=True)
+            raise typer.Exit(code=2) from err
+        except OSError as err:
+            if err.filename is None:
+                raise
+            name = f"{err.filename}" + (f" -> {err.filename2}" if err.filename2 else "")
+            typer.echo(f"error: {name}: {err.strerror or err}", err=True)
+            raise typer.Exit(code=2) from err
+        except MemoryError as err:
+            typer.echo("error: the machine ran out of memory for this run; use a shorter or "
+                       "smaller configuration (see docs/errors.md, 'resource limits')",
+                       err=True)
             raise typer.Exit(code=2) from err
 
 

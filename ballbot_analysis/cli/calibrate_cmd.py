@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+from enum import StrEnum
 from pathlib import Path
 
 import typer
@@ -10,9 +12,22 @@ from .. import profiles
 from ..calibration import CpiCalibrator, YawCalibrator
 from ..errors import ConfigError
 from ..io import read_log, write_json, write_parquet
+from ..io.atomic import Stage, staged_outputs
 from ..io.figures import write_png
 from ..io.manifest import input_entry, manifest
-from .options import calibration_option, recover_option, robot_option
+from .options import (
+    calibration_option,
+    input_paths,
+    overwrite_option,
+    recover_option,
+    robot_option,
+)
+
+
+class CpiMethod(StrEnum):
+    pinv = "pinv"
+    l1 = "l1"
+
 
 app = typer.Typer(no_args_is_help=True, help="Mouse-sensor calibration.\n\nExamples:\n\n"
                   "  ballbot calibrate cpi s0.bag s1.bag s2.bag --robot simbot "
@@ -20,11 +35,15 @@ app = typer.Typer(no_args_is_help=True, help="Mouse-sensor calibration.\n\nExamp
                   "  ballbot calibrate yaw turns.mcap --robot simbot --out yaw.json")
 
 
-def _save_figures(figs: list, out: Path, names: list[str]) -> list[str]:
-    written = []
-    for fig, name in zip(figs, names, strict=False):
-        written.append(write_png(fig, out.with_name(f"{out.stem}_{name}.png")).name)
-    return written
+CPI_FIGURES = ("paths", "strokes", "sensors")
+
+
+def _figure_paths(out: Path) -> list[Path]:
+    return [out.with_name(f"{out.stem}_{name}.png") for name in CPI_FIGURES]
+
+
+def _save_figures(figs: list, stage: Stage, targets: list[Path]) -> list[str]:
+    return [write_png(fig, stage.path(t)).name for fig, t in zip(figs, targets, strict=False)]
 
 
 @app.command()
@@ -39,23 +58,38 @@ def cpi(runs: list[Path] = typer.Argument(..., help="One back-and-forth series p
                                             "offset l_x (m): l_ref = L - 2 l_x."),
         cpi_ref: float | None = typer.Option(None, "--cpi-ref",
                                              help="CPI_ref (default: the nominal CPI)."),
-        method: str = typer.Option("pinv", "--method", help="pinv (exact) or l1 (report)."),
-        recover: bool = recover_option()) -> None:
-    """CPI calibration of the rolling axes (MODEL.md §7), JSON schema ballbot.cpi/1."""
+        method: CpiMethod = typer.Option(CpiMethod.pinv, "--method",
+                                         help="pinv (exact) or l1 (report)."),
+        recover: bool = recover_option(),
+        overwrite: bool = overwrite_option()) -> None:
+    """CPI calibration of the rolling axes, JSON schema ballbot.cpi/1."""
+    if ref_distance is not None and (stopper_spacing is not None or offset is not None):
+        raise ConfigError("options --ref-distance and --stopper-spacing/--offset conflict: "
+                          "give either the reference travel or the stopper geometry")
     if ref_distance is None:
         if stopper_spacing is None or offset is None:
             raise ConfigError("give --ref-distance, or --stopper-spacing and --offset")
         ref_distance = stopper_spacing - 2 * offset
+        if not ref_distance > 0:
+            raise ConfigError(f"options --stopper-spacing {stopper_spacing} and --offset "
+                              f"{offset}: the reference travel L - 2 l_x = {ref_distance:g} m; "
+                              "expected a positive length")
+    for name, v in (("--ref-distance", ref_distance), ("--cpi-ref", cpi_ref)):
+        if v is not None and not (math.isfinite(v) and v > 0):
+            raise ConfigError(f"option {name}: expected a positive finite number, found {v}")
     prof = profiles.load(robot)
-    logs = [read_log(r, prof, recover=recover) for r in runs]
-    cal = CpiCalibrator(method=method, cpi_ref=cpi_ref,  # type: ignore[arg-type]
-                        ref_distance_m=ref_distance, profile=prof).fit(logs)
-    res = cal.result_
-    figures = _save_figures(res.plot(), out, ["paths", "strokes", "sensors"])
-    write_json(out, {**res.to_dict(), "figures": figures, "manifest": manifest(
-        "calibrate cpi", [input_entry(r, d) for r, d in zip(runs, logs, strict=True)], prof,
-        {"ref_distance_m": ref_distance, "cpi_ref": cpi_ref, "method": method,
-         "recover": recover})})
+    figs = _figure_paths(out)
+    with staged_outputs("calibrate cpi", [out, *figs], inputs=input_paths(prof, runs),
+                        overwrite=overwrite) as stage:
+        logs = [read_log(r, prof, recover=recover) for r in runs]
+        cal = CpiCalibrator(method=method.value, cpi_ref=cpi_ref,
+                            ref_distance_m=ref_distance, profile=prof).fit(logs)
+        res = cal.result_
+        figures = _save_figures(res.plot(), stage, figs)
+        write_json(stage.path(out), {**res.to_dict(), "figures": figures, "manifest": manifest(
+            "calibrate cpi", [input_entry(r, d) for r, d in zip(runs, logs, strict=True)], prof,
+            {"ref_distance_m": ref_distance, "cpi_ref": cpi_ref, "method": method.value,
+             "recover": recover}, outputs=[out.name, *figures])})
     for s in res.sensors:
         typer.echo(f"sensor {s.sensor} {s.axis}: cpi_effective {s.cpi_effective:.1f} ± "
                    f"{s.cpi_effective_std:.1f}  cpi_setting {s.cpi_setting:.1f}  "
@@ -66,15 +100,18 @@ def cpi(runs: list[Path] = typer.Argument(..., help="One back-and-forth series p
 @app.command()
 def yaw(runs: list[Path] = typer.Argument(..., help="Logs of turns on the spot."),
         robot: str = robot_option(),
-        out: Path = typer.Option(..., "--out"),
-        recover: bool = recover_option()) -> None:
+        out: Path = typer.Option(..., "--out", help="Yaw calibration JSON (ballbot.yaw/1)."),
+        recover: bool = recover_option(),
+        overwrite: bool = overwrite_option()) -> None:
     """Yaw-axis scales: relative always, absolute from the IMU yaw when logged."""
     prof = profiles.load(robot)
-    logs = [read_log(r, prof, recover=recover) for r in runs]
-    res = YawCalibrator(prof).fit(logs).result_
-    write_json(out, {**res.to_dict(), "manifest": manifest(
-        "calibrate yaw", [input_entry(r, d) for r, d in zip(runs, logs, strict=True)], prof,
-        {"recover": recover})})
+    with staged_outputs("calibrate yaw", [out], inputs=input_paths(prof, runs),
+                        overwrite=overwrite) as stage:
+        logs = [read_log(r, prof, recover=recover) for r in runs]
+        res = YawCalibrator(prof).fit(logs).result_
+        write_json(stage.path(out), {**res.to_dict(), "manifest": manifest(
+            "calibrate yaw", [input_entry(r, d) for r, d in zip(runs, logs, strict=True)], prof,
+            {"recover": recover}, outputs=[out.name])})
     kind = "absolute (IMU yaw)" if res.extra.get("absolute") else "relative only (no IMU yaw)"
     for s in res.sensors:
         typer.echo(f"sensor {s.sensor} y: scale {s.scale:.5f}  cpi_effective "
@@ -93,24 +130,29 @@ def register(root: typer.Typer) -> None:
                     out: Path = typer.Option(..., "--out", help="Trajectory .parquet "
                                              "(plot beside it)."),
                     calibration: list[Path] | None = calibration_option(),
-                    recover: bool = recover_option()) -> None:
-        """Global position of the ball from odometry and orientation (MODEL.md §6)."""
+                    recover: bool = recover_option(),
+                    overwrite: bool = overwrite_option()) -> None:
+        """Global position of the ball from odometry and orientation."""
         from ..reconstruct import plot_trajectory, trajectory
 
         if out.suffix != ".parquet":
             raise ConfigError(f"option --out {out}: expected a .parquet file")
         prof = profiles.load(robot)
-        df = read_log(log, prof, recover=recover)
-        traj = trajectory(df, prof, calibration=list(calibration) if calibration else None)
-        traj.attrs.update({"source": str(log), "source_sha256": df.attrs.get("sha256")})
-        write_parquet(traj, out)
-        png = out.with_suffix(".png")
-        write_png(plot_trajectory(traj, df), png)
-        a = traj.attrs
-        typer.echo(f"wrote {out} and {png.name}: path {a['path_length_m']:.3f} m, patch "
-                   f"radius {a['patch_radius_m']:.3f} m, small-angle difference up to "
+        png, js = out.with_suffix(".png"), out.with_suffix(".json")
+        with staged_outputs("reconstruct", [out, png, js],
+                            inputs=input_paths(prof, log, calibration),
+                            overwrite=overwrite) as stage:
+            df = read_log(log, prof, recover=recover)
+            traj = trajectory(df, prof, calibration=list(calibration) if calibration else None)
+            traj.attrs.update({"source": str(log), "source_sha256": df.attrs.get("sha256")})
+            write_parquet(traj, stage.path(out))
+            write_png(plot_trajectory(traj, df), stage.path(png))
+            a = traj.attrs
+            write_json(stage.path(js), {"schema": "ballbot.trajectory/1", **a,
+                                        "manifest": manifest(
+                "reconstruct", [input_entry(log, df),
+                                *(input_entry(c) for c in calibration or [])],
+                prof, {"recover": recover}, outputs=[out.name, png.name, js.name])})
+        typer.echo(f"wrote {out}, {png.name} and {js.name}: path {a['path_length_m']:.3f} m, "
+                   f"patch radius {a['patch_radius_m']:.3f} m, small-angle difference up to "
                    f"{a['small_angle_diff_max_m'] * 1000:.2f} mm")
-        write_json(out.with_suffix(".json"), {"schema": "ballbot.trajectory/1", **a,
-                                              "manifest": manifest(
-            "reconstruct", [input_entry(log, df), *(input_entry(c) for c in calibration or [])],
-            prof, {"recover": recover})})

@@ -9,6 +9,7 @@ import typer
 
 from ..errors import ConfigError
 from ..sample_data import make_sample_data
+from .options import overwrite_option
 
 
 def _table(rows: list[dict[str, object]]) -> str:
@@ -35,7 +36,7 @@ def register(app: typer.Typer) -> None:
     def demo(out: Path = typer.Option(Path("reports/demo"), "--out", help="Run directory."),
              samples: Path = typer.Option(Path("sample_data"), "--samples",
                                           help="The sample data folder."),
-             ) -> None:
+             overwrite: bool = overwrite_option()) -> None:
         """The main job on the shipped sample data: ingest every format, calibrate the
         mouse sensors, reconstruct a drive, identify the model, write a report; print a
         summary."""
@@ -44,7 +45,7 @@ def register(app: typer.Typer) -> None:
         if not samples.is_dir():
             raise ConfigError(f"option --samples {samples}: no such folder (run from the "
                               "repository, or regenerate it with `ballbot sample-data`)")
-        s = run_demo(samples, out)
+        s = run_demo(samples, out, overwrite=overwrite)
         rows = [{"scenario": name, "robot": "", **m} for name, m in s["logs"].items()]
         typer.echo(_table(rows))
         typer.echo("\ningest: every format of the station-keeping run agrees with its CSV to "
@@ -71,8 +72,9 @@ def register(app: typer.Typer) -> None:
                    "report/")
 
     @app.command("sample-data", epilog="Example:\n\n  ballbot sample-data --out sample_data")
-    def sample_data(out: Path = typer.Option(Path("sample_data"), "--out", help="Folder.")) -> None:
+    def sample_data(out: Path = typer.Option(Path("sample_data"), "--out", help="Folder."),
+                    overwrite: bool = overwrite_option()) -> None:
         """Regenerate the sample data (byte-identical for the same package versions)."""
-        index = make_sample_data(out)
+        index = make_sample_data(out, overwrite=overwrite)
         typer.echo(json.dumps([{k: e[k] for k in ("file", "format", "scenario", "ticks")}
                                for e in index], indent=1))

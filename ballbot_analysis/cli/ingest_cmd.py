@@ -11,11 +11,11 @@ import typer
 from .. import __version__, profiles
 from ..errors import ConfigError
 from ..io import read_log, read_topic, write_csv, write_json, write_parquet
-from ..io.atomic import atomic_files
-from ..io.hashing import sha256_path
+from ..io.atomic import staged_outputs
+from ..io.canonical import sidecar_path
 from ..io.inspect import format_inspection, inspect_log
-from ..io.manifest import versions
-from .options import recover_option, robot_option
+from ..io.manifest import manifest
+from .options import input_paths, overwrite_option, recover_option, robot_option
 
 
 def register(app: typer.Typer) -> None:
@@ -24,18 +24,20 @@ def register(app: typer.Typer) -> None:
     def export(log: Path = typer.Argument(..., help="Bag, rosbag2 folder, .mcap or .db3."),
                topic: str = typer.Option(..., "--topic", help="Topic to export."),
                out: Path = typer.Option(..., "--out", help="FILE.parquet or FILE.csv."),
-               recover: bool = typer.Option(False, "--recover",
-                                            help="Read what is intact of a damaged file.")
-               ) -> None:
+               recover: bool = recover_option(),
+               overwrite: bool = overwrite_option()) -> None:
         """Export one topic, one row per message, fields flattened (dotted names)."""
         if out.suffix not in (".parquet", ".csv"):
             raise ConfigError(f"option --out {out}: expected a .parquet or .csv file")
-        df = read_topic(log, topic, recover=recover)
-        if out.suffix == ".csv":  # variable-size arrays become JSON lists in a CSV cell
-            for col in df.columns:
-                if df[col].dtype == object and len(df) and not isinstance(df[col].iloc[0], str):
-                    df[col] = df[col].map(lambda v: json.dumps(np.asarray(v).tolist()))
-        (write_parquet if out.suffix == ".parquet" else write_csv)(df, out)
+        files = [out] if out.suffix == ".parquet" else [out, sidecar_path(out)]
+        with staged_outputs("export", files, inputs=[log], overwrite=overwrite) as stage:
+            df = read_topic(log, topic, recover=recover)
+            if out.suffix == ".csv":  # variable-size arrays become JSON lists in a CSV cell
+                for col in df.columns:
+                    if df[col].dtype == object and len(df) and not isinstance(df[col].iloc[0],
+                                                                              str):
+                        df[col] = df[col].map(lambda v: json.dumps(np.asarray(v).tolist()))
+            (write_parquet if out.suffix == ".parquet" else write_csv)(df, stage.path(out))
         typer.echo(f"wrote {out}: {len(df)} messages of {topic} ({df.attrs['msgtype']}, "
                    f"{df.attrs['decoder']} decode)")
         for w in df.attrs.get("warnings", []):
@@ -60,14 +62,17 @@ def register(app: typer.Typer) -> None:
     def ingest(logs: list[Path] = typer.Argument(..., help="One or more logs."),
                robot: str = robot_option(),
                out: Path = typer.Option(..., "--out", help="Output folder."),
-               recover: bool = recover_option()) -> None:
+               recover: bool = recover_option(),
+               overwrite: bool = overwrite_option()) -> None:
         """Ingest logs into canonical Parquet files plus manifest.json."""
         prof = profiles.load(robot)
         names = [p.name.removesuffix(".mcap").removesuffix(".bag").split(".")[0] or "log"
                  for p in logs]
         if len(set(names)) != len(names):
             names = [f"{i:03d}_{n}" for i, n in enumerate(names)]
-        with atomic_files(out) as tmp:
+        with staged_outputs("ingest", folder=out, inputs=input_paths(prof, logs),
+                            overwrite=overwrite) as stage:
+            tmp = stage.dir
             entries = []
             for path, name in zip(logs, names, strict=True):
                 df = read_log(path, prof, recover=recover)
@@ -83,12 +88,8 @@ def register(app: typer.Typer) -> None:
                 typer.echo(f"{path} -> {out / target}: {len(df)} ticks")
                 for w in df.attrs.get("warnings", []):
                     typer.echo(f"warning: {w}", err=True)
-            manifest = {"schema": "ballbot.manifest/1", "command": "ingest",
-                        "package_version": __version__, "versions": versions(),
-                        "robot": prof.name,
-                        "robot_profile": prof.model_dump(mode="json", by_alias=True),
-                        "robot_profile_sha256": sha256_path(profiles.source_of(prof))
-                        if Path(profiles.source_of(prof)).exists() else None,
-                        "recover": recover, "inputs": entries,
-                        "outputs": [e["output"] for e in entries] + ["manifest.json"]}
-            write_json(tmp / "manifest.json", manifest)
+            write_json(tmp / "manifest.json", manifest(
+                "ingest", entries, prof, {"recover": recover},
+                outputs=[e["output"] for e in entries] + ["manifest.json"],
+                package_version=__version__,
+                robot_profile=prof.model_dump(mode="json", by_alias=True), recover=recover))

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 from typing import Any
 
 from ..errors import ConfigError
@@ -68,3 +69,27 @@ def recover_option() -> Any:
     return typer.Option(False, "--recover", help="Read what is intact of damaged files "
                                                  "(truncated MCAP, broken bag index); "
                                                  "what was lost is reported.")
+
+
+def overwrite_option() -> Any:
+    import typer
+
+    return typer.Option(False, "--overwrite", help="Replace outputs that exist and were not "
+                                                   "written by this command before (files "
+                                                   "other than its own are never deleted).")
+
+
+def input_paths(profile: Any, *groups: Any) -> list[Path]:
+    """Every path a command reads (logs, calibrations, params, the profile's file), so that
+    no output can land on one of them."""
+    from ..profiles import source_of
+
+    out: list[Path] = []
+    src = source_of(profile) if profile is not None else "<dict>"
+    if not src.startswith("<"):
+        out.append(Path(src))
+    for g in groups:
+        if g is None:
+            continue
+        out += [Path(p) for p in (g if isinstance(g, list | tuple) else [g])]
+    return out

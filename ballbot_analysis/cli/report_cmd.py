@@ -3,32 +3,40 @@
 from __future__ import annotations
 
 import json
+from enum import StrEnum
 from pathlib import Path
 from typing import Any
 
 import typer
 
 from .. import profiles
+from ..errors import ConfigError
 from ..io import read_log, write_json
+from ..io.atomic import staged_outputs
 from ..io.manifest import input_entry, manifest
-from .options import calibration_option, recover_option, robot_option
+from .options import (
+    calibration_option,
+    input_paths,
+    overwrite_option,
+    recover_option,
+    robot_option,
+)
 
 
 def _write_profile(prof: profiles.Profile, result: dict[str, Any], path: Path) -> None:
-    """A copy of the profile's file with the identified body values."""
+    """A copy of the profile's file with the identified body values (written to ``path``,
+    which the caller stages)."""
     import tomllib
-
-    from ..io.atomic import atomic_path
 
     src = Path(profiles.source_of(prof))
     data = tomllib.loads(src.read_text(encoding="utf-8"))
     phys = result["physical"]
-    data["body"].update({"mass": phys["m_b"], "com_distance": phys["l_b"],
-                         "inertia": phys["I_b"]})
+    data["body"].update({"mass": f"{phys['m_b']!r} kg", "com_distance": f"{phys['l_b']!r} m",
+                         "inertia": f"{phys['I_b']!r} kg*m^2"})
     if "mu_v" in result["combined"]:
         data.setdefault("friction", {}).update(
-            {"viscous": max(0.0, result["combined"]["mu_v"]["value"]),
-             "coulomb": max(0.0, result["combined"]["mu_c"]["value"])})
+            {"viscous": f"{max(0.0, result['combined']['mu_v']['value'])!r} N*m*s/rad",
+             "coulomb": f"{max(0.0, result['combined']['mu_c']['value'])!r} N*m"})
     data["name"] = path.stem
     data["description"] = f"{prof.description} (body identified by ballbot identify)"
     profiles.load_dict(data, str(path))  # still valid
@@ -52,8 +60,14 @@ def _write_profile(prof: profiles.Profile, result: dict[str, Any], path: Path) -
                 lines += ["", f"[{name}]", *dump(v, f"{name}.")]
         return lines
 
-    with atomic_path(path) as tmp:
-        tmp.write_text("\n".join(dump(data)) + "\n", encoding="utf-8")
+    path.write_text("\n".join(dump(data)) + "\n", encoding="utf-8")
+
+
+class ReportKind(StrEnum):
+    auto = "auto"
+    balancing = "balancing"
+    station_keeping = "station-keeping"
+    trajectory = "trajectory"
 
 
 def register(app: typer.Typer) -> None:
@@ -77,29 +91,38 @@ def register(app: typer.Typer) -> None:
                  sensor_bias: bool = typer.Option(True, "--sensor-bias/--no-sensor-bias",
                                                   help="Fit each log's constant lean offset "
                                                        "and gyro bias per plane."),
-                 recover: bool = recover_option()) -> None:
-        """Identify the planar model's lumped constants (MODEL.md §8): multiple shooting
-        per plane, bootstrap-over-segments intervals, ε/β check, held-out validation."""
+                 recover: bool = recover_option(),
+                 overwrite: bool = overwrite_option()) -> None:
+        """Identify the planar model's lumped constants: multiple shooting per plane,
+        bootstrap-over-segments intervals, ε/β check, held-out validation."""
         from ..identify import PlanarIdentifier
-
-        prof = profiles.load(robot)
-        dfs = [read_log(p, prof, recover=recover) for p in logs]
-        cal = list(calibration) if calibration else None
-        res = PlanarIdentifier(profile=prof, friction=friction, segment_s=segment,
-                               bootstrap=bootstrap, seed=seed, sensor_bias=sensor_bias
-                               ).fit(dfs, calibration=cal).result_
-        d = res.to_dict()
-        d["inputs"] = [input_entry(p, df) for p, df in zip(logs, dfs, strict=True)]
-        d["manifest"] = manifest("identify", d["inputs"], prof, {
-            "calibration": [str(c) for c in calibration or []], "friction": friction,
-            "segment_s": segment, "bootstrap": bootstrap, "seed": seed,
-            "sensor_bias": sensor_bias, "recover": recover})
-        if write_profile is not None:  # first: it is validated before anything is written
-            _write_profile(prof, d, write_profile)
-        write_json(out, d)
         from ..io.figures import write_png
 
-        write_png(res.plot(), out.with_suffix(".png"), dpi=90)
+        if out.suffix != ".json":
+            raise ConfigError(f"option --out {out}: expected a .json file")
+        if write_profile is not None and write_profile.suffix != ".toml":
+            raise ConfigError(f"option --write-profile {write_profile}: expected a .toml file")
+        prof = profiles.load(robot)
+        png = out.with_suffix(".png")
+        targets = [out, png, *([write_profile] if write_profile is not None else [])]
+        with staged_outputs("identify", targets, inputs=input_paths(prof, logs, calibration),
+                            overwrite=overwrite) as stage:
+            dfs = [read_log(p, prof, recover=recover) for p in logs]
+            cal = list(calibration) if calibration else None
+            res = PlanarIdentifier(profile=prof, friction=friction, segment_s=segment,
+                                   bootstrap=bootstrap, seed=seed, sensor_bias=sensor_bias
+                                   ).fit(dfs, calibration=cal).result_
+            d = res.to_dict()
+            d["inputs"] = [input_entry(p, df) for p, df in zip(logs, dfs, strict=True)]
+            d["manifest"] = manifest("identify", d["inputs"], prof, {
+                "calibration": [str(c) for c in calibration or []], "friction": friction,
+                "segment_s": segment, "bootstrap": bootstrap, "seed": seed,
+                "sensor_bias": sensor_bias, "recover": recover},
+                outputs=[t.name for t in targets])
+            if write_profile is not None:
+                _write_profile(prof, d, stage.path(write_profile))
+            write_json(stage.path(out), d)
+            write_png(res.plot(), stage.path(png), dpi=90)
         for n, e in d["combined"].items():
             typer.echo(f"{n:<6} {e['value']:.6g} ± {e['std']:.3g}  95% [{e['ci95'][0]:.6g}, "
                        f"{e['ci95'][1]:.6g}]")
@@ -116,7 +139,7 @@ def register(app: typer.Typer) -> None:
             typer.echo(f"warning: {w}", err=True)
         if write_profile is not None:
             typer.echo(f"wrote {write_profile}")
-        typer.echo(f"wrote {out} and {out.with_suffix('.png')}")
+        typer.echo(f"wrote {out} and {png}")
 
     @app.command(epilog="Examples:\n\n  ballbot report sk.bag --robot simbot --out reports/sk"
                         "\n\n  ballbot report run.mcap --robot simbot --params params.json "
@@ -125,8 +148,9 @@ def register(app: typer.Typer) -> None:
     def report(log: Path = typer.Argument(...),
                robot: str = robot_option(),
                out: Path = typer.Option(..., "--out", help="Report folder."),
-               kind: str = typer.Option("auto", "--kind",
-                                        help="auto, balancing, station-keeping, trajectory"),
+               kind: ReportKind = typer.Option(ReportKind.auto, "--kind",
+                                               help="What the log shows (auto: decided from "
+                                                    "the log)."),
                calibration: list[Path] | None = calibration_option(),
                params: Path | None = typer.Option(None, "--params",
                                                   help="params.json from ballbot identify"),
@@ -134,25 +158,32 @@ def register(app: typer.Typer) -> None:
                                                       help="NAME<=NUMBER; failing checks "
                                                            "exit with code 1"),
                no_sim: bool = typer.Option(False, "--no-sim", help="Skip the re-simulation."),
-               recover: bool = recover_option()) -> None:
+               recover: bool = recover_option(),
+               overwrite: bool = overwrite_option()) -> None:
         """Balancing / station-keeping / trajectory report, log beside simulation."""
-        from ..report import build_report, write_report
+        from ..report import build_report, parse_checks, write_report_files
 
+        checks = list(check or [])
+        parse_checks(checks)  # a malformed --check fails before any work
         prof = profiles.load(robot)
-        df = read_log(log, prof, recover=recover)
-        par = None
-        if params is not None:
-            from ..identify import IdentificationResult
+        with staged_outputs("report", folder=out,
+                            inputs=input_paths(prof, log, calibration, params),
+                            overwrite=overwrite) as stage:
+            df = read_log(log, prof, recover=recover)
+            par = None
+            if params is not None:
+                from ..identify import IdentificationResult
 
-            par = IdentificationResult.load(params).to_dict()
-        rep = build_report(df, prof, kind, list(calibration) if calibration else None, par,
-                           list(check or []), simulate=not no_sim)
-        rep.source = str(log)
-        inputs = [input_entry(log, df), *(input_entry(p) for p in [*(calibration or []),
-                                                                   *([params] if params else [])])]
-        files = write_report(rep, out, manifest("report", inputs, prof, {
-            "kind": kind, "check": list(check or []), "simulate": not no_sim,
-            "recover": recover}))
+                par = IdentificationResult.load(params).to_dict()
+            rep = build_report(df, prof, kind.value, list(calibration) if calibration else None,
+                               par, checks, simulate=not no_sim)
+            rep.source = str(log)
+            inputs = [input_entry(log, df),
+                      *(input_entry(p) for p in [*(calibration or []),
+                                                 *([params] if params else [])])]
+            files = write_report_files(rep, stage.dir, manifest("report", inputs, prof, {
+                "kind": kind.value, "check": checks, "simulate": not no_sim,
+                "recover": recover}))
         typer.echo(f"{rep.kind} report: wrote {', '.join(files)} in {out}")
         for c in rep.checks:
             typer.echo(f"{'PASS' if c['passed'] else 'FAIL'} {c['check']} (value {c['value']})")

@@ -11,6 +11,7 @@ from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 
+from ..errors import ConfigError
 from ..model import PlanarParams, computed_torque
 from .cascade import CascadeGains
 from .lqr import design_lqr, design_lqr_reduced
@@ -112,5 +113,6 @@ def control_law_from_profile(profile: Profile, kind: Kind | None = None,
     elif kind == "lqr_reduced":
         d = design_lqr_reduced(params, c.lqr_reduced.q_matrix(), c.lqr_reduced.r)
     else:
-        raise ValueError(f"controller: expected 'pid', 'lqr' or 'lqr_reduced', found {kind!r}")
+        raise ConfigError(f"controller (option --controller): expected 'pid', 'lqr' or "
+                          f"'lqr_reduced', found {kind!r}")
     return ControlLaw(kind, params, gains, K=d.K.ravel(), V=d.V)

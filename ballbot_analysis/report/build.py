@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import base64
 import html
+import math
 import operator
 import re
 from dataclasses import dataclass, field
@@ -80,11 +81,22 @@ def flat(metrics: dict[str, Any]) -> dict[str, Any]:
 
 
 def parse_check(expr: str) -> tuple[str, str, float]:
-    m = re.fullmatch(r"\s*([A-Za-z0-9_]+)\s*(<=|>=|==|<|>)\s*([-+0-9.eE]+)\s*", expr)
-    if not m:
-        raise ConfigError(f"option --check {expr!r}: expected NAME<=NUMBER (or <, >=, >, ==), "
-                          "e.g. lean_max_deg<=0.15")
-    return m.group(1), m.group(2), float(m.group(3))
+    m = re.fullmatch(r"\s*([A-Za-z0-9_]+)\s*(<=|>=|==|<|>)\s*(\S+)\s*", expr)
+    limit = None
+    if m:
+        try:
+            limit = float(m.group(3))
+        except ValueError:
+            limit = None
+    if m is None or limit is None or not math.isfinite(limit):
+        raise ConfigError(f"option --check {expr!r}: expected NAME<=NUMBER (or <, >=, >, ==) "
+                          "with a finite number, e.g. lean_max_deg<=0.15")
+    return m.group(1), m.group(2), limit
+
+
+def parse_checks(checks: list[str]) -> list[tuple[str, str, float]]:
+    """Every ``--check`` parsed (so a malformed one fails before any work)."""
+    return [parse_check(c) for c in checks]
 
 
 def evaluate_checks(checks: list[str], metrics: dict[str, Any]) -> list[dict[str, Any]]:
@@ -234,18 +246,25 @@ def _fmt(v: Any) -> str:
     return html.escape("-" if v is None else str(v))
 
 
-def write_report(rep: Report, out: str | Path, manifest: dict[str, Any] | None = None
-                 ) -> list[str]:
+def write_report(rep: Report, out: str | Path, manifest: dict[str, Any] | None = None,
+                 overwrite: bool = False) -> list[str]:
     """report.html, metrics.json and one PNG per figure, in the folder ``out``; with a
     ``manifest`` (:func:`ballbot_analysis.io.manifest.manifest`) also manifest.json
     listing them."""
-    from ..io.atomic import atomic_files
+    from ..io.atomic import staged_outputs
+    from ..io.manifest import input_entry
+    from ..io.manifest import manifest as make_manifest
 
-    with atomic_files(out) as tmp:
-        return _write_report(rep, tmp, manifest)
+    if manifest is None:
+        manifest = make_manifest("report", [input_entry(rep.source)] if rep.source else [])
+    with staged_outputs("report", folder=out, overwrite=overwrite,
+                        inputs=[rep.source] if rep.source else []) as stage:
+        return write_report_files(rep, stage.dir, manifest)
 
 
-def _write_report(rep: Report, out: Path, manifest: dict[str, Any] | None) -> list[str]:
+def write_report_files(rep: Report, out: Path, manifest: dict[str, Any] | None) -> list[str]:
+    """The report's files, written into the existing folder ``out`` (a staging folder:
+    :func:`write_report` publishes them together)."""
     from ..io import write_json
     from ..io.figures import png_bytes
 

@@ -17,6 +17,7 @@ import pandas as pd
 from .. import profiles as _profiles
 from ..control.runtime import Kind, control_law_from_profile
 from ..errors import ConfigError, SimulationError
+from ..limits import check_memory, finite_number
 from ..model import PlanarParams
 from ..motor import drive_from_profile
 from ..profiles import Profile
@@ -38,6 +39,9 @@ def true_params(profile: Profile, params: Mapping[str, float] | None = None,
                 param_scale: Mapping[str, float] | None = None) -> PlanarParams:
     """The plant's parameters: the profile's, with overrides and then scale factors."""
     base = PlanarParams.from_profile(profile)
+    for opt, values in (("--param", params), ("--param-scale", param_scale)):
+        for k, v in (values or {}).items():
+            finite_number(v, f"option {opt} {k}", positive=True)
     try:
         if params:
             base = base.scaled(**{k: 1.0 for k in params})  # validates the names
@@ -45,7 +49,7 @@ def true_params(profile: Profile, params: Mapping[str, float] | None = None,
         if param_scale:
             base = base.scaled(**{k: float(v) for k, v in param_scale.items()})
     except (TypeError, ValueError) as err:
-        raise ConfigError(f"option 'params'/'param_scale': {err}") from err
+        raise ConfigError(f"option --param/--param-scale: {err}") from err
     return base
 
 
@@ -54,12 +58,18 @@ def _setup(scenario: str, profile: Profile, seed: int, duration: float | None, b
            ) -> tuple[np.random.Generator, float, np.ndarray, ImuModel, Any]:
     if scenario not in SCENARIOS:
         raise ConfigError(f"scenario '{scenario}': expected one of {', '.join(SCENARIOS)}")
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
+        raise ConfigError(f"option --seed: expected a non-negative integer, found {seed!r}")
     rng = np.random.default_rng(seed)
     dt = 1.0 / profile.controller.rate
-    dur = _scn.DEFAULT_DURATION[scenario] if duration is None else float(duration)
-    if dur <= 0:
-        raise ConfigError(f"option 'duration': expected a positive number of seconds, found {dur}")
-    t = np.arange(round(dur / dt) + 1) * dt
+    dur = _scn.DEFAULT_DURATION[scenario] if duration is None else finite_number(
+        duration, "option --duration (seconds)", positive=True)
+    ticks = round(dur / dt) + 1
+    # the engine keeps ~60 float64 traces per member and tick, the log as many again
+    check_memory(ticks * batch * 120 * 8.0, f"simulating {dur:g} s at "
+                 f"{profile.controller.rate:g} Hz for {batch} run(s) ({ticks} ticks each)",
+                 "shorten --duration or lower the batch size")
+    t = np.arange(ticks) * dt
     i = profile.imu
     imu = ImuModel.draw(rng, batch, i.lean_noise * noise, i.yaw_noise * noise,
                         i.gyro_noise * noise, i.lean_bias * noise, i.gyro_bias * noise)
@@ -72,6 +82,10 @@ def _setup(scenario: str, profile: Profile, seed: int, duration: float | None, b
 def _loop_config(profile: Profile, dt: float, integrator: str, substeps: int,
                  yaw_rate: bool) -> LoopConfig:
     c = profile.controller
+    if isinstance(substeps, bool) or not isinstance(substeps, int | np.integer) \
+            or not 1 <= substeps <= 1000:
+        raise ConfigError(f"option 'substeps': expected an integer from 1 to 1000, "
+                          f"found {substeps!r}")
     if integrator not in ("rk4", "dop853"):
         raise ConfigError(f"option 'integrator': expected 'rk4' or 'dop853', found {integrator!r}")
     return LoopConfig(dt=dt, torque_max=c.torque_max, drive=drive_from_profile(profile),
