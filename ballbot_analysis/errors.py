@@ -36,6 +36,11 @@ class SimulationError(BallbotError, RuntimeError):
     """A simulation could not run as asked (bad scenario, unstable integrator...)."""
 
 
+class FitError(BallbotError, RuntimeError):
+    """An estimator could not produce a trustworthy result from valid input (the fit
+    diverged, the data do not determine the constants). The CLI exits with code 1."""
+
+
 class BallbotWarning(UserWarning):
     """Something the user should know about a result (recorded in the result too). The CLI
     prints each once on stderr; warnings of numpy, pandas or matplotlib are not shown."""

@@ -95,6 +95,15 @@ def trajectory(log: pd.DataFrame, profile: Profile, calibration: Any = None,
     else:
         d_body_w = quat_to_rotvec(quat_mul(q, quat_conj(q_prev)))
     d_ball_w = quat_apply(q_mid, d_rel) + d_body_w
+    # a tick without odometry or orientation (a gap, NaN) moves the path by nothing: the
+    # position after it is uncertain by what the ball travelled meanwhile (reported)
+    gap = ~np.all(np.isfinite(d_ball_w), axis=1)
+    gap[0] = False
+    if gap[1:].all():
+        raise InputError(f"{log.attrs.get('source', 'the log')}: no tick has both odometry "
+                         "and orientation (every one is a gap: NaN or inf); nothing to "
+                         "reconstruct")
+    d_ball_w[gap] = 0.0
     r = profile.ball.radius
     dx, dy = r * d_ball_w[:, 1], -r * d_ball_w[:, 0]
     dx[0] = dy[0] = 0.0
@@ -105,10 +114,13 @@ def trajectory(log: pd.DataFrame, profile: Profile, calibration: Any = None,
     d_theta = np.column_stack([d_rel[:, 1], -d_rel[:, 0]])
     d_phi = np.vstack([np.zeros((1, 2)), np.diff(np.column_stack([lx, ly]), axis=0)])
     dh = r * (d_theta + d_phi)
+    dh[gap | ~np.all(np.isfinite(dh), axis=1)] = 0.0
     yaw_mid = 0.5 * (yaw + np.r_[yaw[0], yaw[:-1]])
     c, s = np.cos(yaw_mid), np.sin(yaw_mid)
     dxs, dys = c * dh[:, 0] - s * dh[:, 1], s * dh[:, 0] + c * dh[:, 1]
     dxs[0] = dys[0] = 0.0
+    dxs[~np.isfinite(dxs)] = 0.0
+    dys[~np.isfinite(dys)] = 0.0
     out = pd.DataFrame(copy=False, data={"t": t, "x": x, "y": y,
                         "vx": np.r_[0.0, dx[1:] / dt], "vy": np.r_[0.0, dy[1:] / dt],
                         "omega_x": rate[:, 0], "omega_y": rate[:, 1], "omega_z": rate[:, 2],
@@ -119,7 +131,19 @@ def trajectory(log: pd.DataFrame, profile: Profile, calibration: Any = None,
                  else "orientation", "calibrated": calibration is not None,
                  "small_angle_diff_max_m": float(diff.max()),
                  "patch_radius_m": patch_radius(out), "path_length_m":
-                 float(np.hypot(np.diff(x), np.diff(y)).sum())}
+                 float(np.hypot(np.diff(x), np.diff(y)).sum()),
+                 "gap_ticks": int(gap.sum())}
+    if gap.any():
+        first = int(np.argmax(gap))
+        out.attrs["gap_first_t_s"] = float(t[first])
+        import warnings
+
+        from .errors import BallbotWarning
+
+        warnings.warn(f"{log.attrs.get('source', 'the log')}: {int(gap.sum())} ticks have no "
+                      f"odometry or orientation (gaps, first at t = {t[first]:.3f} s); the "
+                      "path does not move over them, so the position after the first gap is "
+                      "uncertain", BallbotWarning, stacklevel=2)
     return out
 
 

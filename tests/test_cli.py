@@ -35,9 +35,9 @@ def test_profile_show_list_check(tmp_path):
     data = json.loads(_ok(["profile", "show", "ball_rider", "--json"]).output)
     assert data["derived"]["controllable"] and "omniwheels" in data["derived"]
     assert "simbot" in _ok(["profile", "list"]).output
-    _ok(["profile", "check", str(ROOT / "pipelines" / "robots" / "simbot.toml")])
+    _ok(["profile", "check", str(ROOT / "ballbot_analysis" / "profiles" / "robots" / "simbot.toml")])
     bad = tmp_path / "bad.toml"
-    bad.write_text((ROOT / "pipelines/robots/simbot.toml").read_text().replace(
+    bad.write_text((ROOT / "ballbot_analysis/profiles/robots/simbot.toml").read_text().replace(
         'inertia = "0.05 kg*m^2"', 'inertia = "0.05 kg"'))
     res = _fails(["profile", "check", str(bad)], "key 'ball.inertia'")
     assert str(bad) in res.output
@@ -80,7 +80,7 @@ def test_simulate_reports_a_fall(tmp_path):
 
 def test_simulate_bad_input(tmp_path):
     out = tmp_path / "x.csv"
-    _fails(["simulate", "dance", "--out", str(out)], "scenario 'dance'")
+    _fails(["simulate", "dance", "--out", str(out)], "'dance' is not one of")
     _fails(["simulate", "balancing", "--out", str(tmp_path / "x.txt")], "--format")
     _fails(["simulate", "balancing", "--out", str(out), "--format", "hdf5"], "--format")
     _fails(["simulate", "balancing", "--out", str(out), "--set", "oops"], "KEY=VALUE")

@@ -82,10 +82,13 @@ def test_identify_command_and_profile(tmp_path, simbot):
     assert d["schema"] == "ballbot.params/1" and d["inputs"][0]["sha256"]
     assert d["manifest"]["versions"]["scipy"] and d["manifest"]["options"]["bootstrap"] == 2000
     assert (tmp_path / "params.png").read_bytes()[:4] == b"\x89PNG"
+    first = (tmp_path / "params.json").read_bytes()
+    # a rerun onto its own previous outputs is allowed and gives the same bytes
     again = runner.invoke(app, ["identify", str(path), "--robot", "simbot", "--out",
-                                str(tmp_path / "again.json")])
+                                str(tmp_path / "params.json"), "--write-profile",
+                                str(tmp_path / "mine.toml")])
     assert again.exit_code == 0, again.output
-    assert (tmp_path / "again.json").read_bytes() == (tmp_path / "params.json").read_bytes()
+    assert (tmp_path / "params.json").read_bytes() == first
     # the report takes it: the re-simulation runs the identified body
     res = runner.invoke(app, ["report", str(path), "--robot", "simbot", "--params",
                               str(tmp_path / "params.json"), "--out", str(tmp_path / "rp")])

@@ -163,7 +163,7 @@ def test_nan_and_inf_are_named(tmp_path, base_log):
 
 
 def test_profile_maps_a_field_that_does_not_exist(tmp_path, base_log):
-    text = (ROOT / "pipelines/robots/simbot.toml").read_text()
+    text = (ROOT / "ballbot_analysis/profiles/robots/simbot.toml").read_text()
     text = text.replace('field = "angular_velocity.z"', 'field = "angular_velocity.zz"')
     prof = tmp_path / "p.toml"
     prof.write_text(text)

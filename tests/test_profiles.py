@@ -11,7 +11,7 @@ import pytest
 from ballbot_analysis import profiles
 from ballbot_analysis.errors import ConfigError
 
-SHIPPED = Path(__file__).resolve().parents[1] / "pipelines" / "robots"
+SHIPPED = Path(__file__).resolve().parents[1] / "ballbot_analysis" / "profiles" / "robots"
 
 
 def _write(tmp_path: Path, text: str, name: str = "robot.toml") -> Path:
@@ -40,8 +40,13 @@ def test_unit_strings_convert_to_si(simbot):
     raw = tomllib.loads(_simbot_text())
     raw["ball"]["radius"] = "10.13 cm"
     assert profiles.load_dict(raw).ball.radius == pytest.approx(0.1013, rel=1e-12)
-    raw["ball"]["radius"] = 0.1013  # a plain number is SI
-    assert profiles.load_dict(raw).ball.radius == 0.1013
+    raw["ball"]["radius"] = 0.1013  # a bare number could be any unit: refused
+    with pytest.raises(ConfigError, match=r"key 'ball\.radius': expected a quantity with a "
+                                          r"unit, e\.g\. '0\.1013 m'"):
+        profiles.load_dict(raw)
+    raw["ball"]["radius"] = "0.1013"  # a number in a string is still bare
+    with pytest.raises(ConfigError, match=r"key 'ball\.radius'.*bare number"):
+        profiles.load_dict(raw)
 
 
 def test_nominal_cpi_from_resolution_register(simbot):

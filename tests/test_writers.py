@@ -168,18 +168,19 @@ def test_optional_signals_absent_from_the_log_get_no_topic(log, tmp_path, fmt, s
 
 
 def test_failed_run_folder_leaves_nothing(tmp_path):
-    from ballbot_analysis.io.atomic import atomic_files
+    from ballbot_analysis.io.atomic import staged_outputs
 
     (tmp_path / "keep").mkdir()
     (tmp_path / "keep" / "old.txt").write_text("x")
-    with pytest.raises(RuntimeError), atomic_files(tmp_path / "keep") as tmp:
-        (tmp / "half.json").write_text("{")
+    with pytest.raises(RuntimeError), staged_outputs("t", folder=tmp_path / "keep",
+                                                     overwrite=True) as st:
+        (st.dir / "half.json").write_text("{")
         raise RuntimeError("disk full")
     assert sorted(p.name for p in (tmp_path / "keep").iterdir()) == ["old.txt"]
-    with pytest.raises(RuntimeError), atomic_files(tmp_path / "new") as tmp:
-        (tmp / "half.json").write_text("{")
+    with pytest.raises(RuntimeError), staged_outputs("t", folder=tmp_path / "a" / "new") as st:
+        (st.dir / "half.json").write_text("{")
         raise RuntimeError("disk full")
-    assert not (tmp_path / "new").exists()
-    with atomic_files(tmp_path / "new") as tmp:
-        (tmp / "a.json").write_text("{}")
+    assert not (tmp_path / "a").exists()  # not even the folders it created
+    with staged_outputs("t", folder=tmp_path / "new") as st:
+        (st.dir / "a.json").write_text("{}")
     assert [p.name for p in (tmp_path / "new").iterdir()] == ["a.json"]

@@ -263,6 +263,10 @@ class CpiCalibrator(Fitted):
         self.series_ = sorted(series, key=lambda s: s.facing_sensor)
         self.scales_ = k
         self.scales_cov_ = cov
-        self.result_ = Calibration(CPI_SCHEMA, self.method, cpi_ref, self.ref_distance_m,
-                                   self.series_, sensors, layout)
+        try:
+            self.result_ = Calibration(CPI_SCHEMA, self.method, cpi_ref, self.ref_distance_m,
+                                       self.series_, sensors, layout)
+        except InputError as err:
+            raise InputError("CPI calibration from " + ", ".join(
+                str(r.attrs.get('source', '?')) for r in runs) + f": {err}") from err
         return self

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-import json
+import math
 import os
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import ConfigError
+from ..errors import ConfigError, InputError
 from ..profiles import Profile
 
 CPI_SCHEMA = "ballbot.cpi/1"
@@ -94,6 +94,14 @@ class Calibration:
     layout: dict[str, Any]
     extra: dict[str, Any] = field(default_factory=dict)
 
+    def __post_init__(self) -> None:
+        for s in self.sensors:
+            v = s.cpi_effective
+            if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
+                raise InputError(f"calibration: sensor {s.sensor} axis {s.axis}: the effective "
+                                 f"CPI is {v!r}; expected a positive finite number (do the "
+                                 "logs move this sensor's axis at all?)")
+
     def to_dict(self) -> dict[str, Any]:
         return {"schema": self.schema, "method": self.method, "cpi_ref": self.cpi_ref,
                 "ref_distance_m": self.ref_distance_m,
@@ -113,11 +121,10 @@ class Calibration:
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> Calibration:
+        from ..io.canonical import read_json
+
         p = Path(path)
-        try:
-            d = json.loads(p.read_text(encoding="utf-8"))
-        except (OSError, json.JSONDecodeError) as err:
-            raise ConfigError(f"{p}: not a readable calibration JSON ({err})") from err
+        d = read_json(p, f"calibration ({CPI_SCHEMA} or {YAW_SCHEMA})")
         if d.get("schema") not in (CPI_SCHEMA, YAW_SCHEMA):
             raise ConfigError(f"{p}: key 'schema': expected {CPI_SCHEMA} or {YAW_SCHEMA}, "
                               f"found {d.get('schema')!r}")
@@ -128,7 +135,7 @@ class Calibration:
                 "schema", "method", "cpi_ref", "ref_distance_m", "series", "sensors", "layout")}
             return cls(d["schema"], d["method"], float(d["cpi_ref"]), d.get("ref_distance_m"),
                        series, sensors, d["layout"], extra)
-        except (KeyError, TypeError) as err:
+        except (KeyError, TypeError, ValueError, AttributeError) as err:
             raise ConfigError(f"{p}: calibration JSON is missing or has a bad key ({err})") \
                 from err
 

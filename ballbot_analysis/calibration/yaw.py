@@ -68,8 +68,12 @@ class YawCalibrator(Fitted):
         self.scales_ = k if absolute else rel
         self.relative_scales_ = rel
         self.absolute_ = absolute
-        self.result_ = Calibration(YAW_SCHEMA, "imu-yaw" if absolute else "relative", cpi_ref,
-                                   None, [], sensors, layout,
-                                   {"absolute": absolute,
-                                    "relative_scales": rel.tolist()})
+        try:
+            self.result_ = Calibration(YAW_SCHEMA, "imu-yaw" if absolute else "relative", cpi_ref,
+                                       None, [], sensors, layout,
+                                       {"absolute": absolute,
+                                        "relative_scales": rel.tolist()})
+        except InputError as err:
+            raise InputError("yaw calibration from " + ", ".join(
+                str(r.attrs.get('source', '?')) for r in runs) + f": {err}") from err
         return self

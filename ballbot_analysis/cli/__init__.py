@@ -9,7 +9,7 @@ from typing import Any
 import typer
 from typer.core import TyperGroup
 
-from ..errors import BallbotError, BallbotWarning
+from ..errors import BallbotError, BallbotWarning, FitError
 
 
 def _echo_warning(message: Any, category: type[Warning], *_args: Any, **_kw: Any) -> None:
@@ -35,6 +35,9 @@ class _Group(TyperGroup):
                 warnings.simplefilter("once", BallbotWarning)
                 warnings.showwarning = _echo_warning
                 return super().invoke(ctx)
+        except FitError as err:
+            typer.echo(f"error: the fit failed: {err or type(err).__doc__}", err=True)
+            raise typer.Exit(code=1) from err
         except BallbotError as err:
             typer.echo(f"error: {err}", err=True)
             raise typer.Exit(code=2) from err

@@ -86,8 +86,6 @@ def register(app: typer.Typer) -> None:
                                 "skipped": df.attrs.get("skipped", []),
                                 "lost": df.attrs.get("lost")})
                 typer.echo(f"{path} -> {out / target}: {len(df)} ticks")
-                for w in df.attrs.get("warnings", []):
-                    typer.echo(f"warning: {w}", err=True)
             write_json(tmp / "manifest.json", manifest(
                 "ingest", entries, prof, {"recover": recover},
                 outputs=[e["output"] for e in entries] + ["manifest.json"],

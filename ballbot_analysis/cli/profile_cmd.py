@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -10,15 +11,33 @@ import typer
 
 from .. import profiles
 from ..derived import derived
+from ..errors import ConfigError
 
 app = typer.Typer(no_args_is_help=True, help="Robot profiles: list, show (with derived "
                   "quantities) and check.\n\nExamples:\n\n  ballbot profile list\n\n"
-                  "  ballbot profile show simbot\n\n  ballbot profile check my_robot.toml")
+                  "  ballbot profile show simbot\n\n  ballbot profile copy simbot my_robot.toml\n\n"
+                  "  ballbot profile check my_robot.toml")
+
+
+@app.command(epilog="Example:\n\n  ballbot profile copy simbot my_robot.toml")
+def copy(name: str = typer.Argument(..., help="A shipped profile's name."),
+         dest: Path = typer.Argument(..., help="The new .toml file (must not exist)."),
+         ) -> None:
+    """Copy a shipped profile to a file of your own, to edit for your robot."""
+    from ..io.atomic import staged_outputs
+
+    prof = profiles.load(name)
+    if dest.suffix != ".toml":
+        raise ConfigError(f"{dest}: expected a .toml file name")
+    src = Path(profiles.source_of(prof))
+    with staged_outputs("profile copy", [dest], inputs=[src]) as stage:
+        stage.path(dest).write_bytes(src.read_bytes())
+    typer.echo(f"wrote {dest} (from {name}); edit it, then: ballbot profile check {dest}")
 
 
 @app.command("list")
 def list_() -> None:
-    """List the profiles found by name (shipped, ./pipelines/robots, $BALLBOT_PROFILE_PATH)."""
+    """List the profiles found by name ($BALLBOT_PROFILE_PATH, ./pipelines/robots, shipped)."""
     for name, path in profiles.available().items():
         typer.echo(f"{name}\t{path}")
 
@@ -43,7 +62,7 @@ def show(name_or_path: str = typer.Argument(..., metavar="NAME|PATH"),
     typer.echo(f"# from {data['source']}")
     typer.echo(json.dumps(data["profile"], indent=2))
     lp = d["lumped"]
-    typer.echo("\nDerived (MODEL.md §2):")
+    typer.echo("\nDerived (planar model):")
     for k in ("alpha", "beta", "gamma", "eps"):
         typer.echo(f"  {k:<6} = {lp[k]:.6g}")
     typer.echo(f"  eps/beta = {d['eps_over_beta']:.6g}  (g/r_w = {d['g_over_r_w']:.6g})")

@@ -19,6 +19,7 @@ import numpy as np
 import pandas as pd
 
 from ..errors import ConfigError, Fitted, InputError, SimulationError
+from ..limits import check_memory, finite_number
 from ..model import PlanarParams
 from ..profiles import Profile
 from .data import PlaneData, plane_data
@@ -74,13 +75,17 @@ class IdentificationResult:
 
     @classmethod
     def load(cls, path: Any) -> IdentificationResult:
-        import json
-        from pathlib import Path
+        from ..io.canonical import read_json
 
+        d = read_json(path, f"{SCHEMA} file (the output of ballbot identify)")
         try:
-            return cls.from_dict(json.loads(Path(path).read_text(encoding="utf-8")))
-        except (OSError, ValueError, KeyError) as err:
-            raise InputError(f"{path}: not a readable {SCHEMA} file ({err})") from err
+            res = cls.from_dict(d)
+            for n in NAMES:
+                float(res.combined[n]["value"])
+            return res
+        except (ValueError, KeyError, TypeError) as err:
+            raise InputError(f"{path}: not a readable {SCHEMA} file (key {err} is missing "
+                             "or malformed)") from err
 
     def plot(self, ax: Any = None) -> Any:
         """Each constant per plane and combined with its 95 % interval, relative to the
@@ -95,11 +100,17 @@ class IdentificationResult:
             x = np.arange(len(names)) + (j - 1) * 0.22
             ref = np.array([self.combined[n]["value"] for n in names])
             scale = np.where(np.abs(ref) > 0, np.abs(ref), 1.0)
-            v = np.array([est[n]["value"] for n in names])
-            lo, hi = (np.array([est[n]["ci95"][i] for n in names]) for i in (0, 1))
-            ax.errorbar(x, 100 * (v - ref) / scale, yerr=[100 * (v - lo) / scale,
-                                                           100 * (hi - v) / scale],
-                        fmt="o", capsize=3, label=label)
+            v = np.array([est[n]["value"] for n in names], float)
+            lo, hi = (np.array([est[n]["ci95"][i] for n in names], float) for i in (0, 1))
+            # an estimate outside its own interval (a failed fit) draws a hollow marker
+            outside = (v < lo) | (v > hi)
+            err = np.nan_to_num(np.clip([100 * (v - lo) / scale, 100 * (hi - v) / scale],
+                                        0, None))
+            y = 100 * (v - ref) / scale
+            bar = ax.errorbar(x, y, yerr=err, fmt="o", capsize=3, label=label)
+            if outside.any():
+                ax.plot(x[outside], y[outside], "o", mfc="white",
+                        color=bar.lines[0].get_color(), label=f"{label}: outside its interval")
         ax.axhline(0, color="0.6", lw=0.6)
         ax.set_xticks(np.arange(len(names)), names)
         ax.set(ylabel="relative to combined [%]", title="identified constants, 95 % intervals")
@@ -110,6 +121,10 @@ class IdentificationResult:
         rows = [{"estimate": k, "param": n, **{kk: v[n][kk] for kk in ("value", "std")}}
                 for k, v in (("combined", self.combined), *self.planes.items()) for n in NAMES]
         return pd.DataFrame(rows)
+
+
+BOOTSTRAP_MAX = 100_000
+SEGMENT_MAX_S = 10.0
 
 
 class PlanarIdentifier(Fitted):
@@ -143,12 +158,23 @@ class PlanarIdentifier(Fitted):
         sigma = np.asarray(self.sigma, float) if self.sigma is not None else np.array([
             1.5e-4, max(prof.imu.lean_noise, np.deg2rad(0.01)),
             max(prof.imu.gyro_noise, np.deg2rad(0.01))])
-        if sigma.shape != (3,) or np.any(sigma <= 0):
+        if sigma.shape != (3,) or not np.all(np.isfinite(sigma) & (sigma > 0)):
             raise ConfigError("sigma: expected three positive noise levels (wheel angle rad, "
                               f"lean rad, lean rate rad/s), found {sigma.tolist()}")
-        if self.bootstrap < 50:
-            raise ConfigError(f"bootstrap: expected at least 50 replicates, found "
-                              f"{self.bootstrap}")
+        if not 50 <= self.bootstrap <= BOOTSTRAP_MAX:
+            raise ConfigError(f"bootstrap (option --bootstrap): expected 50 to "
+                              f"{BOOTSTRAP_MAX} replicates, found {self.bootstrap}")
+        seg_s = finite_number(self.segment_s, "segment_s (option --segment, seconds)",
+                              positive=True)
+        if seg_s > SEGMENT_MAX_S:
+            raise ConfigError(f"segment_s (option --segment): expected at most {SEGMENT_MAX_S} "
+                              f"s (the model drifts over longer open-loop segments), found "
+                              f"{seg_s:g}")
+        ticks = sum(len(log) for log in logs)
+        # each replicate keeps a weight per segment and a few constants per plane
+        check_memory(self.bootstrap * (ticks / max(seg_s * 50, 1) + 16) * 8.0 * 4,
+                     f"{self.bootstrap} bootstrap replicates over {ticks} ticks",
+                     "use fewer replicates (--bootstrap)")
         per_plane: dict[str, list[PlaneData]] = {"x": [], "y": []}
         for log in logs:
             for k, d in plane_data(log, prof, calibration).items():

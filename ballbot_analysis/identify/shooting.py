@@ -31,7 +31,7 @@ from typing import Any
 import numpy as np
 from scipy.optimize import least_squares
 
-from ..errors import InputError, SimulationError
+from ..errors import FitError, InputError, SimulationError
 from .data import PlaneData
 from .prediction import predict
 
@@ -76,7 +76,7 @@ def segments(data: list[PlaneData], seconds: float = 0.5,
     return Segments(data, starts, n, skipped)
 
 
-class _Diverged(Exception):
+class _Diverged(FitError):
     """A segment's prediction left the finite numbers (constants far off)."""
 
 
@@ -198,7 +198,8 @@ class _Problem:
             with np.errstate(all="ignore"):
                 r, J = self.state_jacobian(p, x)
             if not (np.all(np.isfinite(r)) and np.all(np.isfinite(J))):
-                raise _Diverged
+                raise _Diverged("a segment's prediction left the finite numbers (the constants "
+                                "are far off, or the log is not of a balancing robot)")
             H = np.einsum("kmi,kmj->kij", J, J)
             H += 1e-12 * np.trace(H, axis1=1, axis2=2)[:, None, None] * np.eye(4)
             g = np.einsum("kmi,km->ki", J, r)

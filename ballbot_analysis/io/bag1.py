@@ -55,14 +55,19 @@ def _record(fh: BinaryIO) -> tuple[dict[str, bytes], bytes, int]:
 
 
 def decompress(kind: bytes, data: bytes) -> bytes:
+    """A chunk's payload; ValueError when the compressed data is damaged."""
     if kind == b"none":
         return data
-    if kind == b"bz2":
-        return bz2.decompress(data)
-    if kind == b"lz4":
-        import lz4.frame
+    try:
+        if kind == b"bz2":
+            return bz2.decompress(data)
+        if kind == b"lz4":
+            import lz4.frame
 
-        return bytes(lz4.frame.decompress(data))
+            return bytes(lz4.frame.decompress(data))
+    except Exception as err:  # lz4 raises RuntimeError, bz2 OSError/EOFError
+        raise ValueError(f"{kind.decode('ascii', 'replace')} data does not decompress "
+                         f"({err})") from err
     raise ValueError(f"unknown chunk compression {kind!r}")
 
 
@@ -80,6 +85,7 @@ class BagIndex:
     path: Path
     connections: dict[int, Connection] = field(default_factory=dict)
     chunks: list[tuple[int, dict[int, int]]] = field(default_factory=list)  # pos, conn->count
+    chunk_times: dict[int, tuple[int, int]] = field(default_factory=dict)  # pos -> ns range
 
 
 def _connection(h: dict[str, bytes], data: bytes) -> Connection:
@@ -90,6 +96,13 @@ def _connection(h: dict[str, bytes], data: bytes) -> Connection:
         msgtype = f"{pkg}/msg/{name}"
     return Connection(_U32.unpack(h["conn"])[0], d.get("topic", h.get("topic", b"")).decode(),
                       msgtype, d.get("message_definition", b"").decode("utf-8", "replace"))
+
+
+def _time_ns(raw: bytes | None) -> int:
+    if raw is None or len(raw) != 8:
+        return 0
+    sec, nsec = struct.unpack("<II", raw)
+    return sec * 1_000_000_000 + nsec
 
 
 def read_index(path: Path) -> BagIndex:
@@ -121,7 +134,11 @@ def read_index(path: Path) -> BagIndex:
                 if h.get("op") != bytes([OP_CHUNKINFO]):
                     raise ValueError("expected a chunk-info record in the index")
                 pos = struct.unpack("<Q", h["chunk_pos"])[0]
+                if len(data) % 8:
+                    raise ValueError("a chunk-info record has a partial entry")
                 counts = np.frombuffer(data, "<u4").reshape(-1, 2)
+                idx.chunk_times[pos] = (_time_ns(h.get("start_time")),
+                                        _time_ns(h.get("end_time")))
                 idx.chunks.append((pos, {int(a): int(b) for a, b in counts}))
                 for a, b in counts:
                     if int(a) in idx.connections:
@@ -159,9 +176,11 @@ def read_chunk(fh: BinaryIO, pos: int, conns: set[int], path: Path) -> ChunkMess
                 fh.seek(at)
                 break
             c = _U32.unpack(ih["conn"])[0]
+            if len(idata) % _INDEX.itemsize:
+                raise ValueError("an index-data record has a partial entry")
             entries = np.frombuffer(idata, _INDEX)
             parts.append((c, entries))
-    except (EOFError, ValueError, KeyError, OSError) as err:
+    except (EOFError, ValueError, KeyError, OSError, struct.error) as err:
         raise FormatError(f"{path}: chunk at byte {pos} is damaged ({err})") from err
     keep = [(c, e) for c, e in parts if c in conns]
     if not keep:
@@ -206,16 +225,20 @@ def payloads(chunk: ChunkMessages, path: Path) -> tuple[np.ndarray, np.ndarray]:
             ok[idx] = True
     for i in np.nonzero(~ok)[0].tolist():
         o = int(off[i])
-        while True:
-            hl_i = _U32.unpack_from(data, o)[0]
-            dpos_i = o + 4 + hl_i
-            dl_i = _U32.unpack_from(data, dpos_i)[0]
-            if data.find(b"op=\x02", o + 4, dpos_i) >= 0:
-                break
-            if data.find(b"op=\x07", o + 4, dpos_i) < 0:
-                raise FormatError(f"{path}: a chunk's index points at byte {o}, which holds "
-                                  "no message record")
-            o = dpos_i + 4 + dl_i  # a connection record precedes the message
+        try:
+            while True:
+                hl_i = _U32.unpack_from(data, o)[0]
+                dpos_i = o + 4 + hl_i
+                dl_i = _U32.unpack_from(data, dpos_i)[0]
+                if data.find(b"op=\x02", o + 4, dpos_i) >= 0:
+                    break
+                if data.find(b"op=\x07", o + 4, dpos_i) < 0:
+                    raise FormatError(f"{path}: a chunk's index points at byte {o}, which "
+                                      "holds no message record")
+                o = dpos_i + 4 + dl_i  # a connection record precedes the message
+        except struct.error as err:
+            raise FormatError(f"{path}: a chunk's index points past the chunk's end "
+                              f"(byte {o} of {len(data)})") from err
         starts[i], lengths[i] = dpos_i + 4, dl_i
     if n and int((starts + lengths).max()) > len(data):
         raise FormatError(f"{path}: a message in a chunk runs past the chunk's end")
@@ -257,6 +280,14 @@ def scan(path: Path) -> tuple[dict[int, Connection], list[ChunkMessages], dict[s
 
 
 def _walk_chunk(data: bytes, conns: dict[int, Connection]) -> ChunkMessages:
+    """The message records of a decompressed chunk; ValueError if a record is damaged."""
+    try:
+        return _walk_records(data, conns)
+    except (struct.error, KeyError, IndexError) as err:
+        raise ValueError(f"a record inside a chunk is damaged ({err})") from err
+
+
+def _walk_records(data: bytes, conns: dict[int, Connection]) -> ChunkMessages:
     pos, n = 0, len(data)
     cs, ts, offs = [], [], []
     while pos + 4 <= n:
@@ -264,6 +295,8 @@ def _walk_chunk(data: bytes, conns: dict[int, Connection]) -> ChunkMessages:
         h = fields(data[pos + 4:pos + 4 + hl])
         dpos = pos + 4 + hl
         dl = _U32.unpack_from(data, dpos)[0]
+        if dpos + 4 + dl > n:
+            raise ValueError(f"a record at byte {pos} runs past the chunk's end")
         op = h.get("op", b"\x00")[0]
         if op == OP_CONN:
             c = _connection(h, data[dpos + 4:dpos + 4 + dl])

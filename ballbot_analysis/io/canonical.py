@@ -20,18 +20,53 @@ ATTRS_KEY = b"ballbot.attrs"
 
 
 def attrs_json(attrs: Mapping[Any, Any]) -> str:
-    """Canonical JSON of a frame's attrs (sorted keys, so the bytes are reproducible)."""
-    return json.dumps(attrs, sort_keys=True, default=_jsonable, allow_nan=True)
+    """Canonical JSON of a frame's attrs (sorted keys, so the bytes are reproducible;
+    NaN and infinity become null, so it is valid JSON)."""
+    return json.dumps(finite_json(attrs), sort_keys=True, allow_nan=False)
 
 
-def _jsonable(value: Any) -> Any:
-    if isinstance(value, np.generic):
-        return value.item()
+def finite_json(value: Any) -> Any:
+    """``value`` as plain JSON data: numpy scalars and arrays as numbers and lists, paths
+    as strings, and NaN / infinity as ``None`` (JSON has no NaN: a bare ``NaN`` would make
+    the file unreadable by strict parsers)."""
+    if isinstance(value, dict):
+        return {str(k) if not isinstance(k, str) else k: finite_json(v)
+                for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [finite_json(v) for v in value]
     if isinstance(value, np.ndarray):
-        return value.tolist()
+        return finite_json(value.tolist())
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, float):
+        return value if np.isfinite(value) else None
     if isinstance(value, Path):
         return str(value)
+    if value is None or isinstance(value, str | int | bool):
+        return value
     raise TypeError(f"not JSON-serialisable: {type(value).__name__}")
+
+
+def read_json(path: str | os.PathLike[str], what: str, max_bytes: int = 1 << 28
+              ) -> dict[str, Any]:
+    """A JSON file that must hold an object; a :class:`FormatError` naming the file and
+    saying what was found otherwise (not UTF-8, not JSON, a list...)."""
+    from ..errors import FormatError
+    from .sources import read_bytes
+
+    p = Path(path)
+    raw = read_bytes(p, max_bytes)
+    try:
+        data = json.loads(raw.decode("utf-8"))
+    except UnicodeDecodeError as err:
+        raise FormatError(f"{p}: not a {what}: not UTF-8 text (byte {raw[err.start]:#04x} at "
+                          f"position {err.start})") from err
+    except ValueError as err:
+        raise FormatError(f"{p}: not a {what}: not valid JSON ({err})") from err
+    if not isinstance(data, dict):
+        raise FormatError(f"{p}: not a {what}: expected a JSON object, found a "
+                          f"{type(data).__name__}")
+    return data
 
 
 def sidecar_path(path: str | os.PathLike[str]) -> Path:
@@ -58,8 +93,8 @@ def write_csv(df: pd.DataFrame, path: str | os.PathLike[str]) -> Path:
 
 def write_json(path: str | os.PathLike[str], data: Any) -> Path:
     with atomic_path(path) as tmp:
-        tmp.write_text(json.dumps(data, sort_keys=True, indent=2, default=_jsonable) + "\n",
-                       encoding="utf-8")
+        tmp.write_text(json.dumps(finite_json(data), sort_keys=True, indent=2,
+                                  allow_nan=False) + "\n", encoding="utf-8")
     return Path(path)
 
 
@@ -77,5 +112,6 @@ def read_csv(path: str | os.PathLike[str]) -> pd.DataFrame:
         if c.startswith("mouse") and df[c].dtype.kind in "iu":
             df[c] = df[c].astype(np.int64)
     side = sidecar_path(path)
-    df.attrs = json.loads(side.read_text(encoding="utf-8")) if side.exists() else {}
+    attrs: dict[Any, Any] = read_json(side, "sidecar of frame attrs") if side.exists() else {}
+    df.attrs = attrs
     return df

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import difflib
 import os
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -26,7 +26,7 @@ from ..profiles.schema import SourceMap, canonical_unit
 from ..profiles.units import to_si
 from .hashing import sha256_path
 from .read import read_source_topic
-from .sources import open_source
+from .sources import check_input, magic_of, open_source
 
 INGEST_VERSION = "1"
 CANONICAL_ORDER = ("t", "lean_x", "lean_y", "yaw", "rate_x", "rate_y", "rate_z")
@@ -109,6 +109,53 @@ def _check_finite(v: np.ndarray, where: str, m: SourceMap) -> None:
                              "finite numbers")
 
 
+COUNT_LIMIT = 1e9  # counts per message; a mouse at 10 m/s and 10^4 CPI gives ~4e3 per ms
+
+
+def as_counts(v: np.ndarray, where: str) -> np.ndarray:
+    """Count increments as int64 (float with NaN where a gap is); fractions, values beyond
+    :data:`COUNT_LIMIT` and inf are errors naming ``where``."""
+    v = np.asarray(v)
+    if v.dtype.kind in "iub":
+        if v.size and np.abs(v.astype(float)).max() > COUNT_LIMIT:
+            i = int(np.argmax(np.abs(v.astype(float)) > COUNT_LIMIT))
+            raise InputError(f"{where}: count increment {v[i]} at row {i} is out of range "
+                             f"(expected at most {COUNT_LIMIT:.0e} in magnitude)")
+        return v.astype(np.int64)
+    f = v.astype(float)
+    if np.isinf(f).any():
+        i = int(np.argmax(np.isinf(f)))
+        raise InputError(f"{where}: count increment {f[i]} at row {i}; expected finite "
+                         "integers")
+    ok = ~np.isnan(f)
+    if np.any(f[ok] != np.round(f[ok])):
+        i = int(np.nonzero(ok & (f != np.round(f)))[0][0])
+        raise InputError(f"{where}: expected integer count increments, found {f[i]!r} at "
+                         f"row {i}")
+    if np.any(np.abs(f[ok]) > COUNT_LIMIT):
+        i = int(np.nonzero(ok & (np.abs(f) > COUNT_LIMIT))[0][0])
+        raise InputError(f"{where}: count increment {f[i]:.6g} at row {i} is out of range "
+                         f"(expected at most {COUNT_LIMIT:.0e} in magnitude)")
+    return f if not ok.all() else f.astype(np.int64)
+
+
+def missing_in(t_src: np.ndarray, t_tick: np.ndarray, factor: float = 1.5) -> np.ndarray:
+    """Ticks that fall inside a gap of the source's own stream (an interval longer than
+    ``factor`` × its median step): their messages are missing, so their counts are
+    unknown (NaN), not zero. The tick that receives the first sample after a gap keeps it."""
+    bad = np.zeros(t_tick.size, bool)
+    if t_src.size < 3:
+        return bad
+    d = np.diff(t_src)
+    med = float(np.median(d))
+    for i in np.nonzero(d > factor * med)[0]:
+        lo, hi = t_src[i], t_src[i + 1]
+        k0 = np.searchsorted(t_tick, lo, side="right")   # first tick after the last sample
+        k1 = np.searchsorted(t_tick, hi, side="left")    # the tick that takes the next one
+        bad[k0:k1] = True
+    return bad
+
+
 def align(values: np.ndarray, t_src: np.ndarray, t_tick: np.ndarray, how: str,
           max_age: float) -> tuple[np.ndarray, int]:
     """Put ``values`` sampled at ``t_src`` onto ``t_tick``; returns values and #gap ticks.
@@ -121,7 +168,11 @@ def align(values: np.ndarray, t_src: np.ndarray, t_tick: np.ndarray, how: str,
         k = np.clip(np.searchsorted(t_tick, t_src, side="left"), 0, n - 1)
         out = np.zeros(n, dtype=np.int64 if values.dtype.kind in "iub" else float)
         np.add.at(out, k, values.astype(out.dtype))
-        return out, 0
+        gap = missing_in(t_src, t_tick)
+        if gap.any():
+            out = out.astype(float)
+            out[gap] = np.nan
+        return out, int(gap.sum())
     vals = values.astype(float)
     if how == "interp":
         out = np.interp(t_tick, t_src, vals, left=np.nan, right=np.nan)
@@ -221,10 +272,7 @@ def _read_ros(path: Path, profile: Profile, recover: bool) -> tuple[pd.DataFrame
             v = v * factor
         how = m.default_align
         if canonical_unit(m.column) == "count":
-            if v.dtype.kind == "f" and np.any(v != np.round(v)):
-                raise InputError(f"{where}: field '{m.field}' (-> {m.column}): expected "
-                                 "integer count increments, found fractions")
-            v = v.astype(np.int64)
+            v = as_counts(v, f"{where}: field '{m.field}' (-> {m.column})")
         t_src = clock_of(m.topic, m.clock or s.clock)
         if m.topic == s.tick and (m.clock or s.clock) == s.clock:
             cols[m.column] = v
@@ -234,7 +282,8 @@ def _read_ros(path: Path, profile: Profile, recover: bool) -> tuple[pd.DataFrame
         out, n_gap = align(v, (t_src - t_tick[0]) / 1e9, t_tick_s, how, s.max_age)
         if n_gap:
             info["gaps"].append({"column": m.column, "topic": m.topic, "ticks_without_sample":
-                                 n_gap, "max_age_s": s.max_age})
+                                 n_gap, **({"max_age_s": s.max_age} if how != "sum" else
+                                           {"why": "messages missing from the topic"})})
         cols[m.column] = out
     df = _finish(cols, t_tick, seconds=False)
     info["clock"] = s.clock
@@ -245,7 +294,31 @@ def _read_ros(path: Path, profile: Profile, recover: bool) -> tuple[pd.DataFrame
 
 
 # --------------------------------------------------------------------------- text
-def _read_text_table(path: Path, profile: Profile) -> pd.DataFrame:
+def _check_text_file(path: Path, recover: bool) -> dict[str, Any] | None:
+    """A text log must be text, and must end with a line break: a file cut inside its
+    last line is refused (``recover`` drops that line and says so)."""
+    size = path.stat().st_size
+    if size == 0:
+        raise FormatError(f"{path}: the file is empty")
+    with open(path, "rb") as fh:
+        head = fh.read(1 << 16)
+        fh.seek(max(0, size - 1))
+        last = fh.read(1)
+    if b"\x00" in head:
+        raise FormatError(f"{path}: not a text log (binary data: NUL bytes in its first "
+                          f"{len(head)} bytes) nor a ROS bag, MCAP, rosbag2 or Parquet file")
+    if last in (b"\n", b"\r"):
+        return None
+    if not recover:
+        raise FormatError(f"{path}: the last line has no line break, so the file may have been "
+                          "cut in the middle of a row; use --recover to drop that line")
+    return {"reason": "the last line had no line break (file cut?); it was dropped",
+            "file_bytes": size, "rows_dropped": 1}
+
+
+def _read_text_table(path: Path, profile: Profile, recover: bool = False
+                     ) -> tuple[pd.DataFrame, dict[str, Any] | None]:
+    lost = _check_text_file(path, recover)
     s = profile.source
     if s.format == "text":
         delim, comment = s.delimiter, s.comment
@@ -261,27 +334,37 @@ def _read_text_table(path: Path, profile: Profile) -> pd.DataFrame:
     except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError,
             ValueError) as err:
         raise FormatError(f"{path}: not a readable text log ({err})") from err
+    if lost is not None:
+        table = table.iloc[:-1]
     if table.empty:
         raise InputError(f"{path}: the text log has a header but no rows")
-    return table
+    short = table.isna().all(axis=1).to_numpy() if table.shape[1] else np.zeros(0, bool)
+    if short.any():
+        raise InputError(f"{path}: row {int(np.argmax(short))} is empty (every cell missing)")
+    return table, lost
 
 
-def _read_text(path: Path, profile: Profile) -> tuple[pd.DataFrame, dict[str, Any]]:
+def _read_text(path: Path, profile: Profile, recover: bool = False
+               ) -> tuple[pd.DataFrame, dict[str, Any]]:
     s = profile.source
-    table = _read_text_table(path, profile)
+    table, lost = _read_text_table(path, profile, recover)
     where_prof = f"robot profile {_profiles.source_of(profile)}"
     info: dict[str, Any] = {"warnings": [], "gaps": [], "skipped": [], "clock": "text"}
+    if lost is not None:
+        info["lost"] = lost
+        info["warnings"].append(f"{path}: {lost['reason']}")
     if s.format != "text" or not s.map:
-        table = _canonical_table(table, path)
-        info["gaps"] = find_gaps(table["t"].to_numpy(float))
+        table = _canonical_table(table, path, info)
+        info["gaps"] += find_gaps(table["t"].to_numpy(float))
         return table, info
     if s.time_column not in table.columns:
         raise InputError(f"{path}: no time column '{s.time_column}' (key 'source.time_column'"
                          f" of {where_prof}); columns: {', '.join(map(str, table.columns))}")
     try:
-        t = table[s.time_column].to_numpy(float) * to_si(f"1 {s.time_unit}", "s")
+        factor = to_si(f"1 {s.time_unit}", "s")
     except ValueError as err:
         raise ConfigError(f"{where_prof}: key 'source.time_unit': {err}") from err
+    t = numeric_column(table, s.time_column, path) * factor
     check_times(t, f"{path}: column '{s.time_column}'")
     info["gaps"] = find_gaps(t - t[0])
     cols: dict[str, np.ndarray] = {}
@@ -295,22 +378,35 @@ def _read_text(path: Path, profile: Profile) -> tuple[pd.DataFrame, dict[str, An
                                              cutoff=0.4)
             raise InputError(f"{path}: no column '{m.field}' that {key} maps"
                              + (f"; close: {', '.join(near)}" if near else ""))
-        raw = pd.to_numeric(table[m.field], errors="coerce").to_numpy(float)
-        bad = np.isnan(raw) & table[m.field].notna().to_numpy()
-        if bad.any():
-            raise InputError(f"{path}: column '{m.field}': non-numeric value "
-                             f"{table[m.field].iloc[int(np.argmax(bad))]!r} at row "
-                             f"{int(np.argmax(bad))}")
+        raw = numeric_column(table, m.field, path)
         _check_finite(raw, f"{path}: column", m)
-        v = raw * (_unit_factor(m, key) * m.scale * m.sign)
         if canonical_unit(m.column) == "count":
-            v = v.astype(np.int64)
-        cols[m.column] = v
+            raw = as_counts(raw, f"{path}: column '{m.field}' (-> {m.column})")
+            cols[m.column] = raw * (m.scale * m.sign) if (m.scale, m.sign) != (1.0, 1) else raw
+            if cols[m.column].dtype.kind == "f":
+                cols[m.column] = as_counts(cols[m.column], f"{key}: scale × counts")
+            continue
+        cols[m.column] = raw * (_unit_factor(m, key) * m.scale * m.sign)
     return _finish(cols, t, seconds=True), info
 
 
-def _canonical_table(table: pd.DataFrame, path: Path) -> pd.DataFrame:
-    """A table whose columns already carry canonical names: validate and pass through."""
+def numeric_column(table: pd.DataFrame, name: str, path: Path) -> np.ndarray:
+    """A text column as float; a cell that is not a number is an error naming its row."""
+    col = table[name]
+    raw = pd.to_numeric(col, errors="coerce").to_numpy(float)
+    bad = np.isnan(raw) & col.notna().to_numpy()
+    if bad.any():
+        i = int(np.argmax(bad))
+        raise InputError(f"{path}: column '{name}': non-numeric value {str(col.iloc[i])!r} at "
+                         f"row {i}; expected a number")
+    return raw
+
+
+def _canonical_table(table: pd.DataFrame, path: Path,
+                     info: dict[str, Any] | None = None) -> pd.DataFrame:
+    """A table whose columns already carry canonical names: validate and pass through.
+
+    NaN (an empty cell) is a gap, counted in ``info["gaps"]``; inf and text are errors."""
     if "t" not in table.columns:
         raise InputError(f"{path}: no column 't' (a canonical log needs it; otherwise the "
                          "robot profile's 'source.map' must map the columns)")
@@ -318,33 +414,55 @@ def _canonical_table(table: pd.DataFrame, path: Path) -> pd.DataFrame:
     if unknown:
         raise InputError(f"{path}: columns {', '.join(map(str, unknown[:6]))} are not "
                          "canonical; map them in the robot profile (key 'source.map')")
-    check_times(table["t"].to_numpy(float), f"{path}: column 't'")
+    check_times(numeric_column(table, "t", path), f"{path}: column 't'")
+    table = table.copy()
     for c in table.columns:
         if c == "mode":
             continue
-        v = pd.to_numeric(table[c], errors="coerce").to_numpy(float)
-        bad = ~np.isfinite(v)
-        if bad.any():
-            raise InputError(f"{path}: column '{c}': {int(bad.sum())} NaN/inf or non-numeric "
-                             f"values, first at row {int(np.argmax(bad))}")
-        if str(c).startswith("mouse"):
-            if np.any(v != np.round(v)):
-                raise InputError(f"{path}: column '{c}': expected integer count increments")
-            table[c] = v.astype(np.int64)
+        v = numeric_column(table, str(c), path)
+        if np.isinf(v).any():
+            i = int(np.argmax(np.isinf(v)))
+            raise InputError(f"{path}: column '{c}': value {v[i]} at row {i}; expected a "
+                             "finite number (or an empty cell for a gap)")
+        if canonical_unit(str(c)) == "count":
+            table[c] = as_counts(v, f"{path}: column '{c}'")
+        else:
+            table[c] = v
+        n_nan = int(np.isnan(v).sum())
+        if n_nan and info is not None and not str(c).startswith("true_"):
+            info["gaps"].append({"column": str(c), "ticks_without_sample": n_nan,
+                                 "first_row": int(np.argmax(np.isnan(v)))})
     return table
 
 
 # --------------------------------------------------------------------------- entry point
+_BINARY_SUFFIX = {".bag": "ROS 1 bag", ".mcap": "MCAP file", ".db3": "rosbag2 sqlite3 file",
+                  ".parquet": "Parquet file"}
+
+
 def detect(path: Path) -> str:
+    """``ros``, ``parquet`` or ``text``, by content; a file named .bag/.mcap/.db3/.parquet
+    that does not start like one is a :class:`FormatError`, not a text log."""
     if path.is_dir():
         return "ros"
-    with open(path, "rb") as fh:
-        magic = fh.read(16)
+    magic = magic_of(path)
     if magic.startswith(b"PAR1"):
         return "parquet"
     if magic.startswith((b"\x89MCAP", b"#ROSBAG", b"SQLite format 3")):
         return "ros"
+    what = _BINARY_SUFFIX.get(path.suffix.lower())
+    if what is not None:
+        found = "is empty" if not magic else f"starts with {magic[:8]!r}"
+        raise FormatError(f"{path}: not a {what}: the file {found} (expected the format's "
+                          "magic bytes; is it truncated or mis-named?)")
     return "text"
+
+
+def read_sidecar(path: Path) -> dict[str, Any]:
+    """A ``.meta.json`` sidecar (the frame's attrs): a JSON object, or a FormatError."""
+    from .canonical import read_json
+
+    return read_json(path, "sidecar of frame attrs (.meta.json)")
 
 
 def read_log(path: str | os.PathLike[str], profile: Profile | str, *,
@@ -355,8 +473,7 @@ def read_log(path: str | os.PathLike[str], profile: Profile | str, *,
     version, gaps, skipped optional columns, warnings and (with ``recover``) what was lost.
     """
     p = Path(path)
-    if not p.exists():
-        raise InputError(f"{p}: no such file or folder")
+    check_input(p)
     prof = _profiles.load(profile)
     kind = detect(p)
     if kind == "parquet":
@@ -367,25 +484,45 @@ def read_log(path: str | os.PathLike[str], profile: Profile | str, *,
         except Exception as err:
             raise FormatError(f"{p}: not a readable Parquet file ({err})") from err
         base_attrs = dict(df.attrs)
-        df = _canonical_table(df, p)
-        info: dict[str, Any] = {"warnings": [], "gaps": find_gaps(df["t"].to_numpy(float)),
-                                "skipped": [], "clock": base_attrs.get("clock", "file")}
+        info: dict[str, Any] = {"warnings": [], "gaps": [], "skipped": [],
+                                "clock": base_attrs.get("clock", "file")}
+        df = _canonical_table(df, p, info)
+        info["gaps"] += find_gaps(df["t"].to_numpy(float))
         if "truth" in base_attrs:
             info["truth"] = base_attrs["truth"]
     elif kind == "ros":
         df, info = _read_ros(p, prof, recover)
     else:
-        df, info = _read_text(p, prof)
+        df, info = _read_text(p, prof, recover)
         sidecar = Path(f"{p}.meta.json")
         if prof.source.format != "text" and sidecar.exists():
-            import json
-
-            info["truth"] = json.loads(sidecar.read_text(encoding="utf-8")).get("truth")
+            info["truth"] = read_sidecar(sidecar).get("truth")
     df.attrs = {"source": str(p), "sha256": sha256_path(p), "robot": prof.name,
                 "robot_version": prof.version, "format": kind, "ingest_version": INGEST_VERSION,
                 "package_version": __version__, **{k: v for k, v in info.items()
                                                    if v is not None}}
+    _warn(df.attrs)
     return df
+
+
+def _warn(attrs: Mapping[Any, Any]) -> None:
+    """What the user should know of an ingested log, as the project's warnings (the CLI
+    prints each once on stderr; a notebook shows them): losses under ``recover``, then
+    the reader's other warnings."""
+    import warnings
+
+    from ..errors import BallbotWarning, RecoveryWarning
+
+    lost = attrs.get("lost")
+    if lost:
+        chunks = lost.get("damaged_chunks", [])
+        n = sum(sum(c.get("messages", {}).values()) for c in chunks)
+        what = (f"{len(chunks)} damaged chunk(s) skipped ({n} messages)" if chunks else
+                lost.get("reason", "part of the file is damaged"))
+        warnings.warn(f"{attrs['source']}: read with --recover, data lost: {what}; the loss "
+                      "is recorded in the outputs ('lost')", RecoveryWarning, stacklevel=3)
+    for w in attrs.get("warnings", []):
+        warnings.warn(str(w), BallbotWarning, stacklevel=3)
 
 
 def read_logs(paths: Sequence[str | os.PathLike[str]], profile: Profile | str,

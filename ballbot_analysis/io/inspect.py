@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 
 from .. import profiles as _profiles
-from ..errors import BallbotError, InputError
+from ..errors import BallbotError, FormatError, InputError
 from ..profiles import Profile
 from .ingest import _read_text_table, detect, find_gaps
 from .read import read_source_topic
@@ -66,14 +66,19 @@ def inspect_log(path: str | os.PathLike[str], profile: Profile | str | None = No
             out["lost"] = src.lost
         fields = {t["topic"]: set(t.get("fields", [])) for t in topics}
     elif out["format"] == "text":
-        table = _read_text_table(p, prof or _profiles.load("simbot"))
+        table, lost = _read_text_table(p, prof or _profiles.load("simbot"), recover)
+        if lost is not None:
+            out["lost"] = lost
         out["rows"] = len(table)
         out["columns"] = [str(c) for c in table.columns]
         fields = {None: set(out["columns"])}
     else:
         import pyarrow.parquet as pq
 
-        meta = pq.read_metadata(p)
+        try:
+            meta = pq.read_metadata(p)
+        except Exception as err:  # pyarrow raises ArrowInvalid, OSError...
+            raise FormatError(f"{p}: not a readable Parquet file ({err})") from err
         out["rows"] = meta.num_rows
         out["columns"] = meta.schema.names
         fields = {None: set(out["columns"])}

@@ -38,7 +38,10 @@ def input_entry(path: str | Path, log: pd.DataFrame | None = None) -> dict[str, 
     sha = log.attrs.get("sha256") if log is not None else None
     if sha is None and Path(path).exists():
         sha = sha256_path(path)
-    return {"path": str(path), "sha256": sha}
+    entry: dict[str, Any] = {"path": str(path), "sha256": sha}
+    if log is not None and log.attrs.get("lost"):
+        entry["lost"] = log.attrs["lost"]  # read with --recover: what was not read
+    return entry
 
 
 def manifest(command: str, inputs: Sequence[Mapping[str, Any]], profile: Any = None,

@@ -13,6 +13,8 @@ from __future__ import annotations
 
 import os
 import sqlite3
+import struct
+import zlib
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -50,9 +52,32 @@ class Source:
     topics: dict[str, TopicInfo] = field(default_factory=dict)
     warnings: list[str] = field(default_factory=list)
     lost: dict[str, Any] | None = None  # what --recover could not read
+    recover: bool = False
 
     def segments(self, topic: str) -> Iterator[Segment]:  # pragma: no cover - abstract
         raise NotImplementedError
+
+    def damaged(self, what: str, err: Exception, *, offset: int | None = None,
+                messages: dict[str, int] | None = None, start_ns: int | None = None,
+                end_ns: int | None = None) -> None:
+        """A damaged part of the file: an error without ``recover``, else recorded in
+        :attr:`lost` (chunk, byte offset, messages per topic, time range) and skipped."""
+        if not self.recover:
+            raise FormatError(f"{self.path}: {what} is damaged ({err}); use --recover to "
+                              "read the intact part (what is lost is reported)") from err
+        lost: dict[str, Any] = self.lost if self.lost is not None else {
+            "reason": "damaged chunks skipped"}
+        self.lost = lost
+        entry = {"what": what, "error": str(err)[:200], "offset": offset,
+                 "messages": messages or {}, "start_ns": start_ns, "end_ns": end_ns}
+        chunks = lost.setdefault("damaged_chunks", [])
+        if entry not in chunks:
+            chunks.append(entry)
+            n = sum((messages or {}).values())
+            self.warnings.append(f"{self.path}: {what} is damaged and was skipped"
+                                 + (f" ({n} messages lost" if messages else " (")
+                                 + (f", t = {start_ns / 1e9:.3f}-{end_ns / 1e9:.3f} s)"
+                                    if start_ns is not None and end_ns is not None else ")"))
 
     def topic(self, name: str) -> TopicInfo:
         if name not in self.topics:
@@ -78,7 +103,7 @@ class BagSource(Source):
     def __init__(self, path: Path, recover: bool = False) -> None:
         from . import bag1
 
-        super().__init__(path, "ros1")
+        super().__init__(path, "ros1", recover=recover)
         self._scanned: list[bag1.ChunkMessages] | None = None
         try:
             self._idx = bag1.read_index(path)
@@ -125,10 +150,21 @@ class BagSource(Source):
                 if s is not None:
                     yield s
             return
+        topic_of = {c.id: c.topic for c in self._idx.connections.values()}
         with open(self.path, "rb") as fh:
             for pos, counts in self._idx.chunks:
                 if ids & set(counts):
-                    s = seg(bag1.read_chunk(fh, pos, ids, self.path))
+                    try:
+                        s = seg(bag1.read_chunk(fh, pos, ids, self.path))
+                    except FormatError as err:
+                        lost: dict[str, int] = {}
+                        for cid, n in counts.items():
+                            name = topic_of.get(cid, str(cid))
+                            lost[name] = lost.get(name, 0) + n
+                        t0, t1 = self._idx.chunk_times.get(pos, (None, None))
+                        self.damaged(f"chunk at byte {pos}", err, offset=pos, messages=lost,
+                                     start_ns=t0, end_ns=t1)
+                        continue
                     if s is not None:
                         yield s
 
@@ -136,14 +172,14 @@ class BagSource(Source):
 # --------------------------------------------------------------------------- MCAP
 class McapSource(Source):
     def __init__(self, path: Path, recover: bool = False, kind: str = "mcap") -> None:
-        super().__init__(path, kind)
+        super().__init__(path, kind, recover=recover)
         self._recover = recover
         from mcap.reader import make_reader
 
         self._summary = None
         try:
             with open(path, "rb") as fh:
-                self._summary = make_reader(fh).get_summary()
+                self._summary = make_reader(fh, validate_crcs=True).get_summary()
         except Exception as err:  # truncated or damaged footer / summary
             if not recover:
                 raise FormatError(
@@ -181,7 +217,7 @@ class McapSource(Source):
         from mcap.reader import make_reader
 
         with open(self.path, "rb") as fh:
-            reader = make_reader(fh) if self._summary is not None else None
+            reader = make_reader(fh, validate_crcs=True) if self._summary is not None else None
             if reader is not None:
                 yield from reader.iter_messages(log_time_order=False)
                 return
@@ -191,7 +227,7 @@ class McapSource(Source):
             schemas: dict[int, Any] = {}
             channels: dict[int, Any] = {}
             try:
-                for rec in StreamReader(fh, skip_magic=False).records:
+                for rec in StreamReader(fh, skip_magic=False, validate_crcs=True).records:
                     if isinstance(rec, Schema):
                         schemas[rec.id] = rec
                     elif isinstance(rec, Channel):
@@ -238,8 +274,6 @@ class McapSource(Source):
         return self._iter_chunks(ids)
 
     def _iter_chunks(self, ids: set[int]) -> Iterator[Segment]:
-        import struct
-
         assert self._summary is not None
         entry = np.dtype([("t", "<u8"), ("o", "<u8")])
         with open(self.path, "rb") as fh:
@@ -250,24 +284,39 @@ class McapSource(Source):
                 try:
                     fh.seek(ci.chunk_start_offset)
                     rec = fh.read(ci.chunk_length)
+                    if len(rec) < ci.chunk_length:
+                        raise ValueError("the file ends inside the chunk")
                     body = memoryview(rec)[9:]
                     usize = struct.unpack_from("<Q", body, 16)[0]
+                    crc = struct.unpack_from("<I", body, 24)[0]
                     clen = struct.unpack_from("<I", body, 28)[0]
                     comp = bytes(body[32:32 + clen]).decode()
                     dlen = struct.unpack_from("<Q", body, 32 + clen)[0]
                     raw = body[40 + clen:40 + clen + dlen]
-                    if comp == "zstd":
-                        import zstandard
+                    try:
+                        if comp == "zstd":
+                            import zstandard
 
-                        data = zstandard.ZstdDecompressor().decompress(raw, max_output_size=usize)
-                    elif comp == "lz4":
-                        import lz4.frame
+                            data = zstandard.ZstdDecompressor().decompress(
+                                raw, max_output_size=usize)
+                        elif comp == "lz4":
+                            import lz4.frame
 
-                        data = lz4.frame.decompress(raw)
-                    elif comp == "":
-                        data = bytes(raw)
-                    else:
-                        raise ValueError(f"unknown chunk compression {comp!r}")
+                            data = lz4.frame.decompress(raw)
+                        elif comp == "":
+                            data = bytes(raw)
+                        else:
+                            raise ValueError(f"unknown chunk compression {comp!r}")
+                    except ValueError:
+                        raise
+                    except Exception as err:  # zstandard.ZstdError, lz4's RuntimeError
+                        raise ValueError(f"{comp} data does not decompress ({err})") from err
+                    if len(data) != usize:
+                        raise ValueError(f"chunk decompresses to {len(data)} bytes, its "
+                                         f"record says {usize}")
+                    if crc and zlib.crc32(data) != crc:
+                        raise ValueError(f"CRC mismatch (recorded {crc:#010x}, computed "
+                                         f"{zlib.crc32(data):#010x})")
                     times, offs = [], []
                     for cid in mine:
                         fh.seek(ci.message_index_offsets[cid])
@@ -278,21 +327,44 @@ class McapSource(Source):
                         e = np.frombuffer(mi, entry, count=n_bytes // 16, offset=6)
                         times.append(e["t"].astype(np.int64))
                         offs.append(e["o"].astype(np.int64))
+                    t = np.concatenate(times)
+                    o = np.concatenate(offs)
+                    order = np.argsort(t, kind="stable")
+                    t, o = t[order], o[order]
+                    u8 = np.frombuffer(data, np.uint8)
+                    if o.size and int(o.max()) + 31 > u8.size:
+                        raise ValueError("a message index points past its chunk")
+                    length = u8[o[:, None] + 1 + np.arange(8)].copy().view("<u8").ravel()
+                    if o.size and not np.all(u8[o] == 0x05):
+                        raise ValueError("a message index points at a record that is not a "
+                                         "message")
+                    length = length.astype(np.int64) - 22
+                    if o.size and (np.any(length < 0) or int((o + 31 + length).max())
+                                   > u8.size):
+                        raise ValueError("a message runs past the chunk's end")
                 except (ValueError, struct.error, OSError) as err:
-                    raise FormatError(f"{self.path}: chunk at byte {ci.chunk_start_offset} is "
-                                      f"damaged ({err})") from err
-                t = np.concatenate(times)
-                o = np.concatenate(offs)
-                order = np.argsort(t, kind="stable")
-                t, o = t[order], o[order]
-                u8 = np.frombuffer(data, np.uint8)
-                if o.size and int(o.max()) + 31 > u8.size:
-                    raise FormatError(f"{self.path}: a message index points past its chunk")
-                length = u8[o[:, None] + 1 + np.arange(8)].copy().view("<u8").ravel()
-                if o.size and not np.all(u8[o] == 0x05):
-                    raise FormatError(f"{self.path}: a message index points at a record that "
-                                      "is not a message")
-                yield Segment(data, o + 31, length.astype(np.int64) - 22, t)
+                    names = {cid: self._summary.channels[cid].topic for cid in mine
+                             if cid in self._summary.channels}
+                    self.damaged(f"chunk at byte {ci.chunk_start_offset}", err,
+                                 offset=ci.chunk_start_offset,
+                                 messages=self._chunk_counts(ci, fh, names),
+                                 start_ns=ci.message_start_time, end_ns=ci.message_end_time)
+                    continue
+                yield Segment(data, o + 31, length, t)
+
+    @staticmethod
+    def _chunk_counts(ci: Any, fh: Any, names: dict[int, str]) -> dict[str, int]:
+        """Messages per topic that a chunk's message indexes list (for a loss report)."""
+        out: dict[str, int] = {}
+        for cid, name in names.items():
+            try:
+                fh.seek(ci.message_index_offsets[cid])
+                head = fh.read(15)
+                n = struct.unpack_from("<I", head, 11)[0] // 16
+            except (OSError, struct.error):
+                continue
+            out[name] = out.get(name, 0) + n
+        return out
 
     def segments(self, topic: str) -> Iterator[Segment]:
         from mcap.reader import make_reader
@@ -305,12 +377,12 @@ class McapSource(Source):
         if self._summary is not None:
             with open(self.path, "rb") as fh:
                 try:
-                    for _s, _c, m in make_reader(fh).iter_messages(topics=[topic],
-                                                                    log_time_order=False):
+                    for _s, _c, m in make_reader(fh, validate_crcs=True).iter_messages(
+                            topics=[topic], log_time_order=False):
                         items.append((m.log_time, m.data))
-                    items.sort(key=lambda x: x[0])
                 except Exception as err:
-                    raise FormatError(f"{self.path}: MCAP data is damaged ({err})") from err
+                    self.damaged("MCAP data", err)  # raises unless recovering
+                items.sort(key=lambda x: x[0])
         else:
             for _s, ch, m in self._stream():
                 if ch is not None and ch.topic == topic:
@@ -321,10 +393,13 @@ class McapSource(Source):
 
 # --------------------------------------------------------------------------- sqlite3
 class Db3Source(Source):
-    def __init__(self, path: Path, kind: str = "db3") -> None:
-        super().__init__(path, kind)
-        try:
-            self._db = sqlite3.connect(f"file:{path}?mode=ro&immutable=1", uri=True)
+    def __init__(self, path: Path, kind: str = "db3", recover: bool = False) -> None:
+        super().__init__(path, kind, recover=recover)
+        from urllib.parse import quote
+
+        try:  # a quoted URI: '%', '?' and '#' in the name are the name's own
+            uri = f"file:{quote(str(path.resolve()))}?mode=ro&immutable=1"
+            self._db = sqlite3.connect(uri, uri=True)
             tables = {r[0] for r in self._db.execute(
                 "SELECT name FROM sqlite_master WHERE type='table'")}
         except sqlite3.DatabaseError as err:
@@ -346,7 +421,11 @@ class Db3Source(Source):
         except sqlite3.DatabaseError as err:
             raise FormatError(f"{path}: sqlite3 storage is damaged ({err})") from err
         self._ids: dict[str, list[int]] = {}
-        for tid, name, msgtype, ser, count in rows:
+        for row in rows:
+            tid, name, msgtype, ser, count = row
+            if not (isinstance(tid, int) and isinstance(name, str) and isinstance(msgtype, str)):
+                raise FormatError(f"{path}: table 'topics' has a malformed row {row[:4]!r} "
+                                  "(expected an integer id and text name and type)")
             enc, text = defs.get(msgtype, ("", None))
             info = TopicInfo(name, msgtype, int(count), "cdr", text or None, enc or "ros2msg")
             if ser != "cdr":
@@ -364,6 +443,14 @@ class Db3Source(Source):
                 items = cur.fetchmany(20000)
                 if not items:
                     break
+                bad = [r for r in items if not (isinstance(r[0], int) and isinstance(r[1],
+                                                                                     bytes))]
+                if bad:
+                    self.damaged(f"table 'messages' (topic '{topic}')", ValueError(
+                        f"{len(bad)} rows with a timestamp that is not an integer or data "
+                        f"that is not a blob, e.g. {tuple(type(v).__name__ for v in bad[0])}"),
+                        messages={topic: len(bad)})
+                    items = [r for r in items if r not in bad]
                 yield _segment(items)
         except sqlite3.DatabaseError as err:
             raise FormatError(f"{self.path}: sqlite3 storage is damaged ({err})") from err
@@ -377,38 +464,55 @@ class Rosbag2Source(Source):
 
         meta_path = path / "metadata.yaml"
         try:
-            meta = YAML(typ="safe").load(meta_path.read_text(encoding="utf-8"))
-            info = meta["rosbag2_bagfile_information"]
+            meta = YAML(typ="safe").load(read_bytes(meta_path, 1 << 24).decode("utf-8"))
+        except FormatError:
+            raise
         except Exception as err:
             raise FormatError(f"{meta_path}: not a rosbag2 metadata file ({err})") from err
+        info = meta.get("rosbag2_bagfile_information") if isinstance(meta, dict) else None
+        if not isinstance(info, dict):
+            raise FormatError(f"{meta_path}: key 'rosbag2_bagfile_information': expected a "
+                              f"mapping, found {type(info).__name__ if meta else 'nothing'}")
         files = info.get("relative_file_paths") or []
+        if not isinstance(files, list) or not all(isinstance(f, str) for f in files):
+            raise FormatError(f"{meta_path}: key 'relative_file_paths': expected a list of "
+                              f"file names, found {files!r}"[:300])
+        topics_meta = info.get("topics_with_message_count") or []
+        if not isinstance(topics_meta, list) or not all(
+                isinstance(t, dict) and isinstance(t.get("topic_metadata"), dict)
+                and isinstance(t["topic_metadata"].get("name"), str) for t in topics_meta):
+            raise FormatError(f"{meta_path}: key 'topics_with_message_count': expected a list "
+                              "of {topic_metadata: {name: ...}, message_count: N}")
         if info.get("compression_mode"):
             raise FormatError(f"{path}: compressed rosbag2 ({info.get('compression_mode')}, "
                               f"{info.get('compression_format')}) is not supported yet; "
                               "decompress it with `ros2 bag convert`")
         self._parts: list[Source] = []
+        root = path.resolve()
         for rel in files:
             f = path / rel
-            if not f.exists():
+            if root not in f.resolve().parents:
+                raise FormatError(f"{meta_path}: storage file '{rel}' lies outside the bag "
+                                  "folder; a rosbag2 bag's files must be inside it")
+            if not f.is_file():
                 raise FormatError(f"{path}: storage file {rel} listed in metadata.yaml is missing")
             self._parts.append(McapSource(f, recover, "rosbag2-mcap") if f.suffix == ".mcap"
-                               else Db3Source(f, "rosbag2-sqlite3"))
+                               else Db3Source(f, "rosbag2-sqlite3", recover))
         if not self._parts:
             raise FormatError(f"{meta_path}: lists no storage files")
         self.kind = self._parts[0].kind
         for part in self._parts:
-            self.warnings += part.warnings
+            self._collect(part)
             for name, t in part.topics.items():
                 have = self.topics.get(name)
                 if have is None:
                     self.topics[name] = TopicInfo(**{**t.__dict__})
                 elif have.count is not None and t.count is not None:
                     have.count += t.count
-            if part.lost:
-                self.lost = part.lost
+        self.recover = recover
         reported = {t["topic_metadata"]["name"]: (t.get("message_count"),
                                                   t["topic_metadata"].get("offered_qos_profiles"))
-                    for t in info.get("topics_with_message_count") or []}
+                    for t in topics_meta}
         for name, t in self.topics.items():
             n_meta = reported.get(name, (None, None))[0]
             if n_meta is not None and t.count is not None and n_meta != t.count:
@@ -424,24 +528,68 @@ class Rosbag2Source(Source):
         for part in self._parts:
             if topic in part.topics:
                 yield from part.segments(topic)
+                self._collect(part)
+
+    def _collect(self, part: Source) -> None:
+        """A part's losses and warnings become the bag's."""
+        if part.lost:
+            self.lost = self.lost or {}
+            for k, v in part.lost.items():
+                if k == "damaged_chunks":
+                    have = self.lost.setdefault(k, [])
+                    have += [c for c in v if c not in have]
+                else:
+                    self.lost.setdefault(k, v)
+        self.warnings += [w for w in part.warnings if w not in self.warnings]
+
+
+def check_input(p: Path) -> None:
+    """An input must exist and be a regular file or a folder (a FIFO or a device would
+    block or never end)."""
+    import stat
+
+    try:
+        mode = p.stat().st_mode
+    except FileNotFoundError as err:
+        raise InputError(f"{p}: no such file or folder") from err
+    except OSError as err:
+        raise InputError(f"{p}: cannot be read ({err.strerror})") from err
+    if not (stat.S_ISREG(mode) or stat.S_ISDIR(mode)):
+        raise InputError(f"{p}: not a regular file or folder (a device, FIFO or socket); "
+                         "give the log file itself")
+
+
+def read_bytes(p: Path, limit: int) -> bytes:
+    """A small file's bytes (metadata, sidecars), refusing one larger than ``limit``."""
+    check_input(p)
+    size = p.stat().st_size
+    if size > limit:
+        raise FormatError(f"{p}: {size} bytes; a file of this kind is expected to hold at "
+                          f"most {limit}")
+    return p.read_bytes()
+
+
+def magic_of(p: Path) -> bytes:
+    with open(p, "rb") as fh:
+        return fh.read(16)
 
 
 def open_source(path: str | os.PathLike[str], recover: bool = False) -> Source:
     """Open a log container by what it is (not only by its name)."""
     p = Path(path)
-    if not p.exists():
-        raise InputError(f"{p}: no such file or folder")
+    check_input(p)
     if p.is_dir():
         if (p / "metadata.yaml").exists():
             return Rosbag2Source(p, recover)
         raise FormatError(f"{p}: a folder but not a rosbag2 bag (no metadata.yaml)")
-    with open(p, "rb") as fh:
-        magic = fh.read(16)
+    magic = magic_of(p)
+    if not magic:
+        raise FormatError(f"{p}: the file is empty")
     if magic.startswith(b"\x89MCAP"):
         return McapSource(p, recover)
     if magic.startswith(b"#ROSBAG V2.0"):
         return BagSource(p, recover)
     if magic.startswith(b"SQLite format 3"):
-        return Db3Source(p)
+        return Db3Source(p, recover=recover)
     raise FormatError(f"{p}: not a ROS 1 bag, MCAP or rosbag2 sqlite3 file "
                       f"(starts with {magic[:8]!r})")

@@ -23,15 +23,25 @@ __all__ = ["SCHEMA", "Profile", "available", "load", "load_dict", "search_path"]
 ENV_VAR = "BALLBOT_PROFILE_PATH"
 
 
+PROFILE_BYTES_MAX = 1 << 20  # a profile larger than 1 MiB is not a profile
+
+
+def shipped_dir() -> Path:
+    """The folder of the profiles shipped inside the package (``simbot``, ``ball_rider``)."""
+    from importlib.resources import files
+
+    return Path(str(files(__package__) / "robots"))
+
+
 def search_path() -> list[Path]:
     """Folders searched for a profile given by name, first match wins.
 
     ``$BALLBOT_PROFILE_PATH`` (os.pathsep-separated), then ``./pipelines/robots``,
-    then the profiles shipped beside the package.
+    then the profiles shipped inside the package.
     """
     dirs = [Path(p) for p in os.environ.get(ENV_VAR, "").split(os.pathsep) if p]
     dirs.append(Path.cwd() / "pipelines" / "robots")
-    dirs.append(Path(__file__).resolve().parents[2] / "pipelines" / "robots")
+    dirs.append(shipped_dir())
     seen: list[Path] = []
     for d in dirs:
         if d not in seen:
@@ -114,13 +124,35 @@ def load(name_or_path: str | os.PathLike[str] | Profile) -> Profile:
     if isinstance(name_or_path, Profile):
         return name_or_path
     path = _resolve(name_or_path)
+    return load_dict(_parse(read_profile_text(path), path), str(path))
+
+
+def read_profile_text(path: Path) -> str:
+    """The text of a profile file: a regular file of at most 1 MiB of UTF-8."""
+    import stat
+
     try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
+        st = path.stat()
+        if not stat.S_ISREG(st.st_mode):
+            raise ConfigError(f"robot profile {path}: not a regular file")
+        if st.st_size > PROFILE_BYTES_MAX:
+            raise ConfigError(f"robot profile {path}: {st.st_size} bytes; a profile is a small "
+                              f"TOML file (at most {PROFILE_BYTES_MAX} bytes)")
+        raw = path.read_bytes()
+    except OSError as err:
+        raise ConfigError(f"robot profile {path}: cannot read ({err.strerror})") from err
+    try:
+        return raw.decode("utf-8")
+    except UnicodeDecodeError as err:
+        raise ConfigError(f"robot profile {path}: not UTF-8 text (byte {raw[err.start]:#04x} "
+                          f"at position {err.start}); save it as UTF-8 TOML") from err
+
+
+def _parse(text: str, path: Path) -> dict[str, Any]:
+    try:
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
         raise ConfigError(f"robot profile {path}: not valid TOML: {err}") from err
-    except OSError as err:
-        raise ConfigError(f"robot profile {path}: cannot read: {err}") from err
-    return load_dict(data, str(path))
 
 
 def source_of(profile: Profile) -> str:

@@ -31,7 +31,10 @@ Vec3 = Annotated[list[float], Field(min_length=3, max_length=3)]
 
 
 class Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+
+
+RATE_MIN, RATE_MAX = 1.0, 20_000.0  # Hz: a control or IMU rate outside is a typo
 
 
 class Body(Strict):
@@ -61,7 +64,7 @@ class SimDrive(Strict):
     """Spherical induction motor: stators on a sphere (MODEL.md §4)."""
 
     type: Literal["sim"]
-    n_stators: int = Field(ge=3)
+    n_stators: int = Field(ge=3, le=64)
     elevation: Angle
     skew: Angle
     force_max: Force = Field(gt=0, description="force limit per stator")
@@ -72,7 +75,8 @@ class OmniwheelDrive(Strict):
     """Omniwheels pressing on the ball from above (MODEL.md §10)."""
 
     type: Literal["omniwheel"]
-    azimuths: list[Angle] = Field(min_length=3, description="azimuth of each wheel's contact")
+    azimuths: list[Angle] = Field(min_length=3, max_length=16,
+                                  description="azimuth of each wheel's contact")
     zenith: Angle = Field(description="zenith angle of the contact points")
     wheel_radius: Length = Field(gt=0)
     signs: list[int] | None = Field(default=None, description="+1/-1 per wheel direction")
@@ -117,7 +121,7 @@ class MouseSensor(Strict):
 class MouseOdometry(Strict):
     type: Literal["mouse"]
     resolution_register: int = Field(default=0x44, gt=0, description="nominal CPI = 50 * rv")
-    sensors: list[MouseSensor] = Field(min_length=2)
+    sensors: list[MouseSensor] = Field(min_length=2, max_length=16)
 
     @property
     def nominal_cpi(self) -> float:
@@ -133,11 +137,12 @@ class MouseOdometry(Strict):
 
 class EncoderOdometry(Strict):
     type: Literal["encoders"]
-    ticks_per_rev: int = Field(gt=0, description="encoder resolution (after quadrature)")
+    ticks_per_rev: int = Field(gt=0, le=10**9,
+                               description="encoder resolution (after quadrature)")
 
 
 class Imu(Strict):
-    rate: Frequency = Field(default=200.0, gt=0)
+    rate: Frequency = Field(default=200.0, ge=RATE_MIN, le=RATE_MAX)
     lean_noise: Angle = Field(default=0.0, ge=0, description="white noise std of each lean angle")
     yaw_noise: Angle = Field(default=0.0, ge=0)
     gyro_noise: AngularRate = Field(default=0.0, ge=0, description="white noise std per gyro axis")
@@ -193,7 +198,7 @@ class YawGains(Strict):
 
 class Controller(Strict):
     type: Literal["pid", "lqr", "lqr_reduced"]
-    rate: Frequency = Field(default=200.0, gt=0)
+    rate: Frequency = Field(default=200.0, ge=RATE_MIN, le=RATE_MAX)
     torque_max: Torque = Field(gt=0, description="limit per component of the commanded torque")
     pid: PidGains = PidGains()
     station: StationGains = StationGains()
@@ -253,6 +258,9 @@ class SourceMap(Strict):
     @model_validator(mode="after")
     def _known(self) -> SourceMap:
         unit = canonical_unit(self.column)
+        if self.scale == 0:
+            raise ValueError(f"scale: column '{self.column}' would be all zeros; expected a "
+                             "non-zero factor")
         if unit is None:
             raise ValueError(f"column: '{self.column}' is not a canonical column (LOGS.md) "
                              "nor an extra column named x_...")
@@ -316,4 +324,13 @@ class Profile(Strict):
     controller: Controller
     source: Source = Source()
 
-    model_config = ConfigDict(extra="forbid", frozen=True, populate_by_name=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, populate_by_name=True,
+                              allow_inf_nan=False)
+
+    @model_validator(mode="after")
+    def _consistent(self) -> Profile:
+        if self.odometry.type == "encoders" and self.drive.type != "omniwheel":
+            raise ValueError("odometry: wheel encoders need omniwheels, but drive.type is "
+                             f"'{self.drive.type}'; use odometry.type = \"mouse\" or an "
+                             "omniwheel drive")
+        return self

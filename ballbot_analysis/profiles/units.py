@@ -1,12 +1,14 @@
 """Physical quantities in config files.
 
-A value is either a plain number, taken in the key's SI unit, or a string with a
-unit (``"10 cm"``, ``"3.0 deg/m"``), converted with pint. A unit of the wrong
-dimension is an error that says what was expected and what was found.
+A dimensioned value is a string with a unit (``"10 cm"``, ``"3.0 deg/m"``),
+converted with pint; a bare number is an error (``zenith = 45`` could be degrees or
+radians), except 0, which is the same in every unit. A unit of the wrong dimension,
+NaN and infinity are errors that say what was expected and what was found.
 """
 
 from __future__ import annotations
 
+import math
 from functools import lru_cache
 from typing import Annotated, Any
 
@@ -20,13 +22,27 @@ def _registry() -> Any:
     return pint.UnitRegistry()
 
 
-def to_si(value: Any, unit: str) -> float:
-    """Convert ``value`` (number or ``"<number> <unit>"`` string) to ``unit``."""
+def _finite(v: float, value: Any, unit: str) -> float:
+    if not math.isfinite(v):
+        raise ValueError(f"expected a finite quantity in {unit}, found {value!r}")
+    return v
+
+
+def to_si(value: Any, unit: str, *, require_unit: bool = False) -> float:
+    """Convert ``value`` (number or ``"<number> <unit>"`` string) to ``unit``.
+
+    With ``require_unit`` a bare number (or a string holding only a number) is an error
+    unless it is 0."""
     if isinstance(value, bool):
         raise ValueError(f"expected a number in {unit} or a string like '1.0 {unit}', "
                          f"found {value!r}")
     if isinstance(value, int | float):
-        return float(value)
+        v = _finite(float(value), value, unit)
+        if require_unit and v != 0:
+            eg = f"'{value} deg' or '{value} rad'" if unit == "rad" else f"'{value} {unit}'"
+            raise ValueError(f"expected a quantity with a unit, e.g. {eg}, found the bare "
+                             f"number {value!r}")
+        return v
     if not isinstance(value, str):
         raise ValueError(
             f"expected a number in {unit} or a string like '1.0 {unit}', "
@@ -42,9 +58,9 @@ def to_si(value: Any, unit: str) -> float:
         raise ValueError(
             f"expected a quantity in {unit}, found unparsable {value!r} ({err})") from err
     if not isinstance(quantity, ureg.Quantity):  # a bare number in a string
-        return float(quantity)
+        return to_si(float(quantity), unit, require_unit=require_unit)
     try:
-        return float(quantity.to(unit).magnitude)
+        return _finite(float(quantity.to(unit).magnitude), value, unit)
     except pint.errors.DimensionalityError as err:
         raise ValueError(
             f"expected a quantity in {unit}, found {value!r} (unit '{quantity.units:~}' "
@@ -54,7 +70,7 @@ def to_si(value: Any, unit: str) -> float:
 
 def quantity(unit: str) -> Any:
     """An annotated float type for pydantic that accepts numbers and unit strings."""
-    return Annotated[float, BeforeValidator(lambda v: to_si(v, unit))]
+    return Annotated[float, BeforeValidator(lambda v: to_si(v, unit, require_unit=True))]
 
 
 Mass = quantity("kg")

@@ -39,9 +39,10 @@ def true_params(profile: Profile, params: Mapping[str, float] | None = None,
                 param_scale: Mapping[str, float] | None = None) -> PlanarParams:
     """The plant's parameters: the profile's, with overrides and then scale factors."""
     base = PlanarParams.from_profile(profile)
-    for opt, values in (("--param", params), ("--param-scale", param_scale)):
-        for k, v in (values or {}).items():
-            finite_number(v, f"option {opt} {k}", positive=True)
+    for k, v in (params or {}).items():
+        finite_number(v, f"option --param {k}", minimum=0.0)
+    for k, v in (param_scale or {}).items():
+        finite_number(v, f"option --param-scale {k}", positive=True)
     try:
         if params:
             base = base.scaled(**{k: 1.0 for k in params})  # validates the names
