@@ -35,7 +35,7 @@ def test_profile_show_list_check(tmp_path):
     data = json.loads(_ok(["profile", "show", "ball_rider", "--json"]).output)
     assert data["derived"]["controllable"] and "omniwheels" in data["derived"]
     assert "simbot" in _ok(["profile", "list"]).output
-    _ok(["profile", "check", str(ROOT / "ballbot_analysis" / "profiles" / "robots" / "simbot.toml")])
+    _ok(["profile", "check", str(ROOT / "ballbot_analysis/profiles/robots/simbot.toml")])
     bad = tmp_path / "bad.toml"
     bad.write_text((ROOT / "ballbot_analysis/profiles/robots/simbot.toml").read_text().replace(
         'inertia = "0.05 kg*m^2"', 'inertia = "0.05 kg"'))

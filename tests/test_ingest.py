@@ -57,9 +57,17 @@ def test_count_totals_survive_any_tick_alignment(steps, samples):
     t_tick = np.cumsum(steps)
     t_src = np.sort(np.array([s[0] for s in samples], float))
     counts = np.array([s[1] for s in samples], np.int64)
-    out, _ = align(counts, t_src, t_tick, "sum", 0.05)
-    assert out.dtype == np.int64
-    assert out.sum() == counts.sum()
+    out, n_gap = align(counts, t_src, t_tick, "sum", 0.05)
+    gap = np.isnan(out) if out.dtype.kind == "f" else np.zeros(out.size, bool)
+    assert (out.dtype == np.int64) == (n_gap == 0) and gap.sum() == n_gap
+    assert np.nansum(out) == counts.sum()  # a gap tick holds no sample: no count is lost
+    # a tick is a gap only where the source's own stream has a gap around it
+    d = np.diff(t_src)
+    pos = d[d > 0]
+    for k in np.nonzero(gap)[0]:
+        before, after = t_src[t_src < t_tick[k]], t_src[t_src >= t_tick[k]]
+        assert before.size and after.size and after[0] - before[-1] > 1.5 * np.median(pos)
+    out = np.where(gap, 0, out).astype(np.int64)
     # each sample inside the ticks lands in the tick whose interval (t_k-1, t_k] holds it
     inside = (t_src > t_tick[0]) & (t_src <= t_tick[-1])
     if inside.any():
@@ -155,11 +163,17 @@ def test_nan_and_inf_are_named(tmp_path, base_log):
                                          r"row 20"):
         read_log(_mcap_of(tmp_path, log), "simbot")
     log = base_log.copy()
-    log.loc[7, "tau_x"] = np.nan
+    log.loc[7, "tau_x"] = np.inf
     path = tmp_path / "c.csv"
     write_log(log, path, "csv")
-    with pytest.raises(InputError, match=r"c\.csv: column 'tau_x'.*row 7"):
+    with pytest.raises(InputError, match=r"c\.csv: column 'tau_x': value inf at row 7"):
         read_log(path, "simbot")
+    # NaN (an empty cell) in a canonical table is a gap: kept as NaN and reported
+    log.loc[7, "tau_x"] = np.nan
+    write_log(log, path, "csv")
+    back = read_log(path, "simbot")
+    assert np.isnan(back["tau_x"].iloc[7]) and np.isfinite(back["tau_x"].drop(index=7)).all()
+    assert {"column": "tau_x", "ticks_without_sample": 1, "first_row": 7} in back.attrs["gaps"]
 
 
 def test_profile_maps_a_field_that_does_not_exist(tmp_path, base_log):
@@ -227,3 +241,32 @@ def test_inputs_are_never_modified(tmp_path):
     for n in names:
         read_log(SAMPLE / n, "simbot")
     assert before == {n: sha256_path(SAMPLE / n) for n in names}
+
+
+def test_messages_missing_from_a_count_topic_are_gaps_not_zeros(tmp_path):
+    """60 mouse messages deleted from the middle of a db3: those ticks are NaN and
+    reported, the torque of the same bag is untouched, and every remaining count is kept."""
+    import shutil
+    import sqlite3
+
+    src = SAMPLE / "station_keeping_simbot_ros2_sqlite3"
+    bag = tmp_path / "bag"
+    shutil.copytree(src, bag)
+    db = bag / "station_keeping_simbot_ros2_sqlite3.db3"
+    full = read_log(bag, "simbot")
+    con = sqlite3.connect(db)
+    tid = con.execute("SELECT id FROM topics WHERE name = '/ballbot/mouse'").fetchone()[0]
+    ids = [r[0] for r in con.execute("SELECT id FROM messages WHERE topic_id = ? ORDER BY "
+                                     "timestamp LIMIT 60 OFFSET 200", (tid,))]
+    con.execute(f"DELETE FROM messages WHERE id IN ({','.join('?' * len(ids))})", ids)
+    con.commit()
+    con.close()
+    cut = read_log(bag, "simbot")
+    gap = np.isnan(cut["mouse0_x"].to_numpy())
+    assert gap.sum() == 60 and np.all(np.diff(np.nonzero(gap)[0]) == 1)
+    gaps = [g for g in cut.attrs["gaps"] if g.get("column") == "mouse0_x"]
+    assert gaps and gaps[0]["ticks_without_sample"] == 60
+    for c in ("mouse0_x", "mouse2_y"):
+        kept = ~np.isnan(cut[c].to_numpy())
+        np.testing.assert_array_equal(cut[c].to_numpy()[kept], full[c].to_numpy()[kept])
+    np.testing.assert_array_equal(cut["tau_x"], full["tau_x"])

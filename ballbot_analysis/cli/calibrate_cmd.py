@@ -18,6 +18,7 @@ from ..io.manifest import input_entry, manifest
 from .options import (
     calibration_option,
     input_paths,
+    load_calibrations,
     overwrite_option,
     recover_option,
     robot_option,
@@ -142,8 +143,9 @@ def register(root: typer.Typer) -> None:
         with staged_outputs("reconstruct", [out, png, js],
                             inputs=input_paths(prof, log, calibration),
                             overwrite=overwrite) as stage:
+            cal = load_calibrations(calibration, prof)
             df = read_log(log, prof, recover=recover)
-            traj = trajectory(df, prof, calibration=list(calibration) if calibration else None)
+            traj = trajectory(df, prof, calibration=cal)
             traj.attrs.update({"source": str(log), "source_sha256": df.attrs.get("sha256")})
             write_parquet(traj, stage.path(out))
             write_png(plot_trajectory(traj, df), stage.path(png))

@@ -17,6 +17,7 @@ from ..io.manifest import input_entry, manifest
 from .options import (
     calibration_option,
     input_paths,
+    load_calibrations,
     overwrite_option,
     recover_option,
     robot_option,
@@ -107,8 +108,8 @@ def register(app: typer.Typer) -> None:
         targets = [out, png, *([write_profile] if write_profile is not None else [])]
         with staged_outputs("identify", targets, inputs=input_paths(prof, logs, calibration),
                             overwrite=overwrite) as stage:
+            cal = load_calibrations(calibration, prof)
             dfs = [read_log(p, prof, recover=recover) for p in logs]
-            cal = list(calibration) if calibration else None
             res = PlanarIdentifier(profile=prof, friction=friction, segment_s=segment,
                                    bootstrap=bootstrap, seed=seed, sensor_bias=sensor_bias
                                    ).fit(dfs, calibration=cal).result_
@@ -169,14 +170,14 @@ def register(app: typer.Typer) -> None:
         with staged_outputs("report", folder=out,
                             inputs=input_paths(prof, log, calibration, params),
                             overwrite=overwrite) as stage:
-            df = read_log(log, prof, recover=recover)
+            cal = load_calibrations(calibration, prof)
             par = None
             if params is not None:
                 from ..identify import IdentificationResult
 
                 par = IdentificationResult.load(params).to_dict()
-            rep = build_report(df, prof, kind.value, list(calibration) if calibration else None,
-                               par, checks, simulate=not no_sim)
+            df = read_log(log, prof, recover=recover)
+            rep = build_report(df, prof, kind.value, cal, par, checks, simulate=not no_sim)
             rep.source = str(log)
             inputs = [input_entry(log, df),
                       *(input_entry(p) for p in [*(calibration or []),

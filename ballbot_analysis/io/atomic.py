@@ -37,7 +37,7 @@ def _special(path: Path) -> bool:
     """An existing path that is neither a regular file nor a folder (device, FIFO, socket)."""
     try:
         mode = path.lstat().st_mode
-    except FileNotFoundError:
+    except OSError:  # missing, or a parent is a file (checked by the caller)
         return False
     if stat.S_ISLNK(mode):
         try:

@@ -142,16 +142,18 @@ def as_counts(v: np.ndarray, where: str) -> np.ndarray:
 def missing_in(t_src: np.ndarray, t_tick: np.ndarray, factor: float = 1.5) -> np.ndarray:
     """Ticks that fall inside a gap of the source's own stream (an interval longer than
     ``factor`` × its median step): their messages are missing, so their counts are
-    unknown (NaN), not zero. The tick that receives the first sample after a gap keeps it."""
-    bad = np.zeros(t_tick.size, bool)
-    if t_src.size < 3:
-        return bad
+    unknown (NaN), not zero. The ticks that receive the samples on either side of a gap
+    keep them, so no count is lost."""
+    n = t_tick.size
+    bad = np.zeros(n, bool)
     d = np.diff(t_src)
-    med = float(np.median(d))
+    pos = d[d > 0]
+    if pos.size < 2:
+        return bad
+    med = float(np.median(pos))
     for i in np.nonzero(d > factor * med)[0]:
-        lo, hi = t_src[i], t_src[i + 1]
-        k0 = np.searchsorted(t_tick, lo, side="right")   # first tick after the last sample
-        k1 = np.searchsorted(t_tick, hi, side="left")    # the tick that takes the next one
+        k0 = int(np.searchsorted(t_tick, t_src[i], side="left")) + 1  # after the last sample
+        k1 = min(int(np.searchsorted(t_tick, t_src[i + 1], side="left")), n - 1)  # the next
         bad[k0:k1] = True
     return bad
 

@@ -10,11 +10,11 @@ from typing import Any
 import numpy as np
 
 from .. import profiles as _profiles
-from ..errors import BallbotError, FormatError, InputError
+from ..errors import BallbotError, FormatError
 from ..profiles import Profile
 from .ingest import _read_text_table, detect, find_gaps
 from .read import read_source_topic
-from .sources import open_source
+from .sources import check_input, open_source
 
 
 def _times(t_ns: np.ndarray) -> dict[str, Any]:
@@ -30,8 +30,7 @@ def _times(t_ns: np.ndarray) -> dict[str, Any]:
 def inspect_log(path: str | os.PathLike[str], profile: Profile | str | None = None,
                 recover: bool = False) -> dict[str, Any]:
     p = Path(path)
-    if not p.exists():
-        raise InputError(f"{p}: no such file or folder")
+    check_input(p)
     prof = _profiles.load(profile) if profile is not None else None
     out: dict[str, Any] = {"path": str(p), "format": detect(p)}
     if out["format"] == "ros":
@@ -47,6 +46,8 @@ def inspect_log(path: str | os.PathLike[str], profile: Profile | str | None = No
                 continue
             try:
                 df = read_source_topic(src, name, prof.source.definitions if prof else None)
+            except FormatError:
+                raise  # a damaged file: refused (with a pointer to --recover), not listed
             except BallbotError as err:
                 row["problem"] = str(err)
                 topics.append(row)

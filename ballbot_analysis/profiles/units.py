@@ -57,8 +57,11 @@ def to_si(value: Any, unit: str, *, require_unit: bool = False) -> float:
             AttributeError, TypeError) as err:
         raise ValueError(
             f"expected a quantity in {unit}, found unparsable {value!r} ({err})") from err
-    if not isinstance(quantity, ureg.Quantity):  # a bare number in a string
-        return to_si(float(quantity), unit, require_unit=require_unit)
+    if not isinstance(quantity, ureg.Quantity) or (
+            quantity.dimensionless and str(quantity.units) == "dimensionless"
+            and not ureg.Quantity(1, unit).dimensionless):  # a bare number in a string
+        return to_si(float(quantity.magnitude if isinstance(quantity, ureg.Quantity)
+                           else quantity), unit, require_unit=require_unit)
     try:
         return _finite(float(quantity.to(unit).magnitude), value, unit)
     except pint.errors.DimensionalityError as err:

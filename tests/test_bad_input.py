@@ -1,0 +1,401 @@
+"""Every command on a table of bad inputs: exit 2 (1 for a failed fit), a message that
+names the file / key / option, no traceback, nothing left at --out, inputs unchanged.
+And the outputs' own safety: an --out that is an input, lies inside one, is a device,
+is someone else's folder or file, is never written."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import sqlite3
+import stat
+from pathlib import Path
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from ballbot_analysis.cli import app
+from ballbot_analysis.io import write_log
+from ballbot_analysis.io.hashing import sha256_path
+
+ROOT = Path(__file__).resolve().parents[1]
+SAMPLES = ROOT / "sample_data"
+SIMBOT = ROOT / "ballbot_analysis" / "profiles" / "robots" / "simbot.toml"
+runner = CliRunner()
+
+
+def _tree(path: Path) -> dict[str, str]:
+    """Name -> content hash of everything under ``path`` (or of the file)."""
+    if not path.exists():
+        return {}
+    if path.is_file():
+        return {path.name: sha256_path(path)}
+    return {str(p.relative_to(path)): (sha256_path(p) if p.is_file() else "dir")
+            for p in sorted(path.rglob("*"))}
+
+
+def _check_refused(args: list[str], match: str, out: Path, inputs: list[Path],
+                   code: int = 2) -> str:
+    before = {str(p): _tree(p) for p in inputs}
+    out_before = _tree(out)
+    res = runner.invoke(app, args)
+    text = res.output
+    assert res.exit_code == code, text
+    assert not isinstance(res.exception, Exception) or isinstance(res.exception, SystemExit), \
+        f"traceback: {res.exception!r}"
+    assert "Traceback" not in text
+    assert match in text, text
+    assert _tree(out) == out_before, f"{out} changed"
+    for p in inputs:
+        assert _tree(p) == before[str(p)], f"input {p} changed"
+    if out.parent.exists():  # no partial / staging files left beside it
+        assert not [q for q in out.parent.iterdir() if q.name.endswith(".partial")]
+    return text
+
+
+@pytest.fixture(scope="module")
+def bad(tmp_path_factory):
+    """A folder of broken inputs of every kind, made from the shipped samples."""
+    d = tmp_path_factory.mktemp("bad")
+    sk = SAMPLES / "station_keeping_simbot"
+    f: dict[str, Path] = {}
+    for suffix in (".bag", ".mcap", ".db3", ".parquet", ".csv"):
+        (d / f"empty{suffix}").write_bytes(b"")
+        f[f"empty{suffix}"] = d / f"empty{suffix}"
+        rng = np.random.default_rng(len(suffix))
+        (d / f"random{suffix}").write_bytes(rng.integers(0, 256, 4000, np.uint8).tobytes())
+        f[f"random{suffix}"] = d / f"random{suffix}"
+    for name in ("bag", "mcap", "csv", "parquet"):
+        data = Path(f"{sk}.{name}").read_bytes()
+        (d / f"cut.{name}").write_bytes(data[:len(data) * 2 // 3])
+        f[f"cut.{name}"] = d / f"cut.{name}"
+    # an MCAP with one flipped bit inside a chunk's compressed data
+    data = bytearray(Path(f"{sk}.mcap").read_bytes())
+    data[len(data) // 3] ^= 0x10
+    (d / "flip.mcap").write_bytes(bytes(data))
+    f["flip.mcap"] = d / "flip.mcap"
+    # rosbag2 folders with broken metadata
+    src = SAMPLES / "station_keeping_simbot_ros2_sqlite3"
+    for name, text in (("meta_null", "rosbag2_bagfile_information: null\n"),
+                       ("meta_scalar", "42\n"),
+                       ("meta_topics", "rosbag2_bagfile_information:\n  relative_file_paths: "
+                                       "[station_keeping_simbot_ros2_sqlite3.db3]\n"
+                                       "  topics_with_message_count: [1, 2]\n"),
+                       ("meta_outside", "rosbag2_bagfile_information:\n  relative_file_paths: "
+                                        "[../outside.db3]\n")):
+        shutil.copytree(src, d / name)
+        (d / name / "metadata.yaml").write_text(text)
+        f[name] = d / name
+    shutil.copy(src / "station_keeping_simbot_ros2_sqlite3.db3", d / "outside.db3")
+    # db3 files with NULL / text cells and an empty table
+    loose = ("CREATE TABLE m2 AS SELECT * FROM messages; DROP TABLE messages; "
+             "ALTER TABLE m2 RENAME TO messages; ")  # the same table without its constraints
+    for name, sql in (("null.db3", loose + "UPDATE messages SET data = NULL WHERE id % 7 = 0"),
+                      ("text.db3", "UPDATE messages SET timestamp = 'soon' WHERE id = 3"),
+                      ("nomsg.db3", "DELETE FROM messages")):
+        shutil.copy(src / "station_keeping_simbot_ros2_sqlite3.db3", d / name)
+        con = sqlite3.connect(d / name)
+        con.executescript(sql)
+        con.commit()
+        con.close()
+        f[name] = d / name
+    # text logs with bad cells
+    lines = Path(f"{sk}.csv").read_text().splitlines()
+    head, rows = lines[0], lines[1:]
+    cols = head.split(",")
+    it, im = cols.index("t"), cols.index("mouse0_x")
+
+    def edit(i_row: int, i_col: int, value: str) -> str:
+        cells = rows[i_row].split(",")
+        cells[i_col] = value
+        return "\n".join([head, *rows[:i_row], ",".join(cells), *rows[i_row + 1:]]) + "\n"
+
+    for name, text in (("time_text.csv", edit(5, it, "noon")),
+                       ("time_back.csv", edit(5, it, "0.0")),
+                       ("cell_inf.csv", edit(7, cols.index("lean_x"), "inf")),
+                       ("frac_count.csv", edit(9, im, "1.5")),
+                       ("huge_count.csv", edit(9, im, "1e20")),
+                       ("nul.csv", "t,lean_x\n0,\x00\x00\n")):
+        (d / name).write_text(text)
+        f[name] = d / name
+    # profiles
+    (d / "latin1.toml").write_bytes(SIMBOT.read_text().replace("SIMbot", "SIMböt")
+                                    .encode("latin-1", "replace"))
+    (d / "binary.toml").write_bytes(bytes(range(256)))
+    (d / "nan.toml").write_text(SIMBOT.read_text().replace('mass = "41.975 kg"', "mass = nan"))
+    (d / "rate.toml").write_text(SIMBOT.read_text().replace('rate = "200 Hz"\ntorque_max',
+                                                            'rate = "1e9 Hz"\ntorque_max'))
+    (d / "bare.toml").write_text(SIMBOT.read_text().replace('elevation = "40 deg"',
+                                                            "elevation = 40"))
+    enc = SIMBOT.read_text().replace('type = "mouse"\nresolution_register = 0x44',
+                                     'type = "encoders"\nticks_per_rev = 4096')
+    enc = enc[:enc.index("[[odometry.sensors]]")] + enc[enc.index("[imu]"):]
+    (d / "enc_sim.toml").write_text(enc)
+    for k in ("latin1.toml", "binary.toml", "nan.toml", "rate.toml", "bare.toml",
+              "enc_sim.toml"):
+        f[k] = d / k
+    # JSON inputs that are not what they claim
+    (d / "list.json").write_text("[1, 2, 3]")
+    (d / "latin1.json").write_bytes('{"schema": "é"}'.encode("latin-1"))
+    (d / "nokey.json").write_text('{"schema": "ballbot.params/1"}')
+    (d / "cal_nokey.json").write_text('{"schema": "ballbot.cpi/1"}')
+    for k in ("list.json", "latin1.json", "nokey.json", "cal_nokey.json"):
+        f[k] = d / k
+    os.mkfifo(d / "fifo.csv")
+    f["fifo.csv"] = d / "fifo.csv"
+    f["sk.mcap"] = Path(f"{sk}.mcap")
+    f["sk.csv"] = Path(f"{sk}.csv")
+    return f
+
+
+LOG_CASES = [
+    ("empty.bag", "the file is empty"), ("empty.mcap", "the file is empty"),
+    ("empty.db3", "the file is empty"), ("empty.parquet", "not a Parquet file"),
+    ("empty.csv", "the file is empty"),
+    ("random.bag", "not a ROS 1 bag"), ("random.mcap", "not a MCAP file"),
+    ("random.db3", "not a rosbag2 sqlite3 file"), ("random.csv", "not a text log"),
+    ("random.parquet", "not a Parquet file"),
+    ("cut.bag", "--recover"), ("cut.mcap", "--recover"), ("cut.csv", "--recover"),
+    ("cut.parquet", "not a readable Parquet file"),
+    ("flip.mcap", "--recover"),
+    ("meta_null", "rosbag2_bagfile_information"), ("meta_scalar", "rosbag2_bagfile_information"),
+    ("meta_topics", "topics_with_message_count"), ("meta_outside", "outside the bag folder"),
+    ("null.db3", "--recover"), ("text.db3", "--recover"),
+    ("nomsg.db3", "no samples"),
+    ("time_text.csv", "column 't': non-numeric value 'noon'"),
+    ("time_back.csv", "time goes backwards"), ("cell_inf.csv", "column 'lean_x'"),
+    ("frac_count.csv", "integer count increments"), ("huge_count.csv", "out of range"),
+    ("nul.csv", "not a text log"), ("fifo.csv", "not a regular file"),
+]
+
+
+@pytest.mark.parametrize("name,match", LOG_CASES, ids=[c[0] for c in LOG_CASES])
+@pytest.mark.parametrize("command", ["ingest", "inspect", "reconstruct", "identify", "report",
+                                     "calibrate"])
+def test_every_command_refuses_a_bad_log(bad, tmp_path, command, name, match):
+    if command == "inspect" and name in ("nomsg.db3", "time_text.csv", "time_back.csv",
+                                         "cell_inf.csv", "frac_count.csv", "huge_count.csv"):
+        pytest.skip("inspect describes a readable file's content; it does not validate cells")
+    log = bad[name]
+    out = tmp_path / "out"
+    args = {"ingest": ["ingest", str(log), "--robot", "simbot", "--out", str(out)],
+            "inspect": ["inspect", str(log), "--robot", "simbot"],
+            "reconstruct": ["reconstruct", str(log), "--robot", "simbot", "--out",
+                            str(out.with_suffix(".parquet"))],
+            "identify": ["identify", str(log), "--robot", "simbot", "--out",
+                         str(out.with_suffix(".json"))],
+            "report": ["report", str(log), "--robot", "simbot", "--out", str(out)],
+            "calibrate": ["calibrate", "yaw", str(log), "--robot", "simbot", "--out",
+                          str(out.with_suffix(".json"))]}[command]
+    if name in ("meta_topics",) and command == "inspect":
+        match = "topics_with_message_count"
+    text = _check_refused(args, match, out, [log])
+    assert str(log) in text or log.name in text
+
+
+def test_recover_reports_the_loss_in_outputs_and_stderr(bad, tmp_path):
+    """--recover reads the intact chunks of a bit-flipped MCAP; stderr and every output
+    say what was lost (which chunk, how many messages, which time range)."""
+    import json
+
+    out = tmp_path / "ing"
+    res = runner.invoke(app, ["ingest", str(bad["flip.mcap"]), "--robot", "simbot", "--out",
+                              str(out), "--recover"])
+    assert res.exit_code == 0, res.output
+    assert "data lost" in res.output and "damaged chunk" in res.output
+    man = json.loads((out / "manifest.json").read_text())
+    lost = man["inputs"][0]["lost"]["damaged_chunks"]
+    assert lost and lost[0]["messages"] and lost[0]["end_ns"] > lost[0]["start_ns"]
+    assert "CRC" in lost[0]["error"] or "decompress" in lost[0]["error"]
+    res = runner.invoke(app, ["reconstruct", str(bad["flip.mcap"]), "--robot", "simbot",
+                              "--out", str(tmp_path / "t.parquet"), "--recover"])
+    assert res.exit_code == 0, res.output
+    assert "data lost" in res.output
+    traj = json.loads((tmp_path / "t.json").read_text())
+    assert traj["manifest"]["inputs"][0]["lost"]["damaged_chunks"] == lost
+
+
+PROFILE_CASES = [("latin1.toml", "not UTF-8"), ("binary.toml", "not UTF-8"),
+                 ("nan.toml", "key 'body.mass'"), ("rate.toml", "key 'controller.rate'"),
+                 ("bare.toml", "key 'drive.elevation': expected a quantity with a unit"),
+                 ("enc_sim.toml", "wheel encoders need omniwheels")]
+
+
+@pytest.mark.parametrize("name,match", PROFILE_CASES, ids=[c[0] for c in PROFILE_CASES])
+@pytest.mark.parametrize("command", ["check", "show", "simulate", "ingest"])
+def test_bad_profiles_are_refused_on_load(bad, tmp_path, command, name, match):
+    prof = bad[name]
+    out = tmp_path / "o.parquet"
+    args = {"check": ["profile", "check", str(prof)], "show": ["profile", "show", str(prof)],
+            "simulate": ["simulate", "balancing", "--robot", str(prof), "--out", str(out)],
+            "ingest": ["ingest", str(bad["sk.csv"]), "--robot", str(prof), "--out",
+                       str(tmp_path / "ing")]}[command]
+    _check_refused(args, match, out, [prof])
+
+
+JSON_CASES = [("list.json", "expected a JSON object, found a list"),
+              ("latin1.json", "not UTF-8"), ("nokey.json", "malformed"),
+              ("cal_nokey.json", "missing or has a bad key")]
+
+
+@pytest.mark.parametrize("name,match", JSON_CASES, ids=[c[0] for c in JSON_CASES])
+def test_bad_json_inputs(bad, tmp_path, name, match):
+    js = bad[name]
+    opt = "--calibration" if name.startswith(("cal_", "list", "latin1")) else "--params"
+    for command in (["report", str(bad["sk.mcap"]), "--robot", "simbot", "--out",
+                     str(tmp_path / "rep"), "--no-sim", opt, str(js)],
+                    ["reconstruct", str(bad["sk.mcap"]), "--robot", "simbot", "--out",
+                     str(tmp_path / "t.parquet"), "--calibration", str(js)]):
+        if command[0] == "reconstruct" and opt == "--params":
+            continue
+        _check_refused(command, match, tmp_path / "rep", [js, bad["sk.mcap"]])
+
+
+OPTION_CASES = [
+    (["simulate", "balancing", "--out", "{o}.csv", "--duration", "nan"], "finite"),
+    (["simulate", "balancing", "--out", "{o}.csv", "--duration", "1e9"], "memory"),
+    (["simulate", "balancing", "--out", "{o}.csv", "--seed", "-1"], "--seed"),
+    (["simulate", "balancing", "--out", "{o}.csv", "--controller", "foo"], "--controller"),
+    (["simulate", "balancing", "--out", "{o}.bag", "--format", "csv"], "disagree"),
+    (["simulate", "balancing", "--out", "{o}.csv", "--param-scale", "m_b=nan"], "m_b"),
+    (["simulate", "balancing", "--out", "{o}.csv", "--param", "l_b=-1"], "l_b"),
+    (["report", "{sk}", "--robot", "simbot", "--out", "{o}", "--check", "lean_max_deg<=e"],
+     "--check"),
+    (["report", "{sk}", "--robot", "simbot", "--out", "{o}", "--kind", "dance"], "--kind"),
+    (["identify", "{sk}", "--robot", "simbot", "--out", "{o}.json", "--segment", "inf"],
+     "--segment"),
+    (["identify", "{sk}", "--robot", "simbot", "--out", "{o}.json", "--bootstrap",
+      "100000000"], "--bootstrap"),
+    (["identify", "{sk}", "--robot", "simbot", "--out", "{o}.txt"], "expected a .json"),
+    (["calibrate", "cpi", "{sk}", "--robot", "simbot", "--out", "{o}.json",
+      "--ref-distance", "0.3", "--stopper-spacing", "0.5", "--offset", "0.1"], "conflict"),
+    (["calibrate", "cpi", "{sk}", "--robot", "simbot", "--out", "{o}.json",
+      "--stopper-spacing", "0.1", "--offset", "0.1"], "positive length"),
+    (["calibrate", "cpi", "{sk}", "--robot", "simbot", "--out", "{o}.json",
+      "--ref-distance", "nan"], "--ref-distance"),
+    (["calibrate", "cpi", "{sk}", "--robot", "simbot", "--out", "{o}.json", "--method", "l2"],
+     "--method"),
+]
+
+
+@pytest.mark.parametrize("args,match", OPTION_CASES, ids=[" ".join(c[0][:2]) + f" {i}"
+                                                          for i, c in enumerate(OPTION_CASES)])
+def test_bad_options(bad, tmp_path, args, match):
+    o = tmp_path / "out"
+    args = [a.format(o=o, sk=bad["sk.mcap"]) for a in args]
+    _check_refused(args, match, o, [bad["sk.mcap"]])
+    for suffix in (".csv", ".bag", ".json", ".txt"):
+        assert not o.with_suffix(suffix).exists()
+
+
+# --------------------------------------------------------------------------- outputs
+@pytest.fixture()
+def log_file(tmp_path):
+    src = SAMPLES / "station_keeping_simbot.mcap"
+    dst = tmp_path / "in" / "run.mcap"
+    dst.parent.mkdir()
+    shutil.copy(src, dst)
+    return dst
+
+
+def test_out_onto_an_input_is_refused(log_file, tmp_path):
+    for args, match in (
+            (["identify", str(log_file), "--robot", "simbot", "--out",
+              str(log_file.with_suffix(".json")), "--write-profile", str(SIMBOT)],
+             "is the input"),
+            (["ingest", str(log_file), "--robot", "simbot", "--out", str(log_file)],
+             "is the input"),
+            (["ingest", str(log_file), "--robot", "simbot", "--out",
+              str(log_file / "inside")], "is a file, not a folder"),
+            (["export", str(log_file), "--topic", "/imu/data", "--out", str(log_file)],
+             "expected a .parquet or .csv"),
+            (["export", str(log_file.parent), "--topic", "/imu/data", "--out",
+              str(log_file.parent / "x.csv")], "is inside the input"),
+    ):
+        _check_refused(args, match, tmp_path / "none", [log_file, SIMBOT])
+    cal = tmp_path / "cal.json"
+    cal.write_text('{"schema": "ballbot.yaw/1"}')
+    # reconstruct's JSON sidecar would land on the calibration given as input
+    _check_refused(["reconstruct", str(log_file), "--robot", "simbot", "--calibration",
+                    str(cal), "--out", str(tmp_path / "cal.parquet")], "is the input",
+                   tmp_path / "cal.parquet", [log_file, cal])
+
+
+def test_out_inside_an_input_rosbag2_folder_is_refused(tmp_path):
+    bag = tmp_path / "bag"
+    shutil.copytree(SAMPLES / "station_keeping_simbot_ros2_sqlite3", bag)
+    _check_refused(["report", str(bag), "--robot", "simbot", "--no-sim", "--out",
+                    str(bag / "report")], "inside the input", bag / "report", [bag])
+
+
+def test_existing_folders_and_files_are_never_destroyed(tmp_path, log_file):
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "thesis.tex").write_text("years of work")
+    for args in (["ingest", str(log_file), "--robot", "simbot", "--out", str(mine)],
+                 ["report", str(log_file), "--robot", "simbot", "--no-sim", "--out", str(mine)],
+                 ["simulate", "balancing", "--duration", "1", "--out", str(mine),
+                  "--format", "ros2-sqlite3"],
+                 ["reconstruct", str(log_file), "--robot", "simbot", "--out",
+                  str(mine / "thesis.tex").replace(".tex", ".parquet")]):
+        if args[0] == "reconstruct":
+            (mine / "thesis.parquet").write_bytes(b"not mine")
+        _check_refused(args, "", mine, [log_file])
+    # with --overwrite, only the command's own files are written; the others stay
+    res = runner.invoke(app, ["ingest", str(log_file), "--robot", "simbot", "--out", str(mine),
+                              "--overwrite"])
+    assert res.exit_code == 0, res.output
+    assert (mine / "thesis.tex").read_text() == "years of work"
+    assert (mine / "run.parquet").exists() and (mine / "manifest.json").exists()
+    # a folder that is a previous output of the same command is rerun without --overwrite
+    res = runner.invoke(app, ["ingest", str(log_file), "--robot", "simbot", "--out", str(mine)])
+    assert res.exit_code == 0, res.output
+    assert (mine / "thesis.tex").read_text() == "years of work"
+
+
+@pytest.mark.skipif(os.geteuid() != 0, reason="/dev/null is only replaceable by root")
+def test_dev_null_is_never_replaced():
+    before = os.stat("/dev/null")
+    res = runner.invoke(app, ["simulate", "balancing", "--duration", "1", "--out", "/dev/null",
+                              "--format", "csv"])
+    assert res.exit_code == 2 and "not a regular file" in res.output
+    assert stat.S_ISCHR(os.stat("/dev/null").st_mode) and os.stat("/dev/null").st_ino == \
+        before.st_ino
+
+
+def test_unwritable_targets_are_clear_errors(tmp_path, log_file):
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    ro.chmod(0o500)
+    try:
+        if os.access(ro, os.W_OK):
+            pytest.skip("running with permissions that ignore a read-only folder")
+        _check_refused(["reconstruct", str(log_file), "--robot", "simbot", "--out",
+                        str(ro / "t.parquet")], "cannot write", ro / "t.parquet", [log_file])
+    finally:
+        ro.chmod(0o700)
+    _check_refused(["reconstruct", str(log_file), "--robot", "simbot", "--out",
+                    str(tmp_path / ("x" * 300 + ".parquet"))], "255", tmp_path / "n",
+                   [log_file])
+    _check_refused(["reconstruct", str(log_file), "--robot", "simbot", "--out",
+                    "/proc/self/ballbot.parquet"], "/proc", tmp_path / "n", [log_file])
+
+
+def test_failure_half_way_leaves_nothing(tmp_path, log_file, monkeypatch):
+    """identify writes three files; a failure in the last one (the plot) leaves none."""
+    from ballbot_analysis.identify import IdentificationResult
+
+    def broken(self, ax=None):
+        raise RuntimeError("disk full while plotting")
+
+    monkeypatch.setattr(IdentificationResult, "plot", broken)
+    log = write_log(__import__("ballbot_analysis").sim.simulate(
+        "identification", "simbot", seed=3, duration=6.0), tmp_path / "id.parquet", "parquet")
+    out = tmp_path / "res" / "params.json"
+    with pytest.raises(RuntimeError):
+        runner.invoke(app, ["identify", str(log), "--robot", "simbot", "--out", str(out),
+                            "--bootstrap", "50", "--write-profile", str(tmp_path / "res" /
+                                                                        "mine.toml")],
+                      catch_exceptions=False)
+    assert not (tmp_path / "res").exists()
