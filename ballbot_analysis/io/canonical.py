@@ -79,7 +79,7 @@ def write_parquet(df: pd.DataFrame, path: str | os.PathLike[str]) -> Path:
     meta[ATTRS_KEY] = attrs_json(df.attrs).encode()
     table = table.replace_schema_metadata(meta)
     with atomic_path(path) as tmp:
-        pq.write_table(table, tmp, compression="zstd")
+        pq.write_table(table, tmp, compression="zstd", write_page_checksum=True)
     return Path(path)
 
 
@@ -99,7 +99,7 @@ def write_json(path: str | os.PathLike[str], data: Any) -> Path:
 
 
 def read_parquet(path: str | os.PathLike[str]) -> pd.DataFrame:
-    table = pq.read_table(path)
+    table = pq.read_table(path, page_checksum_verification=True)
     df = table.to_pandas()
     raw = (table.schema.metadata or {}).get(ATTRS_KEY)
     df.attrs = json.loads(raw) if raw else {}

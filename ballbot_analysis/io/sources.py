@@ -68,16 +68,18 @@ class Source:
         lost: dict[str, Any] = self.lost if self.lost is not None else {
             "reason": "damaged chunks skipped"}
         self.lost = lost
-        entry = {"what": what, "error": str(err)[:200], "offset": offset,
-                 "messages": messages or {}, "start_ns": start_ns, "end_ns": end_ns}
         chunks = lost.setdefault("damaged_chunks", [])
-        if entry not in chunks:
-            chunks.append(entry)
-            n = sum((messages or {}).values())
-            self.warnings.append(f"{self.path}: {what} is damaged and was skipped"
-                                 + (f" ({n} messages lost" if messages else " (")
-                                 + (f", t = {start_ns / 1e9:.3f}-{end_ns / 1e9:.3f} s)"
-                                    if start_ns is not None and end_ns is not None else ")"))
+        same = [c for c in chunks if c["what"] == what]
+        if same:  # the same chunk met again while reading another topic
+            same[0]["messages"].update(messages or {})
+            return
+        chunks.append({"what": what, "error": str(err)[:200], "offset": offset,
+                       "messages": dict(messages or {}), "start_ns": start_ns,
+                       "end_ns": end_ns})
+        span = (f" (log time {start_ns / 1e9:.3f}-{end_ns / 1e9:.3f} s)"
+                if start_ns is not None and end_ns is not None else "")
+        self.warnings.append(f"{self.path}: {what} is damaged and was skipped{span}: "
+                             f"{str(err)[:120]}")
 
     def topic(self, name: str) -> TopicInfo:
         if name not in self.topics:
@@ -342,6 +344,11 @@ class McapSource(Source):
                     if o.size and (np.any(length < 0) or int((o + 31 + length).max())
                                    > u8.size):
                         raise ValueError("a message runs past the chunk's end")
+                    # the index (outside the chunk's CRC) must agree with the records
+                    rec_t = u8[o[:, None] + 15 + np.arange(8)].copy().view("<u8").ravel()
+                    if o.size and not np.array_equal(rec_t.astype(np.int64), t):
+                        raise ValueError("its message index disagrees with the messages' "
+                                         "own log times")
                 except (ValueError, struct.error, OSError) as err:
                     names = {cid: self._summary.channels[cid].topic for cid in mine
                              if cid in self._summary.channels}
@@ -397,6 +404,7 @@ class Db3Source(Source):
         super().__init__(path, kind, recover=recover)
         from urllib.parse import quote
 
+        _check_sqlite_size(path)
         try:  # a quoted URI: '%', '?' and '#' in the name are the name's own
             uri = f"file:{quote(str(path.resolve()))}?mode=ro&immutable=1"
             self._db = sqlite3.connect(uri, uri=True)
@@ -454,6 +462,25 @@ class Db3Source(Source):
                 yield _segment(items)
         except sqlite3.DatabaseError as err:
             raise FormatError(f"{self.path}: sqlite3 storage is damaged ({err})") from err
+
+
+def _check_sqlite_size(path: Path) -> None:
+    """SQLite has no checksums, but its header records the page size and count: a file
+    shorter than that was cut (a copy that did not finish)."""
+    with open(path, "rb") as fh:
+        head = fh.read(100)
+    if len(head) < 100:
+        raise FormatError(f"{path}: the sqlite3 header is cut ({len(head)} of 100 bytes); "
+                          "the file is truncated")
+    page = int.from_bytes(head[16:18], "big")
+    page = 65536 if page == 1 else page
+    pages = int.from_bytes(head[28:32], "big")
+    valid_for = int.from_bytes(head[92:96], "big")
+    change = int.from_bytes(head[24:28], "big")
+    size = path.stat().st_size
+    if pages and valid_for == change and size < page * pages:
+        raise FormatError(f"{path}: the sqlite3 file is truncated ({size} bytes; its header "
+                          f"says {pages} pages of {page} bytes = {page * pages})")
 
 
 # --------------------------------------------------------------------------- rosbag2 folder
