@@ -60,6 +60,9 @@ def relative_rotation_increments(log: pd.DataFrame, profile: Profile,
     return drive.ball_rate(d)
 
 
+BALL_SPEED_MAX = 20.0  # m/s: faster than any ballbot rolls; odometry that says so is wrong
+
+
 def trajectory(log: pd.DataFrame, profile: Profile, calibration: Any = None,
                use_gyro: bool | None = None) -> pd.DataFrame:
     """Reconstruct the ball centre's path in the world frame.
@@ -105,6 +108,13 @@ def trajectory(log: pd.DataFrame, profile: Profile, calibration: Any = None,
                          "reconstruct")
     d_ball_w[gap] = 0.0
     r = profile.ball.radius
+    speed = r * np.hypot(d_ball_w[1:, 0], d_ball_w[1:, 1]) / np.diff(t)
+    if speed.size and float(np.max(speed)) > BALL_SPEED_MAX:
+        i = int(np.argmax(speed)) + 1
+        raise InputError(f"{log.attrs.get('source', 'the log')}: the odometry moves the ball at "
+                         f"{speed[i - 1]:.4g} m/s at t = {t[i]:.3f} s (row {i}), beyond any "
+                         f"ballbot ({BALL_SPEED_MAX:g} m/s); check the CPI or encoder "
+                         "resolution in the profile and the count columns' units")
     dx, dy = r * d_ball_w[:, 1], -r * d_ball_w[:, 0]
     dx[0] = dy[0] = 0.0
     x, y = np.cumsum(dx), np.cumsum(dy)

@@ -399,3 +399,36 @@ def test_failure_half_way_leaves_nothing(tmp_path, log_file, monkeypatch):
                                                                         "mine.toml")],
                       catch_exceptions=False)
     assert not (tmp_path / "res").exists()
+
+
+@pytest.fixture(scope="module")
+def semantic(tmp_path_factory):
+    """Logs that parse but cannot be right: a lean in degrees labelled radians, counts
+    that would roll the ball at 1000 m/s, torque in mN·m labelled N·m."""
+    from ballbot_analysis import sim
+
+    d = tmp_path_factory.mktemp("sem")
+    base = sim.simulate("station-keeping", "simbot", seed=1, duration=3.0,
+                        pushes=[{"t": 0.5, "duration": 0.5, "force": 10.0}])
+    out = {}
+    for name, edit in (("deg_lean", lambda c: c.assign(lean_x=np.rad2deg(c["lean_x"]) * 100)),
+                       ("fast_counts", lambda c: c.assign(mouse0_x=c["mouse0_x"] * 10**5)),
+                       ("mnm_torque", lambda c: c.assign(tau_x=c["tau_x"] * 1e5))):
+        df = edit(base.copy())
+        df.attrs = dict(base.attrs)
+        out[name] = write_log(df, d / f"{name}.parquet", "parquet")
+    return out
+
+
+def test_impossible_values_are_named(semantic, tmp_path):
+    for cmd in ("reconstruct", "report", "identify"):
+        out = tmp_path / ("o.parquet" if cmd == "reconstruct" else "o.json" if cmd ==
+                          "identify" else "o")
+        _check_refused([cmd, str(semantic["deg_lean"]), "--robot", "simbot", "--out", str(out)],
+                       "column 'lean_x'", out, [semantic["deg_lean"]])
+    _check_refused(["reconstruct", str(semantic["fast_counts"]), "--robot", "simbot", "--out",
+                    str(tmp_path / "t.parquet")], "m/s", tmp_path / "t.parquet",
+                   [semantic["fast_counts"]])
+    res = runner.invoke(app, ["ingest", str(semantic["mnm_torque"]), "--robot", "simbot",
+                              "--out", str(tmp_path / "ing")])
+    assert res.exit_code == 0 and "column 'tau_x' reaches" in res.output, res.output

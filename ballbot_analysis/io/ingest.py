@@ -503,8 +503,45 @@ def read_log(path: str | os.PathLike[str], profile: Profile | str, *,
                 "robot_version": prof.version, "format": kind, "ingest_version": INGEST_VERSION,
                 "package_version": __version__, **{k: v for k, v in info.items()
                                                    if v is not None}}
+    plausible(df, p, prof)
     _warn(df.attrs)
     return df
+
+
+LEAN_MAX_RAD = np.pi          # a lean beyond ±180° is not an angle in radians
+RATE_WARN_RAD_S = 35.0        # 2000 °/s, the full scale of common gyros
+
+
+def plausible(df: pd.DataFrame, where: Path, profile: Profile | None = None) -> None:
+    """Physically impossible values are errors (they mean a wrong unit or mapping), merely
+    unlikely ones warnings in ``attrs["warnings"]``."""
+    for c in ("lean_x", "lean_y"):
+        if c in df.columns:
+            v = df[c].to_numpy(float)
+            bad = np.abs(v) > LEAN_MAX_RAD
+            if bad.any():
+                i = int(np.argmax(bad))
+                raise InputError(f"{where}: column '{c}': {v[i]:.6g} rad at row {i} is beyond "
+                                 f"±π; a lean is an angle in radians — is the source in degrees? "
+                                 "(set unit = \"deg\" in the profile's source.map)")
+    for c in ("rate_x", "rate_y", "rate_z"):
+        if c in df.columns:
+            v = np.abs(df[c].to_numpy(float))
+            if np.nanmax(v, initial=0.0) > RATE_WARN_RAD_S:
+                df.attrs.setdefault("warnings", []).append(
+                    f"{where}: column '{c}' reaches {np.nanmax(v):.4g} rad/s "
+                    f"({np.rad2deg(np.nanmax(v)):.4g} °/s), beyond a gyro's usual full scale; "
+                    "is the source in deg/s? (unit = \"deg/s\" in the profile's source.map)")
+    if profile is not None:
+        lim = profile.controller.torque_max
+        for c in ("tau_x", "tau_y", "tau_z"):
+            if c in df.columns:
+                peak = float(np.nanmax(np.abs(df[c].to_numpy(float)), initial=0.0))
+                if peak > 100 * lim:
+                    df.attrs.setdefault("warnings", []).append(
+                        f"{where}: column '{c}' reaches {peak:.4g} N·m, over 100 times the "
+                        f"profile's torque limit ({lim:g} N·m); is the source in N·m? "
+                        "(unit or scale in the profile's source.map)")
 
 
 def _warn(attrs: Mapping[Any, Any]) -> None:

@@ -39,7 +39,7 @@ def report_figures(log: pd.DataFrame, sim_log: pd.DataFrame | None, profile: Pro
         fig = Figure(figsize=(7, 4), layout="constrained")
         ax = fig.subplots()
         for name, src in (("log", log), ("simulation", sim_log)):
-            if src is None or "lean_x" not in src:
+            if src is None or "lean_x" not in src or len(src) < 8:
                 continue
             fs = 1.0 / float(np.median(np.diff(src["t"])))
             for col, ls in (("lean_x", "-"), ("lean_y", "--")):

@@ -26,6 +26,8 @@ def lean_psd(lean: np.ndarray, fs: float) -> tuple[np.ndarray, np.ndarray]:
     its finite samples (gaps dropped)."""
     v = np.asarray(lean, float)
     v = v[np.isfinite(v)]
+    if v.size < 8 or not (np.isfinite(fs) and fs > 0):  # too short for a spectrum
+        return np.zeros(0), np.zeros(0)
     return welch(v - v.mean(), fs=fs, nperseg=min(1024, v.size))
 
 
@@ -187,7 +189,8 @@ def balancing(log: pd.DataFrame, profile: Profile, pos: pd.DataFrame | None,
         m["balanced_duration_s"] = float((t[fallen[0]] if fallen.size else t[-1]) - t[0])
         if np.isfinite(lx).sum() > 64:
             f, p = lean_psd(lx, 1.0 / float(np.median(np.diff(t))))
-            m["lean_x_peak_frequency_hz"] = float(f[1:][np.argmax(p[1:])])
+            if f.size > 1:
+                m["lean_x_peak_frequency_hz"] = float(f[1:][np.argmax(p[1:])])
     else:
         missing["lean"] = "no lean_x / lean_y in the log"
     if {"tau_x", "tau_y"} <= set(log.columns):
