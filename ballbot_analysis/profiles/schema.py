@@ -244,7 +244,8 @@ class SourceMap(Strict):
     align: Literal["nearest", "interp", "sum", "previous"] | None = None
     clock: Literal["header", "log"] | None = None
     optional: bool | None = Field(default=None, description="skip when the source lacks it "
-                                  "(default: as LOGS.md marks the column)")
+                                  "(default: rates, commands, forces, references, mode, "
+                                  "truth and x_ columns are optional)")
 
     @property
     def is_optional(self) -> bool:
@@ -262,8 +263,9 @@ class SourceMap(Strict):
             raise ValueError(f"scale: column '{self.column}' would be all zeros; expected a "
                              "non-zero factor")
         if unit is None:
-            raise ValueError(f"column: '{self.column}' is not a canonical column (LOGS.md) "
-                             "nor an extra column named x_...")
+            raise ValueError(f"column: '{self.column}' is not a canonical column (expected "
+                             f"one of {', '.join(CANONICAL_UNITS)}, mouseN_x/y, wheelN, uN, "
+                             "mode, true_NAME) nor an extra column named x_...")
         if self.transform != "none" and self.unit not in (None, "rad"):
             raise ValueError(f"unit: a quaternion transform gives radians, found {self.unit!r}")
         if self.unit is not None and unit not in ("count", "category", "1"):
