@@ -432,3 +432,38 @@ def test_impossible_values_are_named(semantic, tmp_path):
     res = runner.invoke(app, ["ingest", str(semantic["mnm_torque"]), "--robot", "simbot",
                               "--out", str(tmp_path / "ing")])
     assert res.exit_code == 0 and "column 'tau_x' reaches" in res.output, res.output
+
+
+def test_no_third_party_warning_reaches_the_terminal(tmp_path):
+    """With every warning switched on, stderr holds only the project's own lines: a log
+    with gaps and a lean axis that is all NaN (numpy warns "All-NaN slice" on it, as the
+    library call shows) through reconstruct, report, identify."""
+    import subprocess
+    import sys
+
+    from ballbot_analysis import sim
+
+    log = sim.simulate("identification", "simbot", seed=4, duration=8.0)
+    log.loc[300:340, ["lean_x", "mouse0_x", "mouse1_x"]] = np.nan
+    path = write_log(log, tmp_path / "gappy.parquet", "parquet")
+    log["lean_y"] = np.nan
+    from ballbot_analysis import profiles
+    from ballbot_analysis.report import build_report
+
+    with pytest.warns(RuntimeWarning, match="All-NaN"):  # what the CLI must not show
+        build_report(log, profiles.load("simbot"), simulate=False)
+    nan_lean = write_log(log, tmp_path / "nan_lean.parquet", "parquet")
+    env = {**os.environ, "PYTHONWARNINGS": "always", "MPLBACKEND": "Agg"}
+    for args in (["reconstruct", str(path), "--robot", "simbot", "--out",
+                  str(tmp_path / "t.parquet")],
+                 ["report", str(nan_lean), "--robot", "simbot", "--out", str(tmp_path / "r")],
+                 ["identify", str(nan_lean), "--robot", "simbot", "--out",
+                  str(tmp_path / "p.json"), "--bootstrap", "50"]):
+        res = subprocess.run([sys.executable, "-W", "always", "-m", "ballbot_analysis", *args],
+                             capture_output=True, text=True, env=env, timeout=300)
+        assert res.returncode in (0, 1, 2), res.stderr
+        lines = [ln for ln in res.stderr.splitlines() if ln.strip()]
+        assert all(ln.startswith(("warning: ", "error: ")) for ln in lines), res.stderr
+        assert "Traceback" not in res.stderr and "RuntimeWarning" not in res.stderr
+        if args[0] == "reconstruct":  # the project's own warning, once
+            assert sum("ticks have no odometry" in ln for ln in lines) == 1, res.stderr
