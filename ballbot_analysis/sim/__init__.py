@@ -40,7 +40,10 @@ def true_params(profile: Profile, params: Mapping[str, float] | None = None,
     """The plant's parameters: the profile's, with overrides and then scale factors."""
     base = PlanarParams.from_profile(profile)
     for k, v in (params or {}).items():
-        finite_number(v, f"option --param {k}", minimum=0.0)
+        if k in ("mu_v", "mu_c"):
+            finite_number(v, f"option --param {k}", minimum=0.0)
+        else:  # masses, lengths, inertias, gravity, smoothing
+            finite_number(v, f"option --param {k}", positive=True)
     for k, v in (param_scale or {}).items():
         finite_number(v, f"option --param-scale {k}", positive=True)
     try:
@@ -150,7 +153,16 @@ def simulate(scenario: str, profile: Profile | str, seed: int = 0, duration: flo
     truth.update(meta)
     truth["fall"] = _fall_info(traces, 0)
     attrs["truth"] = truth
-    return canonical_frame(traces, mode, prof.odometry.type, prof.ball.radius, attrs)
+    df = canonical_frame(traces, mode, prof.odometry.type, prof.ball.radius, attrs)
+    values = df.select_dtypes("number").to_numpy(float)
+    if not np.isfinite(values).all():
+        bad = [c for c in df.select_dtypes("number").columns
+               if not np.isfinite(df[c].to_numpy(float)).all()]
+        raise SimulationError(f"scenario '{scenario}': the simulation left the finite numbers "
+                              f"(columns {', '.join(bad[:6])}); the plant parameters or "
+                              "options are outside what the integrator can follow at "
+                              f"{prof.controller.rate:g} Hz")
+    return df
 
 
 def _fall_info(traces: Traces, i: int) -> dict[str, Any] | None:
