@@ -467,3 +467,39 @@ def test_no_third_party_warning_reaches_the_terminal(tmp_path):
         assert "Traceback" not in res.stderr and "RuntimeWarning" not in res.stderr
         if args[0] == "reconstruct":  # the project's own warning, once
             assert sum("ticks have no odometry" in ln for ln in lines) == 1, res.stderr
+    # the report of a log whose lean_y is all NaN is still strict JSON (no bare NaN)
+    import json
+
+    def no_constants(name):
+        raise AssertionError(f"metrics.json holds a bare {name}")
+
+    metrics = json.loads((tmp_path / "r" / "metrics.json").read_text(),
+                         parse_constant=no_constants)
+    assert metrics["metrics"]["balancing"]["lean_y_rms_deg"] is None
+
+
+def test_special_names_and_files_are_read_as_themselves(tmp_path):
+    """A '%41' in a .db3 name is the name's own (not 'A'); /dev/zero is refused at once."""
+    from ballbot_analysis.errors import InputError
+    from ballbot_analysis.io import read_log, read_topic
+
+    db = SAMPLES / "station_keeping_simbot_ros2_sqlite3" / \
+        "station_keeping_simbot_ros2_sqlite3.db3"
+    shutil.copy(db, tmp_path / "run%41.db3")
+    (tmp_path / "runA.db3").write_bytes(b"SQLite format 3\x00" + bytes(200))  # a decoy
+    imu = read_topic(tmp_path / "run%41.db3", "/imu/data")
+    assert len(imu) == len(read_topic(db, "/imu/data"))
+    with pytest.raises(InputError, match="not a regular file"):
+        read_log("/dev/zero", "simbot")
+
+
+def test_parameter_plot_survives_an_estimate_outside_its_interval(tmp_path):
+    """A failed fit (estimate outside its own 95 % interval) used to crash the plot."""
+    from ballbot_analysis.identify import IdentificationResult
+
+    est = {n: {"value": 1.0, "std": 0.1, "ci95": [1.1, 1.3]} for n in
+           ("alpha", "beta", "gamma", "eps")}
+    res = IdentificationResult({"x": est, "y": est}, est, {}, {}, {}, [])
+    fig = res.plot()
+    labels = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
+    assert any("outside its interval" in t for t in labels)

@@ -184,3 +184,33 @@ def test_failed_run_folder_leaves_nothing(tmp_path):
     with staged_outputs("t", folder=tmp_path / "new") as st:
         (st.dir / "a.json").write_text("{}")
     assert [p.name for p in (tmp_path / "new").iterdir()] == ["a.json"]
+
+
+def test_publish_failing_half_way_puts_everything_back(tmp_path, monkeypatch):
+    """Three files replace three old ones; the rename of the second fails: the first new
+    one is withdrawn and the old ones are all back, byte for byte."""
+    import os
+
+    from ballbot_analysis.errors import OutputError
+    from ballbot_analysis.io import atomic
+
+    targets = [tmp_path / f"{n}.json" for n in "abc"]
+    for t in targets:
+        t.write_text(f"old {t.name}")
+    real = os.replace
+    calls = {"n": 0}
+
+    def flaky(src, dst):
+        if str(dst).endswith("b.json") and ".replaced" not in str(src):  # the new one
+            calls["n"] += 1
+            raise OSError(28, "No space left on device", str(dst))
+        return real(src, dst)
+
+    with pytest.raises(OutputError, match="nothing was changed"):
+        with atomic.staged_outputs("t", targets, overwrite=True) as st:
+            for t in targets:
+                st.path(t).write_text(f"new {t.name}")
+            monkeypatch.setattr(atomic.os, "replace", flaky)
+    assert calls["n"] == 1
+    assert [t.read_text() for t in targets] == ["old a.json", "old b.json", "old c.json"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.json", "b.json", "c.json"]

@@ -236,7 +236,8 @@ class CpiCalibrator(Fitted):
         layout = layout_of(prof)
         if self.method not in ("pinv", "l1"):
             raise ConfigError(f"method: expected 'pinv' or 'l1', found {self.method!r}")
-        if not self.ref_distance_m or self.ref_distance_m <= 0:
+        if not (isinstance(self.ref_distance_m, int | float)
+                and np.isfinite(self.ref_distance_m) and self.ref_distance_m > 0):
             raise ConfigError("ref_distance_m: expected the reference travel in metres "
                               f"(stopper spacing minus twice the offset), found "
                               f"{self.ref_distance_m!r}")

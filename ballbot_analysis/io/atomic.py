@@ -261,13 +261,14 @@ class Stage:
                 stale = [self.folder / o.rstrip("/") for o in outs
                          if o.rstrip("/") not in names and "/" not in o.rstrip("/")
                          and o not in ("", ".", "..")]
-        trash = Path(tempfile.mkdtemp(prefix=".ballbot-old.", dir=next(iter(self._dirs))))
         moved_old: list[tuple[Path, Path]] = []
         moved_new: list[Path] = []
         try:
             for k, (src, dst) in enumerate(moves):
                 if dst.exists() or dst.is_symlink():
-                    old = trash / f"{k}"
+                    # aside into the staging folder beside it (same filesystem), so that a
+                    # failure can put it back; removed with the staging folder
+                    old = src.parent / f".replaced.{k}"
                     os.replace(dst, old)
                     moved_old.append((old, dst))
                 os.replace(src, dst)
@@ -279,13 +280,11 @@ class Stage:
             for old, dst in moved_old:
                 with contextlib.suppress(OSError):
                     os.replace(old, dst)
-            shutil.rmtree(trash, ignore_errors=True)
             raise OutputError(f"output {err.filename or ''}: cannot be written "
                               f"({err.strerror}); nothing was changed") from err
         for s in stale:
             with contextlib.suppress(OSError):
                 shutil.rmtree(s) if s.is_dir() and not s.is_symlink() else s.unlink()
-        shutil.rmtree(trash, ignore_errors=True)
 
     def cleanup(self, failed: bool) -> None:
         for d in self._dirs.values():

@@ -45,11 +45,12 @@ def check_times(t: np.ndarray, where: str) -> None:
     if np.any(d == 0):
         i = int(np.argmax(d == 0))
         raise InputError(f"{where}: duplicate time stamp at rows {i} and {i + 1} "
-                         f"(t = {t[i]!r}); expected strictly increasing stamps")
+                         f"(t = {float(t[i]):.9g}); expected strictly increasing stamps")
     if np.any(d < 0):
         i = int(np.argmax(d < 0))
-        raise InputError(f"{where}: time goes backwards at row {i + 1} ({t[i]!r} -> "
-                         f"{t[i + 1]!r}); expected strictly increasing stamps (a clock jump?)")
+        raise InputError(f"{where}: time goes backwards at row {i + 1} ({float(t[i]):.9g} "
+                         f"-> {float(t[i + 1]):.9g}); expected strictly increasing stamps "
+                         "(a clock jump?)")
 
 
 def find_gaps(t: np.ndarray, factor: float = 1.5) -> list[dict[str, float]]:
