@@ -115,10 +115,12 @@ def test_projected_jacobian_is_the_gradient_of_the_profiled_cost(noisy_x, simbot
     h = 1e-5
     fd = np.array([(cost(z + h * e) - cost(z - h * e)) / (2 * h) for e in np.eye(4)])
     np.testing.assert_allclose(grad, fd, rtol=1e-4)
-    # the wheel angle's exact sensitivity equals its finite difference
+    # the wheel angle's exact sensitivity equals its finite difference (both residuals
+    # evaluated at the same states, not against the inner solve's last residual)
     xs = x.copy()
     xs[:, 0] += 1e-3 * prob.scale_x[0]
-    np.testing.assert_allclose((prob.residual(prob.params(z), xs) - r) / 1e-3, Js[..., 0],
+    r0 = prob.residual(prob.params(z), x)
+    np.testing.assert_allclose((prob.residual(prob.params(z), xs) - r0) / 1e-3, Js[..., 0],
                                atol=1e-6)
 
 
@@ -312,3 +314,58 @@ def test_uncalibrated_odometry_shows_in_the_residuals(simbot):
         assert any("uncalibrated odometry" in w for w in res.warnings) is warned
         ratio = max(v["residual_over_noise"]["gyro"] for v in res.validation.values())
         assert (ratio > 1.1) is warned
+
+
+def _jittery_log(simbot, seed: int = 0, duration: float = 20.0):
+    """One plane in closed loop on a controller whose ticks jitter (11.5 ms median,
+    8-25 ms steps, like a real robot's loop), torque held over each actual interval,
+    integrated by an adaptive solver (not the identifier's RK4 predictor)."""
+    from scipy.integrate import solve_ivp
+
+    from ballbot_analysis.control import design_lqr
+    from ballbot_analysis.model import accelerations_lumped
+    from ballbot_analysis.model.planar import Lumped
+
+    rng = np.random.default_rng(seed)
+    true = PlanarParams.from_profile(simbot).scaled(**SCALE)
+    lam = Lumped(*true.lumped())
+    K = design_lqr(true, np.array([10.0, 100.0, 1.0, 1000.0])).K.ravel()
+    steps = np.clip(0.0115 + 0.004 * rng.standard_normal(int(duration / 0.0115)), 0.008,
+                    0.025)
+    t = np.r_[0.0, np.cumsum(steps)]
+    freqs = np.array([0.3, 0.7, 1.3, 2.1, 3.4])
+    phases = rng.uniform(0, 2 * np.pi, freqs.size)
+    x = np.array([0.0, 0.01, 0.0, 0.0])
+    X, T = [x], []
+    for k in range(steps.size):
+        u = float(np.clip(-K @ x + 1.5 * np.sin(2 * np.pi * freqs * t[k] + phases).sum(),
+                          -8, 8))
+
+        def f(_t, y, u=u):
+            a = accelerations_lumped(lam, true.r_w, y[1], y[2], y[3], u)
+            return [y[2], y[3], float(a[0]), float(a[1])]
+
+        x = solve_ivp(f, (t[k], t[k + 1]), x, method="DOP853", rtol=1e-10, atol=1e-12).y[:, -1]
+        X.append(x)
+        T.append(u)
+    X = np.array(X)
+    tq = np.r_[T, T[-1]]
+    noisy = X + rng.standard_normal(X.shape) * [2e-5, np.deg2rad(0.01), 0, np.deg2rad(0.02)]
+    return t, noisy, X, tq, np.array(true.lumped())
+
+
+def test_jitter_is_not_a_gap_and_each_torque_is_held_over_its_own_interval(simbot):
+    t, meas, X, tq, truth = _jittery_log(simbot)
+    d = PlaneData("x", t, meas[:, 0], meas[:, 1], X[:, 2], meas[:, 3], tq, "jittery")
+    seg = segments([d], 0.5)
+    assert seg.skipped == 0 and seg.count >= 35  # every 0.5-s segment kept
+    p0 = np.array(PlanarParams.from_profile(simbot).lumped())
+    sigma = np.array([2e-5, np.deg2rad(0.01), np.deg2rad(0.02)])
+    res = fit(seg, p0, simbot.ball.radius, sigma, bootstrap=200)
+    np.testing.assert_allclose(res.params, truth, rtol=0.01)
+    # the same data read as if the steps were regular (median step, torque held for it)
+    # fit clearly worse: the actual intervals are what makes the fit right
+    regular = PlaneData("x", np.arange(t.size) * np.median(np.diff(t)), meas[:, 0],
+                        meas[:, 1], X[:, 2], meas[:, 3], tq, "as if regular")
+    wrong = fit(segments([regular], 0.5), p0, simbot.ball.radius, sigma, bootstrap=200)
+    assert np.abs(wrong.params / truth - 1).max() > 5 * np.abs(res.params / truth - 1).max()

@@ -270,3 +270,39 @@ def test_messages_missing_from_a_count_topic_are_gaps_not_zeros(tmp_path):
         kept = ~np.isnan(cut[c].to_numpy())
         np.testing.assert_array_equal(cut[c].to_numpy()[kept], full[c].to_numpy()[kept])
     np.testing.assert_array_equal(cut["tau_x"], full["tau_x"])
+
+
+@pytest.mark.parametrize("mounting", ['["30 deg", "2 deg", "-1.5 deg"]',
+                                      "[[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]"])
+def test_an_imu_mounted_at_an_angle_is_rotated_into_the_body_frame(tmp_path, mounting):
+    """The simulator's body-frame IMU signals are turned into what an IMU mounted at an
+    angle would report (scipy, in the test); ingest with that mounting gives them back."""
+    import tomllib
+
+    from scipy.spatial.transform import Rotation
+
+    log = sim.simulate("station-keeping", "simbot", seed=5, duration=2.0, noise=False,
+                       pushes=[{"t": 0.5, "duration": 0.5, "force": 10.0}])
+    raw = tomllib.loads(f"m = {mounting}")["m"]
+    R_bi = (Rotation.from_matrix(raw) if isinstance(raw[0], list) else Rotation.from_euler(
+        "ZYX", [float(a.split()[0]) for a in raw], degrees=True))
+    # body orientation R = Rz(yaw) Ry(lean_x) Rx(-lean_y); the IMU's is R R_BI
+    body = Rotation.from_euler("ZYX", np.column_stack([log["yaw"], log["lean_x"],
+                                                       -log["lean_y"]]))
+    imu_zyx = (body * R_bi).as_euler("ZYX")
+    w_imu = R_bi.inv().apply(log[["rate_x", "rate_y", "rate_z"]].to_numpy(copy=True))
+    seen = log.assign(yaw=imu_zyx[:, 0], lean_x=imu_zyx[:, 1], lean_y=-imu_zyx[:, 2],
+                      rate_x=w_imu[:, 0], rate_y=w_imu[:, 1], rate_z=w_imu[:, 2])
+    seen.attrs = dict(log.attrs)
+    path = write_log(seen, tmp_path / "tilted.mcap", "mcap")
+    text = (ROOT / "ballbot_analysis/profiles/robots/simbot.toml").read_text()
+    prof = tmp_path / "tilted.toml"
+    prof.write_text(text.replace('gyro_bias = "0.0 deg/s"',
+                                 f'gyro_bias = "0.0 deg/s"\nmounting = {mounting}'))
+    back = read_log(path, profiles.load(prof))
+    for c in ("lean_x", "lean_y", "rate_x", "rate_y", "rate_z"):
+        np.testing.assert_allclose(back[c], log[c], atol=1e-9, err_msg=c)
+    np.testing.assert_allclose(np.unwrap(back["yaw"] - log["yaw"]), 0, atol=1e-9)
+    # read without the mounting, the lean is visibly wrong
+    plain = read_log(path, "simbot")
+    assert np.abs(plain["lean_x"] - log["lean_x"]).max() > 1e-3

@@ -43,6 +43,9 @@ class PlaneData:
         return float(np.median(np.diff(self.t)))
 
 
+JITTER_MAX = 3.0
+
+
 def plane_data(log: pd.DataFrame, profile: Profile, calibration: Any = None,
                torque: bool = True) -> dict[str, PlaneData]:
     """Both planes' signals; ``torque=False`` for logs without it (torque left NaN)."""
@@ -65,7 +68,9 @@ def plane_data(log: pd.DataFrame, profile: Profile, calibration: Any = None,
     finite = np.all(np.isfinite(log[need].to_numpy(float)), axis=1)
     finite &= np.all(np.isfinite(d_rel), axis=1)
     step = np.r_[dt, np.median(dt)]
-    regular = np.abs(step / np.median(dt) - 1) < 0.2
+    # jitter is not a gap: an unbroken step up to JITTER_MAX x the median keeps its
+    # ticks (the model holds the torque over each actual interval); a longer one is a gap
+    regular = (step > 0) & (step <= JITTER_MAX * np.median(dt))
     # tick k needs its signals, the increments into k and k+1, and a regular step
     valid = finite & np.r_[finite[1:], False] & regular & np.r_[True, regular[:-1]]
     if not valid.any():

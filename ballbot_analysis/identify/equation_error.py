@@ -39,9 +39,6 @@ def equation_error(d: PlaneData, window_s: float = 1.0, friction: bool = False,
     dt = d.dt
     n = max(8, round(window_s / dt))
     L = n * dt
-    t_rel = np.arange(n + 1) * dt            # ticks of a window
-    psi, dpsi, _ = _window(t_rel / L, L)
-    psi_mid = _window((t_rel[:-1] + 0.5 * dt) / L, L)[0]   # torque held over a tick
     ph, gyro = d.phi, d.dphi
     inc = np.r_[0.0, np.diff(d.theta)]       # increment over (t_k-1, t_k]
     rows, rhs = [], []
@@ -50,6 +47,14 @@ def equation_error(d: PlaneData, window_s: float = 1.0, friction: bool = False,
         k = slice(a, a + n + 1)
         if not ok[k].all():
             continue
+        # the window on the ticks' actual times (steps may jitter), and quadrature
+        # weights per tick; psi and its derivative vanish at both ends
+        tt = d.t[k] - d.t[a]
+        L = float(tt[-1])
+        h = np.diff(tt)
+        psi, dpsi, _ = _window(tt / L, L)
+        psi_mid = _window((tt[:-1] + 0.5 * h) / L, L)[0]   # torque held over a tick
+        wq = np.r_[0.5 * h[0], 0.5 * (h[1:] + h[:-1]), 0.5 * h[-1]]
         p, q = ph[k], gyro[k]
         sp, cp = np.sin(p), np.cos(p)
         # increments of ticks a+1..a+n, weighted at mid-interval
@@ -58,21 +63,21 @@ def equation_error(d: PlaneData, window_s: float = 1.0, friction: bool = False,
         g_dpsi = 0.5 * (dpsi[1:] + dpsi[:-1])
         g = dpsi * cp - psi * sp * q            # (ψ cos φ)'
         g_cos = 0.5 * (g[1:] + g[:-1])
-        i_phi = -np.sum(dpsi * q) * dt                 # ∫ψ'' φ
+        i_phi = -np.sum(dpsi * q * wq)                 # ∫ψ'' φ
         i_th = -np.sum(g_dpsi * dth) + i_phi           # ∫ψ'' (θ + φ)
-        i_sin = -np.sum(dpsi * cp * q) * dt            # ∫ψ'' sin φ
+        i_sin = -np.sum(dpsi * cp * q * wq)            # ∫ψ'' sin φ
         row1 = [i_th, i_sin, 0.0, 0.0]
-        row2 = [i_th, 2 * i_sin - np.sum(g_cos * dth) + np.sum(psi * sp * q * q) * dt,
-                i_phi, -np.sum(psi * sp) * dt]
-        b1 = np.sum(psi_mid * d.torque[a:a + n]) * dt
+        row2 = [i_th, 2 * i_sin - np.sum(g_cos * dth) + np.sum(psi * sp * q * q * wq),
+                i_phi, -np.sum(psi * sp * wq)]
+        b1 = np.sum(psi_mid * d.torque[a:a + n] * h)
         if friction:
             dth_rate = d.dtheta[k]
-            row1 += [np.sum(g_psi * dth), np.sum(psi * np.tanh(dth_rate / smoothing)) * dt]
+            row1 += [np.sum(g_psi * dth), np.sum(psi * np.tanh(dth_rate / smoothing) * wq)]
             row2 += [0.0, 0.0]
         rows += [row1, row2]
         rhs += [b1, 0.0]
     if not rows:
-        raise InputError(f"{d.source}: plane {d.plane}: no gap-free window of {L:.2f} s for "
+        raise InputError(f"{d.source}: plane {d.plane}: no gap-free window of {n * dt:.2f} s for "
                          "the equation error")
     A, y = np.array(rows), np.array(rhs)
     scale = np.linalg.norm(A, axis=0)

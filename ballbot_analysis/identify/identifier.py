@@ -155,9 +155,14 @@ class PlanarIdentifier(Fitted):
         prof = resolve_profile(profile or self.profile, logs)
         if not logs:
             raise InputError("identification: expected at least one log, found none")
+        lean_sigma = max(prof.imu.lean_noise, np.deg2rad(0.01))
+        # rates derived from the angles (no gyro) are as noisy as the lean times the
+        # differentiator's gain: weight them so
+        gains = [d.get("noise_gain_per_s_median") or 0.0 for log in logs
+                 for d in (log.attrs.get("derived") or {}).values()]
+        gyro_sigma = max(prof.imu.gyro_noise, np.deg2rad(0.01), lean_sigma * max(gains or [0]))
         sigma = np.asarray(self.sigma, float) if self.sigma is not None else np.array([
-            1.5e-4, max(prof.imu.lean_noise, np.deg2rad(0.01)),
-            max(prof.imu.gyro_noise, np.deg2rad(0.01))])
+            1.5e-4, lean_sigma, gyro_sigma])
         if sigma.shape != (3,) or not np.all(np.isfinite(sigma) & (sigma > 0)):
             raise ConfigError("sigma: expected three positive noise levels (wheel angle rad, "
                               f"lean rad, lean rate rad/s), found {sigma.tolist()}")
@@ -226,6 +231,13 @@ class PlanarIdentifier(Fitted):
         combined = _entries(names, np.asarray(value), np.asarray(boot), naive)
         self.fits_, self.params_, self.cov_ = fits, np.asarray(value), cov
         warnings += self._plausibility_warnings(np.asarray(value), p0, prof)
+        if gains:
+            warnings.append(
+                "lean rates derived from the angles (the log has no gyro): the fit leans on "
+                "the lean angle alone, and differentiated noise biases it; on synthetic 200 Hz "
+                "logs with 0.05° lean noise the constants came out 5-30 % low, outside "
+                "their intervals (2 % with noise-free angles). Treat them as rough, and "
+                "log the gyro if the IMU has one")
         self.result_ = IdentificationResult(
             planes, combined, self._physical(prof, self.params_, np.asarray(boot)),
             self._checks(prof, self.params_, np.asarray(boot)), val, warnings)

@@ -16,8 +16,9 @@ def predict(p: np.ndarray, r_w: float, x0: np.ndarray, torque: np.ndarray, dt: f
 
     ``p`` is ``(alpha, beta, gamma, eps[, mu_v, mu_c])``, one set for every window
     (shape ``(n_p,)``) or one per window (``(K, n_p)``): finite-difference
-    sensitivities of all windows then cost a single call. ``dt`` is one step or
-    one per window (``(K, 1)``).
+    sensitivities of all windows then cost a single call. ``dt`` is one step, one per
+    window (``(K, 1)``) or one per window and tick (``(K, N)``, for logs whose steps
+    jitter: each torque is held over its own interval).
     """
     p = np.asarray(p, float)
     cols = p.T if p.ndim == 2 else p
@@ -32,12 +33,14 @@ def predict(p: np.ndarray, r_w: float, x0: np.ndarray, torque: np.ndarray, dt: f
     K, N = torque.shape
     out = np.empty((K, N, 4))
     x = np.asarray(x0, float)
+    dt = np.asarray(dt, float)
+    per_tick = dt.ndim == 2 and dt.shape[1] == N
     for j in range(N):
         T = torque[:, j]
 
         def held(y: np.ndarray, T: np.ndarray = T) -> np.ndarray:
             return f(y, T)
 
-        x = rk4_step(held, x, dt)
+        x = rk4_step(held, x, dt[:, j:j + 1] if per_tick else dt)
         out[:, j] = x
     return out

@@ -87,7 +87,7 @@ class _Stack:
     meas: np.ndarray     # (K, n+1, 3): theta - theta(start), phi, phi'
     x_meas: np.ndarray   # (K, 4) measured start state (theta relative: 0)
     torque: np.ndarray   # (K, n)
-    dt: np.ndarray       # (K,)
+    dt: np.ndarray       # (K, n): each tick's actual step (they may jitter)
     log: np.ndarray      # (K,) index of the segment's log in ``seg.data``
 
     @classmethod
@@ -100,7 +100,7 @@ class _Stack:
             meas.append(np.stack([th, d.phi[steps], d.dphi[steps]], -1))
             xm.append(np.column_stack([np.zeros(s.size), d.phi[s], d.dtheta[s], d.dphi[s]]))
             tq.append(d.torque[steps[:, :-1]])
-            dts.append(np.full(s.size, d.dt))
+            dts.append(np.diff(d.t[steps], axis=1))
         return cls(np.concatenate(meas), np.concatenate(xm), np.concatenate(tq),
                    np.concatenate(dts), np.concatenate(logs).astype(int))
 
@@ -156,7 +156,7 @@ class _Problem:
         K = self.K
         pp = p.reshape(K * reps, -1) if p.ndim == 3 else p
         tq = np.repeat(self.st.torque, reps, axis=0)
-        dt = np.repeat(self.st.dt, reps)[:, None]
+        dt = np.repeat(self.st.dt, reps, axis=0)
         pred = predict(pp, self.r_w, x.reshape(K * reps, 4), tq, dt)
         traj = np.concatenate([x.reshape(K * reps, 1, 4), pred], 1)[:, :, [0, 1, 3]]
         r = (traj.reshape(K, reps, self.n + 1, 3) - self.meas[:, None]) / self.sigma

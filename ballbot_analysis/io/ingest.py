@@ -199,6 +199,38 @@ def align(values: np.ndarray, t_src: np.ndarray, t_tick: np.ndarray, how: str,
     return out, int(stale.sum())
 
 
+def apply_mounting(cols: dict[str, np.ndarray], profile: Profile) -> dict[str, np.ndarray]:
+    """Mapped IMU signals into the body frame, for an IMU mounted at an angle
+    (``[imu] mounting``, R_BI): orientation ``R_WB = R_WI R_BI^T``, rates
+    ``w_B = R_BI w_I``. Without a mounting the columns are returned as they are."""
+    R = profile.imu.mounting_matrix()
+    if R is None:
+        return cols
+    from scipy.spatial.transform import Rotation
+
+    from ..frames import rotation
+
+    out = dict(cols)
+    if {"lean_x", "lean_y"} <= set(cols):
+        yaw = cols.get("yaw", np.zeros_like(cols["lean_x"]))
+        ok = np.isfinite(yaw) & np.isfinite(cols["lean_x"]) & np.isfinite(cols["lean_y"])
+        body = rotation(np.where(ok, yaw, 0), np.where(ok, cols["lean_x"], 0),
+                        np.where(ok, cols["lean_y"], 0)) * Rotation.from_matrix(R).inv()
+        yb, lxb, lyb = euler_from_rotation(body)
+        out["lean_x"] = np.where(ok, lxb, np.nan)
+        out["lean_y"] = np.where(ok, lyb, np.nan)
+        if "yaw" in cols:
+            out["yaw"] = np.where(ok, yb, np.nan)
+    if {"rate_x", "rate_y", "rate_z"} <= set(cols):
+        w = np.column_stack([cols["rate_x"], cols["rate_y"], cols["rate_z"]]) @ R.T
+        out["rate_x"], out["rate_y"], out["rate_z"] = w[:, 0], w[:, 1], w[:, 2]
+    elif any(c in cols for c in ("rate_x", "rate_y", "rate_z")):
+        raise ConfigError(f"robot profile {_profiles.source_of(profile)}: key 'imu.mounting':"
+                          " rotating the gyro into the body frame needs all three of rate_x, "
+                          "rate_y and rate_z mapped")
+    return out
+
+
 def _finish(cols: dict[str, np.ndarray], t_ns_or_s: np.ndarray, seconds: bool) -> pd.DataFrame:
     t = t_ns_or_s.astype(float) if seconds else (t_ns_or_s - t_ns_or_s[0]) / 1e9
     if seconds:
@@ -288,7 +320,8 @@ def _read_ros(path: Path, profile: Profile, recover: bool) -> tuple[pd.DataFrame
                                  n_gap, **({"max_age_s": s.max_age} if how != "sum" else
                                            {"why": "messages missing from the topic"})})
         cols[m.column] = out
-    df = _finish(cols, t_tick, seconds=False)
+    df = _finish(apply_mounting(cols, profile), t_tick, seconds=False)
+    info["time_offset_s"] = float(t_tick[0]) / 1e9  # t = 0 is this file time (s)
     info["clock"] = s.clock
     info["tick_topic"] = s.tick
     if src.lost:
@@ -390,7 +423,8 @@ def _read_text(path: Path, profile: Profile, recover: bool = False
                 cols[m.column] = as_counts(cols[m.column], f"{key}: scale × counts")
             continue
         cols[m.column] = raw * (_unit_factor(m, key) * m.scale * m.sign)
-    return _finish(cols, t, seconds=True), info
+    info["time_offset_s"] = float(t[0])  # t = 0 is this file time (s)
+    return _finish(apply_mounting(cols, profile), t, seconds=True), info
 
 
 def numeric_column(table: pd.DataFrame, name: str, path: Path) -> np.ndarray:
@@ -505,8 +539,37 @@ def read_log(path: str | os.PathLike[str], profile: Profile | str, *,
                 "package_version": __version__, **{k: v for k, v in info.items()
                                                    if v is not None}}
     plausible(df, p, prof)
+    df = with_derived_rates(df)
     _warn(df.attrs)
     return df
+
+
+def with_derived_rates(df: pd.DataFrame) -> pd.DataFrame:
+    """A log without gyro columns gets them from the angles (a smoothing differentiator,
+    :func:`ballbot_analysis.signals.rates_from_angles`), marked in ``attrs["derived"]``
+    and said in ``attrs["warnings"]``; a log with a gyro is returned as it is."""
+    from ..signals import rates_from_angles
+
+    if not {"t", "lean_x", "lean_y"} <= set(df.columns) or len(df) < 5:
+        return df
+    missing = [c for c in ("rate_x", "rate_y", "rate_z") if c not in df.columns]
+    if "yaw" not in df.columns and "rate_z" in missing:
+        missing.remove("rate_z")
+    if not missing or (missing == ["rate_z"]):
+        return df
+    cols, how = rates_from_angles(df)
+    out = df.copy()
+    for c in missing:
+        out[c] = cols[c]
+    order = [c for c in CANONICAL_ORDER if c in out.columns]
+    out = out[order + [c for c in out.columns if c not in order]]
+    out.attrs = {**df.attrs, "derived": {c: how for c in missing},
+                 "warnings": [*df.attrs.get("warnings", []),
+                              f"{df.attrs.get('source', 'the log')}: no gyro columns; "
+                              f"{', '.join(missing)} derived from the angles (local quadratic "
+                              f"fit over {how['window_s']:g} s; noise ≈ "
+                              f"{how['noise_gain_per_s_median']:.3g}/s × the lean noise)"]}
+    return out
 
 
 LEAN_MAX_RAD = np.pi          # a lean beyond ±180° is not an angle in radians

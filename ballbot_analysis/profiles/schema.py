@@ -148,6 +148,37 @@ class Imu(Strict):
     gyro_noise: AngularRate = Field(default=0.0, ge=0, description="white noise std per gyro axis")
     lean_bias: Angle = Field(default=0.0, description="std of the constant lean bias drawn per run")
     gyro_bias: AngularRate = Field(default=0.0, description="std of the constant gyro bias per run")
+    mounting: list[Angle] | list[Vec3] | None = Field(
+        default=None, description="the IMU's orientation in the body frame: [yaw, pitch, "
+        "roll] (intrinsic Z-Y-X, with units) or a 3x3 matrix whose columns are the IMU's "
+        "axes in body coordinates; applied at ingest to mapped lean, yaw and rates")
+
+    @field_validator("mounting")
+    @classmethod
+    def _mounting(cls, v: list[float] | list[list[float]] | None
+                  ) -> list[float] | list[list[float]] | None:
+        if v is None:
+            return v
+        a = np.asarray(v, float)
+        if a.shape == (3,):
+            return v
+        if a.shape != (3, 3):
+            raise ValueError(f"expected 3 angles [yaw, pitch, roll] or a 3x3 matrix, found "
+                             f"shape {a.shape}")
+        if not np.allclose(a.T @ a, np.eye(3), atol=1e-6) or np.linalg.det(a) < 0:
+            raise ValueError("expected a rotation matrix (orthonormal, determinant +1)")
+        return v
+
+    def mounting_matrix(self) -> np.ndarray | None:
+        """R_BI: IMU axes in body coordinates (None: the IMU is aligned with the body)."""
+        if self.mounting is None:
+            return None
+        a = np.asarray(self.mounting, float)
+        if a.shape == (3, 3):
+            return a
+        from scipy.spatial.transform import Rotation
+
+        return Rotation.from_euler("ZYX", a).as_matrix()
 
 
 class MouseNoise(Strict):

@@ -1,0 +1,73 @@
+"""The smoothing differentiator and body rates from the angles (robots without a gyro),
+checked against the simulator's own gyro (the truth) and against calculus."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+
+from ballbot_analysis import profiles, sim
+from ballbot_analysis.io import read_log, write_log
+from ballbot_analysis.signals import smooth_derivative
+
+
+def test_derivative_on_jittery_time_stamps_matches_calculus():
+    rng = np.random.default_rng(0)
+    t = np.cumsum(0.0115 + 0.003 * np.clip(rng.standard_normal(3000), -2, 2))
+    v = np.sin(3 * t) + 0.1 * t**2
+    d, gain = smooth_derivative(t, v, 0.05)
+    exact = 3 * np.cos(3 * t) + 0.2 * t
+    assert np.max(np.abs(d - exact)) < 0.01  # the quadratic fit's truncation error
+    # the noise gain is the slope's std per unit of noise: check it by Monte Carlo
+    sigma = 1e-3
+    runs = np.stack([smooth_derivative(t[:200], v[:200] + sigma * rng.standard_normal(200),
+                                       0.05)[0] for _ in range(400)])
+    std = runs.std(axis=0)
+    np.testing.assert_allclose(std[5:-5], sigma * gain[5:195], rtol=0.2)
+
+
+def test_gaps_make_the_derivative_nan_not_wrong():
+    t = np.arange(200) * 0.01
+    v = t.copy()
+    v[100] = np.nan
+    d, _ = smooth_derivative(t, v)
+    assert np.isnan(d[98:103]).all() and np.allclose(d[:95], 1.0) and np.allclose(d[106:], 1.0)
+
+
+def test_a_log_without_gyro_gets_derived_rates_close_to_the_true_ones(tmp_path):
+    log = sim.simulate("station-keeping", "simbot", seed=3, duration=6.0, noise=False,
+                       pushes=[{"t": 1.0, "duration": 1.0, "force": 12.0,
+                                "direction_deg": 30.0}])
+    nog = log.drop(columns=["rate_x", "rate_y", "rate_z"])
+    nog.attrs = dict(log.attrs)
+    path = write_log(nog, tmp_path / "nogyro.csv", "csv")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        df = read_log(path, "simbot")
+    assert any("no gyro columns" in str(w.message) for w in caught)
+    assert set(df.attrs["derived"]) == {"rate_x", "rate_y", "rate_z"}
+    for c in ("rate_x", "rate_y", "rate_z"):
+        err = df[c].to_numpy() - log[c].to_numpy()  # the simulator's noise-free gyro
+        scale = np.sqrt(np.mean(log[c].to_numpy() ** 2))
+        assert np.sqrt(np.mean(err[5:-5] ** 2)) < 0.05 * scale + 1e-4, c
+    # with a gyro, nothing is derived
+    assert "derived" not in read_log(write_log(log, tmp_path / "g.csv", "csv"),
+                                     "simbot").attrs
+
+
+def test_identification_runs_without_a_gyro_and_says_how_far_to_trust_it():
+    simbot = profiles.load("simbot")
+    log = sim.simulate("identification", simbot, seed=11, duration=20.0, noise=False,
+                       cpi_true=simbot.odometry.cpi())
+    nog = log.drop(columns=["rate_x", "rate_y", "rate_z"])
+    nog.attrs = dict(log.attrs)
+    from ballbot_analysis.identify import PlanarIdentifier
+    from ballbot_analysis.io.ingest import with_derived_rates
+
+    res = PlanarIdentifier(profile=simbot, bootstrap=200).fit([with_derived_rates(nog)]).result_
+    truth = log.attrs["truth"]["lumped"]
+    for n, v in truth.items():  # noise-free angles: the differentiator's bias only
+        assert res.combined[n]["value"] == pytest.approx(v, rel=0.05), n
+    assert any("derived from the angles" in w for w in res.warnings)
