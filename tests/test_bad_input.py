@@ -91,8 +91,9 @@ def bad(tmp_path_factory):
     # db3 files with NULL / text cells and an empty table
     loose = ("CREATE TABLE m2 AS SELECT * FROM messages; DROP TABLE messages; "
              "ALTER TABLE m2 RENAME TO messages; ")  # the same table without its constraints
-    for name, sql in (("null.db3", loose + "UPDATE messages SET data = NULL WHERE id % 7 = 0"),
-                      ("text.db3", "UPDATE messages SET timestamp = 'soon' WHERE id = 3"),
+    for name, sql in (("null.db3", loose + "UPDATE messages SET data = NULL WHERE id % 5 = 0"),
+                      ("text.db3",
+                       "UPDATE messages SET timestamp = 'soon' WHERE id BETWEEN 3 AND 12"),
                       ("nomsg.db3", "DELETE FROM messages")):
         shutil.copy(src / "station_keeping_simbot_ros2_sqlite3.db3", d / name)
         con = sqlite3.connect(d / name)
@@ -172,8 +173,11 @@ LOG_CASES = [
 
 @pytest.mark.parametrize("name,match", LOG_CASES, ids=[c[0] for c in LOG_CASES])
 @pytest.mark.parametrize("command", ["ingest", "inspect", "reconstruct", "identify", "report",
-                                     "calibrate"])
+                                     "calibrate", "export"])
 def test_every_command_refuses_a_bad_log(bad, tmp_path, command, name, match):
+    if command == "export" and not name.endswith((".bag", ".mcap", ".db3")) \
+            and not name.startswith("meta_"):
+        match = ""  # export reads ROS containers only: any clear refusal naming the file
     if command == "inspect" and name in ("nomsg.db3", "time_text.csv", "time_back.csv",
                                          "cell_inf.csv", "frac_count.csv", "huge_count.csv"):
         pytest.skip("inspect describes a readable file's content; it does not validate cells")
@@ -187,11 +191,24 @@ def test_every_command_refuses_a_bad_log(bad, tmp_path, command, name, match):
                          str(out.with_suffix(".json"))],
             "report": ["report", str(log), "--robot", "simbot", "--out", str(out)],
             "calibrate": ["calibrate", "yaw", str(log), "--robot", "simbot", "--out",
-                          str(out.with_suffix(".json"))]}[command]
+                          str(out.with_suffix(".json"))],
+            "export": ["export", str(log), "--topic", "/imu/data", "--out",
+                       str(out.with_suffix(".parquet"))]}[command]
+    if command == "export" and name == "nomsg.db3":
+        pytest.skip("an empty topic is a valid (empty) export")
     if name in ("meta_topics",) and command == "inspect":
         match = "topics_with_message_count"
     text = _check_refused(args, match, out, [log])
     assert str(log) in text or log.name in text
+
+
+def test_demo_refuses_a_broken_sample_folder(bad, tmp_path):
+    samples = tmp_path / "samples"
+    shutil.copytree(SAMPLES, samples)
+    shutil.copy(bad["flip.mcap"], samples / "station_keeping_simbot.mcap")
+    _check_refused(["demo", "--samples", str(samples), "--out", str(tmp_path / "demo")],
+                   "station_keeping_simbot.mcap", tmp_path / "demo", [samples])
+    assert not (tmp_path / "demo").exists()
 
 
 def test_recover_reports_the_loss_in_outputs_and_stderr(bad, tmp_path):

@@ -107,7 +107,7 @@ def test_third_party_text_log_by_profile_only(tmp_path):
     for i in range(3):
         np.testing.assert_allclose(df[f"wheel{i}"], truth[f"wheel{i}"], atol=1e-12)
         np.testing.assert_allclose(df[f"u{i}"], truth[f"u{i}"], atol=1e-12)
-    assert df["x_abort"].iloc[-1] == 1 and df["x_abort"].iloc[0] == 0
+    assert df["enabled"].iloc[-1] == 0 and df["enabled"].iloc[0] == 1  # not abort
     assert "tau_x" not in df.columns  # no torque in this robot's log: not invented
     shipped = read_log(ROOT / "tests" / "data" / "omniwheel_example_log.txt", EXAMPLE)
     assert len(shipped) == 201 and shipped.attrs["robot"] == "omniwheel_text_example"

@@ -110,14 +110,22 @@ def test_balancing_metrics_against_truth(simbot):
 
     assert detect_kind(log.drop(columns=["mode"]), simbot) == "balancing"  # no false pushes
     m = build_report(log, simbot, simulate=False).metrics["balancing"]
-    assert m["lean_x_max_deg"] == pytest.approx(np.rad2deg(log["lean_x"].abs().max()))
-    assert m["torque_x_max_nm"] == pytest.approx(log["tau_x"].abs().max())
+    # one episode, the whole log; the metrics cover its settled part, after the start from
+    # the scenario's 0.3° lean has decayed
+    (ep,) = m["episodes"]
+    assert ep["start_s"] == 0.0 and ep["end_reason"] == "end of log"
+    assert 0.0 < ep["settled_from_s"] < 1.5 and ep["settled_to_s"] == pytest.approx(10.0)
+    settled = log[(log["t"] >= ep["settled_from_s"]) & (log["t"] <= ep["settled_to_s"])]
+    assert m["lean_x_max_deg"] == pytest.approx(np.rad2deg(settled["lean_x"].abs().max()))
+    assert m["torque_x_max_nm"] == pytest.approx(settled["tau_x"].abs().max())
+    assert m["whole_log"]["lean_x_max_deg"] == pytest.approx(
+        np.rad2deg(log["lean_x"].abs().max()))
     assert m["fall_time_s"] is None and m["balanced_duration_s"] == pytest.approx(10.0)
     fall = sim.simulate("fall", simbot, seed=0, initial_lean_deg=1.0)
     rf = build_report(fall, simbot)
     mf = rf.metrics["balancing"]
     assert mf["fall_time_s"] is not None and mf["fall_time_s"] < fall["t"].iloc[-1] + 1e-9
-    assert mf["lean_at_fall_deg"] >= 30.0
+    assert mf["lean_at_fall_deg"] >= 25.0  # the fall threshold (a real robot's abort)
     # zero torque throughout: re-simulated with the motors off from the log's first
     # lean, the same plant falls at the same time
     assert rf.simulation_setup["controller"] == "off"
@@ -131,7 +139,8 @@ def test_resimulation_starts_from_the_logs_first_state(simbot):
     lean0 = rep.simulation_setup["initial_state"]["lean_deg"]
     np.testing.assert_allclose(lean0, np.rad2deg(log[["lean_x", "lean_y"]].iloc[0]))
     # the simulation starts there (the scenario's own default start is 0.3°)
-    assert rep.simulated["balancing"]["lean_x_max_deg"] >= abs(lean0[0]) - 1e-9 > 0.5
+    assert rep.simulated["balancing"]["whole_log"]["lean_x_max_deg"] >= abs(lean0[0]) - 1e-9 \
+        > 0.5
 
 
 def test_trajectory_metrics(simbot):

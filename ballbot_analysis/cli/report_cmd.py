@@ -64,6 +64,21 @@ def _write_profile(prof: profiles.Profile, result: dict[str, Any], path: Path) -
     path.write_text("\n".join(dump(data)) + "\n", encoding="utf-8")
 
 
+def time_window(df: Any, start: float | None, end: float | None, source: Path) -> Any:
+    """The rows of ``df`` with ``start <= t <= end`` (attrs kept, the window recorded)."""
+    from ..errors import InputError
+
+    t = df["t"].to_numpy(float)
+    keep = (t >= (start if start is not None else -float("inf"))) & \
+        (t <= (end if end is not None else float("inf")))
+    if keep.sum() < 2:
+        raise InputError(f"{source}: options --start/--end keep {int(keep.sum())} ticks of the "
+                         f"log's {t[0]:g}-{t[-1]:g} s; expected a window inside it")
+    out = df[keep].reset_index(drop=True)
+    out.attrs = {**df.attrs, "window_s": [start, end]}
+    return out
+
+
 class ReportKind(StrEnum):
     auto = "auto"
     balancing = "balancing"
@@ -159,9 +174,24 @@ def register(app: typer.Typer) -> None:
                                                       help="NAME<=NUMBER; failing checks "
                                                            "exit with code 1"),
                no_sim: bool = typer.Option(False, "--no-sim", help="Skip the re-simulation."),
+               start: float | None = typer.Option(None, "--start", help="Analyse the log from "
+                                                  "this time on (s, the log's t); default: "
+                                                  "the episodes found in it."),
+               end: float | None = typer.Option(None, "--end", help="... up to this time (s)."),
                recover: bool = recover_option(),
                overwrite: bool = overwrite_option()) -> None:
-        """Balancing / station-keeping / trajectory report, log beside simulation."""
+        """Balancing / station-keeping / trajectory report, log beside simulation.
+
+        Metrics are computed over the settled parts of the log's balancing episodes (the
+        idle start, the launch transient and the falls are left out and listed);
+        --start/--end restrict the analysis to a time window."""
+        from ..limits import finite_number
+
+        for name, v in (("--start", start), ("--end", end)):
+            if v is not None:
+                finite_number(v, f"option {name}")
+        if start is not None and end is not None and not start < end:
+            raise ConfigError(f"options --start {start} and --end {end}: expected start < end")
         from ..report import build_report, parse_checks, write_report_files
 
         checks = list(check or [])
@@ -177,6 +207,8 @@ def register(app: typer.Typer) -> None:
 
                 par = IdentificationResult.load(params).to_dict()
             df = read_log(log, prof, recover=recover)
+            if start is not None or end is not None:
+                df = time_window(df, start, end, log)
             rep = build_report(df, prof, kind.value, cal, par, checks, simulate=not no_sim)
             rep.source = str(log)
             inputs = [input_entry(log, df),
@@ -184,7 +216,7 @@ def register(app: typer.Typer) -> None:
                                                  *([params] if params else [])])]
             files = write_report_files(rep, stage.dir, manifest("report", inputs, prof, {
                 "kind": kind.value, "check": checks, "simulate": not no_sim,
-                "recover": recover}))
+                "start_s": start, "end_s": end, "recover": recover}))
         typer.echo(f"{rep.kind} report: wrote {', '.join(files)} in {out}")
         for c in rep.checks:
             typer.echo(f"{'PASS' if c['passed'] else 'FAIL'} {c['check']} (value {c['value']})")

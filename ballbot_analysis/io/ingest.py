@@ -26,7 +26,7 @@ from ..profiles.schema import SourceMap, canonical_unit
 from ..profiles.units import to_si
 from .hashing import sha256_path
 from .read import read_source_topic
-from .sources import check_input, magic_of, open_source
+from .sources import BINARY_SUFFIX, check_input, magic_of, open_source, unknown_format
 
 INGEST_VERSION = "1"
 CANONICAL_ORDER = ("t", "lean_x", "lean_y", "yaw", "rate_x", "rate_y", "rate_z")
@@ -74,7 +74,15 @@ def _unit_factor(m: SourceMap, key: str) -> float:
         raise ConfigError(f"{key}: {err}") from err
 
 
+def _flag_not(v: np.ndarray) -> np.ndarray:
+    """1 where a flag is 0 and 0 where it is set (NaN stays NaN): abort -> enabled."""
+    f = np.asarray(v, float)
+    return np.where(np.isnan(f), np.nan, (f == 0).astype(float))
+
+
 def _field(df: pd.DataFrame, m: SourceMap, where: str, key: str) -> np.ndarray:
+    if m.transform == "not":
+        return _flag_not(_field(df, m.model_copy(update={"transform": "none"}), where, key))
     if m.transform != "none":
         cols = [f"{m.field}.{c}" for c in "xyzw"]
         missing = [c for c in cols if c not in df.columns]
@@ -415,6 +423,8 @@ def _read_text(path: Path, profile: Profile, recover: bool = False
             raise InputError(f"{path}: no column '{m.field}' that {key} maps"
                              + (f"; close: {', '.join(near)}" if near else ""))
         raw = numeric_column(table, m.field, path)
+        if m.transform == "not":
+            raw = _flag_not(raw)
         _check_finite(raw, f"{path}: column", m)
         if canonical_unit(m.column) == "count":
             raw = as_counts(raw, f"{path}: column '{m.field}' (-> {m.column})")
@@ -473,10 +483,6 @@ def _canonical_table(table: pd.DataFrame, path: Path,
 
 
 # --------------------------------------------------------------------------- entry point
-_BINARY_SUFFIX = {".bag": "ROS 1 bag", ".mcap": "MCAP file", ".db3": "rosbag2 sqlite3 file",
-                  ".parquet": "Parquet file"}
-
-
 def detect(path: Path) -> str:
     """``ros``, ``parquet`` or ``text``, by content; a file named .bag/.mcap/.db3/.parquet
     that does not start like one is a :class:`FormatError`, not a text log."""
@@ -487,11 +493,8 @@ def detect(path: Path) -> str:
         return "parquet"
     if magic.startswith((b"\x89MCAP", b"#ROSBAG", b"SQLite format 3")):
         return "ros"
-    what = _BINARY_SUFFIX.get(path.suffix.lower())
-    if what is not None:
-        found = "is empty" if not magic else f"starts with {magic[:8]!r}"
-        raise FormatError(f"{path}: not a {what}: the file {found} (expected the format's "
-                          "magic bytes; is it truncated or mis-named?)")
+    if path.suffix.lower() in BINARY_SUFFIX:
+        raise unknown_format(path, magic, "a log")
     return "text"
 
 

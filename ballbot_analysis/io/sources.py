@@ -596,6 +596,21 @@ def read_bytes(p: Path, limit: int) -> bytes:
     return p.read_bytes()
 
 
+BINARY_SUFFIX = {".bag": "ROS 1 bag", ".mcap": "MCAP file", ".db3": "rosbag2 sqlite3 file",
+                 ".parquet": "Parquet file"}
+
+
+def unknown_format(p: Path, magic: bytes, expected: str) -> FormatError:
+    """The error for a file that does not start like any format read here: named after
+    what its suffix promises, if it has a known one."""
+    what = BINARY_SUFFIX.get(p.suffix.lower())
+    found = "is empty" if not magic else f"starts with {magic[:8]!r}"
+    if what is not None:
+        return FormatError(f"{p}: not a {what}: the file {found} (expected the format's "
+                           "magic bytes; is it truncated or mis-named?)")
+    return FormatError(f"{p}: not {expected}: the file {found}")
+
+
 def magic_of(p: Path) -> bytes:
     with open(p, "rb") as fh:
         return fh.read(16)
@@ -618,5 +633,4 @@ def open_source(path: str | os.PathLike[str], recover: bool = False) -> Source:
         return BagSource(p, recover)
     if magic.startswith(b"SQLite format 3"):
         return Db3Source(p, recover=recover)
-    raise FormatError(f"{p}: not a ROS 1 bag, MCAP or rosbag2 sqlite3 file "
-                      f"(starts with {magic[:8]!r})")
+    raise unknown_format(p, magic, "a ROS 1 bag, MCAP or rosbag2 sqlite3 file")

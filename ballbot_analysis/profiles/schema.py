@@ -247,7 +247,7 @@ CANONICAL_UNITS = {
 }
 _PATTERNS = ((r"^mouse\d+_[xy]$", "count"), (r"^wheel\d+$", "rad"), (r"^u\d+$", "1"),
              (r"^x_[A-Za-z0-9_]+$", "1"), (r"^true_[a-z0-9_]+$", "1"),
-             (r"^mode$", "category"))
+             (r"^mode$", "category"), (r"^enabled$", "1"))
 
 
 def canonical_unit(column: str) -> str | None:
@@ -268,7 +268,9 @@ class SourceMap(Strict):
     column: str = Field(description="canonical column, or x_NAME for an extra column")
     topic: str | None = Field(default=None, description="ROS topic (not for text logs)")
     field: str = Field(description="message field path (orientation, dx[0]) or text column")
-    transform: Literal["none", "quat_lean_x", "quat_lean_y", "quat_yaw"] = "none"
+    transform: Literal["none", "quat_lean_x", "quat_lean_y", "quat_yaw", "not"] = Field(
+        default="none", description="quat_*: a quaternion field to lean/yaw; not: 1 where "
+        "the source is 0 (an abort or e-stop flag mapped to 'enabled')")
     unit: str | None = Field(default=None, description="unit in the source, e.g. deg")
     scale: float = 1.0
     sign: Literal[-1, 1] = 1
@@ -284,7 +286,7 @@ class SourceMap(Strict):
             return self.optional
         import re
 
-        return bool(re.match(r"^(rate_[xyz]|u\d+|force_[xy]|.*_ref|mode|true_.*|x_.*)$",
+        return bool(re.match(r"^(rate_[xyz]|u\d+|force_[xy]|.*_ref|mode|enabled|true_.*|x_.*)$",
                              self.column))
 
     @model_validator(mode="after")
@@ -297,7 +299,10 @@ class SourceMap(Strict):
             raise ValueError(f"column: '{self.column}' is not a canonical column (expected "
                              f"one of {', '.join(CANONICAL_UNITS)}, mouseN_x/y, wheelN, uN, "
                              "mode, true_NAME) nor an extra column named x_...")
-        if self.transform != "none" and self.unit not in (None, "rad"):
+        if self.transform == "not" and self.column != "enabled":
+            raise ValueError(f"transform: 'not' inverts a flag and maps only to 'enabled', "
+                             f"found column '{self.column}'")
+        if self.transform.startswith("quat") and self.unit not in (None, "rad"):
             raise ValueError(f"unit: a quaternion transform gives radians, found {self.unit!r}")
         if self.unit is not None and unit not in ("count", "category", "1"):
             from .units import to_si

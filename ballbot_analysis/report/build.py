@@ -281,6 +281,8 @@ def write_report_files(rep: Report, out: Path, manifest: dict[str, Any] | None) 
         scalars = {k: v for k, v in vals.items() if not isinstance(v, dict | list)}
         sim_vals = (rep.simulated or {}).get(group) if rep.simulated else None
         sections.append(f"<h2>{html.escape(group)}</h2>" + _table(scalars, sim_vals))
+        if vals.get("episodes"):
+            sections.append("<h3>episodes</h3>" + _rows_table(vals["episodes"]))
         if vals.get("pushes"):
             sections.append("<h3>pushes</h3>" + _rows_table(vals["pushes"]))
         if vals.get("missing"):

@@ -20,10 +20,22 @@ def report_figures(log: pd.DataFrame, sim_log: pd.DataFrame | None, profile: Pro
     from matplotlib.figure import Figure
 
     from . import metrics as M
+    from .episodes import episodes
 
     figs: dict[str, Any] = {}
     fig = Figure(figsize=(10, 5), layout="constrained")
     axes = fig.subplots(2, 1, sharex=True)
+    eps = episodes(log)
+    for ax in axes:  # settled parts shaded, ends of episodes marked with why
+        for e in eps:
+            if e.settled_from_s is not None and e.settled_to_s is not None:
+                ax.axvspan(e.settled_from_s, e.settled_to_s, color="tab:green", alpha=0.08,
+                           lw=0)
+            ax.axvline(e.end_s, color="tab:red" if e.end_reason in ("fall", "abort")
+                       else "0.6", lw=0.6, ls=":")
+    if eps:
+        axes[0].set_title("lean (shaded: settled parts of the episodes; dotted: episode ends)",
+                          fontsize=9)
     for ax, col in zip(axes, ("lean_x", "lean_y"), strict=True):
         if col in log:
             ax.plot(log["t"], np.rad2deg(log[col]), lw=0.7, label="log")

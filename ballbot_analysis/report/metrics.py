@@ -170,12 +170,36 @@ def find_pushes(log: pd.DataFrame, profile: Profile, params: dict[str, Any] | No
 
 
 def balancing(log: pd.DataFrame, profile: Profile, pos: pd.DataFrame | None,
-              fall_deg: float = 30.0) -> dict[str, Any]:
+              fall_deg: float = 25.0) -> dict[str, Any]:
+    """Balancing metrics over the settled parts of the log's episodes (see
+    :mod:`.episodes`): the idle start, the launch transient and the falls are left out;
+    the episodes themselves, with why each ended, are listed."""
+    from .episodes import episodes, settled_mask
+
     m: dict[str, Any] = {}
     missing: dict[str, str] = {}
-    t = log["t"].to_numpy(float)
+    eps = episodes(log, fall_deg=fall_deg)
+    mask = settled_mask(log, eps)
+    if mask.sum() < 8:
+        mask = np.ones(len(log), bool)
+        missing["settled"] = ("no episode settled (the tilt never stayed within the settle "
+                              "band): the metrics are over the whole log")
+    m["episodes"] = [e.to_dict() for e in eps]
+    m["episodes_count"] = len(eps)
+    m["falls"] = sum(e.end_reason == "fall" for e in eps)
+    m["aborts"] = sum(e.end_reason == "abort" for e in eps)
+    m["settled_duration_s"] = float(sum(e.settled_s for e in eps))
+    m["engaged_from"] = eps[0].engaged_from if eps else "none"
+    t_all = log["t"].to_numpy(float)
+    t = t_all[mask]
     if {"lean_x", "lean_y"} <= set(log.columns):
-        lx, ly = log["lean_x"].to_numpy(float), log["lean_y"].to_numpy(float)
+        # what the whole file gives, launch and falls included, for comparison
+        m["whole_log"] = {f"{c}_{k}_deg": float(_deg(f(log[c].to_numpy(float))))
+                          for c in ("lean_x", "lean_y") for k, f in
+                          (("max", lambda v: np.nanmax(np.abs(v))),
+                           ("rms", lambda v: np.sqrt(np.nanmean(v**2))))}
+        lx = log["lean_x"].to_numpy(float)[mask]
+        ly = log["lean_y"].to_numpy(float)[mask]
         m["lean_max_deg"] = float(_deg(max(np.nanmax(np.abs(lx)), np.nanmax(np.abs(ly)))))
         m["lean_x_max_deg"], m["lean_y_max_deg"] = (float(_deg(np.nanmax(np.abs(v))))
                                                     for v in (lx, ly))
@@ -183,10 +207,12 @@ def balancing(log: pd.DataFrame, profile: Profile, pos: pd.DataFrame | None,
                                                     for v in (lx, ly))
         tl = tilt(lx, ly)
         m["tilt_max_deg"] = float(_deg(np.nanmax(tl)))
-        fallen = np.nonzero(_deg(tl) >= fall_deg)[0]
-        m["fall_time_s"] = float(t[fallen[0]]) if fallen.size else None
-        m["lean_at_fall_deg"] = float(_deg(tl[fallen[0]])) if fallen.size else None
-        m["balanced_duration_s"] = float((t[fallen[0]] if fallen.size else t[-1]) - t[0])
+        tl_all = tilt(log["lean_x"].to_numpy(float), log["lean_y"].to_numpy(float))
+        first_fall = next((e for e in eps if e.end_reason == "fall"), None)
+        m["fall_time_s"] = first_fall.end_s if first_fall else None
+        m["lean_at_fall_deg"] = float(_deg(tl_all[np.searchsorted(t_all, first_fall.end_s)])) \
+            if first_fall else None
+        m["balanced_duration_s"] = float(sum(e.end_s - e.start_s for e in eps))
         if np.isfinite(lx).sum() > 64:
             f, p = lean_psd(lx, 1.0 / float(np.median(np.diff(t))))
             if f.size > 1:
@@ -196,18 +222,22 @@ def balancing(log: pd.DataFrame, profile: Profile, pos: pd.DataFrame | None,
     if {"tau_x", "tau_y"} <= set(log.columns):
         lim = profile.controller.torque_max
         for ax in ("x", "y"):
-            v = np.abs(log[f"tau_{ax}"].to_numpy(float))
+            v = np.abs(log[f"tau_{ax}"].to_numpy(float))[mask]
             m[f"torque_{ax}_max_nm"] = float(np.nanmax(v))
-            m[f"torque_{ax}_saturated_s"] = float(np.sum(v >= 0.99 * lim) * np.median(np.diff(t)))
+            m[f"torque_{ax}_saturated_s"] = float(np.sum(v >= 0.99 * lim)
+                                                  * np.median(np.diff(t_all)))
     else:
         missing["torque"] = "the log has no commanded torque (tau_x, tau_y)"
     if "yaw" in log.columns:
-        m["yaw_drift_deg"] = float(_deg(log["yaw"].iloc[-1] - log["yaw"].iloc[0]))
+        yaw = log["yaw"].to_numpy(float)[mask]
+        m["yaw_drift_deg"] = float(_deg(yaw[-1] - yaw[0]))
     if pos is not None:
         from ..reconstruct import patch_radius
 
-        m["patch_radius_m"] = patch_radius(pos)
-        m["displacement_max_m"] = float(np.max(np.hypot(pos["x"], pos["y"])))
+        settled = pos[mask] if len(pos) == len(mask) else pos
+        m["patch_radius_m"] = patch_radius(settled)
+        m["displacement_max_m"] = float(np.max(np.hypot(settled["x"] - settled["x"].iloc[0],
+                                                        settled["y"] - settled["y"].iloc[0])))
     m["missing"] = missing
     return m
 
