@@ -11,6 +11,7 @@ from typer.testing import CliRunner
 from ballbot_analysis import profiles, sim
 from ballbot_analysis.cli import app
 from ballbot_analysis.identify import PlanarIdentifier
+from ballbot_analysis.io import write_log
 
 SCALE = {"m_b": 1.25, "I_b": 0.75, "l_b": 1.2}  # the true robot is 20-30 % off its profile
 
@@ -138,3 +139,51 @@ def test_an_omniwheel_robot_is_identified_too(ball_rider):
     np.testing.assert_allclose(ident.params_, truth, rtol=0.01)
     assert np.all(np.abs(ident.params_ - truth) < 3 * np.sqrt(np.diag(ident.cov_)))
     assert ident.result_.checks["consistent"]
+
+
+def test_verdict_checks_fail_where_the_fit_cannot_be_trusted():
+    from ballbot_analysis.identify.identifier import verdict
+
+    def plane(value=1.0, ci=(0.9, 1.1), std=0.05, start=2.0, cond=400.0):
+        return {**{n: {"value": value, "std": std, "ci95": list(ci)} for n in
+                   ("alpha", "beta", "gamma", "eps")},
+                "condition": cond, "start": {"values": [start] * 4}}
+
+    body = {"m_b": 40.0, "l_b": 0.7, "I_b": 12.0}
+    good = {"eps_over_beta": 96.0, "eps_over_beta_std": 1.0, "g_over_r_w": 96.8,
+            "consistent": True}
+    ok = verdict({"x": plane(), "y": plane()}, {}, body, good)
+    assert ok["trustworthy"] and not ok["reasons"]
+    cases = {
+        "moved from its start": ({"x": plane(start=1.0)}, body, good),
+        "inside their 95 % intervals": ({"x": plane(ci=(1.2, 1.4))}, body, good),
+        "well-conditioned": ({"x": plane(cond=1e12)}, body, good),
+        "constants identified": ({"x": plane(std=0.9)}, body, good),
+        "physically valid body": ({"x": plane()}, {**body, "I_b": -3.0}, good),
+        # consistent by 3 sigma only because the interval is huge: not a pass
+        "eps/beta consistent": ({"x": plane()}, body, {**good, "eps_over_beta": 140.0,
+                                                       "eps_over_beta_std": 40.0}),
+    }
+    for what, (planes, b, checks) in cases.items():
+        v = verdict(planes, {}, b, checks)
+        assert not v["trustworthy"] and len(v["reasons"]) == 1, (what, v["reasons"])
+        assert what in v["reasons"][0]
+
+
+def test_identify_cli_exits_1_and_writes_nothing_for_a_failed_fit(tmp_path, simbot):
+    """A plain balancing log does not pin ε/β: the verdict fails, identify exits 1 with
+    the reasons and writes nothing; --write-failed writes the result with its verdict."""
+    log = sim.simulate("balancing", simbot, seed=3, duration=15.0,
+                       cpi_true=simbot.odometry.cpi())
+    path = write_log(log, tmp_path / "bal.parquet", "parquet")
+    runner = CliRunner()
+    out = tmp_path / "res" / "params.json"
+    args = ["identify", str(path), "--robot", "simbot", "--out", str(out), "--bootstrap", "200"]
+    res = runner.invoke(app, args)
+    assert res.exit_code == 1, res.output
+    assert "not trustworthy" in res.output and "eps/beta" in res.output
+    assert not (tmp_path / "res").exists()
+    res = runner.invoke(app, [*args, "--write-failed"])
+    assert res.exit_code == 1, res.output
+    d = json.loads(out.read_text())
+    assert d["verdict"]["trustworthy"] is False and d["verdict"]["reasons"]

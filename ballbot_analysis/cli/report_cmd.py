@@ -10,7 +10,7 @@ from typing import Any
 import typer
 
 from .. import profiles
-from ..errors import ConfigError
+from ..errors import ConfigError, FitError
 from ..io import read_log, write_json
 from ..io.atomic import staged_outputs
 from ..io.manifest import input_entry, manifest
@@ -107,10 +107,18 @@ def register(app: typer.Typer) -> None:
                  sensor_bias: bool = typer.Option(True, "--sensor-bias/--no-sensor-bias",
                                                   help="Fit each log's constant lean offset "
                                                        "and gyro bias per plane."),
+                 write_failed: bool = typer.Option(False, "--write-failed",
+                                                   help="Write the outputs even when the fit "
+                                                        "fails its verdict (exit code 1 "
+                                                        "all the same)."),
                  recover: bool = recover_option(),
                  overwrite: bool = overwrite_option()) -> None:
         """Identify the planar model's lumped constants: multiple shooting per plane,
-        bootstrap-over-segments intervals, ε/β check, held-out validation."""
+        bootstrap-over-segments intervals, ε/β check, held-out validation.
+
+        The result carries a verdict (moved from its start, estimates inside their own
+        intervals, well-conditioned, identified, a physical body, ε/β consistent); a fit
+        that fails it exits with code 1 and writes nothing unless --write-failed."""
         from ..identify import PlanarIdentifier
         from ..io.figures import write_png
 
@@ -128,6 +136,10 @@ def register(app: typer.Typer) -> None:
             res = PlanarIdentifier(profile=prof, friction=friction, segment_s=segment,
                                    bootstrap=bootstrap, seed=seed, sensor_bias=sensor_bias
                                    ).fit(dfs, calibration=cal).result_
+            if not res.trustworthy and not write_failed:
+                raise FitError("the identification is not trustworthy, nothing was written "
+                               "(--write-failed writes it anyway):\n  "
+                               + "\n  ".join(res.verdict["reasons"]))
             d = res.to_dict()
             d["inputs"] = [input_entry(p, df) for p, df in zip(logs, dfs, strict=True)]
             d["manifest"] = manifest("identify", d["inputs"], prof, {
@@ -156,6 +168,10 @@ def register(app: typer.Typer) -> None:
         if write_profile is not None:
             typer.echo(f"wrote {write_profile}")
         typer.echo(f"wrote {out} and {png}")
+        if not res.trustworthy:
+            typer.echo("the fit failed its verdict:\n  " + "\n  ".join(res.verdict["reasons"]),
+                       err=True)
+            raise typer.Exit(code=1)
 
     @app.command(epilog="Examples:\n\n  ballbot report sk.bag --robot simbot --out reports/sk"
                         "\n\n  ballbot report run.mcap --robot simbot --params params.json "

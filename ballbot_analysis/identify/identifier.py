@@ -51,11 +51,18 @@ class IdentificationResult:
     checks: dict[str, Any]
     validation: dict[str, Any]
     warnings: list[str] = field(default_factory=list)
+    verdict: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def trustworthy(self) -> bool:
+        """Whether the fit passed every check of :attr:`verdict` (see :func:`verdict`)."""
+        return bool(self.verdict.get("trustworthy", True))
 
     def to_dict(self) -> dict[str, Any]:
         return {"schema": SCHEMA, "planes": self.planes, "combined": self.combined,
                 "physical": self.physical, "checks": self.checks,
-                "validation": self.validation, "warnings": self.warnings}
+                "validation": self.validation, "warnings": self.warnings,
+                "verdict": self.verdict}
 
     def lumped(self) -> np.ndarray:
         return np.array([self.combined[n]["value"] for n in NAMES])
@@ -66,7 +73,7 @@ class IdentificationResult:
             raise InputError(f"identification result: expected schema {SCHEMA}, found "
                              f"{d.get('schema')!r}")
         return cls(d["planes"], d["combined"], d["physical"], d["checks"], d["validation"],
-                   list(d.get("warnings", [])))
+                   list(d.get("warnings", [])), dict(d.get("verdict", {})))
 
     def save(self, path: Any) -> None:
         from ..io import write_json
@@ -121,6 +128,60 @@ class IdentificationResult:
         rows = [{"estimate": k, "param": n, **{kk: v[n][kk] for kk in ("value", "std")}}
                 for k, v in (("combined", self.combined), *self.planes.items()) for n in NAMES]
         return pd.DataFrame(rows)
+
+
+CONDITION_MAX = 1e8       # the reduced curvature's condition number
+RELATIVE_STD_MAX = 0.5    # a constant known to worse than ±50 % is not identified
+EPS_BETA_STD_MAX = 0.1    # the ε/β test needs an interval tighter than ±10 % to pass
+
+
+def verdict(planes: dict[str, Any], combined: dict[str, Any], physical: dict[str, Any],
+            checks: dict[str, Any]) -> dict[str, Any]:
+    """Whether an identification can be trusted, check by check.
+
+    Per plane: the fit moved from its start (a plane whose values equal the starting
+    guess did not fit); every estimate lies inside its own 95 % interval; the curvature
+    is well conditioned; every constant is known to better than ±50 %. Combined: a
+    physically valid body (m_b, l_b, I_b > 0) and ε/β consistent with g/r_w by a test a
+    huge interval cannot pass (the interval must also be tighter than ±10 %)."""
+    items: list[dict[str, Any]] = []
+
+    def check(name: str, ok: bool, why: str) -> None:
+        items.append({"check": name, "passed": bool(ok), **({} if ok else {"why": why})})
+
+    for k, pl in planes.items():
+        vals = np.array([pl[n]["value"] for n in NAMES])
+        start = np.asarray(pl.get("start", {}).get("values", vals * 0), float)
+        moved = float(np.max(np.abs(vals / np.where(start == 0, 1, start) - 1))) \
+            if start.any() else 1.0
+        check(f"plane {k}: moved from its start", moved > 1e-6,
+              f"the estimate equals the starting guess (changed by {moved:.1e}): the fit did "
+              "not move")
+        outside = [n for n in NAMES if not pl[n]["ci95"][0] <= pl[n]["value"] <= pl[n]["ci95"][1]]
+        check(f"plane {k}: estimates inside their 95 % intervals", not outside,
+              f"{', '.join(outside)} outside their own interval (the bootstrap replicates "
+              "disagree with the fit)")
+        cond = float(pl.get("condition", 0.0))
+        check(f"plane {k}: well-conditioned curvature", np.isfinite(cond) and cond < CONDITION_MAX,
+              f"condition number {cond:.3g} (at most {CONDITION_MAX:.0e}): the data do not "
+              "separate the constants")
+        vague = [n for n in NAMES if not abs(pl[n]["std"]) < RELATIVE_STD_MAX * abs(pl[n]["value"])]
+        check(f"plane {k}: constants identified", not vague,
+              f"{', '.join(vague)} known to worse than ±{RELATIVE_STD_MAX:.0%}")
+    body = {n: physical.get(n) for n in ("m_b", "l_b", "I_b")}
+    bad = [n for n, v in body.items() if not (v is not None and np.isfinite(v) and v > 0)]
+    check("physically valid body", not bad,
+          f"{', '.join(f'{n} = {body[n]:.4g}' for n in bad)}: not a body (check the torque's "
+          "units and sign, and the ball's mass, inertia and radius in the profile)")
+    ratio, std = checks.get("eps_over_beta"), checks.get("eps_over_beta_std")
+    tight = ratio is not None and std is not None and std < EPS_BETA_STD_MAX * abs(ratio)
+    check("eps/beta consistent with g/r_w", bool(checks.get("consistent")) and tight,
+          f"eps/beta = {ratio:.4g} ± {std:.3g} against g/r_w = {checks.get('g_over_r_w'):.4g}"
+          + ("" if tight else f" (the interval is wider than ±{EPS_BETA_STD_MAX:.0%}, so "
+             "the test cannot tell)"))
+    failed = [c for c in items if not c["passed"]]
+    return {"trustworthy": not failed, "checks": items,
+            "reasons": [f"{c['check']}: {c['why']}" for c in failed]}
 
 
 BOOTSTRAP_MAX = 100_000
@@ -206,6 +267,7 @@ class PlanarIdentifier(Fitted):
                                  "needed")
             skipped[k] = all_seg.skipped
             start, starts[k] = self._start(data, train, p0, prof.ball.radius, sigma)
+            starts[k]["values"] = [float(v) for v in np.asarray(start)[:len(NAMES)]]
             fits[k] = fit(train, start, prof.ball.radius, sigma, friction=self.friction,
                           bootstrap=self.bootstrap, seed=self.seed + len(fits),
                           sensor_bias=self.sensor_bias)
@@ -238,9 +300,10 @@ class PlanarIdentifier(Fitted):
                 "logs with 0.05° lean noise the constants came out 5-30 % low, outside "
                 "their intervals (2 % with noise-free angles). Treat them as rough, and "
                 "log the gyro if the IMU has one")
-        self.result_ = IdentificationResult(
-            planes, combined, self._physical(prof, self.params_, np.asarray(boot)),
-            self._checks(prof, self.params_, np.asarray(boot)), val, warnings)
+        physical = self._physical(prof, self.params_, np.asarray(boot))
+        checks = self._checks(prof, self.params_, np.asarray(boot))
+        self.result_ = IdentificationResult(planes, combined, physical, checks, val, warnings,
+                                            verdict(planes, combined, physical, checks))
         return self
 
     def _start(self, data: list[PlaneData], train: Any, p0: np.ndarray, r_w: float,
