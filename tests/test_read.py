@@ -234,7 +234,7 @@ def test_damaged_bag_index_error_then_recover(tmp_path):
 def test_bad_files_and_topics(tmp_path):
     junk = tmp_path / "junk.bag"
     junk.write_bytes(b"this is not a bag at all" * 10)
-    with pytest.raises(FormatError, match=r"junk\.bag: not a ROS 1 bag, MCAP or rosbag2"):
+    with pytest.raises(FormatError, match=r"junk\.bag: not a ROS 1 bag: the file starts with"):
         read_topic(junk, "/imu")
     with pytest.raises(InputError, match="no such file"):
         read_topic(tmp_path / "missing.mcap", "/imu")
