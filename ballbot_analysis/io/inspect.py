@@ -97,7 +97,20 @@ def inspect_log(path: str | os.PathLike[str], profile: Profile | str | None = No
                          "status": status, "optional": m.is_optional})
         out["profile"] = prof.name
         out["canonical"] = fill
+        out["frames"] = _frames(p, prof, recover)
     return out
+
+
+def _frames(p: Path, prof: Profile, recover: bool) -> dict[str, Any]:
+    """The frame consistency check on the ingested log (or why it cannot run)."""
+    from ..consistency import frame_consistency
+    from .ingest import read_log
+
+    try:
+        log = read_log(p, prof, recover=recover)
+    except BallbotError as err:
+        return {"missing": f"the log does not ingest with this profile: {err}"}
+    return frame_consistency(log, prof)
 
 
 def format_inspection(info: dict[str, Any]) -> str:
@@ -129,4 +142,15 @@ def format_inspection(info: dict[str, Any]) -> str:
             mark = "ok " if c["status"] == "ok" else ("-- " if c["optional"] else "!! ")
             lines.append(f"    {mark}{c['column']:<14} <- {c['from']}"
                          + ("" if c["status"] == "ok" else f"  ({c['status']})"))
+    fr = info.get("frames")
+    if fr is not None:
+        lines.append("  frame consistency (lean against torque and odometry):")
+        if fr.get("missing"):
+            lines.append(f"    cannot check: {fr['missing']}")
+        for name, c in fr.get("checks", {}).items():
+            lines.append(f"    {name:<18} {c['result']:<12} rotation {c['rotation_deg']:+6.0f}° "
+                         f"(agreement {c['rotation_agreement']:.2f}), reflection "
+                         f"{c['reflection_deg']:+5.0f}° ({c['reflection_agreement']:.2f})")
+        for w in fr.get("warnings", []):
+            lines.append(f"    warning: {w}")
     return "\n".join(lines)

@@ -14,6 +14,7 @@ import html
 import math
 import operator
 import re
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, cast, get_args
@@ -22,8 +23,9 @@ import numpy as np
 import pandas as pd
 
 from .. import __version__
+from ..consistency import frame_consistency
 from ..control.runtime import Kind
-from ..errors import ConfigError
+from ..errors import BallbotWarning, ConfigError
 from ..profiles import Profile
 from . import metrics as M
 
@@ -61,6 +63,13 @@ def compute_metrics(log: pd.DataFrame, profile: Profile, kind: str,
     the caller has it already."""
     pos, why = position if position is not None else M.position(log, profile, calibration)
     out = {"balancing": M.balancing(log, profile, pos)}
+    frames = frame_consistency(log, profile, calibration, position=pos)
+    out["balancing"]["frames"] = {k: v["result"] for k, v in frames["checks"].items()}
+    if frames["warnings"]:
+        out["balancing"]["missing"]["frames"] = "; ".join(frames["warnings"])
+        for w in frames["warnings"]:
+            warnings.warn(f"{log.attrs.get('source', 'the log')}: {w}", BallbotWarning,
+                          stacklevel=2)
     if why:
         out["balancing"]["missing"]["position"] = why
     if kind == "station-keeping":

@@ -1,0 +1,108 @@
+"""Frame consistency from the log alone: do the lean axes, the torque and the odometry
+agree with each other?
+
+A balancing robot catches its lean by rolling the ball toward it: the ball accelerates
+toward the lean, and the controller's torque in each plane follows the lean of that
+plane. So the plane vectors ``lean = (lean_x, lean_y)``, ``torque = (tau_y, -tau_x)``
+(the planes' drive torques) and the ball's acceleration in the body's heading frame
+should point the same way. For each pair the best 2-D rotation and the best reflection
+between them are fitted:
+
+- a rotation by about 0°: consistent;
+- a rotation by a clear angle: the IMU is mounted turned about z relative to the drive
+  (the fix is ``[imu] mounting = ["<angle> deg", "0 deg", "0 deg"]``);
+- a reflection: two lean axes swapped, or one with its sign flipped (which one follows
+  from the reflection's angle).
+
+The agreement (0-1) says how much the signals tell; below 0.3 the check cannot tell.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from .profiles import Profile
+
+AGREEMENT_MIN = 0.3
+ANGLE_WARN_DEG = 20.0
+
+
+def fit_rotation(u: np.ndarray, v: np.ndarray) -> dict[str, Any]:
+    """The rotation (and the reflection) of 2-D vectors ``u`` that best matches ``v``.
+
+    Returns the angles in degrees and the agreement of each, 1 for a perfect match."""
+    ok = np.all(np.isfinite(u), axis=1) & np.all(np.isfinite(v), axis=1)
+    u, v = u[ok] - u[ok].mean(0), v[ok] - v[ok].mean(0)
+    norm = float(np.sqrt(np.sum(u**2) * np.sum(v**2)))
+    if norm == 0:
+        return {"rotation_deg": 0.0, "rotation_agreement": 0.0, "reflection_deg": 0.0,
+                "reflection_agreement": 0.0}
+    c, s = float(np.sum(u * v)), float(np.sum(u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0]))
+    m = u * [1.0, -1.0]  # reflected across the x axis
+    cr, sr = float(np.sum(m * v)), float(np.sum(m[:, 0] * v[:, 1] - m[:, 1] * v[:, 0]))
+    return {"rotation_deg": float(np.rad2deg(np.arctan2(s, c))),
+            "rotation_agreement": float(np.hypot(c, s) / norm),
+            "reflection_deg": float(np.rad2deg(np.arctan2(sr, cr))),
+            "reflection_agreement": float(np.hypot(cr, sr) / norm)}
+
+
+def _verdict(name: str, fit: dict[str, Any]) -> tuple[str, str | None]:
+    rot, ref = fit["rotation_agreement"], fit["reflection_agreement"]
+    if max(rot, ref) < AGREEMENT_MIN:
+        return "cannot tell", None
+    if ref > 1.2 * rot:
+        a = fit["reflection_deg"]
+        fix = min(((0.0, "lean_y has its sign flipped"), (180.0, "lean_x has its sign "
+                   "flipped"), (90.0, "lean_x and lean_y are swapped"), (-90.0, "lean_x and "
+                   "lean_y are swapped and both flipped")),
+                  key=lambda f: abs((a - f[0] + 180) % 360 - 180))[1]
+        return "mirrored", (f"the lean and the {name} are mirrored (reflection at {a:.0f}°, "
+                            f"agreement {ref:.2f}): {fix} in the profile's source.map "
+                            "(fix the field or set sign = -1)")
+    a = fit["rotation_deg"]
+    if abs(a) > ANGLE_WARN_DEG:
+        return "rotated", (f"the lean and the {name} disagree by a rotation of about {a:.0f}° "
+                           f"(agreement {rot:.2f}): is the IMU mounted turned about z? set "
+                           f"[imu] mounting = [\"{a:.0f} deg\", \"0 deg\", \"0 deg\"]")
+    return "consistent", None
+
+
+def frame_consistency(log: pd.DataFrame, profile: Profile, calibration: Any = None,
+                      position: pd.DataFrame | None = None) -> dict[str, Any]:
+    """The checks that the log allows (torque vs lean, ball acceleration vs lean), each
+    with its fitted angles and agreement, and warnings naming the likely fix.
+    ``position``: the log's reconstructed trajectory, when the caller has it."""
+    out: dict[str, Any] = {"checks": {}, "warnings": []}
+    if not {"t", "lean_x", "lean_y"} <= set(log.columns) or len(log) < 50:
+        out["missing"] = "needs t, lean_x and lean_y (and 50 ticks)"
+        return out
+    lean = log[["lean_x", "lean_y"]].to_numpy(float)
+    pairs: dict[str, np.ndarray] = {}
+    if {"tau_x", "tau_y"} <= set(log.columns):
+        pairs["torque"] = np.column_stack([log["tau_y"], -log["tau_x"]]).astype(float)
+    try:
+        from .reconstruct import trajectory
+        from .signals import smooth_derivative
+
+        pos = position if position is not None else trajectory(log, profile, calibration)
+        t = pos["t"].to_numpy(float)
+        acc = []
+        for c in ("x", "y"):
+            v, _ = smooth_derivative(t, pos[c].to_numpy(float), 0.2)
+            acc.append(smooth_derivative(t, v, 0.2)[0])
+        h = pos["heading"].to_numpy(float)
+        ax, ay = acc
+        pairs["ball acceleration"] = np.column_stack([np.cos(h) * ax + np.sin(h) * ay,
+                                                      -np.sin(h) * ax + np.cos(h) * ay])
+    except Exception as err:  # no odometry, or it cannot be reconstructed
+        out["missing_odometry"] = str(err)[:200]
+    for name, v in pairs.items():
+        fit = fit_rotation(lean, v)
+        state, warning = _verdict(name, fit)
+        out["checks"][name] = {**fit, "result": state}
+        if warning:
+            out["warnings"].append(warning)
+    return out

@@ -1,0 +1,93 @@
+"""Frame consistency from the log alone, on logs whose mapping was deliberately broken
+(the truth: how each was broken)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from ballbot_analysis import profiles, sim
+from ballbot_analysis.consistency import fit_rotation, frame_consistency
+
+PUSHES = [{"t": 1.0, "duration": 1.0, "force": 12.0, "direction_deg": 30.0},
+          {"t": 6.0, "duration": 1.0, "force": 12.0, "direction_deg": 120.0}]
+
+
+@pytest.fixture(scope="module", params=["ball_rider", "simbot"])
+def robot(request):
+    prof = profiles.load(request.param)
+    return prof, sim.simulate("station-keeping", prof, seed=1, duration=12.0, pushes=PUSHES)
+
+
+def test_fit_rotation_recovers_a_known_rotation_and_reflection():
+    rng = np.random.default_rng(0)
+    u = rng.standard_normal((500, 2))
+    a = np.deg2rad(37.0)
+    R = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
+    f = fit_rotation(u, u @ R.T)
+    assert f["rotation_deg"] == pytest.approx(37.0) and f["rotation_agreement"] > 0.999
+    f = fit_rotation(u, (u * [1, -1]) @ R.T)
+    assert f["reflection_deg"] == pytest.approx(37.0) and f["reflection_agreement"] > 0.999
+
+
+def test_a_right_mapping_raises_no_warning(robot):
+    prof, log = robot
+    r = frame_consistency(log, prof)
+    assert set(r["checks"]) == {"torque", "ball acceleration"}
+    assert all(c["result"] == "consistent" for c in r["checks"].values()), r["checks"]
+    assert r["warnings"] == []
+
+
+@pytest.mark.parametrize("broken,fix", [
+    (lambda d: d.assign(lean_x=d["lean_y"], lean_y=d["lean_x"]), "swapped"),
+    (lambda d: d.assign(lean_x=-d["lean_x"]), "lean_x has its sign flipped"),
+    (lambda d: d.assign(lean_y=-d["lean_y"]), "lean_y has its sign flipped"),
+])
+def test_swapped_or_flipped_lean_axes_are_named(robot, broken, fix):
+    prof, log = robot
+    r = frame_consistency(broken(log), prof)
+    assert r["warnings"] and all(fix in w for w in r["warnings"]), r["warnings"]
+
+
+def test_an_imu_turned_about_z_is_measured_and_the_fix_works(robot, tmp_path):
+    prof, log = robot
+    R_bi = Rotation.from_euler("ZYX", [40.0, 0.0, 0.0], degrees=True)
+    body = Rotation.from_euler("ZYX", np.column_stack([log["yaw"], log["lean_x"],
+                                                       -log["lean_y"]]))
+    zyx = (body * R_bi).as_euler("ZYX")
+    w = R_bi.inv().apply(log[["rate_x", "rate_y", "rate_z"]].to_numpy(copy=True))
+    seen = log.assign(yaw=zyx[:, 0], lean_x=zyx[:, 1], lean_y=-zyx[:, 2], rate_x=w[:, 0],
+                      rate_y=w[:, 1], rate_z=w[:, 2])
+    seen.attrs = dict(log.attrs)
+    r = frame_consistency(seen, prof)
+    assert r["checks"]["torque"]["result"] == "rotated"
+    assert r["checks"]["torque"]["rotation_deg"] == pytest.approx(40.0, abs=5.0)
+    assert any('mounting = ["40 deg"' in w or 'mounting = ["39 deg"' in w
+               or 'mounting = ["41 deg"' in w for w in r["warnings"]), r["warnings"]
+    # the suggested mounting, in a profile, makes the log consistent
+    from ballbot_analysis.io.ingest import apply_mounting
+    from ballbot_analysis.profiles import shipped_dir
+
+    text = (shipped_dir() / f"{prof.name}.toml").read_text()
+    fixed = tmp_path / "fixed.toml"
+    fixed.write_text(text.replace("[imu]\n", '[imu]\nmounting = ["40 deg", "0 deg", "0 deg"]\n'))
+    cols = apply_mounting({c: seen[c].to_numpy() for c in seen.columns}, profiles.load(fixed))
+    back = seen.assign(**{c: cols[c] for c in ("lean_x", "lean_y", "yaw", "rate_x",
+                                               "rate_y", "rate_z")})
+    back.attrs = dict(log.attrs)
+    assert frame_consistency(back, prof)["warnings"] == []
+
+
+def test_inspect_shows_the_check():
+    from pathlib import Path
+
+    from typer.testing import CliRunner
+
+    from ballbot_analysis.cli import app
+
+    sample = Path(__file__).resolve().parents[1] / "sample_data" / "station_keeping_simbot.mcap"
+    res = CliRunner().invoke(app, ["inspect", str(sample), "--robot", "simbot"])
+    assert res.exit_code == 0, res.output
+    assert "frame consistency" in res.output and "torque" in res.output
+    assert "consistent" in res.output and "warning: the lean" not in res.output
