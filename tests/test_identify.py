@@ -187,3 +187,66 @@ def test_identify_cli_exits_1_and_writes_nothing_for_a_failed_fit(tmp_path, simb
     assert res.exit_code == 1, res.output
     d = json.loads(out.read_text())
     assert d["verdict"]["trustworthy"] is False and d["verdict"]["reasons"]
+
+
+def test_torque_in_command_units_with_an_unknown_scale(simbot):
+    """The robot logs T / k (a normalised command, k hidden): the constants come out per
+    command unit, the scale k from the ball and the body mass, within its interval."""
+    k_true = 12.5
+    log = sim.simulate("identification", simbot, seed=21, duration=30.0,
+                       param_scale={"l_b": 1.15, "I_b": 0.85}, cpi_true=simbot.odometry.cpi())
+    truth = log.attrs["truth"]
+    cmd = log.assign(tau_x=log["tau_x"] / k_true, tau_y=log["tau_y"] / k_true)
+    cmd.attrs = {**log.attrs, "torque_unit": "command"}
+    res = PlanarIdentifier(profile=simbot, bootstrap=500).fit([cmd]).result_
+    k = res.physical["torque_scale"]
+    assert k["value"] == pytest.approx(k_true, rel=0.03)
+    assert k["ci95"][0] < k_true < k["ci95"][1]
+    for n in ("alpha", "beta", "gamma", "eps"):  # per command unit
+        assert res.combined[n]["value"] * k_true == pytest.approx(truth["lumped"][n], rel=0.03)
+    assert res.physical["l_b"] == pytest.approx(truth["params"]["l_b"], rel=0.04)
+    assert res.physical["I_b"] == pytest.approx(truth["params"]["I_b"], rel=0.06)
+    assert res.checks["consistent"] and any("command units" in w for w in res.warnings)
+    with pytest.raises(Exception, match="mix torque"):
+        PlanarIdentifier(profile=simbot, bootstrap=50).fit([cmd, log])
+
+
+def test_ingest_keeps_a_command_torque_or_scales_it(tmp_path):
+    from ballbot_analysis.io import read_log
+
+    n = 50
+    t = np.arange(n) * 0.01
+    u = np.sin(t)
+    (tmp_path / "run.txt").write_text("t pitch roll ux uy\n" + "".join(
+        f"{float(a)!r} 0.5 -0.25 {float(b)!r} {-float(b)!r}\n" for a, b in zip(t, u, strict=True)))
+    text = (profiles.shipped_dir() / "simbot.toml").read_text()
+    text = text[:text.index("[source]")] + '''[source]
+format = "text"
+time_column = "t"
+[[source.map]]
+column = "lean_x"
+field = "pitch"
+unit = "deg"
+[[source.map]]
+column = "lean_y"
+field = "roll"
+unit = "deg"
+[[source.map]]
+column = "tau_x"
+field = "ux"
+unit = "command"
+[[source.map]]
+column = "tau_y"
+field = "uy"
+unit = "command"
+'''
+    prof = tmp_path / "cmd.toml"
+    prof.write_text(text)
+    df = read_log(tmp_path / "run.txt", profiles.load(prof))
+    assert df.attrs["torque_unit"] == "command"
+    np.testing.assert_allclose(df["tau_x"], u, atol=1e-12)
+    prof.write_text(text.replace('time_column = "t"', 'time_column = "t"\n'
+                                 'command_scale = "12 N*m"'))
+    df = read_log(tmp_path / "run.txt", profiles.load(prof))
+    assert df.attrs["torque_unit"] == "N*m"
+    np.testing.assert_allclose(df["tau_x"], 12 * u, atol=1e-12)

@@ -160,6 +160,11 @@ def register(app: typer.Typer) -> None:
                            f"{b['lean_offset_deg']:+.3f}° ± {b['lean_offset_std_deg']:.3f}, "
                            f"gyro bias {b['gyro_bias_deg_s']:+.3f}°/s ± "
                            f"{b['gyro_bias_std_deg_s']:.3f}")
+        ts = d["physical"].get("torque_scale")
+        if ts:
+            typer.echo(f"torque scale {ts['value']:.5g} ± {ts['std']:.3g} N·m per command unit "
+                       f"(95% [{ts['ci95'][0]:.5g}, {ts['ci95'][1]:.5g}]; from the ball and "
+                       "the profile's body mass)")
         c = d["checks"]
         typer.echo(f"eps/beta {c['eps_over_beta']:.4g} vs g/r_w {c['g_over_r_w']:.4g} "
                    f"({'consistent' if c['consistent'] else 'NOT consistent'})")

@@ -245,8 +245,15 @@ class PlanarIdentifier(Fitted):
         for log in logs:
             for k, d in plane_data(log, prof, calibration).items():
                 per_plane[k].append(d)
+        units = {str(log.attrs.get("torque_unit", "N*m")) for log in logs}
+        if len(units) > 1:
+            raise InputError("identification: the logs mix torque in N·m and in command units "
+                             f"({', '.join(sorted(units))}); fit them separately")
+        command = units == {"command"}
         pp = PlanarParams.from_profile(prof)
         p0 = np.array(pp.lumped(), float)
+        p0_si = p0.copy()
+        k_prior = 1.0
         names: tuple[str, ...] = NAMES
         if self.friction:
             p0 = np.r_[p0, pp.mu_v, pp.mu_c]
@@ -256,6 +263,9 @@ class PlanarIdentifier(Fitted):
         skipped: dict[str, int] = {}
         val: dict[str, Any] = {}
         warnings: list[str] = []
+        if command:  # start from the profile's constants in command units
+            k_prior = self._command_scale_prior(per_plane["x"], p0)
+            p0 = p0 / k_prior
         for k, data in per_plane.items():
             all_seg = segments(data, self.segment_s)
             keep = [np.arange(s.size) % self.holdout_every != 0 for s in all_seg.starts]
@@ -292,7 +302,16 @@ class PlanarIdentifier(Fitted):
         cov = np.cov(np.asarray(boot).T)
         combined = _entries(names, np.asarray(value), np.asarray(boot), naive)
         self.fits_, self.params_, self.cov_ = fits, np.asarray(value), cov
-        warnings += self._plausibility_warnings(np.asarray(value), p0, prof)
+        scale = None
+        if command:
+            scale = self._command_scale(prof, np.asarray(value), np.asarray(boot))
+            warnings.append(
+                "torque in command units with an unknown scale: the constants are per "
+                f"command unit; the scale, {scale['value']:.4g} ± {scale['std']:.2g} N·m per "
+                "unit, follows from the ball and the profile's body mass (assumed, not "
+                "identified)")
+        k_val = scale["value"] if scale else 1.0
+        warnings += self._plausibility_warnings(np.asarray(value) * k_val, p0_si, prof)
         if gains:
             warnings.append(
                 "lean rates derived from the angles (the log has no gyro): the fit leans on "
@@ -300,7 +319,13 @@ class PlanarIdentifier(Fitted):
                 "logs with 0.05° lean noise the constants came out 5-30 % low, outside "
                 "their intervals (2 % with noise-free angles). Treat them as rough, and "
                 "log the gyro if the IMU has one")
-        physical = self._physical(prof, self.params_, np.asarray(boot))
+        if scale is not None:
+            k_boot = np.asarray(scale.pop("_replicates"))[:, None]
+            physical = self._physical(prof, self.params_ * scale["value"],
+                                      np.asarray(boot) * k_boot)
+            physical["torque_scale"] = scale
+        else:
+            physical = self._physical(prof, self.params_, np.asarray(boot))
         checks = self._checks(prof, self.params_, np.asarray(boot))
         self.result_ = IdentificationResult(planes, combined, physical, checks, val, warnings,
                                             verdict(planes, combined, physical, checks))
@@ -418,6 +443,34 @@ class PlanarIdentifier(Fitted):
                 # about 1 when the model explains everything but the sensor noise
                 "residual_over_noise": {n: float(np.sqrt(np.mean(res[..., i] ** 2)))
                                         for i, n in enumerate(("wheel", "lean", "gyro"))}}
+
+    @staticmethod
+    def _command_scale_prior(data: list[PlaneData], p0: np.ndarray) -> float:
+        """A first guess of N·m per command unit: the profile's α over the equation-error
+        α (in command units); 1 when the equation error has no physical answer."""
+        for d in data:
+            try:
+                ee = equation_error(d)
+            except InputError:
+                continue
+            if np.all(ee[:4] > 0):
+                return float(p0[0] / ee[0])
+        return 1.0
+
+    @staticmethod
+    def _command_scale(prof: Profile, p: np.ndarray, boot: np.ndarray) -> dict[str, Any]:
+        """N·m per command unit from α in command units: α k = I_w + (m_w + m_b) r_w², with
+        the ball's constants and the body mass of the profile (a robot is easy to weigh);
+        spread from the bootstrap replicates."""
+        r, m_w, I_w, m_b = (prof.ball.radius, prof.ball.mass, prof.ball.inertia,
+                            prof.body.mass)
+        alpha_si = I_w + (m_w + m_b) * r**2
+        reps = alpha_si / boot[:, 0]
+        return {"value": float(alpha_si / p[0]), "std": float(np.std(reps, ddof=1)),
+                "ci95": [float(x) for x in np.percentile(reps, [2.5, 97.5])],
+                "unit": "N*m per command unit",
+                "assumed": {"m_b": m_b, "m_w": m_w, "I_w": I_w, "r_w": r},
+                "_replicates": reps.tolist()}
 
     @staticmethod
     def _body(prof: Profile, p: np.ndarray) -> dict[str, np.ndarray]:

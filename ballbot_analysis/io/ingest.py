@@ -64,8 +64,10 @@ def find_gaps(t: np.ndarray, factor: float = 1.5) -> list[dict[str, float]]:
              int(np.rint(d[i] / med)) - 1} for i in idx]
 
 
-def _unit_factor(m: SourceMap, key: str) -> float:
+def _unit_factor(m: SourceMap, key: str, command_scale: float | None = None) -> float:
     target = canonical_unit(m.column)
+    if m.unit == "command":  # to N·m when the scale is known; else left in command units
+        return command_scale if command_scale is not None else 1.0
     if m.unit is None or target in (None, "count", "category", "1"):
         return 1.0
     try:
@@ -310,7 +312,7 @@ def _read_ros(path: Path, profile: Profile, recover: bool) -> tuple[pd.DataFrame
         v = _field(frames[m.topic], m, where, key)
         _check_finite(np.asarray(v), where, m)
         v = np.asarray(v)
-        factor = _unit_factor(m, key) * m.scale * m.sign
+        factor = _unit_factor(m, key, s.command_scale) * m.scale * m.sign
         if factor != 1.0:
             v = v * factor
         how = m.default_align
@@ -432,7 +434,7 @@ def _read_text(path: Path, profile: Profile, recover: bool = False
             if cols[m.column].dtype.kind == "f":
                 cols[m.column] = as_counts(cols[m.column], f"{key}: scale × counts")
             continue
-        cols[m.column] = raw * (_unit_factor(m, key) * m.scale * m.sign)
+        cols[m.column] = raw * (_unit_factor(m, key, s.command_scale) * m.scale * m.sign)
     info["time_offset_s"] = float(t[0])  # t = 0 is this file time (s)
     return _finish(apply_mounting(cols, profile), t, seconds=True), info
 
@@ -528,8 +530,10 @@ def read_log(path: str | os.PathLike[str], profile: Profile | str, *,
                                 "clock": base_attrs.get("clock", "file")}
         df = _canonical_table(df, p, info)
         info["gaps"] += find_gaps(df["t"].to_numpy(float))
-        if "truth" in base_attrs:
-            info["truth"] = base_attrs["truth"]
+        for key in ("truth", "torque_unit", "torque_command_scale", "derived",
+                    "time_offset_s"):
+            if key in base_attrs:  # what an earlier ingest established travels on
+                info[key] = base_attrs[key]
     elif kind == "ros":
         df, info = _read_ros(p, prof, recover)
     else:
@@ -541,6 +545,10 @@ def read_log(path: str | os.PathLike[str], profile: Profile | str, *,
                 "robot_version": prof.version, "format": kind, "ingest_version": INGEST_VERSION,
                 "package_version": __version__, **{k: v for k, v in info.items()
                                                    if v is not None}}
+    command = [m.column for m in prof.source.map if m.unit == "command"]
+    if command and kind != "parquet" and (kind == "ros" or prof.source.format == "text"):
+        df.attrs["torque_unit"] = "N*m" if prof.source.command_scale is not None else "command"
+        df.attrs["torque_command_scale"] = prof.source.command_scale
     plausible(df, p, prof)
     df = with_derived_rates(df)
     _warn(df.attrs)
@@ -599,7 +607,7 @@ def plausible(df: pd.DataFrame, where: Path, profile: Profile | None = None) -> 
                     f"{where}: column '{c}' reaches {np.nanmax(v):.4g} rad/s "
                     f"({np.rad2deg(np.nanmax(v)):.4g} °/s), beyond a gyro's usual full scale; "
                     "is the source in deg/s? (unit = \"deg/s\" in the profile's source.map)")
-    if profile is not None:
+    if profile is not None and df.attrs.get("torque_unit", "N*m") == "N*m":
         lim = profile.controller.torque_max
         for c in ("tau_x", "tau_y", "tau_z"):
             if c in df.columns:

@@ -271,7 +271,8 @@ class SourceMap(Strict):
     transform: Literal["none", "quat_lean_x", "quat_lean_y", "quat_yaw", "not"] = Field(
         default="none", description="quat_*: a quaternion field to lean/yaw; not: 1 where "
         "the source is 0 (an abort or e-stop flag mapped to 'enabled')")
-    unit: str | None = Field(default=None, description="unit in the source, e.g. deg")
+    unit: str | None = Field(default=None, description="unit in the source, e.g. deg; "
+                             "\"command\" for a torque logged as a normalised command")
     scale: float = 1.0
     sign: Literal[-1, 1] = 1
     align: Literal["nearest", "interp", "sum", "previous"] | None = None
@@ -304,6 +305,11 @@ class SourceMap(Strict):
                              f"found column '{self.column}'")
         if self.transform.startswith("quat") and self.unit not in (None, "rad"):
             raise ValueError(f"unit: a quaternion transform gives radians, found {self.unit!r}")
+        if self.unit == "command":
+            if not self.column.startswith("tau_"):
+                raise ValueError(f"unit: 'command' (a normalised torque command) applies to "
+                                 f"tau_x / tau_y / tau_z, found column '{self.column}'")
+            return self
         if self.unit is not None and unit not in ("count", "category", "1"):
             from .units import to_si
 
@@ -327,6 +333,9 @@ class Source(Strict):
     max_age: float = Field(default=0.05, gt=0, description="s; older nearest samples are gaps")
     time_column: str = "t"
     time_unit: str = "s"
+    command_scale: Torque | None = Field(
+        default=None, description="N·m per unit of a torque logged as a normalised command "
+        "(unit = \"command\" in the map); unknown if absent: identification estimates it")
     delimiter: Literal["whitespace", ",", ";", "tab"] = "whitespace"
     comment: str = "#"
     definitions: dict[str, str] = Field(default_factory=dict,

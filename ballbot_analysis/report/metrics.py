@@ -221,6 +221,9 @@ def balancing(log: pd.DataFrame, profile: Profile, pos: pd.DataFrame | None,
         missing["lean"] = "no lean_x / lean_y in the log"
     if {"tau_x", "tau_y"} <= set(log.columns):
         lim = profile.controller.torque_max
+        m["torque_unit"] = str(log.attrs.get("torque_unit", "N*m"))  # "command": normalised
+        if m["torque_unit"] == "command":
+            lim = float("inf")  # the limit is in N·m; the log's torque is not
         for ax in ("x", "y"):
             v = np.abs(log[f"tau_{ax}"].to_numpy(float))[mask]
             m[f"torque_{ax}_max_nm"] = float(np.nanmax(v))
