@@ -412,8 +412,8 @@ def test_failure_half_way_leaves_nothing(tmp_path, log_file, monkeypatch):
     out = tmp_path / "res" / "params.json"
     with pytest.raises(RuntimeError):
         runner.invoke(app, ["identify", str(log), "--robot", "simbot", "--out", str(out),
-                            "--bootstrap", "50", "--write-profile", str(tmp_path / "res" /
-                                                                        "mine.toml")],
+                            "--bootstrap", "50", "--write-failed", "--write-profile",
+                            str(tmp_path / "res" / "mine.toml")],
                       catch_exceptions=False)
     assert not (tmp_path / "res").exists()
 
