@@ -486,7 +486,7 @@ def _check_sqlite_size(path: Path) -> None:
 # --------------------------------------------------------------------------- rosbag2 folder
 class Rosbag2Source(Source):
     def __init__(self, path: Path, recover: bool = False) -> None:
-        super().__init__(path, "rosbag2")
+        super().__init__(path, "rosbag2", recover=recover)
         from ruamel.yaml import YAML
 
         meta_path = path / "metadata.yaml"
@@ -536,7 +536,6 @@ class Rosbag2Source(Source):
                     self.topics[name] = TopicInfo(**{**t.__dict__})
                 elif have.count is not None and t.count is not None:
                     have.count += t.count
-        self.recover = recover
         reported = {t["topic_metadata"]["name"]: (t.get("message_count"),
                                                   t["topic_metadata"].get("offered_qos_profiles"))
                     for t in topics_meta}
