@@ -89,3 +89,23 @@ def test_report_cli_lists_episodes_and_takes_a_time_window(session, tmp_path):
                               "--start", "5", "--end", "4", "--out", str(tmp_path / "bad")])
     assert res.exit_code == 2 and "start < end" in res.output
     assert not (tmp_path / "bad").exists()
+
+
+def test_resimulation_covers_the_first_episode_and_refuses_an_unstable_controller(session,
+                                                                                  tmp_path):
+    log, truth = session
+    simbot = profiles.load("simbot")
+    rep = build_report(log, simbot, "balancing")
+    setup = rep.simulation_setup
+    first = truth["episodes"][0]
+    assert setup["start_s"] == pytest.approx(first["start_s"], abs=0.01)
+    assert setup["duration_s"] == pytest.approx(first["fall_s"] - first["start_s"], abs=0.02)
+    assert setup["initial_state"]["lean_deg"][0] == pytest.approx(10.0, abs=0.5)  # the launch
+    assert rep.simulated is not None and "skipped" not in setup
+    # gains that cannot balance the profile's own model: said, not plotted
+    text = (profiles.shipped_dir() / "simbot.toml").read_text().replace("kp = 750.0",
+                                                                        "kp = 1.0")
+    weak = tmp_path / "weak.toml"
+    weak.write_text(text)
+    rep = build_report(log, profiles.load(weak), "balancing")
+    assert rep.simulated is None and "do not stabilise" in rep.simulation_setup["skipped"]

@@ -147,7 +147,17 @@ def _resimulate(log: pd.DataFrame, profile: Profile, kind: str,
     controller type the log records (canonical logs carry no gains: those are the
     profile's), the detected pushes. Returns the log and how it was set up."""
     from .. import sim
+    from .episodes import episodes
 
+    # a real log holds an idle start, launches and falls: re-simulate its first
+    # episode, from that episode's first state, for its duration
+    eps = episodes(log)
+    t_log = log["t"].to_numpy(float)
+    if eps and (eps[0].start_s > t_log[0] or eps[0].end_s < t_log[-1]):
+        keep = (t_log >= eps[0].start_s) & (t_log <= eps[0].end_s)
+        window = log[keep].reset_index(drop=True)
+        window.attrs = dict(log.attrs)
+        log = window
     duration = float(log["t"].iloc[-1] - log["t"].iloc[0])
     logged = str(log.attrs.get("controller", ""))
     controller = logged if logged in CONTROLLERS else profile.controller.type
@@ -155,9 +165,21 @@ def _resimulate(log: pd.DataFrame, profile: Profile, kind: str,
         "plant": "identified" if params and "physical" in params else "profile",
         "controller": controller,
         "controller_from": "log" if logged in CONTROLLERS else "profile",
-        "gains_from": "profile", "duration_s": duration}
+        "gains_from": "profile", "duration_s": duration,
+        "start_s": float(log["t"].iloc[0])}
     if duration <= 0.1:
         return None, setup
+    unstable = _unstable_controller(profile, controller)
+    if unstable:
+        setup["skipped"] = unstable
+        return None, setup
+    if log.attrs.get("torque_unit") == "command":
+        scale = ((params or {}).get("physical") or {}).get("torque_scale")
+        setup["torque"] = (f"the log's torque is a command; its scale "
+                           f"{scale['value']:.4g} N·m per unit (identified) is not applied "
+                           "to the simulation's N·m torque, compare shapes only" if scale
+                           else "the log's torque is a command of unknown scale: the "
+                           "simulation's torque is in N·m, compare shapes only")
     phys = None
     if params and "physical" in params:
         phys = {k: params["physical"][k] for k in ("m_b", "l_b", "I_b")}
@@ -184,8 +206,32 @@ def _resimulate(log: pd.DataFrame, profile: Profile, kind: str,
                             > 1e-9)[0]
         opts.update({"goal": goal.tolist(), "t_start": float(log["t"].iloc[moving[0]]) if
                      moving.size else 1.0})
-    return sim.simulate(scenario, profile, seed=0, duration=duration, noise=False,
-                        params=phys, controller=cast(Kind, controller), **opts), setup
+    out = sim.simulate(scenario, profile, seed=0, duration=duration, noise=True,
+                       params=phys, controller=cast(Kind, controller), **opts)
+    out.attrs["t0_log_s"] = float(log["t"].iloc[0])
+    setup["noise"] = "the profile's IMU and odometry noise"
+    fall = (out.attrs.get("truth") or {}).get("fall")
+    if fall and not any(e.end_reason == "fall" for e in eps[:1]) and scenario != "fall":
+        setup["fidelity"] = (f"the simulation falls at {fall['time']:.2f} s while the log "
+                             "balances: the profile's controller or plant is not what the "
+                             "log shows; do not read the comparison")
+    return out, setup
+
+
+def _unstable_controller(profile: Profile, controller: str) -> str | None:
+    """Why the profile's controller would not balance its own model, or None."""
+    from ..control import CascadeGains, is_stable
+    from ..model import PlanarParams
+
+    if controller != "pid":
+        return None  # LQR designs are stable by construction
+    c = profile.controller
+    gains = CascadeGains(c.pid.kp, c.pid.ki, c.pid.kd, c.station.kp, c.station.kd)
+    if is_stable(PlanarParams.from_profile(profile), gains, dt=1.0 / c.rate):
+        return None
+    return ("the profile's PID gains do not stabilise its own planar model at "
+            f"{c.rate:g} Hz (ballbot profile show lists the poles): a re-simulation would "
+            "only fall; check the gains' units, or the torque's scale")
 
 
 @dataclass

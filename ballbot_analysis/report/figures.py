@@ -40,8 +40,8 @@ def report_figures(log: pd.DataFrame, sim_log: pd.DataFrame | None, profile: Pro
         if col in log:
             ax.plot(log["t"], np.rad2deg(log[col]), lw=0.7, label="log")
         if sim_log is not None and col in sim_log:
-            ax.plot(sim_log["t"] + float(log["t"].iloc[0]), np.rad2deg(sim_log[col]), lw=0.7,
-                    label="simulation")
+            t0 = float(sim_log.attrs.get("t0_log_s", log["t"].iloc[0]))
+            ax.plot(sim_log["t"] + t0, np.rad2deg(sim_log[col]), lw=0.7, label="simulation")
         ax.set(ylabel=f"{col} [°]")
         ax.legend(fontsize=8, loc="upper right")
     axes[-1].set_xlabel("t [s]")
@@ -89,8 +89,9 @@ def report_figures(log: pd.DataFrame, sim_log: pd.DataFrame | None, profile: Pro
         ax.plot(pos["t"], np.hypot(pos["x"] - pos["x"].iloc[0], pos["y"] - pos["y"].iloc[0]),
                 lw=0.8, label="log")
         if sim_log is not None and {"true_x", "true_y"} <= set(sim_log.columns):
-            ax.plot(sim_log["t"] + t[0], np.hypot(sim_log["true_x"] - sim_log["true_x"].iloc[0],
-                                                  sim_log["true_y"] - sim_log["true_y"].iloc[0]),
+            t0 = float(sim_log.attrs.get("t0_log_s", t[0]))
+            ax.plot(sim_log["t"] + t0, np.hypot(sim_log["true_x"] - sim_log["true_x"].iloc[0],
+                                                sim_log["true_y"] - sim_log["true_y"].iloc[0]),
                     lw=0.8, label="simulation")
         ax.set(xlabel="t [s]", ylabel="distance from start [m]")
         ax.legend(fontsize=8)
