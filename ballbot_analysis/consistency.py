@@ -14,7 +14,9 @@ between them are fitted:
 - a reflection: two lean axes swapped, or one with its sign flipped (which one follows
   from the reflection's angle).
 
-The agreement (0-1) says how much the signals tell; below 0.3 the check cannot tell.
+The agreement (0-1) says how much the signals tell; below 0.3 (torque) or 0.5 (ball
+acceleration) the check cannot tell. Only the settled parts of the balancing episodes
+are used: idle rows and falls follow no control law.
 """
 
 from __future__ import annotations
@@ -26,7 +28,9 @@ import pandas as pd
 
 from .profiles import Profile
 
-AGREEMENT_MIN = 0.3
+# below these agreements a check cannot tell: the ball's acceleration is a double
+# derivative of the odometry, much noisier than the torque (spurious fits at 0.37 seen)
+AGREEMENT_MIN = {"torque": 0.3, "ball acceleration": 0.5}
 ANGLE_WARN_DEG = 20.0
 
 
@@ -51,7 +55,7 @@ def fit_rotation(u: np.ndarray, v: np.ndarray) -> dict[str, Any]:
 
 def _verdict(name: str, fit: dict[str, Any]) -> tuple[str, str | None]:
     rot, ref = fit["rotation_agreement"], fit["reflection_agreement"]
-    if max(rot, ref) < AGREEMENT_MIN:
+    if max(rot, ref) < AGREEMENT_MIN[name]:
         return "cannot tell", None
     if ref > 1.2 * rot:
         a = fit["reflection_deg"]
@@ -79,6 +83,14 @@ def frame_consistency(log: pd.DataFrame, profile: Profile, calibration: Any = No
     if not {"t", "lean_x", "lean_y"} <= set(log.columns) or len(log) < 50:
         out["missing"] = "needs t, lean_x and lean_y (and 50 ticks)"
         return out
+    from .report.episodes import episodes, settled_mask
+
+    # only while the controller balances: idle rows (lying on the floor, motors off) and
+    # falls follow no control law
+    use = settled_mask(log, episodes(log))
+    if use.sum() < 50:
+        use = np.ones(len(log), bool)
+    out["rows_used"] = int(use.sum())
     lean = log[["lean_x", "lean_y"]].to_numpy(float)
     pairs: dict[str, np.ndarray] = {}
     if {"tau_x", "tau_y"} <= set(log.columns):
@@ -100,7 +112,7 @@ def frame_consistency(log: pd.DataFrame, profile: Profile, calibration: Any = No
     except Exception as err:  # no odometry, or it cannot be reconstructed
         out["missing_odometry"] = str(err)[:200]
     for name, v in pairs.items():
-        fit = fit_rotation(lean, v)
+        fit = fit_rotation(lean[use], v[use])
         state, warning = _verdict(name, fit)
         out["checks"][name] = {**fit, "result": state}
         if warning:

@@ -81,3 +81,82 @@ def robot_session(seed: int = 0) -> tuple[pd.DataFrame, dict]:
     log.insert(0, "t", np.arange(len(log)) * dt)
     log.attrs = {"source": "robot_session", "robot": "simbot"}
     return log, truth
+
+
+def third_party_text_log(path: Path, seed: int = 0, drop: float = 0.4) -> dict:
+    """The :func:`robot_session` written the way another lab's firmware logs it: a
+    whitespace text log at an irregular rate (ticks dropped at random, so steps of 5,
+    10, 15 ms), time in ms, angles in degrees with the roll sign flipped, no gyro, the
+    torque as a PWM command (hidden scale 8 N·m per unit, clipped at ±0.96), mouse
+    counts summed over the dropped ticks, an abort flag instead of an enable flag.
+    Returns the session's log (at every tick), its truth, and the kept rows."""
+    log, truth = robot_session(seed)
+    rng = np.random.default_rng(seed + 100)
+    keep = rng.random(len(log)) > drop
+    keep[0] = keep[-1] = True
+    # a logged row carries every count since the previous logged row
+    counts = [c for c in log.columns if c.startswith("mouse")]
+    summed = log.groupby(np.r_[0, np.cumsum(keep)[:-1]])[counts].sum().to_numpy()
+    rows = log[keep].reset_index(drop=True)
+    rows[counts] = summed[: len(rows)]
+    scale = 8.0
+    table = pd.DataFrame({
+        "time_ms": np.round(rows["t"] * 1000.0, 3),
+        "pitch_deg": np.rad2deg(rows["lean_x"]), "roll_deg": -np.rad2deg(rows["lean_y"]),
+        "yaw_deg": np.rad2deg(rows["yaw"]),
+        **{f"m{c[5]}{c[-1]}": rows[c] for c in counts},
+        "pwm_x": np.clip(rows["tau_x"] / scale, -0.96, 0.96),
+        "pwm_y": np.clip(rows["tau_y"] / scale, -0.96, 0.96),
+        "abort": (rows["enabled"] < 0.5).astype(int)})
+    with open(path, "w", encoding="utf-8") as fh:
+        fh.write("# balance firmware 0.9\n" + " ".join(table.columns) + "\n")
+        for r in table.itertuples(index=False):
+            fh.write(" ".join(repr(float(v)) if isinstance(v, float) else str(int(v))
+                              for v in r) + "\n")
+    return {"log": log, "truth": truth, "rows": rows, "scale": scale}
+
+
+THIRD_PARTY_PROFILE = """
+[source]
+format = "text"
+delimiter = "whitespace"
+time_column = "time_ms"
+time_unit = "ms"
+[[source.map]]
+column = "lean_x"
+field = "pitch_deg"
+unit = "deg"
+[[source.map]]
+column = "lean_y"
+field = "roll_deg"
+unit = "deg"
+sign = -1
+[[source.map]]
+column = "yaw"
+field = "yaw_deg"
+unit = "deg"
+[[source.map]]
+column = "tau_x"
+field = "pwm_x"
+unit = "command"
+[[source.map]]
+column = "tau_y"
+field = "pwm_y"
+unit = "command"
+[[source.map]]
+column = "enabled"
+field = "abort"
+transform = "not"
+""" + "".join(f"""[[source.map]]
+column = "mouse{i}_{a}"
+field = "m{i}{a}"
+""" for i in range(3) for a in "xy")
+
+
+def third_party_profile(path: Path, roll_sign: int = -1) -> Path:
+    """simbot's body with the text mapping of :func:`third_party_text_log`."""
+    text = (profiles.shipped_dir() / "simbot.toml").read_text()
+    mapping = THIRD_PARTY_PROFILE if roll_sign == -1 else THIRD_PARTY_PROFILE.replace(
+        "sign = -1\n", "")
+    path.write_text(text[:text.index("[source]")] + mapping)
+    return path
