@@ -63,7 +63,7 @@ def test_report_finds_the_episodes_and_settled_metrics(robot):
 
 
 def test_the_frame_check_catches_the_forgotten_roll_sign(robot, tmp_path):
-    made, path, prof = robot
+    _, path, prof = robot
     right = frame_consistency(read_log(path, prof), prof)
     assert right["warnings"] == [], right
     wrong_prof = profiles.load(third_party_profile(tmp_path / "wrong.toml", roll_sign=1))
