@@ -76,7 +76,10 @@ def test_report_cli_lists_episodes_and_takes_a_time_window(session, tmp_path):
     assert res.exit_code == 0, res.output
     bal = json.loads((tmp_path / "all" / "metrics.json").read_text())["metrics"]["balancing"]
     assert [e["end_reason"] for e in bal["episodes"]] == ["fall", "fall"]
-    assert "<h3>episodes</h3>" in (tmp_path / "all" / "report.html").read_text()
+    page = (tmp_path / "all" / "report.html").read_text()
+    assert "<h3>episodes</h3>" in page and "<figcaption>" in page
+    assert "2 balancing episode(s) (fall, fall)" in page  # the headline comes first
+    assert page.index("class='headline'") < page.index("<h2>balancing</h2>")
     a, b = truth["steady"][0]
     res = runner.invoke(app, ["report", str(path), "--robot", "simbot", "--no-sim", "--kind",
                               "balancing", "--start", str(a), "--end", str(b), "--out",

@@ -317,6 +317,55 @@ def write_report(rep: Report, out: str | Path, manifest: dict[str, Any] | None =
         return write_report_files(rep, stage.dir, manifest)
 
 
+CAPTIONS = {
+    "lean": "Lean per plane, log and re-simulation; shaded: the settled parts of the balancing "
+            "episodes (the metrics' range), dotted: where each episode ended.",
+    "lean_spectrum": "Welch spectrum of the lean, log and re-simulation.",
+    "torque": "Commanded torque per axis, with the profile's limit when in N·m.",
+    "position": "Reconstructed ball path.",
+    "displacement": "Distance from the start, log and re-simulation.",
+    "push_force": "Push force (sensor or momentum-balance estimate), detected pushes shaded.",
+}
+
+
+def _setup_value(v: Any) -> str:
+    if isinstance(v, dict):
+        return ", ".join(f"{k} {_setup_value(x)}" for k, x in v.items())
+    if isinstance(v, list):
+        return ", ".join(_setup_value(x) for x in v)
+    return f"{v:.4g}" if isinstance(v, float) else str(v)
+
+
+def headline(rep: Report) -> list[str]:
+    """The few sentences a reader wants first: what the log is, its episodes, the key
+    numbers with units, the checks, and whether the comparison with the simulation is
+    worth reading."""
+    bal = rep.metrics.get("balancing", {})
+    out = [f"{rep.kind} log, {bal.get('episodes_count', 0)} balancing episode(s) "
+           f"({', '.join(e['end_reason'] for e in bal.get('episodes', [])) or 'none'}), "
+           f"{bal.get('settled_duration_s', 0.0):.1f} s settled."]
+    nums = [f"{label} {bal[k]:.3g}{unit}" for k, label, unit in (
+        ("lean_x_rms_deg", "lean x RMS", "°"), ("lean_y_rms_deg", "lean y RMS", "°"),
+        ("lean_max_deg", "lean max", "°"), ("patch_radius_m", "patch radius", " m"))
+        if isinstance(bal.get(k), int | float)]
+    if nums:
+        out.append("Over the settled parts: " + ", ".join(nums) + ".")
+    sk = rep.metrics.get("station_keeping")
+    if sk:
+        out.append(f"{sk.get('pushes_detected', 0)} push(es) found ({sk.get('push_source')}).")
+    if rep.checks:
+        failed = [c["check"] for c in rep.checks if not c["passed"]]
+        out.append("Checks: all passed." if not failed else f"Checks FAILED: {', '.join(failed)}.")
+    setup = rep.simulation_setup or {}
+    if setup.get("skipped"):
+        out.append(f"No re-simulation: {setup['skipped']}")
+    elif setup.get("fidelity"):
+        out.append(f"Re-simulation: {setup['fidelity']}")
+    if bal.get("missing", {}).get("frames"):
+        out.append(f"Frames: {bal['missing']['frames']}")
+    return out
+
+
 def write_report_files(rep: Report, out: Path, manifest: dict[str, Any] | None) -> list[str]:
     """The report's files, written into the existing folder ``out`` (a staging folder:
     :func:`write_report` publishes them together)."""
@@ -329,8 +378,10 @@ def write_report_files(rep: Report, out: Path, manifest: dict[str, Any] | None) 
         data = png_bytes(fig)
         (out / f"{name}.png").write_bytes(data)
         names.append(f"{name}.png")
-        imgs.append(f"<h3>{html.escape(name)}</h3><img alt='{html.escape(name)}' "
-                    f"src='data:image/png;base64,{base64.b64encode(data).decode()}'>")
+        imgs.append(f"<figure><img alt='{html.escape(name)}' "
+                    f"src='data:image/png;base64,{base64.b64encode(data).decode()}'>"
+                    f"<figcaption>{html.escape(CAPTIONS.get(name, name))}</figcaption>"
+                    "</figure>")
     sections = []
     for group, vals in rep.metrics.items():
         scalars = {k: v for k, v in vals.items() if not isinstance(v, dict | list)}
@@ -350,13 +401,18 @@ def write_report_files(rep: Report, out: Path, manifest: dict[str, Any] | None) 
     page = ("<!doctype html><html><head><meta charset='utf-8'><title>ballbot report</title>"
             "<style>body{font-family:sans-serif;max-width:1100px;margin:auto}"
             "td,th{padding:2px 10px;border-bottom:1px solid #ddd}.fail{color:#b00}"
-            ".ok{color:#070}.missing{color:#666}img{max-width:100%}</style></head><body>"
+            ".ok{color:#070}.missing{color:#666}img{max-width:100%}"
+            ".headline{background:#f4f6f8;padding:4px 14px;border-left:4px solid #468}"
+            "figcaption{color:#444;font-size:90%}</style></head><body>"
             f"<h1>{html.escape(rep.kind)} report</h1><p>{html.escape(rep.source)} — "
             f"ballbot-analysis {__version__}</p>"
+            + "<div class='headline'>" + "".join(f"<p>{html.escape(x)}</p>"
+                                                  for x in headline(rep)) + "</div>"
             + (f"<h2>checks</h2><ul>{checks}</ul>" if rep.checks else "")
-            + (("<p>re-simulation: " + ", ".join(
-                f"{html.escape(str(k))} {html.escape(str(v))}"
-                for k, v in rep.simulation_setup.items()) + "</p>")
+            + (("<h2>re-simulation</h2><table>" + "".join(
+                f"<tr><th>{html.escape(str(k).replace('_', ' '))}</th>"
+                f"<td>{html.escape(_setup_value(v))}</td></tr>"
+                for k, v in rep.simulation_setup.items()) + "</table>")
                if rep.simulation_setup else "")
             + "".join(sections) + "".join(imgs) + "</body></html>")
     (out / "report.html").write_text(page, encoding="utf-8")
