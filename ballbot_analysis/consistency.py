@@ -83,7 +83,7 @@ def frame_consistency(log: pd.DataFrame, profile: Profile, calibration: Any = No
     if not {"t", "lean_x", "lean_y"} <= set(log.columns) or len(log) < 50:
         out["missing"] = "needs t, lean_x and lean_y (and 50 ticks)"
         return out
-    from .report.episodes import episodes, settled_mask
+    from .episodes import episodes, settled_mask
 
     # only while the controller balances: idle rows (lying on the floor, motors off) and
     # falls follow no control law

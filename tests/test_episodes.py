@@ -8,8 +8,8 @@ import pytest
 from helpers import robot_session
 
 from ballbot_analysis import profiles
+from ballbot_analysis.episodes import episodes, settled_mask
 from ballbot_analysis.report import build_report
-from ballbot_analysis.report.episodes import episodes, settled_mask
 
 
 @pytest.fixture(scope="module")
@@ -112,3 +112,15 @@ def test_resimulation_covers_the_first_episode_and_refuses_an_unstable_controlle
     weak.write_text(text)
     rep = build_report(log, profiles.load(weak), "balancing")
     assert rep.simulated is None and "do not stabilise" in rep.simulation_setup["skipped"]
+
+
+def test_identification_uses_only_the_engaged_ticks(session):
+    from ballbot_analysis.identify import plane_data
+
+    log, truth = session
+    valid = plane_data(log, profiles.load("simbot"))["x"].usable()
+    t = log["t"].to_numpy()
+    idle = t < truth["episodes"][0]["start_s"] - 0.01  # lying on the floor, motors off
+    assert not valid[idle].any()
+    a, b = truth["steady"][0]
+    assert valid[(t > a) & (t < b)].mean() > 0.99

@@ -46,6 +46,17 @@ class PlaneData:
 JITTER_MAX = 3.0
 
 
+def engaged_ticks(log: pd.DataFrame) -> np.ndarray:
+    """Ticks inside the log's balancing episodes (start to fall, abort or motors off)."""
+    from ..episodes import episodes
+
+    t = log["t"].to_numpy(float)
+    mask = np.zeros(t.size, bool)
+    for e in episodes(log):
+        mask |= (t >= e.start_s) & (t <= e.end_s)
+    return mask
+
+
 def plane_data(log: pd.DataFrame, profile: Profile, calibration: Any = None,
                torque: bool = True) -> dict[str, PlaneData]:
     """Both planes' signals; ``torque=False`` for logs without it (torque left NaN)."""
@@ -73,6 +84,9 @@ def plane_data(log: pd.DataFrame, profile: Profile, calibration: Any = None,
     regular = (step > 0) & (step <= JITTER_MAX * np.median(dt))
     # tick k needs its signals, the increments into k and k+1, and a regular step
     valid = finite & np.r_[finite[1:], False] & regular & np.r_[True, regular[:-1]]
+    # and the controller driving the motors: idle rows (lying on the floor) and falls
+    # are not the balancing dynamics the model describes
+    valid &= engaged_ticks(log)
     if not valid.any():
         raise InputError(f"{src}: no tick has all of {', '.join(need)} and the odometry "
                          "(all NaN, or no regular time step)")

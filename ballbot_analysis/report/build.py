@@ -147,7 +147,7 @@ def _resimulate(log: pd.DataFrame, profile: Profile, kind: str,
     controller type the log records (canonical logs carry no gains: those are the
     profile's), the detected pushes. Returns the log and how it was set up."""
     from .. import sim
-    from .episodes import episodes
+    from ..episodes import episodes
 
     # a real log holds an idle start, launches and falls: re-simulate its first
     # episode, from that episode's first state, for its duration

@@ -19,8 +19,8 @@ def report_figures(log: pd.DataFrame, sim_log: pd.DataFrame | None, profile: Pro
     the push force with the detected pushes."""
     from matplotlib.figure import Figure
 
+    from ..episodes import episodes
     from . import metrics as M
-    from .episodes import episodes
 
     figs: dict[str, Any] = {}
     fig = Figure(figsize=(10, 5), layout="constrained")

@@ -174,7 +174,7 @@ def balancing(log: pd.DataFrame, profile: Profile, pos: pd.DataFrame | None,
     """Balancing metrics over the settled parts of the log's episodes (see
     :mod:`.episodes`): the idle start, the launch transient and the falls are left out;
     the episodes themselves, with why each ended, are listed."""
-    from .episodes import episodes, settled_mask
+    from ..episodes import episodes, settled_mask
 
     m: dict[str, Any] = {}
     missing: dict[str, str] = {}

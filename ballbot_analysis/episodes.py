@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from ..frames import tilt
+from .frames import tilt
 
 SETTLE_MIN_DEG, SETTLE_MAX_DEG = 0.25, 5.0
 HOLD_S = 1.0
