@@ -1,4 +1,4 @@
-"""Frames and orientation conventions (MODEL.md §1).
+"""Frames and orientation conventions.
 
 ``R = Rz(yaw) · Ry(lean_x) · Rx(-lean_y)``: intrinsic Z-Y-X Euler angles with
 yaw, pitch = lean_x, roll = -lean_y. Plane x leans about +y, plane y about -x.
@@ -48,7 +48,7 @@ def body_rates(lean_x: np.ndarray, lean_y: np.ndarray, d_yaw: np.ndarray,
 
 def relative_ball_rate(lean_x: np.ndarray, lean_y: np.ndarray, omega_ball_yawframe: np.ndarray,
                        w_body: np.ndarray) -> np.ndarray:
-    """Ball rotation relative to the body, body frame: ``Rᵀ ω_ball^W - w_b`` (MODEL.md §6).
+    """Ball rotation relative to the body, body frame: ``Rᵀ ω_ball^W - w_b``.
 
     ``omega_ball_yawframe`` is the ball's world angular velocity expressed in the
     yaw-rotated frame, ``Rz(yaw)ᵀ ω_ball^W`` (..., 3), which removes yaw from the sum.

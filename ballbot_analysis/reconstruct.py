@@ -1,4 +1,4 @@
-"""Global position reconstruction (MODEL.md §5–§6).
+"""Global position reconstruction.
 
 Per tick: odometry increments (mouse counts or wheel angles) give the ball's rotation
 relative to the body, ``ΔΩ_rel = S⁺ d`` (or ``J Δwheel``); the body's own rotation

@@ -1,4 +1,4 @@
-"""Vectorised reconstruction vs a per-tick Python loop, on 1M ticks (MODEL.md §6).
+"""Vectorised reconstruction vs a per-tick Python loop, on 1M ticks.
 
     python benchmarks/reconstruct.py [--ticks 1000000]
 """

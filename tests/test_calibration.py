@@ -1,4 +1,4 @@
-"""CPI and yaw-axis calibration (MODEL.md §7) against simulated truth."""
+"""CPI and yaw-axis calibration against simulated truth."""
 
 from __future__ import annotations
 

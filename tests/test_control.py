@@ -1,4 +1,4 @@
-"""Controllers (MODEL.md §3): LQR optimality and precompensation, cascade stability."""
+"""Controllers: LQR optimality and precompensation, cascade stability."""
 
 from __future__ import annotations
 

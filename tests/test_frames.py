@@ -1,4 +1,4 @@
-"""Frames (MODEL.md §1, §6) against explicit matrices and finite differences."""
+"""Frames against explicit matrices and finite differences."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Identification (MODEL.md §8) on synthetic truth, and the identify command."""
+"""Identification on synthetic truth, and the identify command."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Building blocks of identification (MODEL.md §8) against simulated truth."""
+"""Building blocks of identification against simulated truth."""
 
 from __future__ import annotations
 
@@ -39,7 +39,7 @@ def test_equation_error_on_true_states_and_its_noise_bias(clean_log, simbot, noi
     # a shorter window resolves less of the dynamics than a longer one
     err = [np.abs(equation_error(exact, w) / truth - 1).max() for w in (0.5, 2.0)]
     assert err[1] < err[0]
-    # lean and gyro noise in the regressors bias it toward zero (MODEL.md §8)
+    # lean and gyro noise in the regressors bias it toward zero
     assert np.all(equation_error(noisy_x) < truth)
 
 

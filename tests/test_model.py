@@ -1,4 +1,4 @@
-"""The planar model (MODEL.md §2), checked against independent computations."""
+"""The planar model, checked against independent computations."""
 
 from __future__ import annotations
 
@@ -76,7 +76,8 @@ def test_linearisation_equals_finite_difference_jacobian(simbot_params, ball_rid
 
 
 def test_printed_row_three_is_not_the_linearisation(simbot_params):
-    """The erratum of MODEL.md §2.1: the report's A[2,1], B[2] differ from the Jacobian."""
+    """The source report's printed row three is not the linearisation: its A[2,1] and
+    B[2] differ from the Jacobian."""
     alpha, beta, gamma, eps = simbot_params.lumped()
     den = beta**2 - alpha * gamma
     A, B = linearize(simbot_params)

@@ -1,4 +1,4 @@
-"""Drives (MODEL.md §4, §10): allocation identities and limits."""
+"""Drives: allocation identities and limits."""
 
 from __future__ import annotations
 

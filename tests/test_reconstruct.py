@@ -1,4 +1,4 @@
-"""Global position reconstruction (MODEL.md §6) against simulated truth."""
+"""Global position reconstruction against simulated truth."""
 
 from __future__ import annotations
 

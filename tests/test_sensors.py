@@ -1,4 +1,4 @@
-"""Sensor models (MODEL.md §5): geometry, count conservation, quantisation."""
+"""Sensor models: geometry, count conservation, quantisation."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ from ballbot_analysis.sensors import INCH, EncoderArray, MouseArray, sensor_matr
 
 
 def test_sensor_matrix_matches_model_formula(simbot):
-    """Rows (p × x), (p × y) with p_i = r (cos 2πi/3, -sin 2πi/3, 0) — MODEL.md §5."""
+    """Rows (p × x), (p × y) with p_i = r (cos 2πi/3, -sin 2πi/3, 0)."""
     r = simbot.ball.radius
     S = sensor_matrix(simbot.odometry, r)
     for i in range(3):

@@ -119,7 +119,7 @@ def test_cpi_series_is_back_and_forth_along_the_facing_sensor(simbot):
         x, y = df["true_x"].to_numpy(), df["true_y"].to_numpy()
         assert np.ptp(x) == pytest.approx(0.3, abs=1e-12) and np.ptp(y) < 1e-12
         roll = np.array([df[f"mouse{j}_x"].abs().sum() for j in range(3)])
-        # the facing sensor reads the full travel, the others half (MODEL.md §7)
+        # the facing sensor reads the full travel, the others half
         others = np.delete(roll, i)
         np.testing.assert_allclose(others / roll[i], 0.5, rtol=2e-3)
         assert df.attrs["truth"]["facing_sensor"] == i

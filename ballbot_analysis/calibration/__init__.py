@@ -1,4 +1,4 @@
-"""Mouse-sensor calibration (MODEL.md §7): rolling-axis CPI and yaw-axis scales."""
+"""Mouse-sensor calibration: rolling-axis CPI and yaw-axis scales."""
 
 from __future__ import annotations
 

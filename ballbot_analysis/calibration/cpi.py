@@ -1,4 +1,4 @@
-"""Mouse-sensor CPI calibration from back-and-forth series (MODEL.md §7).
+"""Mouse-sensor CPI calibration from back-and-forth series.
 
 Per series: reconstruct the path with the nominal CPI, take its main axis by PCA
 (scikit-learn), project, find the turning points (the extremum of every half-wave

@@ -1,4 +1,4 @@
-"""Yaw-axis calibration from turns on the spot (MODEL.md §7, last paragraph).
+"""Yaw-axis calibration from turns on the spot.
 
 Under a pure rotation about z every y axis should read alike: the relative scales
 equalise them. When the log has the IMU yaw, the absolute scale of each axis follows

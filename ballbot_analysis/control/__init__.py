@@ -1,4 +1,4 @@
-"""Controllers (MODEL.md §3): LQR designs, cascaded PID, and the runtime control law."""
+"""Controllers: LQR designs, cascaded PID, and the runtime control law."""
 
 from .cascade import CascadeGains, cascade_closed_loop, cascade_poles, is_stable
 from .lqr import LqrDesign, design_lqr, design_lqr_reduced, lqr_gain

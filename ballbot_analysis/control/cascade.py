@@ -1,4 +1,4 @@
-"""Cascaded PID with station-keeping PD (MODEL.md §3.2), and its linearisation.
+"""Cascaded PID with station-keeping PD, and its linearisation.
 
 Inner loop, per plane:  e_com = x_d - l_b sin(phi),
     u = kp e_com + ki ∫e_com + kd (x_d' - l_b cos(phi) phi'),  T = -u.

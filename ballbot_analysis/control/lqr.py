@@ -1,4 +1,4 @@
-"""LQR designs with reference precompensation (MODEL.md §3.1)."""
+"""LQR designs with reference precompensation."""
 
 from __future__ import annotations
 
@@ -19,7 +19,7 @@ def lqr_gain(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray | float)
 
 @dataclass(frozen=True)
 class LqrDesign:
-    """``u = V r - K x``; ``form`` is ``"torque"`` (§2.1 model) or ``"reduced"``."""
+    """``u = V r - K x``; ``form`` is ``"torque"`` (the torque-input model) or ``"reduced"``."""
 
     form: str
     A: np.ndarray

@@ -1,7 +1,7 @@
 """The control law the simulator runs, vectorised over a batch and the two planes.
 
 Arrays have shape ``(batch, 2)``: one column per plane (x, y). Plane torques ``T``
-map to body torque as ``tau = (-T_y, T_x, tau_z)`` (MODEL.md §1).
+map to body torque as ``tau = (-T_y, T_x, tau_z)``.
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Point-to-point trajectories with planned lean (MODEL.md §3.2, last paragraph).
+"""Point-to-point trajectories with planned lean.
 
 A minimum-jerk path in the world frame; the planned lean that makes the planar
 model accelerate the ball at ``a`` in steady state is ``phi = k a`` with

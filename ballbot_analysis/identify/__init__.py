@@ -1,4 +1,4 @@
-"""Parameter identification of the planar model (MODEL.md §8).
+"""Parameter identification of the planar model.
 
 Per-plane signals from a canonical log (:mod:`.data`), the momentum-form equation error
 (:mod:`.equation_error`), vectorised N-step prediction (:mod:`.prediction`), multiple

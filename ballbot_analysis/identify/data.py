@@ -1,4 +1,4 @@
-"""Per-plane signals for identification, from a canonical log (MODEL.md §8).
+"""Per-plane signals for identification, from a canonical log.
 
 Plane x: theta from the rolling rotation about +y, phi = lean_x, phi' = gyro y,
 T = tau_y. Plane y: theta from the rotation about -x, phi = lean_y, phi' = -gyro x,

@@ -1,4 +1,4 @@
-"""Equation-error starting guess in momentum (integral) form (MODEL.md §8, step 1).
+"""Equation-error starting guess in momentum (integral) form.
 
 The momentum form ``p(t2) - p(t1) = ∫ (forces) dt`` is the equation weighted by a box
 window over ``[t1, t2]``. Weighting by a smooth window ``ψ`` instead (zero with its

@@ -1,4 +1,4 @@
-"""``PlanarIdentifier``: the lumped constants of the planar model from logs (MODEL.md §8).
+"""``PlanarIdentifier``: the lumped constants of the planar model from logs.
 
 Per plane a multiple-shooting fit (:mod:`.shooting`) with a bootstrap over segments for
 the spread (percentile 95 % intervals); the combined estimate is the inverse-covariance
@@ -334,7 +334,7 @@ class PlanarIdentifier(Fitted):
     def _start(self, data: list[PlaneData], train: Any, p0: np.ndarray, r_w: float,
                sigma: np.ndarray) -> tuple[np.ndarray, dict[str, Any]]:
         """The better start, by profiled shooting cost, of the equation-error guess
-        (MODEL.md §8 step 1; biased toward zero by noise) and the profile's values."""
+        (the momentum form; biased toward zero by noise) and the profile's values."""
         guesses = []
         for d in data:
             try:
@@ -474,7 +474,7 @@ class PlanarIdentifier(Fitted):
 
     @staticmethod
     def _body(prof: Profile, p: np.ndarray) -> dict[str, np.ndarray]:
-        """m_b, l_b, I_b from (α, β, γ) (MODEL.md §8); ``p`` (..., n_p)."""
+        """m_b, l_b, I_b from (α, β, γ); ``p`` (..., n_p)."""
         r, m_w, I_w = prof.ball.radius, prof.ball.mass, prof.ball.inertia
         m_b = (p[..., 0] - I_w) / r**2 - m_w
         l_b = p[..., 1] / (m_b * r)
@@ -493,7 +493,7 @@ class PlanarIdentifier(Fitted):
 
     @staticmethod
     def _checks(prof: Profile, p: np.ndarray, boot: np.ndarray) -> dict[str, Any]:
-        """ε/β against g/r_w (MODEL.md §8), its spread from the bootstrap replicates."""
+        """ε/β against g/r_w, its spread from the bootstrap replicates."""
         ratio = p[3] / p[1]
         std = float(np.std(boot[:, 3] / boot[:, 1], ddof=1))
         expect = prof.environment.gravity / prof.ball.radius

@@ -1,5 +1,5 @@
 """Vectorised prediction of the planar model over short windows with the logged,
-zero-order-held torque (MODEL.md §8): the common core of multiple shooting and of the
+zero-order-held torque: the common core of multiple shooting and of the
 N-step prediction-error variant. Open-loop simulation of a whole log would diverge (the
 plant is unstable); windows stay within a few unstable time constants."""
 

@@ -1,4 +1,4 @@
-"""Multiple shooting (MODEL.md §8, step 2), solved by variable projection.
+"""Multiple shooting, solved by variable projection.
 
 The log is cut into short segments (default 0.5 s, about twice the unstable time
 constant). Every segment is simulated from its own initial state with the logged,
@@ -16,7 +16,7 @@ sensitivity is exact. Optionally every log's constant lean offset and gyro bias 
 fitted with the constants (their sensitivities are exact too). Segments that touch a
 gap of the data are left out.
 
-Intervals: the segments are the independent units (MODEL.md §8: Jacobian intervals of
+Intervals: the segments are the independent units (Jacobian intervals of
 closed-loop data are optimistic), so the spread comes from a bootstrap over segments.
 Each replicate re-weights the segments' reduced normal equations and takes the Newton
 step from the estimate (a one-step bootstrap; :func:`refit_weighted` does full refits

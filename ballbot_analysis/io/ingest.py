@@ -1,4 +1,4 @@
-"""Canonical ingest: any supported log + a robot profile -> the canonical log (LOGS.md).
+"""Canonical ingest: any supported log + a robot profile -> the canonical log.
 
 This is the only place that knows about topics, text columns, units and clocks. Rules:
 state signals are aligned onto the control tick (nearest / interpolated / previous, per
@@ -509,7 +509,7 @@ def read_sidecar(path: Path) -> dict[str, Any]:
 
 def read_log(path: str | os.PathLike[str], profile: Profile | str, *,
              recover: bool = False) -> pd.DataFrame:
-    """Ingest one log into the canonical table (LOGS.md), whatever its format.
+    """Ingest one log into the canonical table, whatever its format.
 
     ``attrs`` carry the source file, its sha256, the profile, the clock, the ingest
     version, gaps, skipped optional columns, warnings and (with ``recover``) what was lost.

@@ -1,4 +1,4 @@
-"""The planar ballbot model (MODEL.md §2) and its linearisation (§2.1, §3.1)."""
+"""The planar ballbot model and its linearisations (torque input and acceleration input)."""
 
 from .linear import (
     controllability_matrix,

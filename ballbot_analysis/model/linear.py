@@ -1,4 +1,4 @@
-"""Linearisation, poles, controllability, discretisation (MODEL.md §2.1, §3.1)."""
+"""Linearisation, poles, controllability, discretisation."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ from .planar import PlanarParams
 def linearize(params: PlanarParams) -> tuple[np.ndarray, np.ndarray]:
     """``(A, B)`` about the upright rest, state ``(theta, phi, theta', phi')``, input T.
 
-    Friction is dropped (its linear part ``-mu_v theta'`` is not in MODEL.md §2.1).
+    Friction is dropped (its linear part ``-mu_v theta'`` is left out of the linear model).
     """
     alpha, beta, gamma, eps = (float(x) for x in params.lumped())
     den = beta**2 - alpha * gamma
@@ -50,7 +50,7 @@ def discretize(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.
 
 
 def reduced_linear(params: PlanarParams) -> tuple[np.ndarray, np.ndarray]:
-    """Acceleration-input model of the ball-riding paper (MODEL.md §3.1).
+    """Acceleration-input model of the ball-riding paper.
 
     State ``(tilt, tilt', e, e')`` with ``e = r_w theta``, input ``u = e''``:
     ``tilt'' = a tilt - b u``, ``a = beta g / (M11 r_w)``, ``b = M12 / (M11 r_w)``.

@@ -1,4 +1,4 @@
-"""Planar two-body ballbot model (MODEL.md §2).
+"""Planar two-body ballbot model.
 
 One plane: generalised coordinates ``q = (theta, phi)`` (ball rotation relative to
 the body, body lean), input ``T`` (drive torque on the ball, reaction on the body).
@@ -21,7 +21,7 @@ ArrayLike = float | np.ndarray
 
 
 class Lumped(NamedTuple):
-    """The four identifiable constants of one plane (MODEL.md §2)."""
+    """The four identifiable constants of one plane."""
 
     alpha: ArrayLike
     beta: ArrayLike
@@ -142,7 +142,7 @@ def computed_torque(params: PlanarParams, state: np.ndarray, theta_dd: ArrayLike
     """The torque T that gives relative ball acceleration ``theta_dd`` (inverse dynamics).
 
     Row 2 of ``M q'' + C + G = Q`` fixes phi'' for a given theta''; row 1 then gives T.
-    Friction is compensated. Used to apply an acceleration-input controller (§3.1).
+    Friction is compensated. Used to apply an acceleration-input controller.
     """
     state = np.asarray(state, float)
     _, phi, dth, dph = np.moveaxis(state, -1, 0)

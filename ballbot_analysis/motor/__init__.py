@@ -1,4 +1,4 @@
-"""Drives: torque allocation and limits (MODEL.md §4, §10).
+"""Drives: torque allocation and limits.
 
 - :class:`StatorArray` — the spherical induction motor's stators.
 - :class:`OmniwheelDrive` — omniwheels on the ball (Atlas-platform Jacobian).

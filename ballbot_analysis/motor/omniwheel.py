@@ -1,4 +1,4 @@
-"""Omniwheel drive of a ball-riding robot (MODEL.md §10).
+"""Omniwheel drive of a ball-riding robot.
 
 Wheel i touches the ball at zenith angle ζ and azimuth a_i, contact direction
 ``c_i = (sin ζ cos a_i, sin ζ sin a_i, cos ζ)``, and drives along the horizontal

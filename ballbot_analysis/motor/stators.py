@@ -1,4 +1,4 @@
-"""Spherical induction motor: body torque <-> stator forces (MODEL.md §4)."""
+"""Spherical induction motor: body torque <-> stator forces."""
 
 from __future__ import annotations
 
@@ -85,7 +85,7 @@ class StatorArray:
 
     def limit(self, tau: np.ndarray, f_max: float | None = None,
               method: Literal["uniform", "per_axis"] | None = None) -> np.ndarray:
-        """The torque actually achievable with |F_i| <= f_max (MODEL.md §4).
+        """The torque actually achievable with |F_i| <= f_max.
 
         ``uniform`` scales τ by f_max / max|F| when that exceeds 1 (direction kept);
         ``per_axis`` first clamps each component to ±F_max / max_i |T⁺_ij|, then scales.

@@ -1,4 +1,4 @@
-"""Robot profiles: find, load and validate (LOGS.md "Robot profile").
+"""Robot profiles: find, load and validate.
 
 >>> from ballbot_analysis import profiles
 >>> simbot = profiles.load("simbot")          # a shipped profile, by name

@@ -61,7 +61,7 @@ class Friction(Strict):
 
 
 class SimDrive(Strict):
-    """Spherical induction motor: stators on a sphere (MODEL.md §4)."""
+    """Spherical induction motor: stators on a sphere."""
 
     type: Literal["sim"]
     n_stators: int = Field(ge=3, le=64)
@@ -72,7 +72,7 @@ class SimDrive(Strict):
 
 
 class OmniwheelDrive(Strict):
-    """Omniwheels pressing on the ball from above (MODEL.md §10)."""
+    """Omniwheels pressing on the ball from above."""
 
     type: Literal["omniwheel"]
     azimuths: list[Angle] = Field(min_length=3, max_length=16,
@@ -96,7 +96,7 @@ class OmniwheelDrive(Strict):
 
 
 class MouseSensor(Strict):
-    """One optical mouse sensor on the ball (MODEL.md §5), in the body frame."""
+    """One optical mouse sensor on the ball, in the body frame."""
 
     direction: Vec3 = Field(description="unit vector from the ball centre to the sensor")
     x_axis: Vec3 = Field(description="measuring axis x (senses rolling), unit tangent")
@@ -263,7 +263,7 @@ def canonical_unit(column: str) -> str | None:
 
 
 class SourceMap(Strict):
-    """Where one canonical column comes from (LOGS.md "Robot profile")."""
+    """Where one canonical column comes from."""
 
     column: str = Field(description="canonical column, or x_NAME for an extra column")
     topic: str | None = Field(default=None, description="ROS topic (not for text logs)")
@@ -354,7 +354,7 @@ class Source(Strict):
 
 
 class Profile(Strict):
-    """A robot, described by data (LOGS.md "Robot profile")."""
+    """A robot, described by data."""
 
     schema_: Literal["ballbot.robot/1"] = Field(alias="schema")
     name: str = Field(pattern=r"^[A-Za-z0-9_.-]+$")

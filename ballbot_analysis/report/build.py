@@ -1,4 +1,4 @@
-"""Reports: metrics of a log beside the same scenario re-simulated (issue 5).
+"""Reports: metrics of a log beside the same scenario re-simulated.
 
 ``build_report`` computes the metrics of the log (``ballbot.metrics/1``), re-simulates
 the scenario on the plant with the identified parameters (or the profile's), the

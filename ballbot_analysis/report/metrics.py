@@ -1,4 +1,4 @@
-"""Balancing, station-keeping and trajectory metrics of a canonical log (issue 5).
+"""Balancing, station-keeping and trajectory metrics of a canonical log.
 
 Everything that cannot be computed from the log is listed in ``missing`` with the
 reason, never invented: a log without torque gets no torque metrics, a log without
@@ -91,7 +91,7 @@ def detect_pushes(log: pd.DataFrame, threshold_n: float = 1.0,
 def estimate_force(log: pd.DataFrame, profile: Profile, params: dict[str, Any] | None = None,
                    calibration: Any = None, smooth_s: float = 0.2, equation: str = "ball"
                    ) -> pd.DataFrame:
-    """The horizontal push on the body from a momentum balance (MODEL.md §2), per plane.
+    """The horizontal push on the body from a momentum balance, per plane.
 
     ``equation="ball"``: ``r_w F = d/dt[α(θ' + φ') + β cos φ φ'] - T (+ friction)``;
     exact whatever the push height, needs the torque. ``equation="body"`` (no torque):

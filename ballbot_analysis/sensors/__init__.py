@@ -1,4 +1,4 @@
-"""Sensor models: IMU, optical mouse sensors, omniwheel encoders (MODEL.md §5).
+"""Sensor models: IMU, optical mouse sensors, omniwheel encoders.
 
 Each model is used twice: by the simulator to make readings from the true state,
 and by the analysis (``sensor_matrix``) to turn readings back into ball rotation.

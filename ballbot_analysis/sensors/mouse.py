@@ -1,4 +1,4 @@
-"""Optical mouse sensors reading the ball surface (MODEL.md §5).
+"""Optical mouse sensors reading the ball surface.
 
 Axis j of sensor i reads ``v = omega_rel · (p_i × a_ij)``; stacked, ``V_m = S omega_rel``
 with rows ``(x0, y0, x1, y1, ...)`` and ``p_i = r_w direction_i``. Counts are

@@ -1,4 +1,4 @@
-"""Closed-loop plant simulator (MODEL.md §2–§5) producing canonical logs with truth.
+"""Closed-loop plant simulator producing canonical logs with truth.
 
 >>> from ballbot_analysis import profiles, sim
 >>> log = sim.simulate("station-keeping", profiles.load("simbot"), seed=1, duration=30)

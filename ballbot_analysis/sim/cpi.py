@@ -1,5 +1,5 @@
 """The ``cpi-series`` scenario: the robot hangs in a frame (lean locked) and is pushed
-back and forth between two stoppers along one body-frame direction (MODEL.md §7).
+back and forth between two stoppers along one body-frame direction.
 
 Kinematic: the ball centre follows min-jerk strokes of exactly ``ref_distance``; the
 body keeps a constant yaw chosen so that the requested sensor faces the motion.

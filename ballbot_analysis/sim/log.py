@@ -1,4 +1,4 @@
-"""Turn recorded traces into a canonical log (LOGS.md), ground truth in ``true_*``."""
+"""Turn recorded traces into a canonical log, ground truth in ``true_*``."""
 
 from __future__ import annotations
 

@@ -4,8 +4,8 @@ State (first axis, 15; struct of arrays over the batch): plane x
 ``(theta, phi, theta', phi')``, plane y (same), ``(yaw, yaw')``, the integral
 of the ball's rotation relative to the body (body frame, 3, what the mouse
 sensors see), and the ball centre's world position (2).
-Plane dynamics are MODEL.md §2 in the yaw-rotated frame; the relative rotation
-is the full 3-D ``Rᵀ ω_ball - w_b`` of §6, so sensor readings are exact, not
+Plane dynamics are the planar model's, in the yaw-rotated frame; the relative rotation
+is the full 3-D ``Rᵀ ω_ball - w_b``, so sensor readings are exact, not
 small-angle.
 """
 
