@@ -70,3 +70,14 @@ def test_the_frame_check_catches_the_forgotten_roll_sign(robot, tmp_path):
     wrong = frame_consistency(read_log(path, wrong_prof), wrong_prof)
     assert wrong["warnings"] and all("lean_y has its sign flipped" in w
                                      for w in wrong["warnings"]), wrong
+
+
+def test_profile_show_says_the_torque_is_a_command(robot):
+    from typer.testing import CliRunner
+
+    from ballbot_analysis.cli import app
+
+    _, _, prof = robot
+    res = CliRunner().invoke(app, ["profile", "show", profiles.source_of(prof)])
+    assert res.exit_code == 0, res.output
+    assert "logs its torque as a command (scale unknown" in res.output
