@@ -74,9 +74,9 @@ def show(name_or_path: str = typer.Argument(..., metavar="NAME|PATH"),
     typer.echo(f"  cascade stable: {d['cascade']['stable']}, max discrete pole radius "
                f"{d['cascade']['discrete_pole_radius_max']:.6f}")
     if any(m.unit == "command" for m in prof.source.map):
-        k = prof.source.command_scale
+        scale = prof.source.command_scale
         typer.echo("  note: this robot logs its torque as a command ("
-                   + (f"{k:g} N·m per unit" if k is not None else "scale unknown: "
+                   + (f"{scale:g} N·m per unit" if scale is not None else "scale unknown: "
                       "ballbot identify estimates it")
                    + "); the gains and poles above take the profile's gains as N·m per rad "
                    "— if they are the firmware's command gains, multiply them by the scale")
