@@ -122,7 +122,8 @@ def _make_sample_data(out: Path) -> list[dict[str, Any]]:
 def _readme(index: list[dict[str, Any]]) -> str:
     lines = ["# Sample data", "",
              "Synthetic logs made by this project's simulator. Regenerate them, byte for "
-             "byte, with `make sample-data` (or `ballbot sample-data --out sample_data`).",
+             "byte, with `make sample-data` (or `ballbot sample-data --out sample_data "
+             "--overwrite`).",
              "Ground truth is in the `true_*` columns of canonical files, in the "
              "`/ballbot/truth` topic of ROS files, and in full (parameters, true CPI, pushes, "
              "falls) in the Parquet files' metadata or, for the other formats, in a "
