@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 from typer.testing import CliRunner
 
@@ -229,3 +230,31 @@ def read_csv_truth(path):
     from ballbot_analysis.io import read_log
 
     return read_log(path, "simbot")
+
+
+def test_ingest_then_identify_and_report_on_a_log_with_gaps(tmp_path, simbot):
+    """Ingest writes gaps as NaN; the Parquet it wrote goes on through identify and report
+    (the canonical table accepts NaN gaps and reports them)."""
+    from ballbot_analysis import sim
+    from ballbot_analysis.io import write_log
+
+    log = sim.simulate("identification", simbot, seed=8, duration=20.0,
+                       cpi_true=simbot.odometry.cpi())
+    log.loc[1000:1100, ["tau_x", "lean_y"]] = np.nan
+    log.loc[2000:2040, "mouse0_x"] = np.nan
+    write_log(log, tmp_path / "gappy.csv", "csv")
+    _ok(["ingest", str(tmp_path / "gappy.csv"), "--robot", "simbot", "--out",
+         str(tmp_path / "ing")])
+    man = json.loads((tmp_path / "ing" / "manifest.json").read_text())
+    gaps = {g["column"] for g in man["inputs"][0]["gaps"] if "column" in g}
+    assert {"tau_x", "lean_y", "mouse0_x"} <= gaps
+    parquet = tmp_path / "ing" / "gappy.parquet"
+    _ok(["identify", str(parquet), "--robot", "simbot", "--out", str(tmp_path / "p.json"),
+         "--bootstrap", "200"])
+    d = json.loads((tmp_path / "p.json").read_text())
+    assert sum(p["segments_with_gaps_skipped"] for p in d["planes"].values()) > 0
+    truth = log.attrs["truth"]["lumped"]
+    for n, v in truth.items():
+        assert d["combined"][n]["value"] == pytest.approx(v, rel=0.03), n
+    _ok(["report", str(parquet), "--robot", "simbot", "--params", str(tmp_path / "p.json"),
+         "--out", str(tmp_path / "rep")])
