@@ -116,47 +116,32 @@ def third_party_text_log(path: Path, seed: int = 0, drop: float = 0.4) -> dict:
     return {"log": log, "truth": truth, "rows": rows, "scale": scale}
 
 
-THIRD_PARTY_PROFILE = """
-[source]
-format = "text"
-delimiter = "whitespace"
-time_column = "time_ms"
-time_unit = "ms"
-[[source.map]]
-column = "lean_x"
-field = "pitch_deg"
-unit = "deg"
-[[source.map]]
-column = "lean_y"
-field = "roll_deg"
-unit = "deg"
-sign = -1
-[[source.map]]
-column = "yaw"
-field = "yaw_deg"
-unit = "deg"
-[[source.map]]
-column = "tau_x"
-field = "pwm_x"
-unit = "command"
-[[source.map]]
-column = "tau_y"
-field = "pwm_y"
-unit = "command"
-[[source.map]]
-column = "enabled"
-field = "abort"
-transform = "not"
-""" + "".join(f"""[[source.map]]
-column = "mouse{i}_{a}"
-field = "m{i}{a}"
-""" for i in range(3) for a in "xy")
+def text_profile(path: Path, header: str, maps: list[dict], base: str = "simbot") -> Path:
+    """A shipped profile's robot with a text-log ``[source]``: ``header`` lines, then one
+    ``[[source.map]]`` table per mapping (column, field, unit, sign, transform)."""
+    text = (profiles.shipped_dir() / f"{base}.toml").read_text()
+    tables = "".join("[[source.map]]\n" + "".join(
+        f"{k} = {v!r}\n" if isinstance(v, int) else f'{k} = "{v}"\n' for k, v in m.items())
+        for m in maps)
+    path.write_text(text[:text.index("[source]")] + "[source]\nformat = \"text\"\n" + header
+                    + tables)
+    return path
+
+
+THIRD_PARTY_MAPS = [
+    {"column": "lean_x", "field": "pitch_deg", "unit": "deg"},
+    {"column": "lean_y", "field": "roll_deg", "unit": "deg", "sign": -1},
+    {"column": "yaw", "field": "yaw_deg", "unit": "deg"},
+    {"column": "tau_x", "field": "pwm_x", "unit": "command"},
+    {"column": "tau_y", "field": "pwm_y", "unit": "command"},
+    {"column": "enabled", "field": "abort", "transform": "not"},
+    *({"column": f"mouse{i}_{a}", "field": f"m{i}{a}"} for i in range(3) for a in "xy"),
+]
 
 
 def third_party_profile(path: Path, roll_sign: int = -1) -> Path:
     """simbot's body with the text mapping of :func:`third_party_text_log`."""
-    text = (profiles.shipped_dir() / "simbot.toml").read_text()
-    mapping = THIRD_PARTY_PROFILE if roll_sign == -1 else THIRD_PARTY_PROFILE.replace(
-        "sign = -1\n", "")
-    path.write_text(text[:text.index("[source]")] + mapping)
-    return path
+    maps = [m if m["column"] != "lean_y" or roll_sign == -1 else
+            {k: v for k, v in m.items() if k != "sign"} for m in THIRD_PARTY_MAPS]
+    return text_profile(path, 'delimiter = "whitespace"\ntime_column = "time_ms"\n'
+                              'time_unit = "ms"\n', maps)

@@ -6,6 +6,7 @@ import json
 
 import numpy as np
 import pytest
+from helpers import text_profile
 from typer.testing import CliRunner
 
 from ballbot_analysis import profiles, sim
@@ -219,34 +220,15 @@ def test_ingest_keeps_a_command_torque_or_scales_it(tmp_path):
     u = np.sin(t)
     (tmp_path / "run.txt").write_text("t pitch roll ux uy\n" + "".join(
         f"{float(a)!r} 0.5 -0.25 {float(b)!r} {-float(b)!r}\n" for a, b in zip(t, u, strict=True)))
-    text = (profiles.shipped_dir() / "simbot.toml").read_text()
-    text = text[:text.index("[source]")] + '''[source]
-format = "text"
-time_column = "t"
-[[source.map]]
-column = "lean_x"
-field = "pitch"
-unit = "deg"
-[[source.map]]
-column = "lean_y"
-field = "roll"
-unit = "deg"
-[[source.map]]
-column = "tau_x"
-field = "ux"
-unit = "command"
-[[source.map]]
-column = "tau_y"
-field = "uy"
-unit = "command"
-'''
-    prof = tmp_path / "cmd.toml"
-    prof.write_text(text)
+    maps = [{"column": "lean_x", "field": "pitch", "unit": "deg"},
+            {"column": "lean_y", "field": "roll", "unit": "deg"},
+            {"column": "tau_x", "field": "ux", "unit": "command"},
+            {"column": "tau_y", "field": "uy", "unit": "command"}]
+    prof = text_profile(tmp_path / "cmd.toml", 'time_column = "t"\n', maps)
     df = read_log(tmp_path / "run.txt", profiles.load(prof))
     assert df.attrs["torque_unit"] == "command"
     np.testing.assert_allclose(df["tau_x"], u, atol=1e-12)
-    prof.write_text(text.replace('time_column = "t"', 'time_column = "t"\n'
-                                 'command_scale = "12 N*m"'))
+    text_profile(prof, 'time_column = "t"\ncommand_scale = "12 N*m"\n', maps)
     df = read_log(tmp_path / "run.txt", profiles.load(prof))
     assert df.attrs["torque_unit"] == "N*m"
     np.testing.assert_allclose(df["tau_x"], 12 * u, atol=1e-12)
