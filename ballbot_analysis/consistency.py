@@ -75,10 +75,12 @@ def _verdict(name: str, fit: dict[str, Any]) -> tuple[str, str | None]:
 
 
 def frame_consistency(log: pd.DataFrame, profile: Profile, calibration: Any = None,
-                      position: pd.DataFrame | None = None) -> dict[str, Any]:
+                      position: pd.DataFrame | None = None, eps: list[Any] | None = None
+                      ) -> dict[str, Any]:
     """The checks that the log allows (torque vs lean, ball acceleration vs lean), each
     with its fitted angles and agreement, and warnings naming the likely fix.
-    ``position``: the log's reconstructed trajectory, when the caller has it."""
+    ``position`` and ``eps``: the log's reconstructed trajectory and episodes, when the
+    caller has them."""
     out: dict[str, Any] = {"checks": {}, "warnings": []}
     if not {"t", "lean_x", "lean_y"} <= set(log.columns) or len(log) < 50:
         out["missing"] = "needs t, lean_x and lean_y (and 50 ticks)"
@@ -87,7 +89,7 @@ def frame_consistency(log: pd.DataFrame, profile: Profile, calibration: Any = No
 
     # only while the controller balances: idle rows (lying on the floor, motors off) and
     # falls follow no control law
-    use = settled_mask(log, episodes(log))
+    use = settled_mask(log, episodes(log) if eps is None else eps)
     if use.sum() < 50:
         use = np.ones(len(log), bool)
     out["rows_used"] = int(use.sum())

@@ -25,6 +25,7 @@ import pandas as pd
 from .. import __version__
 from ..consistency import frame_consistency
 from ..control.runtime import Kind
+from ..episodes import Episode, episodes
 from ..errors import BallbotWarning, ConfigError
 from ..profiles import Profile
 from . import metrics as M
@@ -57,13 +58,14 @@ def detect_kind(log: pd.DataFrame, profile: Profile | None = None,
 
 def compute_metrics(log: pd.DataFrame, profile: Profile, kind: str,
                     calibration: Any = None, params: dict[str, Any] | None = None,
-                    position: tuple[pd.DataFrame | None, str | None] | None = None
-                    ) -> dict[str, Any]:
+                    position: tuple[pd.DataFrame | None, str | None] | None = None,
+                    eps: list[Episode] | None = None) -> dict[str, Any]:
     """The metrics of ``kind``; ``position`` is :func:`metrics.position` of the log when
-    the caller has it already."""
+    the caller has it already, ``eps`` the log's episodes likewise."""
     pos, why = position if position is not None else M.position(log, profile, calibration)
-    out = {"balancing": M.balancing(log, profile, pos)}
-    frames = frame_consistency(log, profile, calibration, position=pos)
+    eps = episodes(log) if eps is None else eps
+    out = {"balancing": M.balancing(log, profile, pos, eps=eps)}
+    frames = frame_consistency(log, profile, calibration, position=pos, eps=eps)
     out["balancing"]["frames"] = {k: v["result"] for k, v in frames["checks"].items()}
     if frames["warnings"]:
         out["balancing"]["missing"]["frames"] = "; ".join(frames["warnings"])
@@ -141,17 +143,15 @@ def _initial_state(log: pd.DataFrame) -> dict[str, list[float]]:
 
 
 def _resimulate(log: pd.DataFrame, profile: Profile, kind: str,
-                params: dict[str, Any] | None, metrics: dict[str, Any]
-                ) -> tuple[pd.DataFrame | None, dict[str, Any]]:
+                params: dict[str, Any] | None, metrics: dict[str, Any],
+                eps: list[Episode]) -> tuple[pd.DataFrame | None, dict[str, Any]]:
     """The log's scenario on the plant: identified body (or the profile's), the
     controller type the log records (canonical logs carry no gains: those are the
     profile's), the detected pushes. Returns the log and how it was set up."""
     from .. import sim
-    from ..episodes import episodes
 
     # a real log holds an idle start, launches and falls: re-simulate its first
     # episode, from that episode's first state, for its duration
-    eps = episodes(log)
     t_log = log["t"].to_numpy(float)
     if eps and (eps[0].start_s > t_log[0] or eps[0].end_s < t_log[-1]):
         keep = (t_log >= eps[0].start_s) & (t_log <= eps[0].end_s)
@@ -263,8 +263,9 @@ def build_report(log: pd.DataFrame, profile: Profile, kind: str = "auto",
         raise ConfigError(f"option --kind: expected auto or one of {', '.join(KINDS)}, "
                           f"found {kind!r}")
     position = M.position(log, profile, calibration)
-    metrics = compute_metrics(log, profile, kind, calibration, params, position)
-    sim_log, setup = (_resimulate(log, profile, kind, params, metrics) if simulate
+    eps = episodes(log)
+    metrics = compute_metrics(log, profile, kind, calibration, params, position, eps)
+    sim_log, setup = (_resimulate(log, profile, kind, params, metrics, eps) if simulate
                       else (None, None))
     sim_metrics = compute_metrics(sim_log, profile, kind) if sim_log is not None else None
     rep = Report(kind, metrics, sim_metrics, evaluate_checks(checks or [], metrics),
@@ -272,7 +273,7 @@ def build_report(log: pd.DataFrame, profile: Profile, kind: str = "auto",
     from .figures import report_figures
 
     rep.figures = report_figures(log, sim_log, profile, position[0], calibration, params,
-                                 metrics.get("station_keeping"))
+                                 metrics.get("station_keeping"), eps=eps)
     return rep
 
 

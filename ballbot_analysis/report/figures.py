@@ -13,7 +13,8 @@ from ..profiles import Profile
 def report_figures(log: pd.DataFrame, sim_log: pd.DataFrame | None, profile: Profile,
                    pos: pd.DataFrame | None, calibration: Any = None,
                    params: dict[str, Any] | None = None,
-                   station: dict[str, Any] | None = None) -> dict[str, Any]:
+                   station: dict[str, Any] | None = None, eps: list[Any] | None = None
+                   ) -> dict[str, Any]:
     """Lean (log and simulation), lean spectrum, torque, position, displacement over
     time (``pos``: the log's reconstructed position, if any) and, for station keeping,
     the push force with the detected pushes."""
@@ -25,7 +26,7 @@ def report_figures(log: pd.DataFrame, sim_log: pd.DataFrame | None, profile: Pro
     figs: dict[str, Any] = {}
     fig = Figure(figsize=(10, 5), layout="constrained")
     axes = fig.subplots(2, 1, sharex=True)
-    eps = episodes(log)
+    eps = episodes(log) if eps is None else eps
     for ax in axes:  # settled parts shaded, ends of episodes marked with why
         for e in eps:
             if e.settled_from_s is not None and e.settled_to_s is not None:

@@ -170,15 +170,17 @@ def find_pushes(log: pd.DataFrame, profile: Profile, params: dict[str, Any] | No
 
 
 def balancing(log: pd.DataFrame, profile: Profile, pos: pd.DataFrame | None,
-              fall_deg: float = 25.0) -> dict[str, Any]:
+              fall_deg: float = 25.0, eps: list[Any] | None = None) -> dict[str, Any]:
     """Balancing metrics over the settled parts of the log's episodes (see
     :mod:`.episodes`): the idle start, the launch transient and the falls are left out;
-    the episodes themselves, with why each ended, are listed."""
+    the episodes themselves, with why each ended, are listed (``eps``: the log's
+    :func:`~ballbot_analysis.episodes.episodes`, when the caller has them)."""
     from ..episodes import episodes, settled_mask
 
     m: dict[str, Any] = {}
     missing: dict[str, str] = {}
-    eps = episodes(log, fall_deg=fall_deg)
+    if eps is None:
+        eps = episodes(log, fall_deg=fall_deg)
     mask = settled_mask(log, eps)
     if mask.sum() < 8:
         mask = np.ones(len(log), bool)
