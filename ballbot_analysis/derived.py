@@ -7,6 +7,7 @@ from typing import Any
 import numpy as np
 
 from .control import CascadeGains, cascade_poles, design_lqr, design_lqr_reduced
+from .errors import ConfigError
 from .model import PlanarParams, is_controllable, linearize, poles
 from .motor import StatorArray, drive_from_profile
 from .profiles import Profile
@@ -36,12 +37,18 @@ def derived(profile: Profile) -> dict[str, Any]:
                   "closed_loop_poles": [_c(z) for z in lqr.closed_loop_poles]}
     out["lqr_reduced"] = {"K": red.K.ravel().tolist(), "V": red.V,
                           "closed_loop_poles": [_c(z) for z in red.closed_loop_poles]}
-    gains = CascadeGains(c.pid.kp, c.pid.ki, c.pid.kd, c.station.kp, c.station.kd)
-    cont = cascade_poles(p, gains)
-    disc = cascade_poles(p, gains, dt=1.0 / c.rate)
-    out["cascade"] = {"poles": [_c(z) for z in cont],
-                      "stable": bool(np.all(cont.real < 0)),
-                      "discrete_pole_radius_max": float(np.max(np.abs(disc)))}
+    try:
+        gains = CascadeGains.from_profile(profile)
+    except ConfigError as err:  # gains in command units, scale unknown
+        out["cascade"] = {"poles": None, "stable": None, "discrete_pole_radius_max": None,
+                          "unknown": str(err)}
+    else:
+        cont = cascade_poles(p, gains)
+        disc = cascade_poles(p, gains, dt=1.0 / c.rate)
+        out["cascade"] = {"poles": [_c(z) for z in cont],
+                          "stable": bool(np.all(cont.real < 0)),
+                          "discrete_pole_radius_max": float(np.max(np.abs(disc))),
+                          "gains_n_m": [gains.kp, gains.ki, gains.kd]}
     drive = drive_from_profile(profile)
     if isinstance(drive, StatorArray):
         out["stators"] = {"T": drive.matrix.tolist(), "T_pinv": drive.pinv.tolist(),

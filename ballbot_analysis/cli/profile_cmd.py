@@ -71,15 +71,22 @@ def show(name_or_path: str = typer.Argument(..., metavar="NAME|PATH"),
                f"controllable: {d['controllable']}")
     typer.echo(f"  LQR K = {_fmt(d['lqr']['K'])}, V = {d['lqr']['V']:.5g}")
     typer.echo(f"  reduced LQR K = {_fmt(d['lqr_reduced']['K'])}, V = {d['lqr_reduced']['V']:.5g}")
-    typer.echo(f"  cascade stable: {d['cascade']['stable']}, max discrete pole radius "
-               f"{d['cascade']['discrete_pole_radius_max']:.6f}")
+    cas = d["cascade"]
+    if cas["stable"] is None:
+        typer.echo(f"  cascade: not analysed — {cas['unknown']}")
+    else:
+        typer.echo(f"  cascade stable: {cas['stable']}, max discrete pole radius "
+                   f"{cas['discrete_pole_radius_max']:.6f}")
     if any(m.unit == "command" for m in prof.source.map):
         scale = prof.source.command_scale
         typer.echo("  note: this robot logs its torque as a command ("
                    + (f"{scale:g} N·m per unit" if scale is not None else "scale unknown: "
                       "ballbot identify estimates it")
-                   + "); the gains and poles above take the profile's gains as N·m per rad "
-                   "— if they are the firmware's command gains, multiply them by the scale")
+                   + ("); the PID gains are in command units and were multiplied by the scale"
+                      if prof.controller.gain_unit == "command" else
+                      "); the gains and poles above take the profile's PID gains as N·m — if "
+                      "they are the firmware's command gains, set controller.gain_unit = "
+                      "\"command\""))
     if "stators" in d:
         typer.echo(f"  stator T =\n{_fmt(d['stators']['T'])}")
         typer.echo(f"  per-axis torque max = {_fmt(d['stators']['axis_torque_max'])} N m")

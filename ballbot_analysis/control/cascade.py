@@ -9,10 +9,15 @@ Outer loop:  phi_d = phi_plan + kp_s (x_ref - r_w (theta + phi)) + kd_s (v_ref -
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
+from ..errors import ConfigError
 from ..model import PlanarParams, discretize, linearize
+
+if TYPE_CHECKING:
+    from ..profiles import Profile
 
 
 @dataclass(frozen=True)
@@ -23,6 +28,26 @@ class CascadeGains:
     kp_s: float = np.deg2rad(3.0)
     kd_s: float = np.deg2rad(0.7)
     station_keeping: bool = True
+
+    @classmethod
+    def from_profile(cls, profile: Profile, torque_scale: float | None = None,
+                     station_keeping: bool = True) -> CascadeGains:
+        """The profile's gains in N·m. Gains in command units (``controller.gain_unit =
+        "command"``) are multiplied by ``torque_scale`` (N·m per command unit; default the
+        profile's ``source.command_scale``); without a scale that is an error."""
+        c = profile.controller
+        k = 1.0
+        if c.gain_unit == "command":
+            scale = torque_scale if torque_scale is not None else profile.source.command_scale
+            if scale is None:
+                raise ConfigError(
+                    f"{profile.name}: controller.gain_unit = 'command': the PID gains are in "
+                    "command units and the torque scale (N·m per unit) is unknown; set "
+                    "source.command_scale in the profile, or identify it (ballbot identify) "
+                    "and pass the parameters")
+            k = float(scale)
+        return cls(k * c.pid.kp, k * c.pid.ki, k * c.pid.kd, c.station.kp, c.station.kd,
+                   station_keeping)
 
 
 def cascade_closed_loop(params: PlanarParams, gains: CascadeGains, l_b: float | None = None,

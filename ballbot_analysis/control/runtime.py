@@ -99,15 +99,18 @@ class ControlLaw:
 
 
 def control_law_from_profile(profile: Profile, kind: Kind | None = None,
-                             station_keeping: bool = True) -> ControlLaw:
-    """The controller a profile configures (``kind`` overrides the profile's type)."""
+                             station_keeping: bool = True,
+                             torque_scale: float | None = None) -> ControlLaw:
+    """The controller a profile configures (``kind`` overrides the profile's type);
+    ``torque_scale`` (N·m per unit) converts PID gains given in command units."""
     c = profile.controller
     kind = kind or c.type
     params = PlanarParams.from_profile(profile)
-    gains = CascadeGains(kp=c.pid.kp, ki=c.pid.ki, kd=c.pid.kd, kp_s=c.station.kp,
-                         kd_s=c.station.kd, station_keeping=station_keeping)
     if kind == "pid":
-        return ControlLaw("pid", params, gains)
+        return ControlLaw("pid", params, CascadeGains.from_profile(
+            profile, torque_scale, station_keeping))
+    gains = CascadeGains(kp_s=c.station.kp, kd_s=c.station.kd,
+                         station_keeping=station_keeping)
     if kind == "lqr":
         d = design_lqr(params, c.lqr.q_matrix(), c.lqr.r)
     elif kind == "lqr_reduced":

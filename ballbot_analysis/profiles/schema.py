@@ -231,6 +231,10 @@ class Controller(Strict):
     type: Literal["pid", "lqr", "lqr_reduced"]
     rate: Frequency = Field(default=200.0, ge=RATE_MIN, le=RATE_MAX)
     torque_max: Torque = Field(gt=0, description="limit per component of the commanded torque")
+    gain_unit: Literal["N*m", "command"] = Field(
+        default="N*m", description="what the PID gains produce: N·m, or the firmware's "
+        "normalised torque command (then multiplied by the torque scale N·m per unit, "
+        "source.command_scale or the identified one, for analysis and simulation)")
     pid: PidGains = PidGains()
     station: StationGains = StationGains()
     lqr: LqrWeights = LqrWeights(q=[10.0, 100.0, 1.0, 1000.0], r=1.0)
@@ -380,4 +384,8 @@ class Profile(Strict):
             raise ValueError("odometry: wheel encoders need omniwheels, but drive.type is "
                              f"'{self.drive.type}'; use odometry.type = \"mouse\" or an "
                              "omniwheel drive")
+        if self.controller.gain_unit == "command" and not any(
+                m.unit == "command" for m in self.source.map):
+            raise ValueError("controller.gain_unit: 'command' gains need a torque logged as a "
+                             "command (a [[source.map]] with unit = \"command\"), found none")
         return self

@@ -28,6 +28,7 @@ from ..control.runtime import Kind
 from ..episodes import Episode, episodes
 from ..errors import BallbotWarning, ConfigError
 from ..profiles import Profile
+from . import fidelity as F
 from . import metrics as M
 
 SCHEMA = "ballbot.metrics/1"
@@ -169,17 +170,25 @@ def _resimulate(log: pd.DataFrame, profile: Profile, kind: str,
         "start_s": float(log["t"].iloc[0])}
     if duration <= 0.1:
         return None, setup
-    unstable = _unstable_controller(profile, controller)
+    command = log.attrs.get("torque_unit") == "command"
+    scale_entry = ((params or {}).get("physical") or {}).get("torque_scale") if command \
+        else None
+    scale = float(scale_entry["value"]) if scale_entry else None
+    unstable = _unstable_controller(profile, controller, scale)
     if unstable:
         setup["skipped"] = unstable
         return None, setup
-    if log.attrs.get("torque_unit") == "command":
-        scale = ((params or {}).get("physical") or {}).get("torque_scale")
-        setup["torque"] = (f"the log's torque is a command; its scale "
-                           f"{scale['value']:.4g} N·m per unit (identified) is not applied "
-                           "to the simulation's N·m torque, compare shapes only" if scale
-                           else "the log's torque is a command of unknown scale: the "
-                           "simulation's torque is in N·m, compare shapes only")
+    if profile.controller.gain_unit == "command" and controller == "pid":
+        setup["gains_from"] = ("profile, in command units × " + (
+            f"the identified scale {scale:.4g} N·m per unit" if scale is not None else
+            f"the profile's scale {profile.source.command_scale:g} N·m per unit"))
+    if command:
+        setup["torque"] = (f"the log's torque is a command: the simulation's torque is shown "
+                           f"in command units, divided by the identified scale {scale:.4g} "
+                           "N·m per unit" if scale is not None else
+                           "the log's torque is a command of unknown scale: the simulation's "
+                           "torque is in N·m, compare shapes only (identify the log and pass "
+                           "its parameters to use the scale)")
     phys = None
     if params and "physical" in params:
         phys = {k: params["physical"][k] for k in ("m_b", "l_b", "I_b")}
@@ -207,18 +216,30 @@ def _resimulate(log: pd.DataFrame, profile: Profile, kind: str,
         opts.update({"goal": goal.tolist(), "t_start": float(log["t"].iloc[moving[0]]) if
                      moving.size else 1.0})
     out = sim.simulate(scenario, profile, seed=0, duration=duration, noise=True,
-                       params=phys, controller=cast(Kind, controller), **opts)
+                       params=phys, controller=cast(Kind, controller), torque_scale=scale,
+                       **opts)
     out.attrs["t0_log_s"] = float(log["t"].iloc[0])
+    if command and scale is not None:  # compare torques in the log's unit
+        for c in ("tau_x", "tau_y", "tau_z"):
+            if c in out:
+                out[c] = out[c] / scale
+        out.attrs["torque_unit"] = "command"
     setup["noise"] = "the profile's IMU and odometry noise"
+    settle = (eps[0].settled_from_s - eps[0].start_s
+              if eps and eps[0].settled_from_s is not None else None)
+    setup["fidelity"] = F.fidelity(log, out, settle,
+                                   same_torque_unit=not command or scale is not None)
     fall = (out.attrs.get("truth") or {}).get("fall")
     if fall and not any(e.end_reason == "fall" for e in eps[:1]) and scenario != "fall":
-        setup["fidelity"] = (f"the simulation falls at {fall['time']:.2f} s while the log "
-                             "balances: the profile's controller or plant is not what the "
-                             "log shows; do not read the comparison")
+        setup["fidelity"]["verdict"] = "poor"
+        setup["fall"] = (f"the simulation falls at {fall['time']:.2f} s while the log "
+                         "balances: the profile's controller or plant is not what the "
+                         "log shows; do not read the comparison")
     return out, setup
 
 
-def _unstable_controller(profile: Profile, controller: str) -> str | None:
+def _unstable_controller(profile: Profile, controller: str, torque_scale: float | None = None
+                         ) -> str | None:
     """Why the profile's controller would not balance its own model, or None."""
     from ..control import CascadeGains, is_stable
     from ..model import PlanarParams
@@ -226,7 +247,10 @@ def _unstable_controller(profile: Profile, controller: str) -> str | None:
     if controller != "pid":
         return None  # LQR designs are stable by construction
     c = profile.controller
-    gains = CascadeGains(c.pid.kp, c.pid.ki, c.pid.kd, c.station.kp, c.station.kd)
+    try:
+        gains = CascadeGains.from_profile(profile, torque_scale)
+    except ConfigError as err:
+        return str(err)
     if is_stable(PlanarParams.from_profile(profile), gains, dt=1.0 / c.rate):
         return None
     return ("the profile's PID gains do not stabilise its own planar model at "
@@ -274,6 +298,8 @@ def build_report(log: pd.DataFrame, profile: Profile, kind: str = "auto",
 
     rep.figures = report_figures(log, sim_log, profile, position[0], calibration, params,
                                  metrics.get("station_keeping"), eps=eps)
+    if setup and setup.get("fidelity"):
+        rep.figures["fidelity"] = F.figure(setup["fidelity"])
     return rep
 
 
@@ -326,7 +352,26 @@ CAPTIONS = {
     "position": "Reconstructed ball path.",
     "displacement": "Distance from the start, log and re-simulation.",
     "push_force": "Push force (sensor or momentum-balance estimate), detected pushes shaded.",
+    "fidelity": "How closely the re-simulation stands in for the log: blue, the simulated "
+                "over the logged RMS of the lean (and of the torque, in the same unit) over "
+                "the settled part, green band 1/1.5 to 1.5; orange, the lean's NRMSE over the "
+                "first second from the shared initial state, when the log starts with a "
+                "transient (0.25 or less is good).",
 }
+
+
+def _fidelity_table(f: dict[str, Any] | None) -> str:
+    if not f:
+        return ""
+    rows = [("verdict", f["verdict"]),
+            ("transient NRMSE of the lean", f.get("transient_nrmse")),
+            ("over the first", f"{f['transient_s']:.2f} s"),
+            ("spectral distance of the lean", None if f.get("spectrum_distance_db") is None
+             else f"{f['spectrum_distance_db']:.2f} dB"),
+            *((f"RMS ratio sim/log, {k}", v) for k, v in f["rms_ratio"].items())]
+    return ("<h3>fidelity of the re-simulation</h3><table>" + "".join(
+        f"<tr><th>{html.escape(k)}</th><td>{_fmt(v)}</td></tr>" for k, v in rows)
+        + "</table>")
 
 
 def _setup_value(v: Any) -> str:
@@ -360,8 +405,11 @@ def headline(rep: Report) -> list[str]:
     setup = rep.simulation_setup or {}
     if setup.get("skipped"):
         out.append(f"No re-simulation: {setup['skipped']}")
+    elif setup.get("fall"):
+        out.append(f"Re-simulation: {setup['fall']}")
     elif setup.get("fidelity"):
-        out.append(f"Re-simulation: {setup['fidelity']}")
+        line = F.summary(setup["fidelity"])
+        out.append(line[0].upper() + line[1:] + ".")
     if bal.get("missing", {}).get("frames"):
         out.append(f"Frames: {bal['missing']['frames']}")
     return out
@@ -413,8 +461,9 @@ def write_report_files(rep: Report, out: Path, manifest: dict[str, Any] | None) 
             + (("<h2>re-simulation</h2><table>" + "".join(
                 f"<tr><th>{html.escape(str(k).replace('_', ' '))}</th>"
                 f"<td>{html.escape(_setup_value(v))}</td></tr>"
-                for k, v in rep.simulation_setup.items()) + "</table>")
+                for k, v in rep.simulation_setup.items() if k != "fidelity") + "</table>")
                if rep.simulation_setup else "")
+            + _fidelity_table((rep.simulation_setup or {}).get("fidelity"))
             + "".join(sections) + "".join(imgs) + "</body></html>")
     (out / "report.html").write_text(page, encoding="utf-8")
     write_json(out / "metrics.json", rep.to_dict())

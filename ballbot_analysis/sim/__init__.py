@@ -101,7 +101,7 @@ def simulate(scenario: str, profile: Profile | str, seed: int = 0, duration: flo
              *, controller: Kind | None = None, noise: bool = True,
              params: Mapping[str, float] | None = None,
              param_scale: Mapping[str, float] | None = None, cpi_true: Any = None,
-             integrator: str = "rk4", substeps: int = 1,
+             integrator: str = "rk4", substeps: int = 1, torque_scale: float | None = None,
              progress: Callable[[int, int], None] | None = None, **options: Any) -> pd.DataFrame:
     """Simulate one run of ``scenario`` and return its canonical log.
 
@@ -118,6 +118,8 @@ def simulate(scenario: str, profile: Profile | str, seed: int = 0, duration: flo
         e.g. ``param_scale={"m_b": 1.25}``; the controller keeps the profile's values.
     cpi_true : true CPI per axis (x0, y0, x1, y1, …), mouse robots only.
     integrator : ``rk4`` (default, ``substeps`` per tick) or ``dop853`` (adaptive reference).
+    torque_scale : N·m per command unit, for PID gains given in command units
+        (``controller.gain_unit = "command"``); default the profile's ``source.command_scale``.
     options : scenario options (``pushes``, ``goal``, ``waypoints``, ``facing_sensor``, …).
 
     The log's ``attrs`` hold the truth: parameters, true CPI, pushes, and ``fall``
@@ -144,7 +146,8 @@ def simulate(scenario: str, profile: Profile | str, seed: int = 0, duration: flo
         mode = "calibration"
     else:
         inp = _scn.build(scenario, t, rng, options)
-        law = control_law_from_profile(prof, controller, station_keeping=inp.station_keeping)
+        law = control_law_from_profile(prof, controller, station_keeping=inp.station_keeping,
+                                       torque_scale=torque_scale)
         cfg = _loop_config(prof, dt, integrator, substeps, inp.yaw_rate_ref is not None)
         plant = PlantBatch.from_params(plant_params, prof.body.inertia_z,
                                        prof.friction.yaw_viscous)
