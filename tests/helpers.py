@@ -84,22 +84,32 @@ def robot_session(seed: int = 0) -> tuple[pd.DataFrame, dict]:
 
 
 def third_party_text_log(path: Path, seed: int = 0, drop: float = 0.4) -> dict:
-    """The :func:`robot_session` written the way another lab's firmware logs it: a
-    whitespace text log at an irregular rate (ticks dropped at random, so steps of 5,
-    10, 15 ms), time in ms, angles in degrees with the roll sign flipped, no gyro, the
-    torque as a PWM command (hidden scale 8 N·m per unit, clipped at ±0.96), mouse
-    counts summed over the dropped ticks, an abort flag instead of an enable flag.
-    Returns the session's log (at every tick), its truth, and the kept rows."""
+    """The :func:`robot_session` written the way another lab's firmware logs it
+    (:func:`write_third_party_text`). Returns the session's log (at every tick), its
+    truth, the kept rows and the hidden torque scale."""
     log, truth = robot_session(seed)
+    rows, scale = write_third_party_text(log, path, seed, drop)
+    return {"log": log, "truth": truth, "rows": rows, "scale": scale}
+
+
+def write_third_party_text(log: pd.DataFrame, path: Path, seed: int = 0, drop: float = 0.4,
+                           scale: float = 8.0) -> tuple[pd.DataFrame, float]:
+    """A canonical ``log`` as another lab's firmware writes it: a whitespace text log at
+    an irregular rate (ticks dropped at random, never two in a row, so steps of one and
+    two ticks), time in ms, angles in degrees with the roll sign flipped, no gyro, the
+    torque as a PWM command (hidden ``scale`` N·m per unit, clipped at ±0.96), mouse
+    counts summed over the dropped ticks, an abort flag instead of an enable flag (all
+    0 when the log has no ``enabled``). Returns the kept rows and the scale."""
     rng = np.random.default_rng(seed + 100)
     keep = rng.random(len(log)) > drop
+    keep[1:] |= ~keep[:-1]  # never two ticks in a row: no gaps
     keep[0] = keep[-1] = True
     # a logged row carries every count since the previous logged row
     counts = [c for c in log.columns if c.startswith("mouse")]
     summed = log.groupby(np.r_[0, np.cumsum(keep)[:-1]])[counts].sum().to_numpy()
     rows = log[keep].reset_index(drop=True)
     rows[counts] = summed[: len(rows)]
-    scale = 8.0
+    enabled = rows["enabled"] if "enabled" in rows else pd.Series(np.ones(len(rows)))
     table = pd.DataFrame({
         "time_ms": np.round(rows["t"] * 1000.0, 3),
         "pitch_deg": np.rad2deg(rows["lean_x"]), "roll_deg": -np.rad2deg(rows["lean_y"]),
@@ -107,13 +117,13 @@ def third_party_text_log(path: Path, seed: int = 0, drop: float = 0.4) -> dict:
         **{f"m{c[5]}{c[-1]}": rows[c] for c in counts},
         "pwm_x": np.clip(rows["tau_x"] / scale, -0.96, 0.96),
         "pwm_y": np.clip(rows["tau_y"] / scale, -0.96, 0.96),
-        "abort": (rows["enabled"] < 0.5).astype(int)})
+        "abort": (enabled < 0.5).astype(int)})
     with open(path, "w", encoding="utf-8") as fh:
         fh.write("# balance firmware 0.9\n" + " ".join(table.columns) + "\n")
         for r in table.itertuples(index=False):
             fh.write(" ".join(repr(float(v)) if isinstance(v, float) else str(int(v))
                               for v in r) + "\n")
-    return {"log": log, "truth": truth, "rows": rows, "scale": scale}
+    return rows, scale
 
 
 def text_profile(path: Path, header: str, maps: list[dict], base: str = "simbot") -> Path:

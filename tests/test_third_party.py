@@ -81,3 +81,62 @@ def test_profile_show_says_the_torque_is_a_command(robot):
     res = CliRunner().invoke(app, ["profile", "show", profiles.source_of(prof)])
     assert res.exit_code == 0, res.output
     assert "logs its torque as a command (scale unknown" in res.output
+
+
+@pytest.fixture(scope="module")
+def excited(tmp_path_factory):
+    """An excitation run of the same robot in the same firmware format (degrees, roll
+    flipped, PWM of hidden scale 8 N·m per unit, no gyro), identified through the CLI."""
+    import json
+
+    from helpers import write_third_party_text
+    from typer.testing import CliRunner
+
+    from ballbot_analysis import sim
+    from ballbot_analysis.cli import app
+
+    d = tmp_path_factory.mktemp("excited")
+    prof = profiles.load("simbot")
+    log = sim.simulate("identification", prof, seed=7, duration=25.0, torque_dither=6.0,
+                       cpi_true=prof.odometry.cpi())
+    _, scale = write_third_party_text(log, d / "id.txt", drop=0.0)
+    robot_toml = third_party_profile(d / "robot.toml")
+    res = CliRunner().invoke(app, ["identify", str(d / "id.txt"), "--robot", str(robot_toml),
+                                   "--out", str(d / "params.json"), "--bootstrap", "300"])
+    return log, scale, robot_toml, d, res, json.loads((d / "params.json").read_text())
+
+
+def test_identification_without_a_gyro_recovers_the_hidden_torque_scale(excited):
+    log, scale, _, _, res, params = excited
+    assert res.exit_code == 0, res.output
+    assert "derived from the angles" in res.output and params["verdict"]["trustworthy"]
+    assert "in the weaker plane; on synthetic logs moving as much" in res.output
+    k = params["physical"]["torque_scale"]
+    assert k["ci95"][0] <= scale <= k["ci95"][1], k
+    assert k["value"] == pytest.approx(scale, rel=0.05)
+    # per command unit: the constants times the true scale are the plant's (in N·m)
+    for name, truth in log.attrs["truth"]["lumped"].items():
+        assert params["combined"][name]["value"] * scale == pytest.approx(truth, rel=0.05)
+
+
+def test_the_report_re_simulates_in_the_logs_command_units(robot, excited):
+    """The session log (launch, settled balancing, falls) reported with the parameters
+    identified from the excitation run: the re-simulation runs in N·m with the profile's
+    controller and is shown in command units, so the settled torques compare."""
+    import json
+
+    from typer.testing import CliRunner
+
+    from ballbot_analysis.cli import app
+
+    _, path, _ = robot
+    _, _, robot_toml, d, _, params = excited
+    res = CliRunner().invoke(app, ["report", str(path), "--robot", str(robot_toml),
+                                   "--params", str(d / "params.json"), "--kind", "balancing",
+                                   "--out", str(d / "report")])
+    assert res.exit_code == 0, res.output
+    setup = json.loads((d / "report" / "metrics.json").read_text())["simulation_setup"]
+    k = params["physical"]["torque_scale"]["value"]
+    assert f"divided by the identified scale {k:.4g}" in setup["torque"]
+    ratio = setup["fidelity"]["rms_ratio"]
+    assert 1 / 1.5 < ratio["tau_x"] < 1.5 and 1 / 1.5 < ratio["tau_y"] < 1.5, ratio

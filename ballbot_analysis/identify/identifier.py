@@ -188,6 +188,10 @@ BOOTSTRAP_MAX = 100_000
 SEGMENT_MAX_S = 10.0
 
 
+# the lean's motion over its noise above which fits without a gyro held (tests)
+SNR_NO_GYRO = 4.0
+
+
 class PlanarIdentifier(Fitted):
     """Estimate (α, β, γ, ε) per plane and combined (scikit-learn style)."""
 
@@ -313,12 +317,7 @@ class PlanarIdentifier(Fitted):
         k_val = scale["value"] if scale else 1.0
         warnings += self._plausibility_warnings(np.asarray(value) * k_val, p0_si, prof)
         if gains:
-            warnings.append(
-                "lean rates derived from the angles (the log has no gyro): the fit leans on "
-                "the lean angle alone, and differentiated noise biases it; on synthetic 200 Hz "
-                "logs with 0.05° lean noise the constants came out 5-30 % low, outside "
-                "their intervals (2 % with noise-free angles). Treat them as rough, and "
-                "log the gyro if the IMU has one")
+            warnings.append(self._derived_rates_warning(per_plane, lean_sigma))
         if scale is not None:
             k_boot = np.asarray(scale.pop("_replicates"))[:, None]
             physical = self._physical(prof, self.params_ * scale["value"],
@@ -330,6 +329,23 @@ class PlanarIdentifier(Fitted):
         self.result_ = IdentificationResult(planes, combined, physical, checks, val, warnings,
                                             verdict(planes, combined, physical, checks))
         return self
+
+    @staticmethod
+    def _derived_rates_warning(per_plane: dict[str, list[PlaneData]], lean_sigma: float
+                               ) -> str:
+        """How far to trust a fit whose rates were differentiated from the angles: by how
+        much the lean moves above its noise (the fit then rests on the lean alone)."""
+        snr = min(float(np.nanstd(np.concatenate([d.phi[d.usable()] for d in data])))
+                  for data in per_plane.values()) / lean_sigma
+        head = (f"lean rates derived from the angles (the log has no gyro): the fit rests "
+                f"on the lean, which moves {snr:.1f}× its noise ({np.rad2deg(lean_sigma):.3g}° "
+                "from the profile) in the weaker plane; ")
+        if snr >= SNR_NO_GYRO:
+            return head + ("on synthetic logs moving as much the constants came within 2 % "
+                           "of the truth")
+        return head + (f"below {SNR_NO_GYRO:g}× the constants came out 5-30 % low on "
+                       "synthetic logs, outside their intervals: treat them as rough, excite "
+                       "the robot more (torque dither, pushes), or log the gyro")
 
     def _start(self, data: list[PlaneData], train: Any, p0: np.ndarray, r_w: float,
                sigma: np.ndarray) -> tuple[np.ndarray, dict[str, Any]]:

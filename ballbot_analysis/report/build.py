@@ -136,7 +136,19 @@ def _initial_state(log: pd.DataFrame) -> dict[str, list[float]]:
         lean = [float(np.rad2deg(first["lean_x"])), float(np.rad2deg(first["lean_y"]))]
         if np.all(np.isfinite(lean)):
             out["lean_deg"] = lean
-    if {"rate_x", "rate_y"} <= set(log.columns):
+    derived = log.attrs.get("derived") or {}
+    if {"rate_x", "rate_y"} <= set(derived) and "lean_deg" in out and len(log) >= 5:
+        # rates differentiated from the angles: from the episode's own first samples (a
+        # window reaching back before the engagement would mix in the hand-held start)
+        from ..signals import smooth_derivative
+
+        head = log.iloc[:max(5, int(np.searchsorted(log["t"], log["t"].iloc[0] + 0.05)))]
+        rate = [float(np.rad2deg(smooth_derivative(head["t"].to_numpy(float),
+                                                   head[c].to_numpy(float))[0][0]))
+                for c in ("lean_x", "lean_y")]
+        if np.all(np.isfinite(rate)):
+            out["lean_rate_deg_s"] = rate
+    elif {"rate_x", "rate_y"} <= set(log.columns):
         rate = [float(np.rad2deg(first["rate_y"])), float(np.rad2deg(-first["rate_x"]))]
         if np.all(np.isfinite(rate)):
             out["lean_rate_deg_s"] = rate
@@ -230,7 +242,13 @@ def _resimulate(log: pd.DataFrame, profile: Profile, kind: str,
     setup["fidelity"] = F.fidelity(log, out, settle,
                                    same_torque_unit=not command or scale is not None)
     fall = (out.attrs.get("truth") or {}).get("fall")
-    if fall and not any(e.end_reason == "fall" for e in eps[:1]) and scenario != "fall":
+    if fall and scenario != "fall" and eps[:1] and eps[0].end_reason == "fall" \
+            and fall["time"] < 0.5 * duration:
+        setup["fidelity"]["verdict"] = "poor"
+        setup["fall"] = (f"the simulation falls at {fall['time']:.2f} s, the log only at "
+                         f"{duration:.2f} s: the profile's controller or plant is not what "
+                         "the log shows; do not read the comparison")
+    elif fall and not any(e.end_reason == "fall" for e in eps[:1]) and scenario != "fall":
         setup["fidelity"]["verdict"] = "poor"
         setup["fall"] = (f"the simulation falls at {fall['time']:.2f} s while the log "
                          "balances: the profile's controller or plant is not what the "
