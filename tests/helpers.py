@@ -92,11 +92,15 @@ def third_party_text_log(path: Path, seed: int = 0, drop: float = 0.4) -> dict:
     return {"log": log, "truth": truth, "rows": rows, "scale": scale}
 
 
+BOOT_S = 123.456  # the firmware's clock at the session's first tick
+
+
 def write_third_party_text(log: pd.DataFrame, path: Path, seed: int = 0, drop: float = 0.4,
                            scale: float = 8.0) -> tuple[pd.DataFrame, float]:
     """A canonical ``log`` as another lab's firmware writes it: a whitespace text log at
     an irregular rate (ticks dropped at random, never two in a row, so steps of one and
-    two ticks), time in ms, angles in degrees with the roll sign flipped, no gyro, the
+    two ticks), time in ms since the firmware booted (``BOOT_S`` before the log's t = 0),
+    angles in degrees with the roll sign flipped, no gyro, the
     torque as a PWM command (hidden ``scale`` N·m per unit, clipped at ±0.96), mouse
     counts summed over the dropped ticks, an abort flag instead of an enable flag (all
     0 when the log has no ``enabled``). Returns the kept rows and the scale."""
@@ -111,7 +115,7 @@ def write_third_party_text(log: pd.DataFrame, path: Path, seed: int = 0, drop: f
     rows[counts] = summed[: len(rows)]
     enabled = rows["enabled"] if "enabled" in rows else pd.Series(np.ones(len(rows)))
     table = pd.DataFrame({
-        "time_ms": np.round(rows["t"] * 1000.0, 3),
+        "time_ms": np.round((rows["t"] + BOOT_S) * 1000.0, 3),
         "pitch_deg": np.rad2deg(rows["lean_x"]), "roll_deg": -np.rad2deg(rows["lean_y"]),
         "yaw_deg": np.rad2deg(rows["yaw"]),
         **{f"m{c[5]}{c[-1]}": rows[c] for c in counts},

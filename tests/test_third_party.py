@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from helpers import third_party_profile, third_party_text_log
+from helpers import BOOT_S, third_party_profile, third_party_text_log
 
 from ballbot_analysis import profiles
 from ballbot_analysis.consistency import frame_consistency
@@ -60,6 +60,12 @@ def test_report_finds_the_episodes_and_settled_metrics(robot):
     want = np.rad2deg(np.sqrt(np.mean(made["log"]["lean_x"][steady] ** 2)))
     assert bal["lean_x_rms_deg"] == pytest.approx(want, rel=0.5)
     assert bal["whole_log"]["lean_x_rms_deg"] > 20 * bal["lean_x_rms_deg"]
+    # the file's own clock beside t: its first row is at the session's first kept tick
+    off = BOOT_S + made["rows"]["t"].iloc[0]
+    assert off > 100
+    assert bal["time_offset_s"] == pytest.approx(off, abs=1e-6)
+    for e, tr in zip(bal["episodes"], made["truth"]["episodes"], strict=True):
+        assert e["start_file_s"] == pytest.approx(tr["start_s"] + off, abs=0.02)
 
 
 def test_the_frame_check_catches_the_forgotten_roll_sign(robot, tmp_path):

@@ -256,6 +256,18 @@ def _resimulate(log: pd.DataFrame, profile: Profile, kind: str,
     return out, setup
 
 
+def _file_times(metrics: dict[str, Any], offset: Any) -> None:
+    """The file's own time beside the zero-based ``t`` (``t = 0`` is file time
+    ``offset``): in the balancing group and each episode."""
+    bal = metrics.get("balancing")
+    if bal is None or not isinstance(offset, int | float) or not math.isfinite(offset):
+        return
+    bal["time_offset_s"] = float(offset)
+    for e in bal.get("episodes", []):
+        e["start_file_s"] = e["start_s"] + offset
+        e["end_file_s"] = e["end_s"] + offset
+
+
 def _unstable_controller(profile: Profile, controller: str, torque_scale: float | None = None
                          ) -> str | None:
     """Why the profile's controller would not balance its own model, or None."""
@@ -307,6 +319,7 @@ def build_report(log: pd.DataFrame, profile: Profile, kind: str = "auto",
     position = M.position(log, profile, calibration)
     eps = episodes(log)
     metrics = compute_metrics(log, profile, kind, calibration, params, position, eps)
+    _file_times(metrics, log.attrs.get("time_offset_s"))
     sim_log, setup = (_resimulate(log, profile, kind, params, metrics, eps) if simulate
                       else (None, None))
     sim_metrics = compute_metrics(sim_log, profile, kind) if sim_log is not None else None
@@ -414,6 +427,9 @@ def headline(rep: Report) -> list[str]:
         if isinstance(bal.get(k), int | float)]
     if nums:
         out.append("Over the settled parts: " + ", ".join(nums) + ".")
+    if isinstance(bal.get("time_offset_s"), float) and bal["time_offset_s"] != 0.0:
+        out.append(f"Times are from the log's first row: t = 0 is the file's time "
+                   f"{bal['time_offset_s']:.6g} s (the episodes table gives both).")
     sk = rep.metrics.get("station_keeping")
     if sk:
         out.append(f"{sk.get('pushes_detected', 0)} push(es) found ({sk.get('push_source')}).")

@@ -45,7 +45,9 @@ def report_figures(log: pd.DataFrame, sim_log: pd.DataFrame | None, profile: Pro
             ax.plot(sim_log["t"] + t0, np.rad2deg(sim_log[col]), lw=0.7, label="simulation")
         ax.set(ylabel=f"{col} [°]")
         ax.legend(fontsize=8, loc="upper right")
-    axes[-1].set_xlabel("t [s]")
+    off = log.attrs.get("time_offset_s")
+    axes[-1].set_xlabel(f"t [s] (file time = t + {off:.6g} s)" if isinstance(off, float)
+                        and off != 0.0 else "t [s]")
     figs["lean"] = fig
     t = log["t"].to_numpy(float)
     if {"lean_x", "lean_y"} <= set(log.columns) and t.size > 64:
