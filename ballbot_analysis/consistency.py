@@ -14,6 +14,11 @@ between them are fitted:
 - a reflection: two lean axes swapped, or one with its sign flipped (which one follows
   from the reflection's angle).
 
+Where the robot turns, the ball does not spin on the floor, so the odometry's ball
+rotation about z (relative to the body) must be minus the yaw's turn: a slope of -1
+means the yaw or the odometry's yaw sense is flipped, another slope a wrong CPI of the
+yaw-sensing axes or a wrong geometry.
+
 The agreement (0-1) says how much the signals tell; below 0.3 (torque) or 0.5 (ball
 acceleration) the check cannot tell. Only the settled parts of the balancing episodes
 are used: idle rows and falls follow no control law.
@@ -119,4 +124,60 @@ def frame_consistency(log: pd.DataFrame, profile: Profile, calibration: Any = No
         out["checks"][name] = {**fit, "result": state}
         if warning:
             out["warnings"].append(warning)
+    if "missing_odometry" not in out and "yaw" in log.columns:
+        try:
+            out["checks"]["yaw"] = yaw_check(log, profile)
+        except Exception as err:  # odometry columns the reconstruction could read, but
+            out["missing_yaw"] = str(err)[:200]  # not this way: say so, do not fail
+        else:
+            if out["checks"]["yaw"].get("warning"):
+                out["warnings"].append(out["checks"]["yaw"]["warning"])
+    return out
+
+
+YAW_WINDOW_S = 0.25   # rotations summed per window: the tick-level ones are noise
+YAW_TURN_MIN = 0.5    # rad turned in all before the check can tell
+YAW_AGREEMENT_MIN = 0.7
+
+
+def yaw_check(log: pd.DataFrame, profile: Profile) -> dict[str, Any]:
+    """Where the robot turns, the ball does not spin on the floor: the odometry's ball
+    rotation about the body's z, relative to the body, is minus the turn of the yaw.
+    Both summed over windows of 0.25 s; the slope of one on the other should be 1."""
+    from .reconstruct import relative_rotation_increments
+
+    d = relative_rotation_increments(log, profile)[:, 2]
+    yaw = log["yaw"].to_numpy(float)
+    dy = -np.diff(yaw, prepend=yaw[:1])
+    t = log["t"].to_numpy(float)
+    win = np.floor((t - t[0]) / YAW_WINDOW_S).astype(int)
+    ok = np.isfinite(d) & np.isfinite(dy)
+    D = np.bincount(win[ok], d[ok])
+    Y = np.bincount(win[ok], dy[ok])
+    turned = float(np.sum(np.abs(Y)))
+    out: dict[str, Any] = {"turned_rad": turned, "slope": None, "agreement": None}
+    if turned < YAW_TURN_MIN or np.dot(Y, Y) <= 0:
+        out["result"] = "cannot tell"
+        out["why"] = f"the robot turned {np.rad2deg(turned):.0f}° in all (needs ~30°)"
+        return out
+    slope = float(np.dot(D, Y) / np.dot(Y, Y))
+    r = float(np.corrcoef(D, Y)[0, 1]) if np.std(D) > 0 else 0.0
+    out.update(slope=slope, agreement=abs(r))
+    if abs(r) < YAW_AGREEMENT_MIN:
+        out["result"] = "cannot tell"
+        return out
+    if 0.8 <= slope <= 1.25:
+        out["result"] = "consistent"
+    elif -1.25 <= slope <= -0.8:
+        out["result"] = "mirrored"
+        out["warning"] = (f"the odometry turns the ball about z against the IMU's yaw "
+                          f"(slope {slope:.2f}, agreement {abs(r):.2f}): the yaw has its sign "
+                          "flipped (sign = -1 on its source.map entry), or the odometry's "
+                          "yaw-sensing axes (mouse y_axis, wheel signs) are reversed")
+    else:
+        out["result"] = "scaled"
+        out["warning"] = (f"the odometry's ball rotation about z is {slope:.2f}× the IMU's "
+                          f"turn (agreement {abs(r):.2f}): the CPI of the yaw-sensing axes "
+                          "(ballbot calibrate yaw), the sensors' directions or the wheels' "
+                          "zenith angle are off")
     return out

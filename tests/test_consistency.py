@@ -34,8 +34,10 @@ def test_fit_rotation_recovers_a_known_rotation_and_reflection():
 def test_a_right_mapping_raises_no_warning(robot):
     prof, log = robot
     r = frame_consistency(log, prof)
-    assert set(r["checks"]) == {"torque", "ball acceleration"}
-    assert all(c["result"] == "consistent" for c in r["checks"].values()), r["checks"]
+    assert set(r["checks"]) == {"torque", "ball acceleration", "yaw"}
+    assert r["checks"]["yaw"]["result"] == "cannot tell"  # it does not turn
+    assert all(r["checks"][c]["result"] == "consistent" for c in ("torque", "ball acceleration")
+               ), r["checks"]
     assert r["warnings"] == []
 
 
@@ -91,3 +93,21 @@ def test_inspect_shows_the_check():
     assert res.exit_code == 0, res.output
     assert "frame consistency" in res.output and "torque" in res.output
     assert "consistent" in res.output and "warning: the lean" not in res.output
+
+
+def test_the_yaw_check_catches_a_flipped_or_scaled_yaw():
+    """A robot turning at 30°/s while balancing: the odometry's ball rotation about z is
+    minus the yaw's turn (slope 1); the yaw logged with its sign flipped gives -1, half
+    the yaw (a wrong unit or CPI) 2; without turns the check cannot tell."""
+    prof = profiles.load("simbot")
+    log = sim.simulate("balancing", prof, seed=1, duration=8.0, yaw_rate_deg_s=30.0)
+    right = frame_consistency(log, prof)["checks"]["yaw"]
+    assert right["result"] == "consistent" and right["slope"] == pytest.approx(1.0, abs=0.05)
+    for factor, result, slope in ((-1.0, "mirrored", -1.0), (0.5, "scaled", 2.0)):
+        bad = log.assign(yaw=log["yaw"] * factor)
+        r = frame_consistency(bad, prof)
+        assert r["checks"]["yaw"]["result"] == result, r
+        assert r["checks"]["yaw"]["slope"] == pytest.approx(slope, rel=0.05)
+        assert any("about z" in w for w in r["warnings"])
+    still = sim.simulate("balancing", prof, seed=1, duration=8.0)
+    assert frame_consistency(still, prof)["checks"]["yaw"]["result"] == "cannot tell"

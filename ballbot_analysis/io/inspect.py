@@ -148,6 +148,11 @@ def format_inspection(info: dict[str, Any]) -> str:
         if fr.get("missing"):
             lines.append(f"    cannot check: {fr['missing']}")
         for name, c in fr.get("checks", {}).items():
+            if name == "yaw":
+                lines.append(f"    {name:<18} {c['result']:<12} " + (
+                    f"odometry/yaw turn slope {c['slope']:+.2f} (agreement "
+                    f"{c['agreement']:.2f})" if c["slope"] is not None else c.get("why", "")))
+                continue
             lines.append(f"    {name:<18} {c['result']:<12} rotation {c['rotation_deg']:+6.0f}° "
                          f"(agreement {c['rotation_agreement']:.2f}), reflection "
                          f"{c['reflection_deg']:+5.0f}° ({c['reflection_agreement']:.2f})")
