@@ -71,3 +71,24 @@ def test_identification_runs_without_a_gyro_and_says_how_far_to_trust_it():
     for n, v in truth.items():  # noise-free angles: the differentiator's bias only
         assert res.combined[n]["value"] == pytest.approx(v, rel=0.05), n
     assert any("derived from the angles" in w for w in res.warnings)
+
+
+def test_pushes_are_found_without_a_gyro(tmp_path):
+    """Station keeping, noisy sensors, no gyro and no force sensor: the push comes out
+    of the momentum balance on the derived rates, when and where it was applied."""
+    from ballbot_analysis.report import build_report
+
+    push = {"t": 2.0, "duration": 1.0, "force": 15.0, "direction_deg": 60.0}
+    log = sim.simulate("station-keeping", "simbot", seed=5, duration=7.0, pushes=[push])
+    drop = [c for c in log.columns if c.startswith(("rate_", "force_"))]
+    nog = log.drop(columns=drop)
+    nog.attrs = dict(log.attrs)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        df = read_log(write_log(nog, tmp_path / "nogyro.csv", "csv"), "simbot")
+    sk = build_report(df, profiles.load("simbot"), "station-keeping",
+                      simulate=False).metrics["station_keeping"]
+    assert sk["push_source"].endswith("momentum balance") and sk["pushes_detected"] == 1, sk
+    p = sk["pushes"][0]
+    assert p["t"] == pytest.approx(push["t"], abs=0.2)
+    assert abs((p["direction_deg"] - push["direction_deg"] + 180) % 360 - 180) < 15

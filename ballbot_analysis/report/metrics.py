@@ -7,6 +7,7 @@ odometry no patch radius.
 
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -88,6 +89,9 @@ def detect_pushes(log: pd.DataFrame, threshold_n: float = 1.0,
                              log["force_y"].to_numpy(float), threshold_n, min_duration_s)
 
 
+NO_GYRO_SMOOTHING = 2  # the lean rate's window over the force's, without a gyro
+
+
 def estimate_force(log: pd.DataFrame, profile: Profile, params: dict[str, Any] | None = None,
                    calibration: Any = None, smooth_s: float = 0.2, equation: str = "ball"
                    ) -> pd.DataFrame:
@@ -99,7 +103,7 @@ def estimate_force(log: pd.DataFrame, profile: Profile, params: dict[str, Any] |
     assumed at the centre of mass (``h = l_b``) and the push-free baseline (median,
     e.g. an IMU mounting offset times ε) removed. θ' and the final derivative come from
     Savitzky–Golay fits over ``smooth_s`` (NaN within half a window of the ends and of
-    gaps); the
+    gaps), and so does the lean rate when the log has no gyro (derived rates); the
     constants from ``params`` (``ballbot.params/1``) or the profile.
     """
     from scipy.signal import savgol_filter
@@ -117,10 +121,16 @@ def estimate_force(log: pd.DataFrame, profile: Profile, params: dict[str, Any] |
         mu_c = comb.get("mu_c", {}).get("value", mu_c)
     r_w = profile.ball.radius
     out = {"t": log["t"].to_numpy(float)}
+    derived = set(log.attrs.get("derived") or {})
     for k, d in plane_data(log, profile, calibration, torque=equation == "ball").items():
         dt = d.dt
         n = max(5, round(smooth_s / dt) | 1)
         th_d = savgol_filter(d.theta, n, 3, deriv=1, delta=dt)
+        if {"rate_x", "rate_y"} & derived:
+            # no gyro: the lean rate from the same smoothing as theta', not from the
+            # ingest's short differentiator (its noise would be differentiated again)
+            d = replace(d, dphi=savgol_filter(d.phi, NO_GYRO_SMOOTHING * n | 1, 3, deriv=1,
+                                              delta=dt))
         c, s = np.cos(d.phi), np.sin(d.phi)
         if equation == "ball":
             mom = a * (th_d + d.dphi) + b * c * d.dphi
