@@ -23,7 +23,7 @@ typecheck: $(STAMP)
 	$(BIN)/mypy ballbot_analysis
 
 unit: $(STAMP)
-	MPLBACKEND=Agg $(BIN)/python -m pytest -q
+	MPLBACKEND=Agg $(BIN)/python -m pytest -q -n auto --dist loadfile
 
 test: lint typecheck unit
 
