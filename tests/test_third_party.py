@@ -60,6 +60,16 @@ def test_report_finds_the_episodes_and_settled_metrics(robot):
     want = np.rad2deg(np.sqrt(np.mean(made["log"]["lean_x"][steady] ** 2)))
     assert bal["lean_x_rms_deg"] == pytest.approx(want, rel=0.5)
     assert bal["whole_log"]["lean_x_rms_deg"] > 20 * bal["lean_x_rms_deg"]
+    # each settled stretch on its own (the robot is re-placed between episodes): the
+    # lean RMS of the session's own rows there; the totals are the worst and the sum
+    rows = made["rows"]
+    for e in bal["episodes"]:
+        on = ((rows["t"] >= e["settled_from_s"]) & (rows["t"] <= e["settled_to_s"])).to_numpy()
+        want = np.rad2deg(np.sqrt(np.mean(rows["lean_x"].to_numpy()[on] ** 2)))
+        assert e["settled_lean_x_rms_deg"] == pytest.approx(want, rel=1e-3)  # edge ticks
+    assert bal["patch_radius_m"] == max(e["settled_patch_radius_m"] for e in bal["episodes"])
+    assert bal["yaw_drift_deg"] == pytest.approx(sum(e["settled_yaw_drift_deg"]
+                                                     for e in bal["episodes"]))
     # the file's own clock beside t: its first row is at the session's first kept tick
     off = BOOT_S + made["rows"]["t"].iloc[0]
     assert off > 100

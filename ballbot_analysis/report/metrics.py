@@ -243,16 +243,37 @@ def balancing(log: pd.DataFrame, profile: Profile, pos: pd.DataFrame | None,
                                                   * np.median(np.diff(t_all)))
     else:
         missing["torque"] = "the log has no commanded torque (tau_x, tau_y)"
+    # per settled stretch: between episodes the robot lies, is carried and re-placed,
+    # so drift, patch and displacement are each stretch's own (totals: worst / sum)
+    stretches = [(t_all >= e.settled_from_s) & (t_all <= e.settled_to_s) for e in eps
+                 if e.settled_from_s is not None and e.settled_to_s is not None]
+    stretches = [st for st in stretches if st.sum() >= 2] or [mask]
+    rows: list[dict[str, float]] = [{} for _ in stretches]
     if "yaw" in log.columns:
-        yaw = log["yaw"].to_numpy(float)[mask]
-        m["yaw_drift_deg"] = float(_deg(yaw[-1] - yaw[0]))
+        yaw = log["yaw"].to_numpy(float)
+        for r, st in zip(rows, stretches, strict=True):
+            r["yaw_drift_deg"] = float(_deg(yaw[st][-1] - yaw[st][0]))
+        m["yaw_drift_deg"] = float(sum(r["yaw_drift_deg"] for r in rows))
     if pos is not None:
         from ..reconstruct import patch_radius
 
-        settled = pos[mask] if len(pos) == len(mask) else pos
-        m["patch_radius_m"] = patch_radius(settled)
-        m["displacement_max_m"] = float(np.max(np.hypot(settled["x"] - settled["x"].iloc[0],
-                                                        settled["y"] - settled["y"].iloc[0])))
+        for r, st in zip(rows, stretches, strict=True):
+            part = pos[st] if len(pos) == len(st) else pos
+            r["patch_radius_m"] = patch_radius(part)
+            r["displacement_max_m"] = float(np.max(np.hypot(part["x"] - part["x"].iloc[0],
+                                                            part["y"] - part["y"].iloc[0])))
+        m["patch_radius_m"] = max(r["patch_radius_m"] for r in rows)
+        m["displacement_max_m"] = max(r["displacement_max_m"] for r in rows)
+    if {"lean_x", "lean_y"} <= set(log.columns):
+        for r, st in zip(rows, stretches, strict=True):
+            for c in ("lean_x", "lean_y"):
+                r[f"{c}_rms_deg"] = float(_deg(np.sqrt(np.nanmean(
+                    log[c].to_numpy(float)[st] ** 2))))
+    settled_eps = [e for e in m["episodes"] if e["settled_from_s"] is not None
+                   and e["settled_to_s"] is not None]
+    if len(settled_eps) == len(rows):
+        for e, r in zip(settled_eps, rows, strict=True):
+            e.update({f"settled_{k}": v for k, v in r.items()})
     m["missing"] = missing
     return m
 
