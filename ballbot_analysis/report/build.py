@@ -242,17 +242,13 @@ def _resimulate(log: pd.DataFrame, profile: Profile, kind: str,
     setup["fidelity"] = F.fidelity(log, out, settle,
                                    same_torque_unit=not command or scale is not None)
     fall = (out.attrs.get("truth") or {}).get("fall")
-    if fall and scenario != "fall" and eps[:1] and eps[0].end_reason == "fall" \
-            and fall["time"] < 0.5 * duration:
+    log_falls = bool(eps) and eps[0].end_reason == "fall"
+    if fall and scenario != "fall" and (not log_falls or fall["time"] < 0.5 * duration):
         setup["fidelity"]["verdict"] = "poor"
-        setup["fall"] = (f"the simulation falls at {fall['time']:.2f} s, the log only at "
-                         f"{duration:.2f} s: the profile's controller or plant is not what "
-                         "the log shows; do not read the comparison")
-    elif fall and not any(e.end_reason == "fall" for e in eps[:1]) and scenario != "fall":
-        setup["fidelity"]["verdict"] = "poor"
-        setup["fall"] = (f"the simulation falls at {fall['time']:.2f} s while the log "
-                         "balances: the profile's controller or plant is not what the "
-                         "log shows; do not read the comparison")
+        when = f"the log only at {duration:.2f} s" if log_falls else "while the log balances"
+        setup["fall"] = (f"the simulation falls at {fall['time']:.2f} s, {when}: the "
+                         "profile's controller or plant is not what the log shows; do not "
+                         "read the comparison")
     return out, setup
 
 
