@@ -139,11 +139,16 @@ def episodes(log: pd.DataFrame, settle_deg: float | None = None, hold_s: float =
     return out
 
 
+def settled_stretches(log: pd.DataFrame, eps: list[Episode]) -> list[np.ndarray]:
+    """One mask of ticks per episode of ``eps`` that settled: its settled part."""
+    t = log["t"].to_numpy(float)
+    return [(t >= e.settled_from_s) & (t <= e.settled_to_s) for e in eps
+            if e.settled_from_s is not None and e.settled_to_s is not None]
+
+
 def settled_mask(log: pd.DataFrame, eps: list[Episode]) -> np.ndarray:
     """Ticks inside the settled parts of ``eps``."""
-    t = log["t"].to_numpy(float)
-    mask = np.zeros(t.size, bool)
-    for e in eps:
-        if e.settled_from_s is not None and e.settled_to_s is not None:
-            mask |= (t >= e.settled_from_s) & (t <= e.settled_to_s)
+    mask = np.zeros(len(log), bool)
+    for part in settled_stretches(log, eps):
+        mask |= part
     return mask

@@ -185,7 +185,7 @@ def balancing(log: pd.DataFrame, profile: Profile, pos: pd.DataFrame | None,
     :mod:`.episodes`): the idle start, the launch transient and the falls are left out;
     the episodes themselves, with why each ended, are listed (``eps``: the log's
     :func:`~ballbot_analysis.episodes.episodes`, when the caller has them)."""
-    from ..episodes import episodes, settled_mask
+    from ..episodes import episodes, settled_mask, settled_stretches
 
     m: dict[str, Any] = {}
     missing: dict[str, str] = {}
@@ -245,9 +245,7 @@ def balancing(log: pd.DataFrame, profile: Profile, pos: pd.DataFrame | None,
         missing["torque"] = "the log has no commanded torque (tau_x, tau_y)"
     # per settled stretch: between episodes the robot lies, is carried and re-placed,
     # so drift, patch and displacement are each stretch's own (totals: worst / sum)
-    stretches = [(t_all >= e.settled_from_s) & (t_all <= e.settled_to_s) for e in eps
-                 if e.settled_from_s is not None and e.settled_to_s is not None]
-    stretches = [st for st in stretches if st.sum() >= 2] or [mask]
+    stretches = [st for st in settled_stretches(log, eps) if st.sum() >= 2] or [mask]
     rows: list[dict[str, float]] = [{} for _ in stretches]
     if "yaw" in log.columns:
         yaw = log["yaw"].to_numpy(float)
