@@ -11,12 +11,19 @@ import numpy as np
 from ..errors import ConfigError
 from ..profiles import Profile
 from .cpi import CpiCalibrator, analyse_series, l1_shares, pinv_sensitivity, turning_points
-from .results import CPI_SCHEMA, YAW_SCHEMA, Calibration, check_layout, layout_of
+from .results import (
+    CPI_SCHEMA,
+    YAW_SCHEMA,
+    Calibration,
+    check_layout,
+    layout_of,
+    load_checked,
+)
 from .yaw import YawCalibrator
 
 __all__ = ["CPI_SCHEMA", "YAW_SCHEMA", "Calibration", "CpiCalibrator", "YawCalibrator",
            "analyse_series", "check_layout", "effective_cpi", "l1_shares", "layout_of",
-           "pinv_sensitivity", "turning_points"]
+           "load_checked", "pinv_sensitivity", "turning_points"]
 
 
 def _as_list(calibration: Any) -> list[tuple[Calibration, str]]:

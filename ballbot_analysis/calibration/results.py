@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import os
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -143,3 +144,17 @@ class Calibration:
         from .figures import calibration_figures
 
         return calibration_figures(self)
+
+
+def load_checked(paths: Sequence[str | os.PathLike[str]] | None,
+                 profile: Profile) -> list[Calibration] | None:
+    """Calibration files read and checked against the robot's sensor layout before any
+    work (a bad file is an error naming it, never a silently skipped stage)."""
+    if not paths:
+        return None
+    out = []
+    for p in paths:
+        cal = Calibration.load(p)
+        check_layout(cal.layout, profile, str(p))
+        out.append(cal)
+    return out

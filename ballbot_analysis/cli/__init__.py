@@ -76,13 +76,22 @@ def _root(version: bool = typer.Option(False, "--version", callback=_version, is
 
 
 def _register() -> None:
-    from . import calibrate_cmd, demo_cmd, ingest_cmd, profile_cmd, report_cmd, simulate_cmd
+    from . import (
+        calibrate_cmd,
+        demo_cmd,
+        ingest_cmd,
+        profile_cmd,
+        report_cmd,
+        run_cmd,
+        simulate_cmd,
+    )
 
     app.add_typer(profile_cmd.app, name="profile")
     simulate_cmd.register(app)
     ingest_cmd.register(app)
     calibrate_cmd.register(app)
     report_cmd.register(app)
+    run_cmd.register(app)
     demo_cmd.register(app)
 
 

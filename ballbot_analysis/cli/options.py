@@ -98,13 +98,6 @@ def input_paths(profile: Any, *groups: Any) -> list[Path]:
 def load_calibrations(paths: list[Path] | None, profile: Any) -> list[Any] | None:
     """The ``--calibration`` files, read and checked against the robot before any work
     (a bad file is an error naming it, never a silently skipped stage)."""
-    if not paths:
-        return None
-    from ..calibration import Calibration, check_layout
+    from ..calibration import load_checked
 
-    out = []
-    for p in paths:
-        cal = Calibration.load(p)
-        check_layout(cal.layout, profile, str(p))
-        out.append(cal)
-    return out
+    return load_checked(paths, profile)

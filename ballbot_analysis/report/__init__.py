@@ -5,6 +5,7 @@ from .build import (
     SCHEMA,
     Report,
     build_report,
+    detect_kind,
     evaluate_checks,
     parse_checks,
     write_report,
@@ -12,5 +13,5 @@ from .build import (
 )
 from .metrics import detect_pushes
 
-__all__ = ["KINDS", "SCHEMA", "Report", "build_report", "detect_pushes", "evaluate_checks",
-           "parse_checks", "write_report", "write_report_files"]
+__all__ = ["KINDS", "SCHEMA", "Report", "build_report", "detect_kind", "detect_pushes",
+           "evaluate_checks", "parse_checks", "write_report", "write_report_files"]

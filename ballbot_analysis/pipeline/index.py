@@ -1,0 +1,277 @@
+"""The output root's overview of a pipeline run: ``summary.json``
+(``ballbot.pipeline-summary/1``), ``junit.xml`` (one test case per task and per check)
+and ``index.html`` (sortable tables, identified constants, trend plots, links to every
+report; self-contained, viewable offline). Nothing in them depends on the time, the
+machine or how the tasks were run, so the same inputs give the same bytes."""
+
+from __future__ import annotations
+
+import base64
+import html
+import math
+from typing import Any
+from xml.sax.saxutils import quoteattr
+
+from .. import __version__
+from .tasks import CONSTANTS, KEY_METRICS
+
+SCHEMA = "ballbot.pipeline-summary/1"
+EXIT = {"passed": 0, "check-failed": 1, "failed": 2}
+
+
+def summary(name: str, config_sha256: str, tasks: list[dict[str, Any]]) -> dict[str, Any]:
+    """``tasks``: one entry per task, in plan order (step, stage, unit, robot, logs and
+    the outcome's status, reason, checks, metrics and outputs)."""
+    counts = {s: sum(t["status"] == s for t in tasks)
+              for s in ("passed", "check-failed", "failed", "skipped")}
+    status = ("failed" if counts["failed"] or counts["skipped"] else
+              "check-failed" if counts["check-failed"] else "passed")
+    return {"schema": SCHEMA, "pipeline": name, "pipeline_sha256": config_sha256,
+            "package_version": __version__, "status": status, "exit_code": EXIT[status],
+            "counts": {"tasks": len(tasks), **counts}, "tasks": tasks,
+            "failures": [{k: t[k] for k in ("step", "unit", "logs", "status", "reason")}
+                         for t in tasks if t["status"] in ("failed", "skipped")]}
+
+
+# -- JUnit ------------------------------------------------------------------------------
+
+def junit(s: dict[str, Any]) -> str:
+    """JUnit XML: a suite per step; per task a ``run`` case (an error when the stage
+    failed, skipped when an upstream failed) and a case per check (a failure when it
+    failed)."""
+    suites: dict[str, list[str]] = {}
+    stats: dict[str, list[int]] = {}
+    for t in s["tasks"]:
+        cases = suites.setdefault(t["step"], [])
+        st = stats.setdefault(t["step"], [0, 0, 0, 0])  # tests, failures, errors, skipped
+        cls = quoteattr(f"{s['pipeline']}.{t['unit'].replace('/', '.')}")
+        body = ""
+        if t["status"] == "failed":
+            body = f"<error message={quoteattr(t['reason'])}/>"
+            st[2] += 1
+        elif t["status"] == "skipped":
+            body = f"<skipped message={quoteattr(t['reason'])}/>"
+            st[3] += 1
+        cases.append(f'    <testcase classname={cls} name="run">{body}</testcase>'
+                     if body else f'    <testcase classname={cls} name="run"/>')
+        st[0] += 1
+        for c in t["checks"]:
+            st[0] += 1
+            if c["passed"]:
+                cases.append(f"    <testcase classname={cls} name={quoteattr(c['check'])}/>")
+            else:
+                st[1] += 1
+                msg = quoteattr("value " + _fmt(c["value"]))
+                cases.append(f"    <testcase classname={cls} name={quoteattr(c['check'])}>"
+                             f"<failure message={msg}/></testcase>")
+    tot = [sum(v[i] for v in stats.values()) for i in range(4)]
+    out = ['<?xml version="1.0" encoding="utf-8"?>',
+           f"<testsuites name={quoteattr('ballbot ' + s['pipeline'])} tests=\"{tot[0]}\" "
+           f'failures="{tot[1]}" errors="{tot[2]}" skipped="{tot[3]}">']
+    for step, cases in suites.items():
+        n = stats[step]
+        out.append(f"  <testsuite name={quoteattr(step)} tests=\"{n[0]}\" failures=\"{n[1]}\" "
+                   f'errors="{n[2]}" skipped="{n[3]}">')
+        out += cases
+        out.append("  </testsuite>")
+    out.append("</testsuites>")
+    return "\n".join(out) + "\n"
+
+
+# -- HTML -------------------------------------------------------------------------------
+
+def _fmt(v: Any) -> str:
+    if isinstance(v, float):
+        return f"{v:.4g}" if math.isfinite(v) else str(v)
+    return str(v)
+
+
+def _cell(v: Any) -> str:
+    if v is None:
+        return "<td></td>"
+    if isinstance(v, int | float) and not isinstance(v, bool):
+        return f"<td data-v='{v!r}'>{html.escape(_fmt(v))}</td>"
+    return f"<td>{html.escape(str(v))}</td>"
+
+
+_SORT = """<script>
+document.querySelectorAll('table.sortable th').forEach(function (th, i) {
+  th.addEventListener('click', function () {
+    var body = th.closest('table').tBodies[0], up = th.dataset.up !== '1';
+    var rows = Array.from(body.rows);
+    function key(r) { var c = r.cells[i]; return c.dataset.v !== undefined
+      ? parseFloat(c.dataset.v) : c.textContent.toLowerCase(); }
+    rows.sort(function (a, b) { var x = key(a), y = key(b);
+      return (x < y ? -1 : x > y ? 1 : 0) * (up ? 1 : -1); });
+    rows.forEach(function (r) { body.appendChild(r); });
+    th.parentNode.querySelectorAll('th').forEach(function (h) { h.dataset.up = ''; });
+    th.dataset.up = up ? '1' : '0';
+  });
+});
+</script>"""
+
+
+def _table(head: list[str], rows: list[list[str]], sortable: bool = True) -> str:
+    cls = " class='sortable'" if sortable else ""
+    return (f"<table{cls}><thead><tr>" + "".join(f"<th>{html.escape(h)}</th>" for h in head)
+            + "</tr></thead><tbody>" + "".join("<tr>" + "".join(r) + "</tr>" for r in rows)
+            + "</tbody></table>")
+
+
+def _status(t: dict[str, Any], link: str | None = None) -> str:
+    text = html.escape(t["status"])
+    if link:
+        text = f"<a href='{html.escape(link)}'>{text}</a>"
+    title = f" title={quoteattr(t['reason'])}" if t["reason"] else ""
+    return f"<td class='{t['status']}'{title}>{text}</td>"
+
+
+def logs_view(s: dict[str, Any]) -> list[dict[str, Any]]:
+    """One row per log: its group's robot and every per-log task on it."""
+    rows: dict[str, dict[str, Any]] = {}
+    for t in s["tasks"]:
+        if len(t["logs"]) != 1:
+            continue
+        r = rows.setdefault(t["logs"][0], {"log": t["logs"][0], "robot": t["robot"],
+                                           "tasks": {}})
+        r["tasks"][t["step"]] = t
+    return list(rows.values())
+
+
+def _report_link(t: dict[str, Any]) -> str | None:
+    return f"{t['unit']}/report.html" if "report.html" in t["outputs"] else None
+
+
+def page(s: dict[str, Any]) -> str:
+    """The self-contained index page."""
+    steps = list(dict.fromkeys(t["step"] for t in s["tasks"]))
+    rows = logs_view(s)
+    per_log_steps = [st for st in steps if any(st in r["tasks"] for r in rows)]
+    head = ["log", "robot", *per_log_steps, "kind", *KEY_METRICS, "fidelity", "date"]
+    body = []
+    for r in rows:
+        rep = next((t for t in r["tasks"].values() if t["stage"] == "report"), None)
+        m = rep["metrics"] if rep else {}
+        date = _date(m.get("start_unix_s"))
+        body.append([_cell(r["log"]), _cell(r["robot"]),
+                     *(_status(r["tasks"][st], _report_link(r["tasks"][st]))
+                       if st in r["tasks"] else "<td></td>" for st in per_log_steps),
+                     _cell(m.get("kind")), *(_cell(m.get(k)) for k in KEY_METRICS),
+                     _cell(m.get("fidelity")), _cell(date)])
+    ident = [t for t in s["tasks"] if t["stage"] == "identify" and t["metrics"].get("constants")]
+    ident_rows = []
+    for t in ident:
+        c = t["metrics"]["constants"]
+        ident_rows.append([_cell(t["unit"]), _cell(", ".join(t["logs"])), _status(t),
+                           *(f"<td data-v='{c[n]['value']!r}'>{c[n]['value']:.5g} ± "
+                             f"{c[n]['std']:.2g} [{c[n]['ci95'][0]:.5g}, "
+                             f"{c[n]['ci95'][1]:.5g}]</td>" for n in CONSTANTS)])
+    cals = [t for t in s["tasks"] if t["stage"].startswith("calibrate")]
+    cal_rows = [[_cell(t["unit"]), _status(t), _cell(", ".join(
+        f"{v:.1f}" for v in t["metrics"].get("cpi_effective", [])))] for t in cals]
+    fails = "".join(f"<li><b>{html.escape(f['unit'])}</b> ({html.escape(f['status'])}): "
+                    f"{html.escape(f['reason'])}</li>" for f in s["failures"])
+    checks_failed = [(t, c) for t in s["tasks"] for c in t["checks"] if not c["passed"]]
+    cf = "".join(f"<li><b>{html.escape(t['unit'])}</b>: {html.escape(c['check'])} "
+                 f"(value {html.escape(_fmt(c['value']))})</li>" for t, c in checks_failed)
+    c = s["counts"]
+    parts = [
+        "<!doctype html><html><head><meta charset='utf-8'>",
+        f"<title>ballbot pipeline {html.escape(s['pipeline'])}</title>",
+        "<style>body{font-family:sans-serif;margin:1em 2em}table{border-collapse:collapse;"
+        "font-size:90%}td,th{padding:2px 8px;border-bottom:1px solid #ddd;text-align:left}"
+        "th{cursor:pointer;background:#f4f6f8}.failed,.skipped{color:#b00}"
+        ".check-failed{color:#b60}.passed{color:#070}img{max-width:100%}</style></head><body>",
+        f"<h1>pipeline {html.escape(s['pipeline'])}: "
+        f"<span class='{s['status']}'>{html.escape(s['status'])}</span></h1>",
+        f"<p>{c['tasks']} tasks: {c['passed']} passed, {c['check-failed']} with a failed "
+        f"check, {c['failed']} failed, {c['skipped']} skipped — ballbot-analysis "
+        f"{html.escape(s['package_version'])}. Click a column to sort; a status links to "
+        "its report.</p>",
+        f"<h2>failures</h2><ul>{fails}</ul>" if fails else "",
+        f"<h2>failed checks</h2><ul>{cf}</ul>" if cf else "",
+        "<h2>logs</h2>", _table(head, body),
+        ("<h2>identified constants</h2><p>value ± standard deviation [95 % interval]</p>"
+         + _table(["task", "logs", "status", *CONSTANTS], ident_rows)) if ident_rows else "",
+        ("<h2>calibrations</h2>" + _table(["task", "status", "effective CPI per sensor"],
+                                          cal_rows)) if cal_rows else "",
+        *(f"<h2>{html.escape(title)}</h2><img alt={quoteattr(title)} "
+          f"src='data:image/png;base64,{base64.b64encode(png).decode()}'>"
+          for title, png in trend_figures(s)),
+        _SORT, "</body></html>"]
+    return "".join(parts)
+
+
+def _date(unix: Any) -> str | None:
+    if not isinstance(unix, int | float):
+        return None
+    import datetime
+
+    return datetime.datetime.fromtimestamp(unix, datetime.UTC).strftime("%Y-%m-%d %H:%M")
+
+
+def trend_figures(s: dict[str, Any]) -> list[tuple[str, bytes]]:
+    """Lean RMS per log and identified constants per identification, by date when every
+    log has one, else in the order of the table; a colour per robot."""
+    from matplotlib.figure import Figure
+
+    from ..io.figures import png_bytes
+
+    out = []
+    reps = [t for t in s["tasks"] if t["stage"] == "report" and t["status"] != "failed"
+            and "lean_x_rms_deg" in t["metrics"]]
+    if reps:
+        fig = Figure(figsize=(9, 3.4))
+        ax = fig.add_subplot()
+        x, xlabel = _axis(reps)
+        for robot in sorted({t["robot"] for t in reps}):
+            sel = [i for i, t in enumerate(reps) if t["robot"] == robot]
+            for k, marker in (("lean_x_rms_deg", "o"), ("lean_y_rms_deg", "s")):
+                ax.plot([x[i] for i in sel], [reps[i]["metrics"].get(k, math.nan) for i in sel],
+                        marker, label=f"{robot}: {k.split('_')[1]} plane")
+        _labels(ax, reps, x, xlabel)
+        ax.set_ylabel("settled lean RMS [deg]")
+        ax.legend(fontsize=7)
+        fig.tight_layout()
+        out.append(("lean RMS per log", png_bytes(fig)))
+    ident = [t for t in s["tasks"] if t["stage"] == "identify"
+             and t["metrics"].get("constants")]
+    if ident:
+        fig = Figure(figsize=(9, 5.2))
+        x, xlabel = _axis(ident)
+        for j, n in enumerate(CONSTANTS):
+            ax = fig.add_subplot(2, 2, j + 1)
+            for robot in sorted({t["robot"] for t in ident}):
+                sel = [i for i, t in enumerate(ident) if t["robot"] == robot]
+                e = [ident[i]["metrics"]["constants"][n] for i in sel]
+                v = [c["value"] for c in e]
+                ax.errorbar([x[i] for i in sel], v, fmt="o", capsize=3, label=robot,
+                            yerr=[[c["value"] - c["ci95"][0] for c in e],
+                                  [c["ci95"][1] - c["value"] for c in e]])
+            ax.set_title(f"{n} (95 % interval)", fontsize=9)
+            _labels(ax, ident, x, xlabel)
+        fig.axes[0].legend(fontsize=7)
+        fig.tight_layout()
+        out.append(("identified constants per log", png_bytes(fig)))
+    return out
+
+
+def _axis(tasks: list[dict[str, Any]]) -> tuple[list[Any], str]:
+    """x positions: the logs' start dates when every log has its own, else 0, 1, ..."""
+    import datetime
+
+    dates = [t["metrics"].get("start_unix_s") for t in tasks]
+    if all(isinstance(d, int | float) for d in dates) and len(set(dates)) == len(dates):
+        return [datetime.datetime.fromtimestamp(float(d), datetime.UTC)
+                for d in dates], "log start (UTC)"
+    return [float(i) for i in range(len(tasks))], ""
+
+
+def _labels(ax: Any, tasks: list[dict[str, Any]], x: list[Any], xlabel: str) -> None:
+    if xlabel:
+        ax.set_xlabel(xlabel)
+        ax.tick_params(axis="x", labelrotation=30, labelsize=7)
+        return
+    ax.set_xticks(x)
+    ax.set_xticklabels([t["unit"].split("/")[-1][:24] for t in tasks], rotation=30,
+                       ha="right", fontsize=7)

@@ -1,0 +1,167 @@
+"""Running a pipeline: plan, execute step by step, isolate failures, write the overview.
+
+The output root holds one folder per task (``STEP/LOG`` or ``STEP``), each published
+whole when its task succeeds, plus ``summary.json``, ``junit.xml``, ``index.html`` and
+``manifest.json``, published together at the end, and ``pipeline.log``, written as the
+run goes. A root that exists must be empty or a previous output of ``ballbot run``.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import IO, Any
+
+from ..io.atomic import MANIFEST, Stage, staged_outputs
+from ..io.hashing import sha256_path
+from . import config as C
+from . import index as X
+from .execute import Executor, Progress, executor
+from .plan import Planned, build, plan
+from .tasks import Outcome
+
+COMMAND = "pipeline"
+ROOT_FILES = ("summary.json", "junit.xml", "index.html", MANIFEST)
+
+
+@dataclass
+class RunResult:
+    """What ``ballbot run`` reports: the summary (as written to ``summary.json``), the
+    plan (which tasks ran and why) and where the outputs are."""
+
+    summary: dict[str, Any]
+    planned: list[Planned]
+    root: Path
+    dry_run: bool = False
+
+    @property
+    def exit_code(self) -> int:
+        return int(self.summary["exit_code"])
+
+    @property
+    def ran(self) -> int:
+        return sum(p.run for p in self.planned)
+
+
+def _claim(root: Path, inputs: list[Path], dry_run: bool) -> None:
+    """Check the output root before any work: not an input, and either new, empty, or a
+    previous output of this command (which is then updated in place)."""
+    Stage(COMMAND, [], root, False, inputs).check()
+    if dry_run:
+        return
+    if not (root / MANIFEST).exists():
+        from ..io import write_json
+        from ..io.manifest import manifest
+
+        root.mkdir(parents=True, exist_ok=True)
+        write_json(root / MANIFEST, manifest(COMMAND, [], outputs=[], status="running"))
+
+
+def run(path: str | os.PathLike[str], out: str | os.PathLike[str] | None = None, *,
+        inputs: str | os.PathLike[str] | None = None, workers: int | None = None,
+        scheduler: str | None = None, fail_fast: bool = False,
+        force: bool = False, dry_run: bool = False, stream: IO[str] | None = None,
+        tty: bool | None = None) -> RunResult:
+    """Run the pipeline file ``path``.
+
+    ``inputs`` replaces the file's ``inputs_root``. ``workers``: 1 runs in this process,
+    N in N local processes (default: one per core); ``scheduler``: the address of a Dask
+    distributed scheduler instead. Tasks whose inputs, options, profile and versions are
+    unchanged are not run again (``force`` re-runs them); ``dry_run`` only plans. A bad
+    log fails its own tasks and those that read from them, not the others, unless
+    ``fail_fast``.
+
+    Example::
+
+        res = run("pipelines/demo.toml", "reports/demo", workers=2)
+        res.exit_code, res.summary["counts"]
+    """
+    pipe = C.load(path, inputs)
+    root = pipe.output_root(out)
+    tasks = build(pipe, root)
+    planned = plan(tasks, root, force=force)
+    reads = sorted({Path(p) for t in tasks for p in t.logs} | {pipe.path})
+    _claim(root, reads, dry_run)
+    if dry_run:
+        return RunResult(_summary(pipe, planned, {}), planned, root, dry_run=True)
+    outcomes: dict[str, Outcome] = {p.task.unit: p.cached for p in planned
+                                    if p.cached is not None}
+    ex = executor(workers, scheduler)
+    with open(root / "pipeline.log", "w", encoding="utf-8") as log:
+        progress = Progress(stream, log, tty)
+        progress.line(f"pipeline {pipe.config.name} ({pipe.path}): {len(planned)} tasks, "
+                      f"{sum(p.run for p in planned)} to run on {ex.name}; output {root}")
+        try:
+            _execute(planned, outcomes, ex, progress, str(root), fail_fast)
+        finally:
+            ex.close()
+        res = RunResult(_summary(pipe, planned, outcomes), planned, root)
+        _write_overview(root, res.summary, planned, reads)
+        c = res.summary["counts"]
+        progress.line(f"done: {c['passed']} passed, {c['check-failed']} with a failed check, "
+                      f"{c['failed']} failed, {c['skipped']} skipped; {root / 'index.html'}")
+    return res
+
+
+def _execute(planned: list[Planned], outcomes: dict[str, Outcome], ex: Executor,
+             progress: Progress, root: str, fail_fast: bool) -> None:
+    stopped = False
+    steps = list(dict.fromkeys(p.task.step for p in planned))
+    for step in steps:
+        mine = [p for p in planned if p.task.step == step]
+        todo = []
+        for p in mine:
+            if not p.run:
+                continue
+            bad = [u for u in p.task.upstream if outcomes.get(u) is None
+                   or outcomes[u].status == "failed" or outcomes[u].status == "skipped"]
+            if stopped:
+                outcomes[p.task.unit] = Outcome("skipped", "not run: --fail-fast after a "
+                                                "failure")
+            elif bad:
+                outcomes[p.task.unit] = Outcome("skipped", f"not run: its input {bad[0]} "
+                                                "failed")
+            else:
+                todo.append(p)
+        progress.start(step, mine[0].task.stage, len(todo), sum(not p.run for p in mine))
+        for i, outcome in ex.map([p.task for p in todo], root):
+            outcomes[todo[i].task.unit] = outcome
+            progress.done(todo[i].task.unit, outcome)
+            if outcome.status == "failed" and fail_fast and not stopped:
+                stopped = True
+                ex.cancel()
+        for p in todo:
+            outcomes.setdefault(p.task.unit, Outcome("skipped", "not run: --fail-fast after "
+                                                     "a failure"))
+        progress.finish()
+
+
+def _summary(pipe: C.LoadedPipeline, planned: list[Planned],
+             outcomes: dict[str, Outcome]) -> dict[str, Any]:
+    rows = []
+    for p in planned:
+        t = p.task
+        o = outcomes.get(t.unit) or Outcome("skipped", f"not run (dry run: {p.reason})")
+        rows.append({"step": t.step, "stage": t.stage, "unit": t.unit,
+                     "robot": t.cache["robot"]["robot"], "logs": list(t.names), **o.to_dict()})
+    return X.summary(pipe.config.name, pipe.text_sha256, rows)
+
+
+def _write_overview(root: Path, s: dict[str, Any], planned: list[Planned],
+                    inputs: list[Path]) -> None:
+    from ..io import write_json
+    from ..io.manifest import manifest
+
+    logs = {i["path"]: i for p in planned for i in p.task.cache["inputs"]}
+    with staged_outputs(COMMAND, folder=root, inputs=inputs) as stage:
+        write_json(stage.dir / "summary.json", s)
+        (stage.dir / "junit.xml").write_text(X.junit(s), encoding="utf-8")
+        (stage.dir / "index.html").write_text(X.page(s), encoding="utf-8")
+        write_json(stage.dir / MANIFEST, manifest(
+            COMMAND, [logs[k] for k in sorted(logs)], outputs=list(ROOT_FILES),
+            pipeline=s["pipeline"], pipeline_sha256=s["pipeline_sha256"],
+            tasks=[{"unit": t["unit"], "status": t["status"],
+                    "manifest_sha256": sha256_path(root / t["unit"] / MANIFEST)
+                    if (root / t["unit"] / MANIFEST).is_file() else None}
+                   for t in s["tasks"]]))
