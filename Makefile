@@ -14,7 +14,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 demo: $(STAMP)
-	MPLBACKEND=Agg $(BIN)/ballbot demo --out reports/demo --samples sample_data
+	MPLBACKEND=Agg $(BIN)/ballbot demo --out reports/demo
 
 lint: $(STAMP)
 	$(BIN)/ruff check ballbot_analysis tests benchmarks

@@ -84,6 +84,7 @@ class ReportStep(_UsesCalibration):
 
 Step = Annotated[IngestStep | CpiStep | YawStep | ReconstructStep | IdentifyStep | ReportStep,
                  Field(discriminator="stage")]
+STAGES = ("ingest", "calibrate-cpi", "calibrate-yaw", "reconstruct", "identify", "report")
 GROUP_STAGES = ("calibrate-cpi", "calibrate-yaw")  # one result from all the step's logs
 
 
@@ -183,17 +184,20 @@ class LoadedPipeline:
             return os.path.normpath(self.base / r)
         return r
 
-    def logs(self, group: str) -> list[Path]:
+    def logs(self, group: str, outputs: Path | None = None) -> list[Path]:
         """The group's logs: every glob expanded (sorted, each file once), the exclusions
-        left out. A glob that matches nothing is an error naming it."""
+        and anything inside the output root ``outputs`` left out (a pipeline never reads
+        its own results as logs). A glob that matches nothing is an error naming it."""
         import fnmatch
 
         g = self.config.inputs[group]
+        out = os.path.realpath(outputs) if outputs is not None else None
         found: dict[str, Path] = {}
         for pattern in g.logs:
             hits = sorted(glob.glob(str(self.inputs_root / pattern), recursive=True))
             hits = [h for h in hits if not any(fnmatch.fnmatch(Path(h).name, x)
-                                               for x in g.exclude)]
+                                               for x in g.exclude)
+                    and not (out and (os.path.realpath(h) + os.sep).startswith(out + os.sep))]
             if not hits:
                 raise ConfigError(f"pipeline {self.path}: key 'inputs.{group}.logs': the "
                                   f"pattern {pattern!r} matches no log (relative to "
@@ -234,7 +238,9 @@ def load(path: str | os.PathLike[str],
     try:
         cfg = Pipeline.model_validate(data)
     except ValidationError as err:
-        raise ConfigError(format_validation_error(f"pipeline {p}", err)) from err
+        raise ConfigError(format_validation_error(
+            f"pipeline {p}", err, lambda parts, x: len(parts) == 2 and parts[0] == "steps"
+            and x in STAGES)) from err
     root = None
     if inputs_root is not None:
         root = Path(inputs_root)

@@ -145,7 +145,7 @@ class Dask:
 
         self._futures = [self._client.submit(run_task, t, root, pure=False) for t in tasks]
         index = {f.key: i for i, f in enumerate(self._futures)}
-        for f in as_completed(self._futures):
+        for f in as_completed(self._futures, loop=self._client.loop):
             if f.status == "cancelled":
                 continue
             yield index[f.key], f.result()

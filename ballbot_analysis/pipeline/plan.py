@@ -17,10 +17,10 @@ from typing import Any
 
 from ..errors import ConfigError
 from ..io.hashing import sha256_path
-from .config import GROUP_STAGES, LoadedPipeline, ReportStep
+from .config import GROUP_STAGES, STAGES, LoadedPipeline, ReportStep
 from .tasks import PRODUCT, Outcome, Task
 
-ORDER = ("ingest", "calibrate-cpi", "calibrate-yaw", "reconstruct", "identify", "report")
+ORDER = STAGES  # an order in which every step's upstream comes first
 
 
 @dataclass
@@ -77,15 +77,19 @@ def build(pipe: LoadedPipeline, root: Path) -> list[Task]:
             hashes[p] = sha256_path(p)
         return hashes[p]
 
-    group_logs = {g: pipe.logs(g) for g in cfg.inputs}
+    group_logs = {g: pipe.logs(g, root) for g in cfg.inputs}
     tasks: list[Task] = []
     by_step: dict[str, list[Task]] = {}
     steps = sorted(cfg.steps.items(), key=lambda kv: ORDER.index(kv[1].stage))
     for name, step in steps:
         robot_of = {g: pipe.robot(g) for g in step.inputs}
-        for r in robot_of.values():
+        for g, r in robot_of.items():
             if r not in robots:
-                robots[r] = _robot_identity(r)
+                try:
+                    robots[r] = _robot_identity(r)
+                except ConfigError as err:
+                    raise ConfigError(f"pipeline {pipe.path}: key 'inputs.{g}.robot': "
+                                      f"{err}") from err
         opts = step.model_dump(mode="json", exclude={"inputs"})
         if isinstance(step, ReportStep):
             opts["kind_checks"] = {k: list(v) for k, v in sorted(cfg.checks.items())}

@@ -134,16 +134,16 @@ def _load(task: Task) -> tuple[Any, list[Any] | None]:
 
 def _ingest(task: Task, root: Path) -> Outcome:
     from ..io import write_parquet
+    from ..summary import log_summary
 
     prof, _ = _load(task)
     (df,) = _read(task, prof)
 
     def write(d: Path) -> Outcome:
         write_parquet(df, d / "log.parquet")
-        return Outcome("passed", metrics={
-            "ticks": len(df), "duration_s": float(df["t"].iloc[-1] - df["t"].iloc[0]),
-            "gaps": len(df.attrs.get("gaps", [])),
-            "warnings": len(df.attrs.get("warnings", []))})
+        return Outcome("passed", metrics={**log_summary(df),
+                                          "gaps": len(df.attrs.get("gaps", [])),
+                                          "warnings": list(df.attrs.get("warnings", []))})
     return _publish(task, root, write, prof)
 
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import os
 import tomllib
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Any
 
@@ -76,23 +76,26 @@ def _resolve(name_or_path: str | os.PathLike[str]) -> Path:
     return found[text]
 
 
-def _key(loc: Iterable[Any]) -> str:
+def _key(loc: Iterable[Any], tags: Callable[[list[str], Any], bool] | None = None) -> str:
     parts: list[str] = []
     for p in loc:
         if isinstance(p, int):
             parts[-1:] = [f"{parts[-1]}[{p}]" if parts else f"[{p}]"]
-        elif p in ("sim", "omniwheel", "mouse", "encoders") and parts and parts[-1] in (
-            "drive", "odometry"):
+        elif (p in ("sim", "omniwheel", "mouse", "encoders") and parts and parts[-1] in (
+                "drive", "odometry")) or (tags is not None and tags(parts, p)):
             continue  # discriminated-union tag, not a key the user wrote
         else:
             parts.append("schema" if p == "schema_" else str(p))
     return ".".join(parts) or "(top level)"
 
 
-def format_validation_error(source: str, err: ValidationError) -> str:
+def format_validation_error(source: str, err: ValidationError,
+                            tags: Callable[[list[str], Any], bool] | None = None) -> str:
+    """One line per problem, naming its key; ``tags(parts, p)`` tells which location
+    parts are the tags of discriminated unions (not keys the user wrote)."""
     lines = [f"{source}: invalid ({err.error_count()} problem{'s' * (err.error_count() > 1)})"]
     for e in err.errors():
-        key = _key(e["loc"])
+        key = _key(e["loc"], tags)
         if e["type"] == "missing":
             what = "required key is missing"
         elif e["type"] == "extra_forbidden":

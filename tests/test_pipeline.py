@@ -1,0 +1,402 @@
+"""Batch pipelines: config validation, content-hash caching, failure isolation, the
+three executors giving the same bytes, and the overview files (summary, JUnit, index).
+
+The archive is made of the shipped sample logs (synthetic, with ground truth) and a
+short identification run simulated here; the truth the tests compare with comes from
+the simulator's attrs, not from the code under test."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from ballbot_analysis import sim
+from ballbot_analysis.cli import app
+from ballbot_analysis.io import write_log
+from ballbot_analysis.io.hashing import sha256_path
+
+ROOT = Path(__file__).resolve().parents[1]
+SAMPLES = ROOT / "sample_data"
+runner = CliRunner()
+
+PIPELINE = """\
+schema = "ballbot.pipeline/1"
+name = "lab"
+inputs_root = "archive"
+output = "out"
+
+[inputs.sk]
+robot = "simbot"
+logs = ["sk_*.parquet"]
+
+[inputs.cpi]
+robot = "simbot"
+logs = ["cpi/*.parquet"]
+
+[inputs.id]
+robot = "simbot"
+logs = ["id_*.parquet"]
+
+[steps.ingest]
+stage = "ingest"
+inputs = ["sk", "id"]
+
+[steps.cpi]
+stage = "calibrate-cpi"
+inputs = ["cpi"]
+ref_distance = "30 cm"
+
+[steps.identify]
+stage = "identify"
+inputs = ["id"]
+calibration = ["cpi"]
+bootstrap = 60
+
+[steps.report]
+stage = "report"
+inputs = ["sk"]
+calibration = ["cpi"]
+params = "identify"
+simulate = false
+
+[checks]
+station-keeping = ["pushes_detected>=1"]
+balancing = ["lean_max_deg<=5"]
+"""
+
+
+def _tree(root: Path) -> dict[str, str]:
+    """Every file's hash under ``root`` but the run's log (the one file with times)."""
+    return {p.relative_to(root).as_posix(): sha256_path(p) for p in sorted(root.rglob("*"))
+            if p.is_file() and p.name != "pipeline.log"}
+
+
+@pytest.fixture(scope="module")
+def archive(tmp_path_factory):
+    """A lab's folder: pipeline file, archive of logs (no output yet)."""
+    d = tmp_path_factory.mktemp("lab")
+    a = d / "archive"
+    (a / "cpi").mkdir(parents=True)
+    for i in range(3):
+        shutil.copy(SAMPLES / f"cpi_series_simbot_sensor{i}.parquet", a / "cpi")
+    shutil.copy(SAMPLES / "station_keeping_simbot.parquet", a / "sk_push.parquet")
+    shutil.copy(SAMPLES / "balancing_simbot.parquet", a / "sk_still.parquet")
+    log = sim.simulate("identification", "simbot", seed=7, duration=12,
+                       param_scale={"m_b": 1.1})
+    write_log(log, a / "id_short.parquet", "parquet")
+    (d / "lab.toml").write_text(PIPELINE, encoding="utf-8")
+    return d
+
+
+def _copy(archive: Path, tmp: Path) -> Path:
+    dst = tmp / "lab"
+    shutil.copytree(archive, dst, symlinks=True)
+    return dst
+
+
+def _run(args: list[str], code: int = 0):
+    res = runner.invoke(app, ["run", *map(str, args)])
+    assert res.exit_code == code, res.output
+    assert "Traceback" not in res.output
+    return res
+
+
+@pytest.fixture(scope="module")
+def ran(archive, tmp_path_factory):
+    """The pipeline run once, in this process."""
+    lab = _copy(archive, tmp_path_factory.mktemp("ran"))
+    res = _run([lab / "lab.toml", "--workers", "1"])
+    return lab, res
+
+
+def test_a_run_writes_every_stage_and_the_overview(ran):
+    lab, _ = ran
+    out = lab / "out"
+    s = json.loads((out / "summary.json").read_text())
+    assert s["schema"] == "ballbot.pipeline-summary/1" and s["status"] == "passed"
+    assert s["exit_code"] == 0 and s["counts"]["tasks"] == 7 == s["counts"]["passed"]
+    units = [t["unit"] for t in s["tasks"]]
+    assert units == ["ingest/sk_push.parquet", "ingest/sk_still.parquet",
+                     "ingest/id_short.parquet", "cpi", "identify/id_short.parquet",
+                     "report/sk_push.parquet", "report/sk_still.parquet"]
+    for t in s["tasks"]:
+        for o in t["outputs"]:
+            assert (out / t["unit"] / o).is_file(), (t["unit"], o)
+        m = json.loads((out / t["unit"] / "manifest.json").read_text())
+        assert len(m["cache_key"]) == 64 and m["result"]["status"] == t["status"]
+        assert all(len(i["sha256"]) == 64 for i in m["inputs"])
+    by = {t["unit"]: t for t in s["tasks"]}
+    # against the simulator's truth
+    assert max(abs(e) for e in by["cpi"]["metrics"]["relative_error"]) < 1e-3
+    ident = by["identify/id_short.parquet"]["metrics"]
+    assert max(abs(e) for e in ident["relative_error"]) < 0.1
+    assert max(abs(z) for z in ident["error_over_std"]) < 4
+    # the report used the identified constants and the calibration, and the kind's checks
+    rep = by["report/sk_push.parquet"]
+    assert rep["metrics"]["kind"] == "station-keeping"
+    assert [c["check"] for c in rep["checks"]] == ["pushes_detected>=1"]
+    assert by["report/sk_still.parquet"]["metrics"]["kind"] == "balancing"
+    m = json.loads((out / "report/sk_push.parquet/metrics.json").read_text())
+    assert m["kind"] == "station-keeping"
+    man = json.loads((out / "report/sk_push.parquet/manifest.json").read_text())
+    assert set(man["cache"]["upstream"]) == {"cpi", "identify/id_short.parquet"}
+    # the root's manifest: every log's hash, the versions
+    root_man = json.loads((out / "manifest.json").read_text())
+    assert root_man["command"] == "pipeline" and root_man["versions"]["ballbot-analysis"]
+    assert {i["path"] for i in root_man["inputs"]} == {
+        "sk_push.parquet", "sk_still.parquet", "id_short.parquet",
+        *(f"cpi/cpi_series_simbot_sensor{i}.parquet" for i in range(3))}
+    assert "pipeline lab" in (out / "pipeline.log").read_text()
+
+
+def test_junit_and_index(ran):
+    lab, _ = ran
+    out = lab / "out"
+    tree = ET.parse(out / "junit.xml").getroot()
+    assert tree.tag == "testsuites"
+    cases = tree.findall(".//testcase")
+    # a 'run' case per task, a case per check (2 reports, the identification verdict)
+    assert len(cases) == 7 + 2 + 1 == int(tree.get("tests"))
+    assert tree.get("failures") == "0" and tree.get("errors") == "0"
+    assert {s.get("name") for s in tree.findall("testsuite")} == {"ingest", "cpi", "identify",
+                                                                  "report"}
+    page = (out / "index.html").read_text()
+    assert "http://" not in page and "https://" not in page and "<script src" not in page
+    for link in ("report/sk_push.parquet/report.html", "report/sk_still.parquet/report.html"):
+        assert f"href='{link}'" in page and (out / link).is_file()
+    assert page.count("data:image/png;base64,") == 2  # lean RMS and constants trends
+    assert "identified constants" in page and "sortable" in page
+
+
+def test_a_cached_rerun_runs_nothing_and_changes_no_byte(ran):
+    lab, _ = ran
+    before = _tree(lab / "out")
+    res = _run([lab / "lab.toml", "--workers", "1"])
+    assert "(0 ran, 7 cached)" in res.output
+    assert _tree(lab / "out") == before
+
+
+def test_what_changed_re_runs_and_nothing_else(ran, tmp_path):
+    lab = _copy(ran[0], tmp_path)
+    toml = lab / "lab.toml"
+    # a log's content changed: its ingest and report, nothing else
+    shutil.copy(SAMPLES / "trajectory_simbot.parquet", lab / "archive" / "sk_still.parquet")
+    res = _run([toml, "--dry-run"])
+    lines = {ln.split()[1]: ln for ln in res.output.splitlines() if ln.startswith(
+        ("ingest", "cpi", "identify", "report"))}
+    assert "run" in lines["sk_still.parquet"] and "input sk_still.parquet changed" in \
+        lines["sk_still.parquet"]
+    assert "4 of 7 tasks would run" not in res.output and "2 of 7 tasks would run" in res.output
+    assert _tree(lab / "out") == _tree(ran[0] / "out")  # a dry run writes nothing
+    res = _run([toml, "--workers", "1"])
+    assert "(2 ran, 5 cached)" in res.output
+    s = json.loads((lab / "out" / "summary.json").read_text())
+    assert {t["unit"]: t for t in s["tasks"]}["report/sk_still.parquet"]["metrics"][
+        "kind"] == "trajectory"
+    # an upstream step's options changed: it and every reader re-run
+    toml.write_text(PIPELINE.replace('ref_distance = "30 cm"', 'ref_distance = "0.3 m"\n'
+                                     'method = "l1"'))
+    res = _run([toml, "--dry-run"])
+    assert "4 of 7 tasks would run" in res.output
+    assert "the step's options changed" in res.output and "an upstream result changed" in \
+        res.output
+    # a missing output is re-made; --force re-runs everything
+    (lab / "out/report/sk_push.parquet/report.html").unlink()
+    toml.write_text(PIPELINE)
+    res = _run([toml, "--dry-run"])
+    assert "output report.html is missing" in res.output and "1 of 7 tasks would run" in \
+        res.output
+    assert "7 of 7 tasks would run" in _run([toml, "--dry-run", "--force"]).output
+
+
+def test_one_bad_log_does_not_stop_the_others(ran, tmp_path):
+    lab = _copy(ran[0], tmp_path)
+    bad = lab / "archive" / "sk_broken.parquet"
+    bad.write_bytes(np.random.default_rng(3).integers(0, 256, 3000, np.uint8).tobytes())
+    before = bad.read_bytes()
+    res = _run([lab / "lab.toml", "--workers", "1"], code=2)
+    assert "sk_broken.parquet" in res.output
+    s = json.loads((lab / "out" / "summary.json").read_text())
+    assert s["status"] == "failed" and s["exit_code"] == 2
+    fails = {f["unit"]: f for f in s["failures"]}
+    assert set(fails) == {"ingest/sk_broken.parquet", "report/sk_broken.parquet"}
+    assert "sk_broken.parquet" in fails["ingest/sk_broken.parquet"]["reason"]
+    assert s["counts"]["passed"] == 7 and s["counts"]["failed"] == 2
+    assert not (lab / "out" / "ingest" / "sk_broken.parquet").exists()  # nothing half-made
+    assert not list((lab / "out").rglob("*.partial"))
+    assert bad.read_bytes() == before
+    tree = ET.parse(lab / "out" / "junit.xml").getroot()
+    assert tree.get("errors") == "2"
+    # --fail-fast: after the first failure the later steps do not run
+    res = _run([lab / "lab.toml", "--workers", "1", "--fail-fast", "--force"], code=2)
+    s = json.loads((lab / "out" / "summary.json").read_text())
+    skipped = [t["unit"] for t in s["tasks"] if t["status"] == "skipped"]
+    assert "cpi" in skipped and "report/sk_push.parquet" in skipped
+    assert all("--fail-fast" in t["reason"] for t in s["tasks"] if t["status"] == "skipped")
+
+
+def test_a_failed_check_exits_1_and_is_a_junit_failure(ran, tmp_path):
+    lab = _copy(ran[0], tmp_path)
+    (lab / "lab.toml").write_text(PIPELINE.replace('"lean_max_deg<=5"', '"lean_max_deg<=0.01"'))
+    res = _run([lab / "lab.toml", "--workers", "1"], code=1)
+    assert "FAIL report/sk_still.parquet: lean_max_deg<=0.01" in res.output
+    assert "(2 ran, 5 cached)" in res.output  # the reports (their checks changed), no more
+    tree = ET.parse(lab / "out" / "junit.xml").getroot()
+    assert tree.get("failures") == "1" and tree.get("errors") == "0"
+    failed = [c for c in tree.iter("testcase") if c.find("failure") is not None]
+    assert failed[0].get("name") == "lean_max_deg<=0.01"
+    assert failed[0].get("classname") == "lab.report.sk_still.parquet"
+
+
+BAD_CONFIGS = [
+    ("wobble = 1", "unknown key", "wobble"),
+    ('[inputs.sk]\nrobot = "simbot"\nlogs = ["sk_*.parquet"]\nsurprise = 2', "unknown key",
+     "inputs.sk.surprise"),
+    ('[steps.report]\nstage = "report"\ninputs = ["nope"]', "input group 'nope'", "steps"),
+    ('[steps.report]\nstage = "report"\ninputs = ["sk"]\nparams = "cpi"',
+     "params 'cpi' is not an identify step", "steps"),
+    ('[steps.report]\nstage = "report"\ninputs = ["sk"]\ncheck = ["lean<<1"]', "lean<<1",
+     "steps"),
+    ('[steps.cpi]\nstage = "calibrate-cpi"\ninputs = ["cpi"]\nref_distance = 0.3',
+     "bare number", "steps.cpi"),
+    ('[steps.cpi]\nstage = "calibrate-cpi"\ninputs = ["cpi"]\nref_distance = "-3 cm"',
+     "greater than 0", "steps.cpi.ref_distance"),
+    ('[steps.cpi]\nstage = "calibrate-cpi"\ninputs = ["cpi"]\nref_distance = "3 kg"',
+     "dimension", "steps.cpi.ref_distance"),
+    ('[steps.id]\nstage = "identify"\ninputs = ["id"]\nbootstrap = 1e9', "bootstrap",
+     "steps.id.bootstrap"),
+    ('[steps.x]\nstage = "smooth"\ninputs = ["sk"]', "stage", "steps.x"),
+    ('[inputs.sk]\nrobot = "simbot"\nlogs = ["nothing_*.mcap"]', "matches no log",
+     "inputs.sk.logs"),
+    ('[inputs.sk]\nrobot = "no_such_robot"\nlogs = ["sk_*.parquet"]', "no_such_robot",
+     "inputs.sk.robot"),
+]
+
+
+@pytest.mark.parametrize(("extra", "match", "key"), BAD_CONFIGS)
+def test_bad_configs_name_file_and_key_and_write_nothing(archive, tmp_path, extra, match, key):
+    lab = _copy(archive, tmp_path)
+    base = PIPELINE
+    head = extra.split("\n", 1)[0]
+    if head.startswith("[") and head in base:  # replace that table
+        start = base.index(head)
+        end = base.find("\n[", start + 1)
+        base = base[:start] + base[end + 1:]
+    text = (extra + "\n" + base) if not head.startswith("[") else (base + "\n" + extra + "\n")
+    (lab / "lab.toml").write_text(text)
+    res = _run([lab / "lab.toml"], code=2)
+    assert match in res.output and key in res.output and "lab.toml" in res.output, res.output
+    assert not (lab / "out").exists()
+
+
+@pytest.mark.parametrize("content", [b"\xff\xfe not utf-8", b"name = [unclosed", b""])
+def test_unreadable_config(tmp_path, content):
+    p = tmp_path / "p.toml"
+    p.write_bytes(content)
+    res = _run([p], code=2)
+    assert "p.toml" in res.output
+
+
+def test_the_output_root_is_checked_before_any_work(archive, tmp_path):
+    lab = _copy(archive, tmp_path)
+    other = lab / "someone_elses"
+    other.mkdir()
+    (other / "thesis.tex").write_text("precious")
+    res = _run([lab / "lab.toml", "--out", other], code=2)
+    assert "not a previous output" in res.output
+    assert [p.name for p in other.iterdir()] == ["thesis.tex"]
+    log = lab / "archive" / "sk_push.parquet"
+    before = sha256_path(log)
+    res = _run([lab / "lab.toml", "--out", log], code=2)  # a log as the output root
+    assert "sk_push.parquet" in res.output and sha256_path(log) == before
+    res = _run([lab / "lab.toml", "--out", log / "o"], code=2)
+    assert "is a file" in res.output and sha256_path(log) == before
+    _run([lab / "lab.toml", "--workers", "1", "--scheduler", "tcp://127.0.0.1:1"], code=2)
+
+
+def test_outputs_inside_the_archive_are_never_read_as_logs(archive, tmp_path):
+    lab = _copy(archive, tmp_path)
+    (lab / "p.toml").write_text(PIPELINE.replace('logs = ["sk_*.parquet"]',
+                                                 'logs = ["**/sk_*.parquet"]')
+                                .replace('output = "out"', 'output = "archive/results"')
+                                .replace("[steps.report]", "[steps.unused]\nstage = "
+                                         '"ingest"\ninputs = ["id"]\n\n[steps.report]'))
+    _run([lab / "p.toml", "--dry-run"])
+    (lab / "archive" / "results" / "ingest" / "sk_push.parquet").mkdir(parents=True)
+    (lab / "archive" / "results" / "ingest" / "sk_push.parquet" / "x.txt").write_text("x")
+    res = _run([lab / "p.toml", "--dry-run"], code=2)  # not an output of ours yet
+    assert "not a previous output" in res.output
+    shutil.rmtree(lab / "archive" / "results")
+    res = _run([lab / "p.toml", "--dry-run"])
+    assert "8 of 8 tasks would run" in res.output
+
+
+def test_the_three_executors_write_the_same_bytes(archive, tmp_path):
+    """In this process, two local processes and a two-worker Dask LocalCluster."""
+    distributed = pytest.importorskip("distributed")
+    lab = _copy(archive, tmp_path)
+    (lab / "small.toml").write_text("""\
+schema = "ballbot.pipeline/1"
+name = "small"
+inputs_root = "archive"
+output = "out"
+[inputs.sk]
+robot = "simbot"
+logs = ["sk_*.parquet"]
+[inputs.cpi]
+robot = "simbot"
+logs = ["cpi/*.parquet"]
+[steps.ingest]
+stage = "ingest"
+inputs = ["sk"]
+[steps.cpi]
+stage = "calibrate-cpi"
+inputs = ["cpi"]
+ref_distance = "0.3 m"
+[steps.report]
+stage = "report"
+inputs = ["sk"]
+calibration = ["cpi"]
+""")
+    _run([lab / "small.toml", "--out", tmp_path / "one", "--workers", "1"])
+    _run([lab / "small.toml", "--out", tmp_path / "two", "--workers", "2"])
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster:
+        res = _run([lab / "small.toml", "--out", tmp_path / "dask", "--scheduler",
+                    cluster.scheduler_address])
+    assert "Dask scheduler" in (tmp_path / "dask" / "pipeline.log").read_text()
+    assert "(5 ran, 0 cached)" in res.output
+    one = _tree(tmp_path / "one")
+    assert len(one) > 30
+    assert _tree(tmp_path / "two") == one
+    assert _tree(tmp_path / "dask") == one
+
+
+def test_progress_bar_on_a_terminal_and_lines_in_ci():
+    import io
+
+    from ballbot_analysis.pipeline.execute import Progress
+    from ballbot_analysis.pipeline.tasks import Outcome
+
+    for tty in (True, False):
+        out, log = io.StringIO(), io.StringIO()
+        p = Progress(out, log, tty=tty)
+        p.start("report", "report", 4, 1)
+        for i in range(4):
+            p.done(f"report/log{i}", Outcome("failed" if i == 2 else "passed", seconds=0.1))
+        p.finish()
+        text = out.getvalue()
+        if tty:
+            assert "\r" in text and "ETA" in text and "4/4" in text and "1 failed" in text
+            assert "report/log2: failed" in text
+        else:
+            lines = text.splitlines()
+            assert "\r" not in text and len(lines) == 5
+            assert all(ln[:4].isdigit() and ln[19] == "Z" for ln in lines)  # time stamps
+        assert log.getvalue().count("\n") == 5  # the log file gets every line either way
