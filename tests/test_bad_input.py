@@ -202,13 +202,28 @@ def test_every_command_refuses_a_bad_log(bad, tmp_path, command, name, match):
     assert str(log) in text or log.name in text
 
 
-def test_demo_refuses_a_broken_sample_folder(bad, tmp_path):
+def test_a_broken_sample_fails_alone(bad, tmp_path):
+    """A pipeline over the samples with one bit-flipped MCAP: that log's task fails with
+    a message naming it (exit 2, no traceback), the others are written, nothing of the
+    broken one is, and no input changes."""
     samples = tmp_path / "samples"
-    shutil.copytree(SAMPLES, samples)
+    samples.mkdir()
+    for name in ("station_keeping_simbot.mcap", "station_keeping_simbot.bag",
+                 "station_keeping_simbot.mcap.meta.json", "station_keeping_simbot.bag.meta.json"):
+        shutil.copy(SAMPLES / name, samples / name)
     shutil.copy(bad["flip.mcap"], samples / "station_keeping_simbot.mcap")
-    _check_refused(["demo", "--samples", str(samples), "--out", str(tmp_path / "demo")],
-                   "station_keeping_simbot.mcap", tmp_path / "demo", [samples])
-    assert not (tmp_path / "demo").exists()
+    (tmp_path / "p.toml").write_text(
+        'schema = "ballbot.pipeline/1"\nname = "p"\ninputs_root = "samples"\noutput = "out"\n'
+        '[inputs.sk]\nrobot = "simbot"\nlogs = ["*.mcap", "*.bag"]\n'
+        '[steps.ingest]\nstage = "ingest"\ninputs = ["sk"]\n')
+    before = _tree(samples)
+    res = runner.invoke(app, ["run", str(tmp_path / "p.toml"), "--workers", "1"])
+    assert res.exit_code == 2 and "Traceback" not in res.output, res.output
+    assert "FAILED ingest/station_keeping_simbot.mcap" in res.output
+    assert (tmp_path / "out/ingest/station_keeping_simbot.bag/log.parquet").is_file()
+    assert not (tmp_path / "out/ingest/station_keeping_simbot.mcap").exists()
+    assert not list(tmp_path.rglob("*.partial"))
+    assert _tree(samples) == before
 
 
 def test_recover_reports_the_loss_in_outputs_and_stderr(bad, tmp_path):

@@ -92,23 +92,35 @@ def test_simulate_bad_input(tmp_path):
 
 
 def test_demo_runs_the_pipeline_on_the_sample_data(tmp_path):
-    res = _ok(["demo", "--out", str(tmp_path / "demo"), "--samples", str(ROOT / "sample_data")])
+    """``ballbot demo`` is pipelines/demo.toml over the samples; every stage is compared
+    with the samples' ground truth (from the simulator)."""
+    from ballbot_analysis.demo import demo_pipeline, formats_agree
+
+    assert (ROOT / "pipelines" / "demo.toml").read_bytes() == demo_pipeline().read_bytes()
+    out = tmp_path / "demo"
+    res = _ok(["demo", "--out", str(out), "--samples", str(ROOT / "sample_data")])
     assert "station_keeping_simbot.bag" in res.output and "CPI calibration" in res.output
-    s = json.loads((tmp_path / "demo" / "summary.json").read_text())
-    assert max(s["formats_agree_max_abs"].values()) < 1e-12
-    assert max(abs(e) for e in s["calibration"]["relative_error"]) < 1e-3
-    r = s["reconstruction"]
-    assert r["max_error_m_calibrated"] < 1e-3 < r["max_error_m_nominal_cpi"]
-    assert s["logs"]["fall_simbot.parquet"]["fall_time_s"] > 0
-    ident = s["identification"]  # a 30-s log: about a percent, honest intervals
+    assert max(formats_agree(out).values()) < 1e-12
+    assert len(formats_agree(out)) == 6
+    s = json.loads((out / "summary.json").read_text())
+    assert s["status"] == "passed" and s["counts"]["tasks"] == 24
+    by = {t["unit"]: t["metrics"] for t in s["tasks"]}
+    cal = by["cpi"]
+    assert max(abs(e) for e in cal["relative_error"]) < 1e-3
+    assert by["reconstruct/trajectory_simbot.parquet"]["max_error_m"] < 1e-3
+    assert by["ingest/fall_simbot.parquet"]["fall_time_s"] > 0
+    ident = by["identify/identification_simbot.parquet"]  # 30 s: about a percent
     assert max(abs(e) for e in ident["relative_error"]) < 0.03
     assert max(abs(z) for z in ident["error_over_std"]) < 3
-    manifest = json.loads((tmp_path / "demo" / "manifest.json").read_text())
+    assert by["report/station_keeping_simbot.bag"]["pushes_detected"] == 1
+    manifest = json.loads((out / "manifest.json").read_text())
     assert len(manifest["inputs"]) == 14 and all(len(i["sha256"]) == 64
                                                  for i in manifest["inputs"])
     for name in manifest["outputs"]:
-        assert (tmp_path / "demo" / name).exists()
-    assert (tmp_path / "demo" / "report" / "report.html").exists()
+        assert (out / name).exists()
+    assert (out / "report" / "station_keeping_simbot.bag" / "report.html").exists()
+    res = _ok(["demo", "--out", str(out), "--samples", str(ROOT / "sample_data")])
+    assert "(0 ran, 24 cached)" in res.output  # the second demo is instant
     _fails(["demo", "--samples", str(tmp_path / "none")], "no such folder")
 
 

@@ -53,6 +53,7 @@ def test_the_wheel_carries_the_profiles(installed):
     names = zipfile.ZipFile(installed["wheel"]).namelist()
     assert "ballbot_analysis/profiles/robots/simbot.toml" in names
     assert "ballbot_analysis/profiles/robots/ball_rider.toml" in names
+    assert "ballbot_analysis/pipelines/demo.toml" in names  # the demo runs when installed
     assert not any(n.startswith(("tests/", "sample_data/", "pipelines/")) for n in names)
 
 
@@ -68,8 +69,9 @@ def test_installed_cli_runs_from_anywhere(installed):
     res = _run([str(b / "ballbot"), "demo", "--samples", "samples", "--out", "demo"], work, env)
     assert "identification" in res.stdout
     summary = json.loads((work / "demo" / "summary.json").read_text())
-    assert max(abs(e) for e in summary["calibration"]["relative_error"]) < 0.01
-    assert (work / "demo" / "report" / "report.html").exists()
+    cal = next(t for t in summary["tasks"] if t["unit"] == "cpi")["metrics"]
+    assert summary["status"] == "passed" and max(map(abs, cal["relative_error"])) < 0.01
+    assert (work / "demo" / "report" / "station_keeping_simbot.bag" / "report.html").exists()
     # the same files as the samples shipped in the repository
     from ballbot_analysis.io.hashing import sha256_path
 
