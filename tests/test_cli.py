@@ -122,6 +122,37 @@ def test_demo_runs_the_pipeline_on_the_sample_data(tmp_path):
     res = _ok(["demo", "--out", str(out), "--samples", str(ROOT / "sample_data")])
     assert "(0 ran, 24 cached)" in res.output  # the second demo is instant
     _fails(["demo", "--samples", str(tmp_path / "none")], "no such folder")
+    _ci_commands_run(out, tmp_path / "ci")
+
+
+def _ci_commands_run(demo_out, work):
+    """docs/ci.md's commands, run as written from a checkout (the pipeline and samples
+    linked in; the demo's output tree restored as a CI cache would be): exit 0, the
+    index and JUnit written, and a restored cache means nothing re-runs."""
+    import os
+    import re
+    import shlex
+    import shutil
+    import xml.etree.ElementTree as ET
+
+    doc = (ROOT / "docs" / "ci.md").read_text()
+    block = re.search(r"<!-- ci-commands -->\s*```sh\n(.*?)```", doc, re.S).group(1)
+    commands = [shlex.split(ln) for ln in block.splitlines() if ln.startswith("ballbot ")]
+    assert commands
+    work.mkdir()
+    for name in ("pipelines", "sample_data"):
+        (work / name).symlink_to(ROOT / name)
+    shutil.copytree(demo_out, work / "reports" / "ci")
+    old = os.getcwd()
+    os.chdir(work)
+    try:
+        for cmd in commands:
+            res = _ok(cmd[1:])
+            assert "(0 ran, 24 cached)" in res.output
+    finally:
+        os.chdir(old)
+    assert ET.parse(work / "reports/ci/junit.xml").getroot().get("failures") == "0"
+    assert (work / "reports/ci/index.html").is_file()
 
 
 def test_sample_data_regenerates_byte_identical(tmp_path):

@@ -214,3 +214,24 @@ def test_gaps_do_not_break_push_detection(sk_log, simbot):
     sk = build_report(log, simbot, kind="station-keeping", simulate=False
                       ).metrics["station_keeping"]
     assert [round(p["t"]) for p in sk["pushes"]] == [3, 20, 37]
+
+
+def test_a_report_on_untrustworthy_constants_says_so(simbot):
+    """Constants whose identification failed its verdict are used, and the headline says
+    they failed (the pipeline passes them on rather than dropping the report)."""
+    from ballbot_analysis import sim
+    from ballbot_analysis.report import build_report
+    from ballbot_analysis.report.build import headline
+
+    log = sim.simulate("balancing", simbot, seed=3, duration=2)
+    body = {"m_b": simbot.body.mass, "l_b": simbot.body.com_distance,
+            "I_b": simbot.body.inertia}
+    bad = {"physical": body, "verdict": {"trustworthy": False,
+                                         "reasons": ["beta is not identified"]}}
+    rep = build_report(log, simbot, "balancing", params=bad)
+    assert rep.simulation_setup["plant"] == "identified"
+    lines = [x for x in headline(rep) if x.startswith("Plant:")]
+    assert len(lines) == 1 and "beta is not identified" in lines[0]
+    good = {**bad, "verdict": {"trustworthy": True, "reasons": []}}
+    rep = build_report(log, simbot, "balancing", params=good)
+    assert not [x for x in headline(rep) if x.startswith("Plant:")]

@@ -224,11 +224,12 @@ def trend_figures(s: dict[str, Any]) -> list[tuple[str, bytes]]:
         fig = Figure(figsize=(9, 3.4))
         ax = fig.add_subplot()
         x, xlabel = _axis(reps)
-        for robot in sorted({t["robot"] for t in reps}):
+        for j, robot in enumerate(sorted({t["robot"] for t in reps})):
             sel = [i for i, t in enumerate(reps) if t["robot"] == robot]
             for k, marker in (("lean_x_rms_deg", "o"), ("lean_y_rms_deg", "s")):
                 ax.plot([x[i] for i in sel], [reps[i]["metrics"].get(k, math.nan) for i in sel],
-                        marker, label=f"{robot}: {k.split('_')[1]} plane")
+                        marker, color=f"C{j}", fillstyle="full" if marker == "o" else "none",
+                        label=f"{robot}: {k.split('_')[1]} plane")
         _labels(ax, reps, x, xlabel)
         ax.set_ylabel("settled lean RMS [deg]")
         ax.legend(fontsize=7)
@@ -241,11 +242,11 @@ def trend_figures(s: dict[str, Any]) -> list[tuple[str, bytes]]:
         x, xlabel = _axis(ident)
         for j, n in enumerate(CONSTANTS):
             ax = fig.add_subplot(2, 2, j + 1)
-            for robot in sorted({t["robot"] for t in ident}):
+            for r, robot in enumerate(sorted({t["robot"] for t in ident})):
                 sel = [i for i, t in enumerate(ident) if t["robot"] == robot]
                 e = [ident[i]["metrics"]["constants"][n] for i in sel]
                 v = [c["value"] for c in e]
-                ax.errorbar([x[i] for i in sel], v, fmt="o", capsize=3, label=robot,
+                ax.errorbar([x[i] for i in sel], v, fmt="o", capsize=3, label=robot, color=f"C{r}",
                             yerr=[[c["value"] - c["ci95"][0] for c in e],
                                   [c["ci95"][1] - c["value"] for c in e]])
             ax.set_title(f"{n} (95 % interval)", fontsize=9)

@@ -180,6 +180,11 @@ def _resimulate(log: pd.DataFrame, profile: Profile, kind: str,
         "controller_from": "log" if logged in CONTROLLERS else "profile",
         "gains_from": "profile", "duration_s": duration,
         "start_s": float(log["t"].iloc[0])}
+    verdict = (params or {}).get("verdict") or {}
+    if verdict.get("trustworthy") is False:
+        setup["plant_warning"] = ("the identified constants failed their verdict ("
+                                  + "; ".join(verdict.get("reasons", [])) + "); the "
+                                  "re-simulation uses them all the same: read it with care")
     if duration <= 0.1:
         return None, setup
     command = log.attrs.get("torque_unit") == "command"
@@ -440,6 +445,8 @@ def headline(rep: Report) -> list[str]:
     elif setup.get("fidelity"):
         line = F.summary(setup["fidelity"])
         out.append(line[0].upper() + line[1:] + ".")
+    if setup.get("plant_warning"):
+        out.append(f"Plant: {setup['plant_warning']}.")
     if bal.get("missing", {}).get("frames"):
         out.append(f"Frames: {bal['missing']['frames']}")
     return out
