@@ -17,7 +17,7 @@ demo: $(STAMP)
 	MPLBACKEND=Agg $(BIN)/ballbot demo --out reports/demo
 
 lint: $(STAMP)
-	$(BIN)/ruff check ballbot_analysis tests benchmarks
+	$(BIN)/ruff check ballbot_analysis tests benchmarks examples
 
 typecheck: $(STAMP)
 	$(BIN)/mypy ballbot_analysis
