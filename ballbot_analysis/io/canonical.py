@@ -91,10 +91,15 @@ def write_csv(df: pd.DataFrame, path: str | os.PathLike[str]) -> Path:
     return Path(path)
 
 
+def json_bytes(data: Any) -> bytes:
+    """The bytes :func:`write_json` writes for ``data`` (sorted keys, no NaN)."""
+    return (json.dumps(finite_json(data), sort_keys=True, indent=2, allow_nan=False)
+            + "\n").encode("utf-8")
+
+
 def write_json(path: str | os.PathLike[str], data: Any) -> Path:
     with atomic_path(path) as tmp:
-        tmp.write_text(json.dumps(finite_json(data), sort_keys=True, indent=2,
-                                  allow_nan=False) + "\n", encoding="utf-8")
+        tmp.write_bytes(json_bytes(data))
     return Path(path)
 
 

@@ -185,9 +185,10 @@ class LoadedPipeline:
         return r
 
     def logs(self, group: str, outputs: Path | None = None) -> list[Path]:
-        """The group's logs: every glob expanded (sorted, each file once), the exclusions
-        and anything inside the output root ``outputs`` left out (a pipeline never reads
-        its own results as logs). A glob that matches nothing is an error naming it."""
+        """The group's logs: every glob expanded (sorted, each file once), the exclusions,
+        the logs' metadata sidecars (``LOG.meta.json``) and anything inside the output
+        root ``outputs`` left out (a pipeline never reads its own results as logs). A
+        glob that matches nothing is an error naming it."""
         import fnmatch
 
         g = self.config.inputs[group]
@@ -197,7 +198,8 @@ class LoadedPipeline:
             hits = sorted(glob.glob(str(self.inputs_root / pattern), recursive=True))
             hits = [h for h in hits if not any(fnmatch.fnmatch(Path(h).name, x)
                                                for x in g.exclude)
-                    and not (out and (os.path.realpath(h) + os.sep).startswith(out + os.sep))]
+                    and not (out and (os.path.realpath(h) + os.sep).startswith(out + os.sep))
+                    and not _sidecar(h)]
             if not hits:
                 raise ConfigError(f"pipeline {self.path}: key 'inputs.{group}.logs': the "
                                   f"pattern {pattern!r} matches no log (relative to "
@@ -205,6 +207,11 @@ class LoadedPipeline:
             for h in hits:
                 found.setdefault(os.path.normpath(h), Path(os.path.normpath(h)))
         return [found[k] for k in sorted(found)]
+
+
+def _sidecar(path: str) -> bool:
+    """``LOG.meta.json`` beside ``LOG`` is part of that log (its metadata), not a log."""
+    return path.endswith(".meta.json") and os.path.exists(path.removesuffix(".meta.json"))
 
 
 def load(path: str | os.PathLike[str],

@@ -163,15 +163,20 @@ def _worker_versions() -> dict[str, str | None]:
     return versions()
 
 
+def check_executor(workers: int | None, scheduler: str | None) -> None:
+    """Conflicting or impossible options, before any work."""
+    if scheduler is not None and workers is not None:
+        raise ConfigError("options --workers and --scheduler conflict: the cluster's "
+                          "workers run the tasks")
+    if workers is not None and workers < 1:
+        raise ConfigError(f"option --workers: expected at least 1, found {workers}")
+
+
 def executor(workers: int | None, scheduler: str | None) -> Executor:
+    check_executor(workers, scheduler)
     if scheduler is not None:
-        if workers is not None:
-            raise ConfigError("options --workers and --scheduler conflict: the cluster's "
-                              "workers run the tasks")
         return Dask(scheduler)
     n = workers if workers is not None else (os.cpu_count() or 1)
-    if n < 1:
-        raise ConfigError(f"option --workers: expected at least 1, found {n}")
     return InProcess() if n == 1 else Processes(n)
 
 

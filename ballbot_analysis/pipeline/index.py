@@ -273,6 +273,7 @@ def _labels(ax: Any, tasks: list[dict[str, Any]], x: list[Any], xlabel: str) -> 
         ax.set_xlabel(xlabel)
         ax.tick_params(axis="x", labelrotation=30, labelsize=7)
         return
-    ax.set_xticks(x)
-    ax.set_xticklabels([t["unit"].split("/")[-1][:24] for t in tasks], rotation=30,
+    every = max(1, len(x) // 30)  # at most about 30 names under an axis
+    ax.set_xticks(x[::every])
+    ax.set_xticklabels([t["unit"].split("/")[-1][:24] for t in tasks][::every], rotation=30,
                        ha="right", fontsize=7)

@@ -45,6 +45,17 @@ def _display(path: Path, base: Path) -> str:
         return path.as_posix()
 
 
+def _entry(path: Path, root: Path, h: Any) -> dict[str, Any]:
+    """A log's name and content hash (and its metadata sidecar's, which ingest reads)."""
+    from ..io.canonical import sidecar_path
+
+    out = {"path": _display(path, root), "sha256": h(path)}
+    side = sidecar_path(path)
+    if side.is_file():
+        out["sidecar_sha256"] = h(side)
+    return out
+
+
 def _unit_names(logs: list[tuple[str, Path]]) -> list[str]:
     """A folder name per log: its file name, prefixed by its group where two clash."""
     names = [p.name for _g, p in logs]
@@ -115,8 +126,7 @@ def build(pipe: LoadedPipeline, root: Path) -> list[Task]:
                                      members[0][1])
                 ups.append(params)
             robot = robot_of[members[0][0]]
-            inputs = [{"path": _display(p, pipe.inputs_root), "sha256": h(p)}
-                      for _g, p in members]
+            inputs = [_entry(p, pipe.inputs_root, h) for _g, p in members]
             cache = {"stage": step.stage, "options": opts, "robot": robots[robot],
                      "inputs": inputs, "upstream": {u.unit: u.key for u in ups},
                      "versions": vers}
@@ -189,12 +199,11 @@ def _stale(t: Task, root: Path) -> str:
     c = m.get("cache")
     old: dict[str, Any] = c if isinstance(c, dict) else {}
     new = t.cache
-    old_in = {i.get("path"): i.get("sha256") for i in old.get("inputs", [])
-              if isinstance(i, dict)}
+    old_in = {i.get("path"): i for i in old.get("inputs", []) if isinstance(i, dict)}
     for i in new["inputs"]:
         if i["path"] not in old_in:
             return f"new input {i['path']}"
-        if old_in[i["path"]] != i["sha256"]:
+        if old_in[i["path"]] != i:
             return f"input {i['path']} changed"
     if len(old_in) != len(new["inputs"]):
         return "an input was removed"

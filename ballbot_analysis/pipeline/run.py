@@ -17,7 +17,7 @@ from ..io.atomic import MANIFEST, Stage, staged_outputs
 from ..io.hashing import sha256_path
 from . import config as C
 from . import index as X
-from .execute import Executor, Progress, executor
+from .execute import Executor, Progress, check_executor, executor
 from .plan import Planned, build, plan
 from .tasks import Outcome
 
@@ -87,17 +87,21 @@ def run(path: str | os.PathLike[str], out: str | os.PathLike[str] | None = None,
         return RunResult(_summary(pipe, planned, {}), planned, root, dry_run=True)
     outcomes: dict[str, Outcome] = {p.task.unit: p.cached for p in planned
                                     if p.cached is not None}
-    ex = executor(workers, scheduler)
+    check_executor(workers, scheduler)
+    todo = sum(p.run for p in planned)
+    ex = executor(workers, scheduler) if todo else None  # no pool for a cached run
     with open(root / "pipeline.log", "w", encoding="utf-8") as log:
         progress = Progress(stream, log, tty)
         progress.line(f"pipeline {pipe.config.name} ({pipe.path}): {len(planned)} tasks, "
-                      f"{sum(p.run for p in planned)} to run on {ex.name}; output {root}")
-        try:
-            _execute(planned, outcomes, ex, progress, str(root), fail_fast)
-        finally:
-            ex.close()
+                      f"{todo} to run" + (f" on {ex.name}" if ex else "") + f"; output {root}")
+        if ex is not None:
+            try:
+                _execute(planned, outcomes, ex, progress, str(root), fail_fast)
+            finally:
+                ex.close()
         res = RunResult(_summary(pipe, planned, outcomes), planned, root)
-        _write_overview(root, res.summary, planned, reads)
+        if todo or not _current(root, res.summary):
+            _write_overview(root, res.summary, planned, reads)
         c = res.summary["counts"]
         progress.line(f"done: {c['passed']} passed, {c['check-failed']} with a failed check, "
                       f"{c['failed']} failed, {c['skipped']} skipped; {root / 'index.html'}")
@@ -146,6 +150,18 @@ def _summary(pipe: C.LoadedPipeline, planned: list[Planned],
         rows.append({"step": t.step, "stage": t.stage, "unit": t.unit,
                      "robot": t.cache["robot"]["robot"], "logs": list(t.names), **o.to_dict()})
     return X.summary(pipe.config.name, pipe.text_sha256, rows)
+
+
+def _current(root: Path, s: dict[str, Any]) -> bool:
+    """The overview files already show this summary (a fully cached re-run): the index
+    is a function of the summary, so they are not written again."""
+    from ..io.canonical import json_bytes
+
+    try:
+        same = (root / "summary.json").read_bytes() == json_bytes(s)
+    except OSError:
+        return False
+    return same and all((root / f).is_file() for f in ROOT_FILES)
 
 
 def _write_overview(root: Path, s: dict[str, Any], planned: list[Planned],
