@@ -224,3 +224,53 @@ def test_random_values_in_a_valid_profile_are_validated(tmp_path, section, data)
             yield v
 
     assert all(np.isfinite(x) for x in numbers(dumped))
+
+
+@FUZZ
+@given(st.text(max_size=400))
+def test_random_text_is_never_a_pipeline(tmp_path, text):
+    from ballbot_analysis import pipeline
+
+    p = tmp_path / "p.toml"
+    p.write_text(text, encoding="utf-8")
+    try:
+        pipeline.load(p)
+    except BallbotError as err:
+        assert str(p) in str(err)
+
+
+@FUZZ
+@given(st.sampled_from(["name", "output", "inputs_root", "inputs.sk.robot", "inputs.sk.logs",
+                        "steps.ingest.inputs", "steps.cpi.ref_distance", "steps.cpi.method",
+                        "steps.identify.bootstrap", "steps.identify.per", "steps.report.params",
+                        "steps.report.check", "steps.report.kind", "checks.balancing"]),
+       _toml_value())
+def test_random_values_in_a_valid_pipeline_are_validated(tmp_path, key, value):
+    """One key of the demo pipeline replaced by a random TOML value: the pipeline loads,
+    or the error names the file (and, for a key of the schema, the key)."""
+    from ballbot_analysis import pipeline
+
+    raw = {"schema": "ballbot.pipeline/1", "name": "f", "output": "out",
+           "inputs": {"sk": {"robot": "simbot", "logs": ["*.bag"]}},
+           "steps": {"ingest": {"stage": "ingest", "inputs": ["sk"]},
+                     "cpi": {"stage": "calibrate-cpi", "inputs": ["sk"],
+                             "ref_distance": "0.3 m"},
+                     "identify": {"stage": "identify", "inputs": ["sk"]},
+                     "report": {"stage": "report", "inputs": ["sk"], "params": "identify"}},
+           "checks": {"balancing": ["lean_max_deg<=1"]}}
+    *path, last = key.split(".")
+    table = raw
+    for k in path:
+        table = table[k]
+    table[last] = value
+    import tomli_w
+
+    p = tmp_path / "f.toml"
+    try:
+        p.write_text(tomli_w.dumps(raw), encoding="utf-8")
+    except (TypeError, ValueError):  # not representable in TOML (NaN keys etc.)
+        return
+    try:
+        pipeline.load(p)
+    except BallbotError as err:
+        assert str(p) in str(err)

@@ -400,3 +400,15 @@ def test_progress_bar_on_a_terminal_and_lines_in_ci():
             assert "\r" not in text and len(lines) == 5
             assert all(ln[:4].isdigit() and ln[19] == "Z" for ln in lines)  # time stamps
         assert log.getvalue().count("\n") == 5  # the log file gets every line either way
+
+
+def test_a_dead_worker_fails_its_task_not_the_run():
+    from concurrent.futures import Future
+    from concurrent.futures.process import BrokenProcessPool
+
+    from ballbot_analysis.pipeline.execute import _result
+
+    f: Future = Future()
+    f.set_exception(BrokenProcessPool("A process in the process pool was terminated"))
+    out = _result(f)
+    assert out.status == "failed" and "worker process died" in out.reason

@@ -88,7 +88,7 @@ class Processes:
         for f in as_completed(self._futures):
             if f.cancelled():
                 continue
-            yield index[f], f.result()
+            yield index[f], _result(f)
 
     def cancel(self) -> None:
         for f in self._futures:
@@ -148,13 +148,25 @@ class Dask:
         for f in as_completed(self._futures, loop=self._client.loop):
             if f.status == "cancelled":
                 continue
-            yield index[f.key], f.result()
+            yield index[f.key], _result(f)
 
     def cancel(self) -> None:
         self._client.cancel(self._futures)
 
     def close(self) -> None:
         self._client.close()
+
+
+def _result(future: Any) -> Outcome:
+    """A finished task's outcome; a worker that died under it (killed, out of memory,
+    a crash in compiled code) fails that task, not the run."""
+    try:
+        out = future.result()
+    except Exception as err:
+        return Outcome("failed", f"the worker process died running it ({type(err).__name__}: "
+                       f"{err}); the machine may be out of memory")
+    assert isinstance(out, Outcome)
+    return out
 
 
 def _worker_versions() -> dict[str, str | None]:
