@@ -184,12 +184,15 @@ def _toml_value():
 
 
 @FUZZ
-@given(st.text(max_size=400))
-def test_random_text_is_never_a_profile(tmp_path, text):
+@pytest.mark.parametrize("what", ["profile", "pipeline"])
+@given(text=st.text(max_size=400))
+def test_random_text_is_never_a_profile_or_pipeline(tmp_path, what, text):
+    from ballbot_analysis import pipeline
+
     p = tmp_path / "r.toml"
     p.write_text(text, encoding="utf-8")
     try:
-        profiles.load(p)
+        (profiles.load if what == "profile" else pipeline.load)(p)
     except BallbotError as err:
         assert str(p) in str(err)
 
@@ -224,19 +227,6 @@ def test_random_values_in_a_valid_profile_are_validated(tmp_path, section, data)
             yield v
 
     assert all(np.isfinite(x) for x in numbers(dumped))
-
-
-@FUZZ
-@given(st.text(max_size=400))
-def test_random_text_is_never_a_pipeline(tmp_path, text):
-    from ballbot_analysis import pipeline
-
-    p = tmp_path / "p.toml"
-    p.write_text(text, encoding="utf-8")
-    try:
-        pipeline.load(p)
-    except BallbotError as err:
-        assert str(p) in str(err)
 
 
 @FUZZ

@@ -18,7 +18,7 @@ from typing import Annotated, Any, Literal
 from pydantic import Field, ValidationError, field_validator, model_validator
 
 from ..errors import ConfigError
-from ..profiles import PROFILE_BYTES_MAX, format_validation_error
+from ..profiles import format_validation_error, read_config_text
 from ..profiles.schema import Length, Strict
 
 SCHEMA = "ballbot.pipeline/1"
@@ -220,26 +220,11 @@ def load(path: str | os.PathLike[str],
     ``inputs_root`` replaces the file's ``inputs_root`` (the same pipeline over another
     copy of the archive)."""
     import hashlib
-    import stat
 
     p = Path(path)
+    text = read_config_text(p, "pipeline")
     try:
-        st = p.stat()
-        if not stat.S_ISREG(st.st_mode):
-            raise ConfigError(f"pipeline {p}: not a regular file")
-        if st.st_size > PROFILE_BYTES_MAX:
-            raise ConfigError(f"pipeline {p}: {st.st_size} bytes; a pipeline is a small TOML "
-                              f"file (at most {PROFILE_BYTES_MAX} bytes)")
-        raw = p.read_bytes()
-    except FileNotFoundError as err:
-        raise ConfigError(f"pipeline {p}: no such file") from err
-    except OSError as err:
-        raise ConfigError(f"pipeline {p}: cannot read ({err.strerror})") from err
-    try:
-        data = tomllib.loads(raw.decode("utf-8"))
-    except UnicodeDecodeError as err:
-        raise ConfigError(f"pipeline {p}: not UTF-8 text (byte {raw[err.start]:#04x} at "
-                          f"position {err.start})") from err
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
         raise ConfigError(f"pipeline {p}: not valid TOML: {err}") from err
     try:
@@ -253,4 +238,4 @@ def load(path: str | os.PathLike[str],
         root = Path(inputs_root)
         if not root.is_dir():
             raise ConfigError(f"option --inputs {root}: no such folder")
-    return LoadedPipeline(cfg, p, hashlib.sha256(raw).hexdigest(), root)
+    return LoadedPipeline(cfg, p, hashlib.sha256(text.encode()).hexdigest(), root)

@@ -132,22 +132,30 @@ def load(name_or_path: str | os.PathLike[str] | Profile) -> Profile:
 
 def read_profile_text(path: Path) -> str:
     """The text of a profile file: a regular file of at most 1 MiB of UTF-8."""
+    return read_config_text(path, "robot profile")
+
+
+def read_config_text(path: Path, what: str) -> str:
+    """The text of a small config file (a profile, a pipeline): a regular file of at most
+    1 MiB of UTF-8; errors name ``what`` and the file."""
     import stat
 
     try:
         st = path.stat()
         if not stat.S_ISREG(st.st_mode):
-            raise ConfigError(f"robot profile {path}: not a regular file")
+            raise ConfigError(f"{what} {path}: not a regular file")
         if st.st_size > PROFILE_BYTES_MAX:
-            raise ConfigError(f"robot profile {path}: {st.st_size} bytes; a profile is a small "
-                              f"TOML file (at most {PROFILE_BYTES_MAX} bytes)")
+            raise ConfigError(f"{what} {path}: {st.st_size} bytes; a {what} is a small TOML "
+                              f"file (at most {PROFILE_BYTES_MAX} bytes)")
         raw = path.read_bytes()
+    except FileNotFoundError as err:
+        raise ConfigError(f"{what} {path}: no such file") from err
     except OSError as err:
-        raise ConfigError(f"robot profile {path}: cannot read ({err.strerror})") from err
+        raise ConfigError(f"{what} {path}: cannot read ({err.strerror})") from err
     try:
         return raw.decode("utf-8")
     except UnicodeDecodeError as err:
-        raise ConfigError(f"robot profile {path}: not UTF-8 text (byte {raw[err.start]:#04x} "
+        raise ConfigError(f"{what} {path}: not UTF-8 text (byte {raw[err.start]:#04x} "
                           f"at position {err.start}); save it as UTF-8 TOML") from err
 
 
