@@ -68,3 +68,55 @@ def test_the_report_renders_offline_with_every_figure(report):
     blue = np.all(np.abs(rgb - [31, 119, 180]) < 25, axis=-1).sum()
     orange = np.all(np.abs(rgb - [255, 127, 14]) < 25, axis=-1).sum()
     assert blue > 2000 and orange > 2000, (blue, orange)
+
+
+@pytest.fixture(scope="module")
+def index(tmp_path_factory) -> Path:
+    """A pipeline's index over four sample logs (reports without re-simulation)."""
+    from ballbot_analysis.pipeline import run
+
+    root = Path(__file__).resolve().parents[1] / "sample_data"
+    d = tmp_path_factory.mktemp("index")
+    (d / "p.toml").write_text(f"""\
+schema = "ballbot.pipeline/1"
+name = "render"
+inputs_root = "{root.as_posix()}"
+output = "out"
+[inputs.logs]
+robot = "simbot"
+logs = ["station_keeping_simbot.parquet", "balancing_simbot.parquet",
+        "trajectory_simbot.parquet", "fall_simbot.parquet"]
+[steps.report]
+stage = "report"
+inputs = ["logs"]
+simulate = false
+""")
+    import io
+
+    res = run(d / "p.toml", workers=1, stream=io.StringIO())
+    assert res.exit_code == 0, res.summary["failures"]
+    return d / "out"
+
+
+def test_the_index_renders_offline_and_sorts(index):
+    browser = _browser()
+    page = index / "index.html"
+    dom = _run(browser, "--dump-dom", page.as_uri()).stdout
+    assert "pipeline render: <span class=\"passed\">passed</span>" in dom
+    assert not re.search(r"(src|href)=\"(https?:)?//", dom), "no network resource"
+    for link in re.findall(r"href=\"([^\"]*report\.html)\"", dom):
+        assert (index / link).is_file()
+    assert len(re.findall(r"href=\"[^\"]*report\.html\"", dom)) == 4
+
+    def order(fragment: str) -> list[str]:
+        d = _run(browser, "--dump-dom", page.as_uri() + fragment).stdout
+        body = d.split("<h2>logs</h2>")[1].split("</table>")[0]
+        return re.findall(r"<tr><td>([^<]+)</td>", body)
+
+    import json
+
+    s = json.loads((index / "summary.json").read_text())
+    lean = {t["logs"][0]: t["metrics"]["lean_max_deg"] for t in s["tasks"]}
+    assert order("#sort=lean_max_deg") == sorted(lean, key=lean.get)
+    assert order("#sort=-lean_max_deg") == sorted(lean, key=lean.get, reverse=True)
+    assert order("#sort=log") == sorted(lean)

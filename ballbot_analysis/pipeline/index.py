@@ -108,6 +108,17 @@ document.querySelectorAll('table.sortable th').forEach(function (th, i) {
     th.dataset.up = up ? '1' : '0';
   });
 });
+// index.html#sort=COLUMN (or #sort=-COLUMN, descending) opens the log table sorted
+var m = location.hash.match(/^#sort=(-?)(.+)$/);
+if (m) {
+  document.querySelectorAll('table.sortable').forEach(function (t) {
+    t.querySelectorAll('th').forEach(function (th) {
+      if (th.textContent === decodeURIComponent(m[2])) {
+        th.click(); if (m[1]) { th.click(); }
+      }
+    });
+  });
+}
 </script>"""
 
 
@@ -186,7 +197,8 @@ def page(s: dict[str, Any]) -> str:
         f"<span class='{s['status']}'>{html.escape(s['status'])}</span></h1>",
         f"<p>{c['tasks']} tasks: {c['passed']} passed, {c['check-failed']} with a failed "
         f"check, {c['failed']} failed, {c['skipped']} skipped — ballbot-analysis "
-        f"{html.escape(s['package_version'])}. Click a column to sort; a status links to "
+        f"{html.escape(s['package_version'])}. Click a column to sort (or open "
+        "index.html#sort=COLUMN, #sort=-COLUMN for descending); a status links to "
         "its report.</p>",
         f"<h2>failures</h2><ul>{fails}</ul>" if fails else "",
         f"<h2>failed checks</h2><ul>{cf}</ul>" if cf else "",
