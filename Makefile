@@ -5,7 +5,7 @@ VENV   ?= .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test lint typecheck unit sample-data bench clean
+.PHONY: demo test lint typecheck unit sample-data bench bench-pipeline clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -33,6 +33,9 @@ sample-data: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/python benchmarks/sim_batch.py
 	$(BIN)/python benchmarks/ingest.py
+
+bench-pipeline: $(STAMP)  # about an hour on 2 cores: 100 logs, three ways, and a baseline
+	$(BIN)/python benchmarks/pipeline.py --logs 100
 
 clean:
 	rm -rf $(VENV) .pytest_cache .mypy_cache .ruff_cache
