@@ -8,6 +8,7 @@ the simulator's attrs, not from the code under test."""
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import xml.etree.ElementTree as ET
 from pathlib import Path
@@ -174,12 +175,19 @@ def test_junit_and_index(ran):
     assert "identified constants" in page and "sortable" in page
 
 
-def test_a_cached_rerun_runs_nothing_and_changes_no_byte(ran):
+def test_a_cached_rerun_runs_nothing_and_changes_no_byte(ran, tmp_path):
     lab, _ = ran
     before = _tree(lab / "out")
     res = _run([lab / "lab.toml", "--workers", "1"])
     assert "(0 ran, 7 cached)" in res.output
     assert _tree(lab / "out") == before
+    # the archive copied elsewhere (--inputs) and its files touched: still all cached
+    moved = tmp_path / "elsewhere"
+    shutil.copytree(lab / "archive", moved)
+    for p in moved.rglob("*.parquet"):
+        os.utime(p, (1e9, 1e9))
+    res = _run([lab / "lab.toml", "--inputs", moved, "--dry-run"])
+    assert "0 of 7 tasks would run" in res.output
 
 
 def test_what_changed_re_runs_and_nothing_else(ran, tmp_path):
