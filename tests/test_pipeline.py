@@ -72,6 +72,15 @@ balancing = ["lean_max_deg<=5"]
 """
 
 
+def _drop_table(text: str, head: str) -> str:
+    """``text`` without the TOML table whose header line is ``head`` (if it has one)."""
+    if not head.startswith("[") or head not in text:
+        return text
+    start = text.index(head)
+    end = text.find("\n[", start + 1)
+    return text[:start] + text[end + 1:]
+
+
 def _tree(root: Path) -> dict[str, str]:
     """Every file's hash under ``root`` but the run's log (the one file with times)."""
     return {p.relative_to(root).as_posix(): sha256_path(p) for p in sorted(root.rglob("*"))
@@ -290,12 +299,8 @@ BAD_CONFIGS = [
 @pytest.mark.parametrize(("extra", "match", "key"), BAD_CONFIGS)
 def test_bad_configs_name_file_and_key_and_write_nothing(archive, tmp_path, extra, match, key):
     lab = _copy(archive, tmp_path)
-    base = PIPELINE
     head = extra.split("\n", 1)[0]
-    if head.startswith("[") and head in base:  # replace that table
-        start = base.index(head)
-        end = base.find("\n[", start + 1)
-        base = base[:start] + base[end + 1:]
+    base = _drop_table(PIPELINE, head)  # the table is replaced by the bad one
     text = (extra + "\n" + base) if not head.startswith("[") else (base + "\n" + extra + "\n")
     (lab / "lab.toml").write_text(text)
     res = _run([lab / "lab.toml"], code=2)
@@ -349,29 +354,11 @@ def test_the_three_executors_write_the_same_bytes(archive, tmp_path):
     """In this process, two local processes and a two-worker Dask LocalCluster."""
     distributed = pytest.importorskip("distributed")
     lab = _copy(archive, tmp_path)
-    (lab / "small.toml").write_text("""\
-schema = "ballbot.pipeline/1"
-name = "small"
-inputs_root = "archive"
-output = "out"
-[inputs.sk]
-robot = "simbot"
-logs = ["sk_*.parquet"]
-[inputs.cpi]
-robot = "simbot"
-logs = ["cpi/*.parquet"]
-[steps.ingest]
-stage = "ingest"
-inputs = ["sk"]
-[steps.cpi]
-stage = "calibrate-cpi"
-inputs = ["cpi"]
-ref_distance = "0.3 m"
-[steps.report]
-stage = "report"
-inputs = ["sk"]
-calibration = ["cpi"]
-""")
+    # no identification (the slowest stage); the report re-simulated this time
+    small = _drop_table(_drop_table(PIPELINE, "[inputs.id]"), "[steps.identify]")
+    small = (small.replace('inputs = ["sk", "id"]', 'inputs = ["sk"]')
+             .replace('params = "identify"\nsimulate = false\n', ""))
+    (lab / "small.toml").write_text(small)
     _run([lab / "small.toml", "--out", tmp_path / "one", "--workers", "1"])
     _run([lab / "small.toml", "--out", tmp_path / "two", "--workers", "2"])
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
