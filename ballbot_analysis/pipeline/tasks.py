@@ -70,11 +70,14 @@ def run_task(task: Task, root: str) -> Outcome:
 
     import matplotlib
     import numpy as np
+    from threadpoolctl import threadpool_limits
 
     matplotlib.use("Agg")
     t0 = time.perf_counter()
     try:
-        with warnings.catch_warnings(), np.errstate(all="ignore"):
+        # one BLAS thread per task wherever it runs: the tasks are the parallelism (a Dask
+        # worker started without OMP_NUM_THREADS=1 would otherwise oversubscribe)
+        with warnings.catch_warnings(), np.errstate(all="ignore"), threadpool_limits(1):
             warnings.simplefilter("ignore")
             out = _STAGES[task.stage](task, Path(root))
     except (BallbotError, OSError, MemoryError) as err:
