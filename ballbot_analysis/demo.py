@@ -2,8 +2,9 @@
 
 ``pipelines/demo.toml`` (shipped with the package) ingests every sample log, calibrates
 the mouse sensors' CPI, reconstructs a drive with that calibration, identifies the
-planar model's constants and writes station-keeping reports re-simulated with them. The
-sample logs are synthetic, so every stage's result is compared with its ground truth;
+planar model's constants and writes reports (station keeping, balancing, the ball
+rider) re-simulated with them. The sample logs are synthetic, so every stage's result
+is compared with its ground truth;
 the demo adds one comparison of its own: every format of the same station-keeping run
 must ingest to the same table.
 """

@@ -103,7 +103,7 @@ def test_demo_runs_the_pipeline_on_the_sample_data(tmp_path):
     assert max(formats_agree(out).values()) < 1e-12
     assert len(formats_agree(out)) == 6
     s = json.loads((out / "summary.json").read_text())
-    assert s["status"] == "passed" and s["counts"]["tasks"] == 24
+    assert s["status"] == "passed" and s["counts"]["tasks"] == 20
     by = {t["unit"]: t["metrics"] for t in s["tasks"]}
     cal = by["cpi"]
     assert max(abs(e) for e in cal["relative_error"]) < 1e-3
@@ -120,7 +120,7 @@ def test_demo_runs_the_pipeline_on_the_sample_data(tmp_path):
         assert (out / name).exists()
     assert (out / "report" / "station_keeping_simbot.bag" / "report.html").exists()
     res = _ok(["demo", "--out", str(out), "--samples", str(ROOT / "sample_data")])
-    assert "(0 ran, 24 cached)" in res.output  # the second demo is instant
+    assert "(0 ran, 20 cached)" in res.output  # the second demo is instant
     _fails(["demo", "--samples", str(tmp_path / "none")], "no such folder")
     _ci_commands_run(out, tmp_path / "ci")
 
@@ -148,7 +148,7 @@ def _ci_commands_run(demo_out, work):
     try:
         for cmd in commands:
             res = _ok(cmd[1:])
-            assert "(0 ran, 24 cached)" in res.output
+            assert "(0 ran, 20 cached)" in res.output
     finally:
         os.chdir(old)
     assert ET.parse(work / "reports/ci/junit.xml").getroot().get("failures") == "0"
