@@ -13,7 +13,7 @@ from typing import Any
 from xml.sax.saxutils import quoteattr
 
 from .. import __version__
-from .tasks import CONSTANTS, KEY_METRICS
+from .tasks import CONSTANTS, KEY_METRICS, STATUS
 
 SCHEMA = "ballbot.pipeline-summary/1"
 EXIT = {"passed": 0, "check-failed": 1, "failed": 2}
@@ -22,8 +22,7 @@ EXIT = {"passed": 0, "check-failed": 1, "failed": 2}
 def summary(name: str, config_sha256: str, tasks: list[dict[str, Any]]) -> dict[str, Any]:
     """``tasks``: one entry per task, in plan order (step, stage, unit, robot, logs and
     the outcome's status, reason, checks, metrics and outputs)."""
-    counts = {s: sum(t["status"] == s for t in tasks)
-              for s in ("passed", "check-failed", "failed", "skipped")}
+    counts = {s: sum(t["status"] == s for t in tasks) for s in STATUS}
     status = ("failed" if counts["failed"] or counts["skipped"] else
               "check-failed" if counts["check-failed"] else "passed")
     return {"schema": SCHEMA, "pipeline": name, "pipeline_sha256": config_sha256,

@@ -16,7 +16,7 @@ from typing import Any
 
 from ..errors import BallbotError, FitError
 
-STATUS = ("passed", "check-failed", "failed", "skipped")
+STATUS = ("passed", "check-failed", "failed", "skipped")  # a task's outcome, best first
 KEY_METRICS = ("lean_x_rms_deg", "lean_y_rms_deg", "lean_max_deg", "patch_radius_m",
                "displacement_max_m", "pushes_detected", "yaw_drift_deg",
                "tracking_error_rms_m", "balanced_duration_s", "fall_time_s")
