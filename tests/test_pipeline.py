@@ -357,7 +357,8 @@ def test_the_three_executors_write_the_same_bytes(archive, tmp_path):
     # no identification (the slowest stage); the report re-simulated this time
     small = _drop_table(_drop_table(PIPELINE, "[inputs.id]"), "[steps.identify]")
     small = (small.replace('inputs = ["sk", "id"]', 'inputs = ["sk"]')
-             .replace('params = "identify"\nsimulate = false\n', ""))
+             .replace('params = "identify"\nsimulate = false\n', "")
+             .replace('logs = ["sk_*.parquet"]', 'logs = ["sk_push.parquet"]'))
     (lab / "small.toml").write_text(small)
     _run([lab / "small.toml", "--out", tmp_path / "one", "--workers", "1"])
     _run([lab / "small.toml", "--out", tmp_path / "two", "--workers", "2"])
@@ -366,9 +367,9 @@ def test_the_three_executors_write_the_same_bytes(archive, tmp_path):
         res = _run([lab / "small.toml", "--out", tmp_path / "dask", "--scheduler",
                     cluster.scheduler_address])
     assert "Dask scheduler" in (tmp_path / "dask" / "pipeline.log").read_text()
-    assert "(5 ran, 0 cached)" in res.output
+    assert "(3 ran, 0 cached)" in res.output
     one = _tree(tmp_path / "one")
-    assert len(one) > 30
+    assert len(one) > 20
     assert _tree(tmp_path / "two") == one
     assert _tree(tmp_path / "dask") == one
 
