@@ -230,6 +230,13 @@ def test_what_changed_re_runs_and_nothing_else(ran, tmp_path):
     assert "output report.html is missing" in res.output and "1 of 7 tasks would run" in \
         res.output
     assert "7 of 7 tasks would run" in _run([toml, "--dry-run", "--force"]).output
+    # a hand-edited manifest whose result cannot be read back is re-made, not trusted
+    man = lab / "out/ingest/sk_push.parquet/manifest.json"
+    m = json.loads(man.read_text())
+    m["result"] = {"status": "sort of"}
+    man.write_text(json.dumps(m))
+    res = _run([toml, "--dry-run"])
+    assert "its manifest's result is unreadable" in res.output
 
 
 def test_one_bad_log_does_not_stop_the_others(ran, tmp_path):

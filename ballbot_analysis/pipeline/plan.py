@@ -18,7 +18,7 @@ from typing import Any
 from ..errors import ConfigError
 from ..io.hashing import sha256_path
 from .config import GROUP_STAGES, STAGES, LoadedPipeline, ReportStep
-from .tasks import PRODUCT, Outcome, Task
+from .tasks import PRODUCT, STATUS, Outcome, Task
 
 ORDER = STAGES  # an order in which every step's upstream comes first
 
@@ -160,7 +160,11 @@ def plan(tasks: list[Task], root: Path, force: bool = False) -> list[Planned]:
     runs: set[str] = set()
     out = []
     for t in tasks:
-        reason = "--force" if force else _stale(t, root)
+        m = _manifest(t, root)  # read once: for the reason, and the cached result
+        reason = "--force" if force else _stale(t, root, m)
+        cached = None if reason else _outcome(m)
+        if not reason and cached is None:
+            reason = "its manifest's result is unreadable"
         if not reason:
             up = [u for u in t.upstream if u in runs]
             if up:
@@ -169,7 +173,7 @@ def plan(tasks: list[Task], root: Path, force: bool = False) -> list[Planned]:
             runs.add(t.unit)
             out.append(Planned(t, True, reason))
         else:
-            out.append(Planned(t, False, "cached", _cached_outcome(t, root)))
+            out.append(Planned(t, False, "cached", cached))
     return out
 
 
@@ -182,15 +186,17 @@ def _manifest(t: Task, root: Path) -> dict[str, Any] | None:
     return d if isinstance(d, dict) else None
 
 
-def _cached_outcome(t: Task, root: Path) -> Outcome:
-    m = _manifest(t, root)
-    assert m is not None
-    return Outcome.from_dict(m["result"])
+def _outcome(m: dict[str, Any] | None) -> Outcome | None:
+    """The result a task's manifest recorded (None if it cannot be read back)."""
+    try:
+        out = Outcome.from_dict(m["result"])  # type: ignore[index]
+    except (KeyError, TypeError, ValueError, AttributeError):
+        return None
+    return out if out.status in STATUS else None
 
 
-def _stale(t: Task, root: Path) -> str:
-    """Why ``t`` must run ("" when its outputs are current)."""
-    m = _manifest(t, root)
+def _stale(t: Task, root: Path, m: dict[str, Any] | None) -> str:
+    """Why ``t`` must run ("" when its outputs are current); ``m``: its folder's manifest."""
     if m is None:
         return "no previous output"
     if m.get("cache_key") == t.key and isinstance(m.get("result"), dict):
