@@ -54,10 +54,6 @@ class InProcess:
         pass
 
 
-def _init_worker() -> None:
-    os.environ.update(_WORKER_ENV)
-
-
 class Processes:
     """``--workers N``: a pool of N local processes (started fresh, not forked)."""
 
@@ -70,8 +66,7 @@ class Processes:
         os.environ.update(_WORKER_ENV)  # spawned children inherit it from the start
         try:
             self._pool = ProcessPoolExecutor(max_workers=workers,
-                                             mp_context=multiprocessing.get_context("spawn"),
-                                             initializer=_init_worker)
+                                             mp_context=multiprocessing.get_context("spawn"))
         finally:
             for k, v in old.items():
                 if v is None:
