@@ -19,19 +19,13 @@ import pandas as pd
 from .errors import InputError
 from .frames import quat_apply, quat_conj, quat_from_euler, quat_midpoint, quat_mul, quat_to_rotvec
 from .profiles import Profile
+from .schema import require
 from .sensors import INCH, sensor_matrix
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
 COLUMNS = ["t", "x", "y", "vx", "vy", "omega_x", "omega_y", "omega_z", "heading"]
-
-
-def _need(log: pd.DataFrame, cols: list[str], what: str) -> None:
-    missing = [c for c in cols if c not in log.columns]
-    if missing:
-        src = log.attrs.get("source", "the log")
-        raise InputError(f"{src}: missing column(s) {', '.join(missing)} needed for {what}")
 
 
 def relative_rotation_increments(log: pd.DataFrame, profile: Profile,
@@ -44,7 +38,7 @@ def relative_rotation_increments(log: pd.DataFrame, profile: Profile,
     if odo.type == "mouse":
         n = len(odo.sensors)
         cols = [f"mouse{i}_{a}" for i in range(n) for a in "xy"]
-        _need(log, cols, "mouse odometry")
+        require(log, cols, "mouse odometry")
         counts = log[cols].to_numpy(float)
         scale = INCH / (odo.cpi() if cpi is None else np.asarray(cpi, float))
         S = sensor_matrix(odo, profile.ball.radius)
@@ -54,7 +48,7 @@ def relative_rotation_increments(log: pd.DataFrame, profile: Profile,
     drive = drive_from_profile(profile)
     assert isinstance(drive, OmniwheelDrive)
     cols = [f"wheel{i}" for i in range(drive.n)]
-    _need(log, cols, "wheel-encoder odometry")
+    require(log, cols, "wheel-encoder odometry")
     wheels = log[cols].to_numpy(float)
     d = np.diff(wheels, axis=0, prepend=wheels[:1])
     return drive.ball_rate(d)
@@ -75,7 +69,7 @@ def trajectory(log: pd.DataFrame, profile: Profile, calibration: Any = None,
     """
     from .calibration import effective_cpi
 
-    _need(log, ["t", "lean_x", "lean_y", "yaw"], "the orientation")
+    require(log, ["t", "lean_x", "lean_y", "yaw"], "the orientation")
     t = log["t"].to_numpy(float)
     if t.size < 2:
         raise InputError(f"{log.attrs.get('source', 'the log')}: fewer than two ticks")
@@ -90,7 +84,7 @@ def trajectory(log: pd.DataFrame, profile: Profile, calibration: Any = None,
     if use_gyro is None:
         use_gyro = gyro
     if use_gyro:
-        _need(log, ["rate_x", "rate_y", "rate_z"], "gyro-based body rotation")
+        require(log, ["rate_x", "rate_y", "rate_z"], "gyro-based body rotation")
         w = log[["rate_x", "rate_y", "rate_z"]].to_numpy(float)
         dt = np.diff(t, prepend=t[0])
         w_mid = 0.5 * (w + np.vstack([w[:1], w[:-1]]))

@@ -142,7 +142,7 @@ def test_bad_series(simbot, clean):
         cal.fit([runs[0], runs[0].assign(), runs[2]])
     with pytest.raises(InputError, match=r"one series per sensor \(3\), found 2"):
         cal.fit(runs[:2])
-    with pytest.raises(InputError, match=r"missing sensor column\(s\) mouse2_x"):
+    with pytest.raises(InputError, match=r"missing column\(s\) mouse2_x needed for the CPI"):
         cal.fit([runs[0].drop(columns=["mouse2_x"]), *runs[1:]])
     zero = runs[0].copy()
     zero[[f"mouse{i}_x" for i in range(3)]] = 0

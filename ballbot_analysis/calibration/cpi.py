@@ -27,6 +27,7 @@ from sklearn.decomposition import PCA
 from ..errors import ConfigError, Fitted, InputError
 from ..profiles import Profile
 from ..reconstruct import trajectory
+from ..schema import require
 from ..sensors import sensor_matrix
 from .results import CPI_SCHEMA, Calibration, SensorResult, SeriesResult, layout_of
 
@@ -89,9 +90,7 @@ def analyse_series(log: pd.DataFrame, profile: Profile, min_explained: float = 0
     odo = profile.odometry
     assert odo.type == "mouse"
     cols = [f"mouse{i}_x" for i in range(len(odo.sensors))]
-    missing = [c for c in cols if c not in log.columns]
-    if missing:
-        raise InputError(f"{src}: missing sensor column(s) {', '.join(missing)}")
+    require(log, cols, "the CPI calibration")
     if not np.any(log[cols].to_numpy()):
         raise InputError(f"{src}: every rolling-axis count is zero: the ball did not move "
                          "(or the sensors were not read)")

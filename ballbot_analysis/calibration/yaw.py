@@ -15,6 +15,7 @@ import pandas as pd
 
 from ..errors import Fitted, InputError
 from ..profiles import Profile
+from ..schema import require
 from ..sensors import INCH, sensor_matrix
 from .results import YAW_SCHEMA, Calibration, SensorResult, layout_of
 
@@ -40,9 +41,7 @@ class YawCalibrator(Fitted):
         for r in runs:
             src = str(r.attrs.get("source", "run"))
             cols = [f"mouse{i}_y" for i in range(n)]
-            missing = [c for c in cols if c not in r.columns]
-            if missing:
-                raise InputError(f"{src}: missing sensor column(s) {', '.join(missing)}")
+            require(r, cols, "the yaw-axis calibration")
             d = r[cols].to_numpy(float) * INCH / nominal
             if not np.any(d):
                 raise InputError(f"{src}: every yaw-axis count is zero: no turn was measured")

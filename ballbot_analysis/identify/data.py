@@ -21,6 +21,7 @@ import pandas as pd
 from ..errors import InputError
 from ..profiles import Profile
 from ..reconstruct import relative_rotation_increments
+from ..schema import require
 
 
 @dataclass(frozen=True)
@@ -63,11 +64,7 @@ def plane_data(log: pd.DataFrame, profile: Profile, calibration: Any = None,
     src = str(log.attrs.get("source", "log"))
     need = ["t", "lean_x", "lean_y", "rate_x", "rate_y"] + (["tau_x", "tau_y"] if torque
                                                               else [])
-    missing = [c for c in need if c not in log.columns]
-    if missing:
-        raise InputError(f"{src}: expected column(s) {', '.join(missing)} (lean, gyro"
-                         f"{' and torque' if torque else ''}); the log has "
-                         f"{', '.join(map(str, log.columns))}")
+    require(log, need, f"identification (lean, gyro{' and torque' if torque else ''})")
     cpi = None
     if profile.odometry.type == "mouse":
         from ..calibration import effective_cpi

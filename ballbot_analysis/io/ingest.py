@@ -22,14 +22,15 @@ from .. import profiles as _profiles
 from ..errors import ConfigError, FormatError, InputError
 from ..frames import euler_from_rotation
 from ..profiles import Profile
-from ..profiles.schema import SourceMap, canonical_unit
+from ..profiles.schema import SourceMap
 from ..profiles.units import to_si
+from ..schema import ORDER as CANONICAL_ORDER
+from ..schema import check_table, unit_of
 from .hashing import sha256_path
 from .read import read_source_topic
 from .sources import BINARY_SUFFIX, check_input, magic_of, open_source, unknown_format
 
 INGEST_VERSION = "1"
-CANONICAL_ORDER = ("t", "lean_x", "lean_y", "yaw", "rate_x", "rate_y", "rate_z")
 
 
 # --------------------------------------------------------------------------- helpers
@@ -65,7 +66,7 @@ def find_gaps(t: np.ndarray, factor: float = 1.5) -> list[dict[str, float]]:
 
 
 def _unit_factor(m: SourceMap, key: str, command_scale: float | None = None) -> float:
-    target = canonical_unit(m.column)
+    target = unit_of(m.column)
     if m.unit == "command":  # to N·m when the scale is known; else left in command units
         return command_scale if command_scale is not None else 1.0
     if m.unit is None or target in (None, "count", "category", "1"):
@@ -316,7 +317,7 @@ def _read_ros(path: Path, profile: Profile, recover: bool) -> tuple[pd.DataFrame
         if factor != 1.0:
             v = v * factor
         how = m.default_align
-        if canonical_unit(m.column) == "count":
+        if unit_of(m.column) == "count":
             v = as_counts(v, f"{where}: field '{m.field}' (-> {m.column})")
         t_src = clock_of(m.topic, m.clock or s.clock)
         if m.topic == s.tick and (m.clock or s.clock) == s.clock:
@@ -428,7 +429,7 @@ def _read_text(path: Path, profile: Profile, recover: bool = False
         if m.transform == "not":
             raw = _flag_not(raw)
         _check_finite(raw, f"{path}: column", m)
-        if canonical_unit(m.column) == "count":
+        if unit_of(m.column) == "count":
             raw = as_counts(raw, f"{path}: column '{m.field}' (-> {m.column})")
             cols[m.column] = raw * (m.scale * m.sign) if (m.scale, m.sign) != (1.0, 1) else raw
             if cols[m.column].dtype.kind == "f":
@@ -459,28 +460,24 @@ def _canonical_table(table: pd.DataFrame, path: Path,
     if "t" not in table.columns:
         raise InputError(f"{path}: no column 't' (a canonical log needs it; otherwise the "
                          "robot profile's 'source.map' must map the columns)")
-    unknown = [c for c in table.columns if canonical_unit(str(c)) is None and c != "t"]
+    unknown = [c for c in table.columns if unit_of(str(c)) is None and c != "t"]
     if unknown:
         raise InputError(f"{path}: columns {', '.join(map(str, unknown[:6]))} are not "
                          "canonical; map them in the robot profile (key 'source.map')")
     check_times(numeric_column(table, "t", path), f"{path}: column 't'")
     table = table.copy()
     for c in table.columns:
-        if c == "mode":
-            continue
-        v = numeric_column(table, str(c), path)
-        if np.isinf(v).any():
-            i = int(np.argmax(np.isinf(v)))
-            raise InputError(f"{path}: column '{c}': value {v[i]} at row {i}; expected a "
-                             "finite number (or an empty cell for a gap)")
-        if canonical_unit(str(c)) == "count":
-            table[c] = as_counts(v, f"{path}: column '{c}'")
-        else:
-            table[c] = v
-        n_nan = int(np.isnan(v).sum())
+        if c != "mode":
+            table[c] = numeric_column(table, str(c), path)
+    gaps = check_table(table, str(path))
+    for c in table.columns:
+        if unit_of(str(c)) == "count":
+            table[c] = as_counts(table[c].to_numpy(float), f"{path}: column '{c}'")
+        n_nan = gaps.get(str(c), 0)
         if n_nan and info is not None and not str(c).startswith("true_"):
             info["gaps"].append({"column": str(c), "ticks_without_sample": n_nan,
-                                 "first_row": int(np.argmax(np.isnan(v)))})
+                                 "first_row": int(np.argmax(np.isnan(
+                                     table[c].to_numpy(float))))})
     return table
 
 

@@ -11,6 +11,7 @@ from typing import Annotated, Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
+from ..schema import COLUMNS, column_spec, unit_of
 from .units import (
     Acceleration,
     Angle,
@@ -244,28 +245,6 @@ class Controller(Strict):
     yaw: YawGains = YawGains()
 
 
-CANONICAL_UNITS = {
-    "lean_x": "rad", "lean_y": "rad", "yaw": "rad", "rate_x": "rad/s", "rate_y": "rad/s",
-    "rate_z": "rad/s", "tau_x": "N*m", "tau_y": "N*m", "tau_z": "N*m", "force_x": "N",
-    "force_y": "N", "lean_x_ref": "rad", "lean_y_ref": "rad", "x_ref": "m", "y_ref": "m",
-}
-_PATTERNS = ((r"^mouse\d+_[xy]$", "count"), (r"^wheel\d+$", "rad"), (r"^u\d+$", "1"),
-             (r"^x_[A-Za-z0-9_]+$", "1"), (r"^true_[a-z0-9_]+$", "1"),
-             (r"^mode$", "category"), (r"^enabled$", "1"))
-
-
-def canonical_unit(column: str) -> str | None:
-    """The unit of a canonical column (``count`` for mouse increments), or None if unknown."""
-    import re
-
-    if column in CANONICAL_UNITS:
-        return CANONICAL_UNITS[column]
-    for pattern, unit in _PATTERNS:
-        if re.match(pattern, column):
-            return unit
-    return None
-
-
 class SourceMap(Strict):
     """Where one canonical column comes from."""
 
@@ -289,20 +268,18 @@ class SourceMap(Strict):
     def is_optional(self) -> bool:
         if self.optional is not None:
             return self.optional
-        import re
-
-        return bool(re.match(r"^(rate_[xyz]|u\d+|force_[xy]|.*_ref|mode|enabled|true_.*|x_.*)$",
-                             self.column))
+        spec = column_spec(self.column)
+        return spec is None or spec.optional
 
     @model_validator(mode="after")
     def _known(self) -> SourceMap:
-        unit = canonical_unit(self.column)
+        unit = unit_of(self.column)
         if self.scale == 0:
             raise ValueError(f"scale: column '{self.column}' would be all zeros; expected a "
                              "non-zero factor")
         if unit is None:
             raise ValueError(f"column: '{self.column}' is not a canonical column (expected "
-                             f"one of {', '.join(CANONICAL_UNITS)}, mouseN_x/y, wheelN, uN, "
+                             f"one of {', '.join(COLUMNS)}, mouseN_x/y, wheelN, uN, "
                              "mode, true_NAME) nor an extra column named x_...")
         if self.transform == "not" and self.column != "enabled":
             raise ValueError(f"transform: 'not' inverts a flag and maps only to 'enabled', "
@@ -325,7 +302,7 @@ class SourceMap(Strict):
 
     @property
     def default_align(self) -> str:
-        return self.align or ("sum" if canonical_unit(self.column) == "count" else "nearest")
+        return self.align or ("sum" if unit_of(self.column) == "count" else "nearest")
 
 
 class Source(Strict):

@@ -21,6 +21,7 @@ from ..limits import check_memory, finite_number
 from ..model import PlanarParams
 from ..motor import drive_from_profile
 from ..profiles import Profile
+from ..schema import check_table
 from ..sensors import ImuModel, MouseArray, odometry_from_profile
 from . import scenarios as _scn
 from .cpi import run_cpi_series, run_yaw_turns
@@ -165,6 +166,7 @@ def simulate(scenario: str, profile: Profile | str, seed: int = 0, duration: flo
                               f"(columns {', '.join(bad[:6])}); the plant parameters or "
                               "options are outside what the integrator can follow at "
                               f"{prof.controller.rate:g} Hz")
+    check_table(df, f"scenario '{scenario}'")
     return df
 
 

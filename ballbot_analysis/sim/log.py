@@ -8,10 +8,9 @@ import numpy as np
 import pandas as pd
 
 from .. import __version__
+from ..schema import MODES
 from .engine import Traces
 from .plant import DPX, DPY, DTX, DTY, DYAW, OMEGA, POS, PX, PY, TX, TY, YAW
-
-MODES = ["balancing", "station_keeping", "trajectory", "calibration"]
 
 
 def canonical_frame(tr: Traces, mode: str, odometry_kind: str, r_w: float,
@@ -36,7 +35,7 @@ def canonical_frame(tr: Traces, mode: str, odometry_kind: str, r_w: float,
     cols["force_x"], cols["force_y"] = s["force"][:, 0], s["force"][:, 1]
     cols["lean_x_ref"], cols["lean_y_ref"] = s["lean_ref"][:, 0], s["lean_ref"][:, 1]
     cols["x_ref"], cols["y_ref"] = s["x_ref"][:, 0], s["x_ref"][:, 1]
-    cols["mode"] = pd.Categorical([mode] * tr.t.size, categories=MODES)
+    cols["mode"] = pd.Categorical([mode] * tr.t.size, categories=list(MODES))
     x = s["state"]
     cols["true_x"], cols["true_y"] = x[:, POS.start], x[:, POS.start + 1]
     roll_x = r_w * (x[:, DTX] + x[:, DPX])
