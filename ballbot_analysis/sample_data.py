@@ -94,7 +94,7 @@ def make_sample_data(out: str | os.PathLike[str], overwrite: bool = False
 
     The files appear together when all are written; a folder that holds other files is
     refused unless ``overwrite`` (then only the sample files are replaced)."""
-    from .io.atomic import staged_outputs
+    from .io.provenance.atomic import staged_outputs
 
     with staged_outputs("sample-data", folder=out, overwrite=overwrite) as stage:
         return _make_sample_data(stage.dir)

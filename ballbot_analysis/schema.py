@@ -186,6 +186,6 @@ def check_table(df: pd.DataFrame, where: str) -> dict[str, int]:
     t = df["t"].to_numpy(float)
     if t.size > 1 and not np.all(np.diff(t) > 0):
         i = int(np.argmax(~(np.diff(t) > 0))) + 1
-        raise InputError(f"{where}: column 't': {float(t[i])!r} at row {i} after {float(t[i - 1])!r}; "
-                         "expected strictly increasing times")
+        raise InputError(f"{where}: column 't': {float(t[i])!r} at row {i} after "
+                         f"{float(t[i - 1])!r}; expected strictly increasing times")
     return gaps

@@ -92,7 +92,7 @@ def make_archive(work: Path, n: int) -> None:
 
 
 def tree(root: Path) -> dict[str, str]:
-    from ballbot_analysis.io.hashing import sha256_path
+    from ballbot_analysis.io.provenance.hashing import sha256_path
 
     return {p.relative_to(root).as_posix(): sha256_path(p) for p in sorted(root.rglob("*"))
             if p.is_file() and p.name != "pipeline.log"}

@@ -17,7 +17,7 @@ from typer.testing import CliRunner
 
 from ballbot_analysis.cli import app
 from ballbot_analysis.io import write_log
-from ballbot_analysis.io.hashing import sha256_path
+from ballbot_analysis.io.provenance.hashing import sha256_path
 
 ROOT = Path(__file__).resolve().parents[1]
 SAMPLES = ROOT / "sample_data"

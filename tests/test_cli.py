@@ -156,7 +156,7 @@ def _ci_commands_run(demo_out, work):
 
 
 def test_sample_data_regenerates_byte_identical(tmp_path):
-    from ballbot_analysis.io.hashing import sha256_path as digest
+    from ballbot_analysis.io.provenance.hashing import sha256_path as digest
     from ballbot_analysis.sample_data import size_of
 
     _ok(["sample-data", "--out", str(tmp_path / "sd")])
@@ -169,7 +169,7 @@ def test_sample_data_regenerates_byte_identical(tmp_path):
 
 
 def test_ingest_inspect_export(tmp_path):
-    from ballbot_analysis.io.hashing import sha256_path
+    from ballbot_analysis.io.provenance.hashing import sha256_path
 
     sample = ROOT / "sample_data"
     inputs = [sample / "station_keeping_simbot.mcap", sample / "station_keeping_simbot.bag",

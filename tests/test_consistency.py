@@ -68,7 +68,7 @@ def test_an_imu_turned_about_z_is_measured_and_the_fix_works(robot, tmp_path):
     assert any('mounting = ["40 deg"' in w or 'mounting = ["39 deg"' in w
                or 'mounting = ["41 deg"' in w for w in r["warnings"]), r["warnings"]
     # the suggested mounting, in a profile, makes the log consistent
-    from ballbot_analysis.io.ingest import apply_mounting
+    from ballbot_analysis.io.ingest.logs import apply_mounting
     from ballbot_analysis.profiles import shipped_dir
 
     text = (shipped_dir() / f"{prof.name}.toml").read_text()

@@ -15,7 +15,7 @@ from rosfiles import rewrite_mcap
 from ballbot_analysis import profiles, sim
 from ballbot_analysis.errors import ConfigError, FormatError, InputError
 from ballbot_analysis.io import read_csv, read_log, write_log
-from ballbot_analysis.io.ingest import align
+from ballbot_analysis.io.ingest.logs import align
 
 ROOT = Path(__file__).resolve().parents[1]
 SAMPLE = ROOT / "sample_data"
@@ -234,7 +234,7 @@ def test_fractional_counts_are_rejected(tmp_path, base_log):
 
 
 def test_inputs_are_never_modified(tmp_path):
-    from ballbot_analysis.io.hashing import sha256_path
+    from ballbot_analysis.io.provenance.hashing import sha256_path
 
     names = ["station_keeping_simbot.bag", "station_keeping_simbot_ros2_sqlite3"]
     before = {n: sha256_path(SAMPLE / n) for n in names}

@@ -12,7 +12,7 @@ from ruamel.yaml import YAML
 
 from ballbot_analysis.errors import FormatError, InputError
 from ballbot_analysis.io import read_topic
-from ballbot_analysis.io.layout import _get, column_names, leaves
+from ballbot_analysis.io.containers.layout import _get, column_names, leaves
 
 DATA = Path(__file__).parent / "data"
 BAG = DATA / "robot_localization" / "test2.bag"

@@ -179,7 +179,7 @@ def test_report_command_exit_codes(sk_log, tmp_path):
                              str(tmp_path / "a"), "--check", "pushes_detected>=1", "--no-sim"])
     assert ok.exit_code == 0, ok.output
     man = json.loads((tmp_path / "a" / "manifest.json").read_text())
-    from ballbot_analysis.io.hashing import sha256_path
+    from ballbot_analysis.io.provenance.hashing import sha256_path
 
     assert man["inputs"][0]["sha256"] == sha256_path(path)
     assert man["versions"]["ballbot-analysis"] and man["versions"]["numpy"]

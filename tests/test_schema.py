@@ -27,7 +27,8 @@ def test_nan_is_a_gap_counted_per_column():
 
 @pytest.mark.parametrize("cols, match", [
     ({"lean_y": [0.0, np.inf, 0.0]}, r"f.parquet: column 'lean_y': value inf at row 1"),
-    ({"lean_y": ["a", "b", "c"]}, r"column 'lean_y': non-numeric cells \(dtype \w+, first 'a'\); expected numbers \(rad\)"),
+    ({"lean_y": ["a", "b", "c"]},
+     r"column 'lean_y': non-numeric cells \(dtype \w+, first 'a'\); expected numbers \(rad\)"),
     ({"battery": [1.0, 2.0, 3.0]}, r"column 'battery' is not canonical"),
     ({"t": [0.0, np.nan, 0.02]}, r"column 't': NaN at row 1"),
     ({"t": [0.0, 0.02, 0.01]}, r"column 't': 0.01 at row 2 after 0.02"),

@@ -64,7 +64,7 @@ def test_identification_runs_without_a_gyro_and_says_how_far_to_trust_it():
     nog = log.drop(columns=["rate_x", "rate_y", "rate_z"])
     nog.attrs = dict(log.attrs)
     from ballbot_analysis.identify import PlanarIdentifier
-    from ballbot_analysis.io.ingest import with_derived_rates
+    from ballbot_analysis.io.ingest.logs import with_derived_rates
 
     res = PlanarIdentifier(profile=simbot, bootstrap=200).fit([with_derived_rates(nog)]).result_
     truth = log.attrs["truth"]["lumped"]

@@ -11,8 +11,8 @@ from scipy.spatial.transform import Rotation
 
 from ballbot_analysis import sim
 from ballbot_analysis.io import read_csv, read_parquet, write_log
-from ballbot_analysis.io.atomic import atomic_path
-from ballbot_analysis.io.ros_writers import T0_NS
+from ballbot_analysis.io.provenance.atomic import atomic_path
+from ballbot_analysis.io.writers.ros import T0_NS
 
 
 @pytest.fixture(scope="module")
@@ -168,7 +168,7 @@ def test_optional_signals_absent_from_the_log_get_no_topic(log, tmp_path, fmt, s
 
 
 def test_failed_run_folder_leaves_nothing(tmp_path):
-    from ballbot_analysis.io.atomic import staged_outputs
+    from ballbot_analysis.io.provenance.atomic import staged_outputs
 
     (tmp_path / "keep").mkdir()
     (tmp_path / "keep" / "old.txt").write_text("x")
@@ -192,7 +192,7 @@ def test_publish_failing_half_way_puts_everything_back(tmp_path, monkeypatch):
     import os
 
     from ballbot_analysis.errors import OutputError
-    from ballbot_analysis.io import atomic
+    from ballbot_analysis.io.provenance import atomic
 
     targets = [tmp_path / f"{n}.json" for n in "abc"]
     for t in targets:

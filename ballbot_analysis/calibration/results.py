@@ -122,7 +122,7 @@ class Calibration:
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> Calibration:
-        from ..io.canonical import read_json
+        from ..io.writers.canonical import read_json
 
         p = Path(path)
         d = read_json(p, f"calibration ({CPI_SCHEMA} or {YAW_SCHEMA})")

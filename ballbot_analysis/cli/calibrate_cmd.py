@@ -12,9 +12,9 @@ from .. import profiles
 from ..calibration import CpiCalibrator, YawCalibrator
 from ..errors import ConfigError
 from ..io import read_log, write_json, write_parquet
-from ..io.atomic import Stage, staged_outputs
-from ..io.figures import write_png
-from ..io.manifest import input_entry, manifest
+from ..io.provenance.atomic import Stage, staged_outputs
+from ..io.provenance.manifest import input_entry, manifest
+from ..io.writers.figures import write_png
 from .options import (
     calibration_option,
     input_paths,

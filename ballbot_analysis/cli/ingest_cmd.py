@@ -11,10 +11,10 @@ import typer
 from .. import __version__, profiles
 from ..errors import ConfigError
 from ..io import read_log, read_topic, write_csv, write_json, write_parquet
-from ..io.atomic import staged_outputs
-from ..io.canonical import sidecar_path
-from ..io.inspect import format_inspection, inspect_log
-from ..io.manifest import manifest
+from ..io.ingest.inspect import format_inspection, inspect_log
+from ..io.provenance.atomic import staged_outputs
+from ..io.provenance.manifest import manifest
+from ..io.writers.canonical import sidecar_path
 from .options import input_paths, overwrite_option, recover_option, robot_option
 
 

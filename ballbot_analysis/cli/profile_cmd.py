@@ -24,7 +24,7 @@ def copy(name: str = typer.Argument(..., help="A shipped profile's name."),
          dest: Path = typer.Argument(..., help="The new .toml file (must not exist)."),
          ) -> None:
     """Copy a shipped profile to a file of your own, to edit for your robot."""
-    from ..io.atomic import staged_outputs
+    from ..io.provenance.atomic import staged_outputs
 
     prof = profiles.load(name)
     if dest.suffix != ".toml":

@@ -12,8 +12,8 @@ import typer
 from .. import profiles
 from ..errors import ConfigError, FitError
 from ..io import read_log, write_json
-from ..io.atomic import staged_outputs
-from ..io.manifest import input_entry, manifest
+from ..io.provenance.atomic import staged_outputs
+from ..io.provenance.manifest import input_entry, manifest
 from .options import (
     calibration_option,
     input_paths,
@@ -120,7 +120,7 @@ def register(app: typer.Typer) -> None:
         intervals, well-conditioned, identified, a physical body, ε/β consistent); a fit
         that fails it exits with code 1 and writes nothing unless --write-failed."""
         from ..identify import PlanarIdentifier
-        from ..io.figures import write_png
+        from ..io.writers.figures import write_png
 
         if out.suffix != ".json":
             raise ConfigError(f"option --out {out}: expected a .json file")

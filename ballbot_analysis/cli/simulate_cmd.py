@@ -14,8 +14,8 @@ import typer
 from ..control.runtime import Kind
 from ..errors import ConfigError
 from ..io import FORMATS, write_log
-from ..io.atomic import staged_outputs
-from ..io.canonical import sidecar_path
+from ..io.provenance.atomic import staged_outputs
+from ..io.writers.canonical import sidecar_path
 from ..sim import SCENARIOS, simulate
 from .options import input_paths, overwrite_option, parse_pairs, parse_push, robot_option
 

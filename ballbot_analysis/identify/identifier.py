@@ -82,7 +82,7 @@ class IdentificationResult:
 
     @classmethod
     def load(cls, path: Any) -> IdentificationResult:
-        from ..io.canonical import read_json
+        from ..io.writers.canonical import read_json
 
         d = read_json(path, f"{SCHEMA} file (the output of ballbot identify)")
         try:

@@ -1,17 +1,17 @@
 """Reading and writing logs: canonical CSV / Parquet and ROS formats."""
 
-from .canonical import read_csv, read_parquet, write_csv, write_json, write_parquet
-from .ros_writers import write_mcap, write_ros, write_ros1, write_rosbag2
-from .writers import FORMATS, default_suffix, write_log
+from .writers.canonical import read_csv, read_parquet, write_csv, write_json, write_parquet
+from .writers.logs import FORMATS, default_suffix, write_log
+from .writers.ros import write_mcap, write_ros, write_ros1, write_rosbag2
 
 __all__ = ["FORMATS", "default_suffix", "read_csv", "read_parquet", "write_csv", "write_json",
            "write_log", "write_mcap", "write_parquet", "write_ros", "write_ros1",
            "write_rosbag2"]
 
-from .read import read_topic
-from .sources import open_source
+from .containers.read import read_topic
+from .containers.sources import open_source
 
 __all__ += ["open_source", "read_topic"]
-from .ingest import read_log, read_logs  # noqa: E402
+from .ingest.logs import read_log, read_logs  # noqa: E402
 
 __all__ += ["read_log", "read_logs"]

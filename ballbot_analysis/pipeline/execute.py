@@ -113,7 +113,7 @@ class Dask:
         self._futures: list[Any] = []
 
     def _check_versions(self, address: str) -> None:
-        from ..io.manifest import versions
+        from ..io.provenance.manifest import versions
 
         mine = versions()
         try:
@@ -165,7 +165,7 @@ def _result(future: Any) -> Outcome:
 
 
 def _worker_versions() -> dict[str, str | None]:
-    from ..io.manifest import versions
+    from ..io.provenance.manifest import versions
 
     return versions()
 

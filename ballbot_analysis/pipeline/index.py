@@ -226,7 +226,7 @@ def trend_figures(s: dict[str, Any]) -> list[tuple[str, bytes]]:
     log has one, else in the order of the table; a colour per robot."""
     from matplotlib.figure import Figure
 
-    from ..io.figures import png_bytes
+    from ..io.writers.figures import png_bytes
 
     out = []
     reps = [t for t in s["tasks"] if t["stage"] == "report" and t["status"] != "failed"

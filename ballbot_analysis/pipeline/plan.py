@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import ConfigError
-from ..io.hashing import sha256_path
+from ..io.provenance.hashing import sha256_path
 from .config import GROUP_STAGES, STAGES, LoadedPipeline, ReportStep
 from .tasks import PRODUCT, STATUS, Outcome, Task
 
@@ -47,7 +47,7 @@ def _display(path: Path, base: Path) -> str:
 
 def _entry(path: Path, root: Path, h: Any) -> dict[str, Any]:
     """A log's name and content hash (and its metadata sidecar's, which ingest reads)."""
-    from ..io.canonical import sidecar_path
+    from ..io.writers.canonical import sidecar_path
 
     out = {"path": _display(path, root), "sha256": h(path)}
     side = sidecar_path(path)
@@ -76,7 +76,7 @@ def _robot_identity(robot: str) -> dict[str, Any]:
 
 def build(pipe: LoadedPipeline, root: Path) -> list[Task]:
     """Every task of the pipeline, in an order where each task's upstream comes first."""
-    from ..io.manifest import versions
+    from ..io.provenance.manifest import versions
 
     cfg = pipe.config
     vers = versions()

@@ -13,8 +13,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, Any
 
-from ..io.atomic import MANIFEST, Stage, staged_outputs
-from ..io.hashing import sha256_path
+from ..io.provenance.atomic import MANIFEST, Stage, staged_outputs
+from ..io.provenance.hashing import sha256_path
 from . import config as C
 from . import index as X
 from .execute import Executor, Progress, check_executor, executor
@@ -52,7 +52,7 @@ def _claim(root: Path, inputs: list[Path], dry_run: bool) -> None:
         return
     if not (root / MANIFEST).exists():
         from ..io import write_json
-        from ..io.manifest import manifest
+        from ..io.provenance.manifest import manifest
 
         root.mkdir(parents=True, exist_ok=True)
         write_json(root / MANIFEST, manifest(COMMAND, [], outputs=[], status="running"))
@@ -155,7 +155,7 @@ def _summary(pipe: C.LoadedPipeline, planned: list[Planned],
 def _current(root: Path, s: dict[str, Any]) -> bool:
     """The overview files already show this summary (a fully cached re-run): the index
     is a function of the summary, so they are not written again."""
-    from ..io.canonical import json_bytes
+    from ..io.writers.canonical import json_bytes
 
     try:
         same = (root / "summary.json").read_bytes() == json_bytes(s)
@@ -167,7 +167,7 @@ def _current(root: Path, s: dict[str, Any]) -> bool:
 def _write_overview(root: Path, s: dict[str, Any], planned: list[Planned],
                     inputs: list[Path]) -> None:
     from ..io import write_json
-    from ..io.manifest import manifest
+    from ..io.provenance.manifest import manifest
 
     logs = {i["path"]: i for p in planned for i in p.task.cache["inputs"]}
     with staged_outputs(COMMAND, folder=root, inputs=inputs) as stage:

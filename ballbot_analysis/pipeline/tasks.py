@@ -104,8 +104,8 @@ def _publish(task: Task, root: Path, write: Callable[[Path], Outcome], profile: 
     """Stage the task's folder, let ``write`` fill it, add the manifest, publish."""
     from .. import profiles
     from ..io import write_json
-    from ..io.atomic import staged_outputs
-    from ..io.manifest import manifest
+    from ..io.provenance.atomic import staged_outputs
+    from ..io.provenance.manifest import manifest
 
     src = profiles.source_of(profile)
     reads = [*task.logs, *task.calibration, *([task.params] if task.params else []),
@@ -155,7 +155,7 @@ def _calibrate(task: Task, root: Path) -> Outcome:
 
     from ..calibration import CpiCalibrator, YawCalibrator
     from ..io import write_json
-    from ..io.figures import write_png
+    from ..io.writers.figures import write_png
 
     prof, _ = _load(task)
     logs = _read(task, prof)
@@ -189,7 +189,7 @@ def _reconstruct(task: Task, root: Path) -> Outcome:
     import numpy as np
 
     from ..io import write_json, write_parquet
-    from ..io.figures import write_png
+    from ..io.writers.figures import write_png
     from ..reconstruct import plot_trajectory, trajectory
 
     prof, cal = _load(task)
@@ -216,8 +216,8 @@ def _identify(task: Task, root: Path) -> Outcome:
 
     from ..identify import PlanarIdentifier
     from ..io import write_json
-    from ..io.figures import write_png
-    from ..io.manifest import input_entry
+    from ..io.provenance.manifest import input_entry
+    from ..io.writers.figures import write_png
 
     prof, cal = _load(task)
     dfs = _read(task, prof)

@@ -363,11 +363,11 @@ def _fmt(v: Any) -> str:
 def write_report(rep: Report, out: str | Path, manifest: dict[str, Any] | None = None,
                  overwrite: bool = False) -> list[str]:
     """report.html, metrics.json and one PNG per figure, in the folder ``out``; with a
-    ``manifest`` (:func:`ballbot_analysis.io.manifest.manifest`) also manifest.json
+    ``manifest`` (:func:`ballbot_analysis.io.provenance.manifest.manifest`) also manifest.json
     listing them."""
-    from ..io.atomic import staged_outputs
-    from ..io.manifest import input_entry
-    from ..io.manifest import manifest as make_manifest
+    from ..io.provenance.atomic import staged_outputs
+    from ..io.provenance.manifest import input_entry
+    from ..io.provenance.manifest import manifest as make_manifest
 
     if manifest is None:
         manifest = make_manifest("report", [input_entry(rep.source)] if rep.source else [])
@@ -456,7 +456,7 @@ def write_report_files(rep: Report, out: Path, manifest: dict[str, Any] | None) 
     """The report's files, written into the existing folder ``out`` (a staging folder:
     :func:`write_report` publishes them together)."""
     from ..io import write_json
-    from ..io.figures import png_bytes
+    from ..io.writers.figures import png_bytes
 
     names = []
     imgs = []

@@ -7,7 +7,7 @@ import os
 from pathlib import Path
 from typing import Any
 
-from .atomic import atomic_path
+from ..provenance.atomic import atomic_path
 
 
 def png_bytes(fig: Any, dpi: int = 90) -> bytes:

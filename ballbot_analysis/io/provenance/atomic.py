@@ -28,7 +28,7 @@ from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..errors import OutputError
+from ...errors import OutputError
 
 MANIFEST = "manifest.json"
 

@@ -14,7 +14,7 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from .atomic import atomic_path
+from ..provenance.atomic import atomic_path
 
 ATTRS_KEY = b"ballbot.attrs"
 
@@ -51,8 +51,8 @@ def read_json(path: str | os.PathLike[str], what: str, max_bytes: int = 1 << 28
               ) -> dict[str, Any]:
     """A JSON file that must hold an object; a :class:`FormatError` naming the file and
     saying what was found otherwise (not UTF-8, not JSON, a list...)."""
-    from ..errors import FormatError
-    from .sources import read_bytes
+    from ...errors import FormatError
+    from ..containers.sources import read_bytes
 
     p = Path(path)
     raw = read_bytes(p, max_bytes)

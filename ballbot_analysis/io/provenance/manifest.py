@@ -13,7 +13,7 @@ from typing import Any
 
 import pandas as pd
 
-from .. import __version__
+from ... import __version__
 from .hashing import sha256_path
 
 SCHEMA = "ballbot.manifest/1"
@@ -50,7 +50,7 @@ def manifest(command: str, inputs: Sequence[Mapping[str, Any]], profile: Any = N
     out: dict[str, Any] = {"schema": SCHEMA, "command": command, "versions": versions(),
                            "inputs": [dict(i) for i in inputs]}
     if profile is not None:
-        from ..profiles import source_of
+        from ...profiles import source_of
 
         src = source_of(profile)
         out["robot"] = profile.name

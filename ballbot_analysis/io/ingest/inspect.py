@@ -9,12 +9,12 @@ from typing import Any
 
 import numpy as np
 
-from .. import profiles as _profiles
-from ..errors import BallbotError, FormatError
-from ..profiles import Profile
-from .ingest import _read_text_table, detect, find_gaps
-from .read import read_source_topic
-from .sources import check_input, open_source
+from ... import profiles as _profiles
+from ...errors import BallbotError, FormatError
+from ...profiles import Profile
+from ..containers.read import read_source_topic
+from ..containers.sources import check_input, open_source
+from .logs import _read_text_table, detect, find_gaps
 
 
 def _times(t_ns: np.ndarray) -> dict[str, Any]:
@@ -103,8 +103,8 @@ def inspect_log(path: str | os.PathLike[str], profile: Profile | str | None = No
 
 def _frames(p: Path, prof: Profile, recover: bool) -> dict[str, Any]:
     """The frame consistency check on the ingested log (or why it cannot run)."""
-    from ..consistency import frame_consistency
-    from .ingest import read_log
+    from ...consistency import frame_consistency
+    from .logs import read_log
 
     try:
         log = read_log(p, prof, recover=recover)

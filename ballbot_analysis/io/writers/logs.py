@@ -7,9 +7,9 @@ from pathlib import Path
 
 import pandas as pd
 
-from ..errors import ConfigError
+from ...errors import ConfigError
 from .canonical import write_csv, write_parquet
-from .ros_writers import write_ros
+from .ros import write_ros
 
 FORMATS = ("csv", "parquet", "mcap", "ros1", "ros2-sqlite3", "ros2-mcap")
 _SUFFIX = {"csv": ".csv", "parquet": ".parquet", "mcap": ".mcap", "ros1": ".bag",

@@ -28,8 +28,8 @@ from typing import Any, Literal
 import numpy as np
 import pandas as pd
 
-from ..frames import rotation
-from .atomic import atomic_path
+from ...frames import rotation
+from ..provenance.atomic import atomic_path
 from .canonical import attrs_json, sidecar_path, write_json
 from .messages import MOUSE_TYPE, TRUTH_FIELDS, TRUTH_TYPE, WHEELS_TYPE, typestore
 

@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import FormatError, InputError
+from ...errors import FormatError, InputError
 from .layout import Serialization
 
 

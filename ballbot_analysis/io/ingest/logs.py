@@ -17,18 +17,18 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from .. import __version__
-from .. import profiles as _profiles
-from ..errors import ConfigError, FormatError, InputError
-from ..frames import euler_from_rotation
-from ..profiles import Profile
-from ..profiles.schema import SourceMap
-from ..profiles.units import to_si
-from ..schema import ORDER as CANONICAL_ORDER
-from ..schema import check_table, unit_of
-from .hashing import sha256_path
-from .read import read_source_topic
-from .sources import BINARY_SUFFIX, check_input, magic_of, open_source, unknown_format
+from ... import __version__
+from ... import profiles as _profiles
+from ...errors import ConfigError, FormatError, InputError
+from ...frames import euler_from_rotation
+from ...profiles import Profile
+from ...profiles.schema import SourceMap
+from ...profiles.units import to_si
+from ...schema import ORDER as CANONICAL_ORDER
+from ...schema import check_table, unit_of
+from ..containers.read import read_source_topic
+from ..containers.sources import BINARY_SUFFIX, check_input, magic_of, open_source, unknown_format
+from ..provenance.hashing import sha256_path
 
 INGEST_VERSION = "1"
 
@@ -219,7 +219,7 @@ def apply_mounting(cols: dict[str, np.ndarray], profile: Profile) -> dict[str, n
         return cols
     from scipy.spatial.transform import Rotation
 
-    from ..frames import rotation
+    from ...frames import rotation
 
     out = dict(cols)
     if {"lean_x", "lean_y"} <= set(cols):
@@ -499,7 +499,7 @@ def detect(path: Path) -> str:
 
 def read_sidecar(path: Path) -> dict[str, Any]:
     """A ``.meta.json`` sidecar (the frame's attrs): a JSON object, or a FormatError."""
-    from .canonical import read_json
+    from ..writers.canonical import read_json
 
     return read_json(path, "sidecar of frame attrs (.meta.json)")
 
@@ -516,7 +516,7 @@ def read_log(path: str | os.PathLike[str], profile: Profile | str, *,
     prof = _profiles.load(profile)
     kind = detect(p)
     if kind == "parquet":
-        from .canonical import read_parquet
+        from ..writers.canonical import read_parquet
 
         try:
             df = read_parquet(p)
@@ -556,7 +556,7 @@ def with_derived_rates(df: pd.DataFrame) -> pd.DataFrame:
     """A log without gyro columns gets them from the angles (a smoothing differentiator,
     :func:`ballbot_analysis.signals.rates_from_angles`), marked in ``attrs["derived"]``
     and said in ``attrs["warnings"]``; a log with a gyro is returned as it is."""
-    from ..signals import rates_from_angles
+    from ...signals import rates_from_angles
 
     if not {"t", "lean_x", "lean_y"} <= set(df.columns) or len(df) < 5:
         return df
@@ -622,7 +622,7 @@ def _warn(attrs: Mapping[Any, Any]) -> None:
     the reader's other warnings."""
     import warnings
 
-    from ..errors import BallbotWarning, RecoveryWarning
+    from ...errors import BallbotWarning, RecoveryWarning
 
     lost = attrs.get("lost")
     if lost:

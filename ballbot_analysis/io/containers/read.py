@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from ..errors import FormatError, InputError
+from ...errors import FormatError, InputError
 from .layout import column_names, decode_bulk, decode_slow, leaves
 from .sources import Source, TopicInfo, open_source
 
