@@ -19,6 +19,7 @@ import pandas as pd
 from .errors import InputError
 from .frames import quat_apply, quat_conj, quat_from_euler, quat_midpoint, quat_mul, quat_to_rotvec
 from .profiles import Profile
+from .results.calibration import effective_cpi
 from .schema import require
 from .sensors import INCH, sensor_matrix
 
@@ -67,8 +68,6 @@ def trajectory(log: pd.DataFrame, profile: Profile, calibration: Any = None,
     ``calibration``: a :class:`~ballbot_analysis.calibration.Calibration` or a list of
     them (CPI and yaw), or a path to their JSON. ``use_gyro``: default, when logged.
     """
-    from .calibration import effective_cpi
-
     require(log, ["t", "lean_x", "lean_y", "yaw"], "the orientation")
     t = log["t"].to_numpy(float)
     if t.size < 2:

@@ -124,9 +124,9 @@ def test_yaw_calibration_absolute_and_relative(simbot):
     res = YawCalibrator(simbot).fit([log]).result_
     eff = np.array([s.cpi_effective for s in res.sensors])
     np.testing.assert_allclose(eff, cpi[1::2], rtol=2e-3)
-    assert res.extra["absolute"] is True
+    assert res.absolute is True
     rel = YawCalibrator(simbot).fit([log.drop(columns=["yaw"])]).result_
-    assert rel.extra["absolute"] is False
+    assert rel.absolute is False
     want = cpi[1::2] / cpi[1::2].mean()
     np.testing.assert_allclose([s.scale for s in rel.sensors], want, rtol=2e-3)
 

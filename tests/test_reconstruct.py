@@ -55,23 +55,23 @@ def test_world_angular_velocity_matches_rolling(drive, simbot):
 
 
 def test_wrong_cpi_shows_and_calibration_fixes_it(simbot):
-    from ballbot_analysis.calibration import CPI_SCHEMA, Calibration, layout_of
-    from ballbot_analysis.calibration.results import SensorResult
+    from ballbot_analysis.calibration import CpiCalibration, layout_of
+    from ballbot_analysis.results import SensorResult
 
     cpi = simbot.odometry.cpi() * np.array([1.04, 1, 0.97, 1, 1.02, 1])
     log = sim.simulate("trajectory", simbot, seed=2, duration=10, noise=False, cpi_true=cpi,
                        goal=[1.0, 0.5])
     raw = trajectory(log, simbot)
-    cal = Calibration(CPI_SCHEMA, "pinv", 3400.0, 0.3, [], [
+    cal = CpiCalibration("pinv", 3400.0, [
         SensorResult(j, "x", None, cpi[2 * j] / 3400, float(cpi[2 * j]), 0.0, None)
-        for j in range(3)], layout_of(simbot))
+        for j in range(3)], layout_of(simbot), ref_distance_m=0.3)
     fixed = trajectory(log, simbot, calibration=cal)
     end = np.array([log["true_x"].iloc[-1], log["true_y"].iloc[-1]])
     e_raw = np.hypot(*(raw[["x", "y"]].iloc[-1].to_numpy() - end))
     e_fix = np.hypot(*(fixed[["x", "y"]].iloc[-1].to_numpy() - end))
     assert e_raw > 0.01 and e_fix < 1e-3
     other = {**layout_of(simbot), "n_sensors": 4, "directions": [[1, 0, 0]] * 4}
-    bad = Calibration(CPI_SCHEMA, "pinv", 3400.0, 0.3, [], cal.sensors, other)
+    bad = CpiCalibration("pinv", 3400.0, cal.sensors, other, ref_distance_m=0.3)
     with pytest.raises(ConfigError, match="different sensor layout"):
         trajectory(log, simbot, calibration=bad)
 

@@ -25,26 +25,13 @@ from scipy.optimize import least_squares
 from sklearn.decomposition import PCA
 
 from ..errors import ConfigError, Fitted, InputError
-from ..profiles import Profile
+from ..profiles import Profile, resolve_profile
 from ..reconstruct import trajectory
+from ..results.calibration import CpiCalibration, SensorResult, SeriesResult, layout_of
 from ..schema import require
 from ..sensors import sensor_matrix
-from .results import CPI_SCHEMA, Calibration, SensorResult, SeriesResult, layout_of
 
 Method = Literal["pinv", "l1"]
-
-
-def resolve_profile(profile: Profile | str | None, runs: Sequence[pd.DataFrame]) -> Profile:
-    """The profile given, else the one the runs were ingested or simulated with."""
-    from .. import profiles
-
-    if profile is not None:
-        return profiles.load(profile)
-    names = {r.attrs.get("robot") for r in runs}
-    if len(names) != 1 or None in names:
-        raise ConfigError("no robot profile given and the runs do not name one robot "
-                          f"(attrs['robot']: {sorted(map(str, names))})")
-    return profiles.load(str(names.pop()))
 
 
 def turning_points(s: np.ndarray, hysteresis: float = 0.2) -> np.ndarray:
@@ -264,8 +251,9 @@ class CpiCalibrator(Fitted):
         self.scales_ = k
         self.scales_cov_ = cov
         try:
-            self.result_ = Calibration(CPI_SCHEMA, self.method, cpi_ref, self.ref_distance_m,
-                                       self.series_, sensors, layout)
+            self.result_ = CpiCalibration(self.method, cpi_ref, sensors, layout,
+                                          ref_distance_m=self.ref_distance_m,
+                                          series=self.series_)
         except InputError as err:
             raise InputError("CPI calibration from " + ", ".join(
                 str(r.attrs.get('source', '?')) for r in runs) + f": {err}") from err

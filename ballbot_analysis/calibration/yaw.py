@@ -14,10 +14,10 @@ import numpy as np
 import pandas as pd
 
 from ..errors import Fitted, InputError
-from ..profiles import Profile
+from ..profiles import Profile, resolve_profile
+from ..results.calibration import SensorResult, YawCalibration, layout_of
 from ..schema import require
 from ..sensors import INCH, sensor_matrix
-from .results import YAW_SCHEMA, Calibration, SensorResult, layout_of
 
 
 class YawCalibrator(Fitted):
@@ -27,7 +27,6 @@ class YawCalibrator(Fitted):
 
     def fit(self, runs: Sequence[pd.DataFrame],
             profile: Profile | str | None = None) -> YawCalibrator:
-        from .cpi import resolve_profile
 
         prof = resolve_profile(profile or self.profile, runs)
         layout = layout_of(prof)
@@ -68,10 +67,9 @@ class YawCalibrator(Fitted):
         self.relative_scales_ = rel
         self.absolute_ = absolute
         try:
-            self.result_ = Calibration(YAW_SCHEMA, "imu-yaw" if absolute else "relative", cpi_ref,
-                                       None, [], sensors, layout,
-                                       {"absolute": absolute,
-                                        "relative_scales": rel.tolist()})
+            self.result_ = YawCalibration("imu-yaw" if absolute else "relative", cpi_ref,
+                                          sensors, layout, absolute=absolute,
+                                          relative_scales=rel.tolist())
         except InputError as err:
             raise InputError("yaw calibration from " + ", ".join(
                 str(r.attrs.get('source', '?')) for r in runs) + f": {err}") from err

@@ -113,7 +113,7 @@ def yaw(runs: list[Path] = typer.Argument(..., help="Logs of turns on the spot."
         write_json(stage.path(out), {**res.to_dict(), "manifest": manifest(
             "calibrate yaw", [input_entry(r, d) for r, d in zip(runs, logs, strict=True)], prof,
             {"recover": recover}, outputs=[out.name])})
-    kind = "absolute (IMU yaw)" if res.extra.get("absolute") else "relative only (no IMU yaw)"
+    kind = "absolute (IMU yaw)" if res.absolute else "relative only (no IMU yaw)"
     for s in res.sensors:
         typer.echo(f"sensor {s.sensor} y: scale {s.scale:.5f}  cpi_effective "
                    f"{s.cpi_effective:.1f}")

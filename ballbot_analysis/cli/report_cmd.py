@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 from enum import StrEnum
 from pathlib import Path
 from typing import Any
@@ -27,41 +26,17 @@ from .options import (
 def _write_profile(prof: profiles.Profile, result: dict[str, Any], path: Path) -> None:
     """A copy of the profile's file with the identified body values (written to ``path``,
     which the caller stages)."""
-    import tomllib
-
-    src = Path(profiles.source_of(prof))
-    data = tomllib.loads(src.read_text(encoding="utf-8"))
     phys = result["physical"]
-    data["body"].update({"mass": f"{phys['m_b']!r} kg", "com_distance": f"{phys['l_b']!r} m",
-                         "inertia": f"{phys['I_b']!r} kg*m^2"})
+    updates: dict[str, dict[str, str]] = {"body": {
+        "mass": f"{phys['m_b']!r} kg", "com_distance": f"{phys['l_b']!r} m",
+        "inertia": f"{phys['I_b']!r} kg*m^2"}}
     if "mu_v" in result["combined"]:
-        data.setdefault("friction", {}).update(
-            {"viscous": f"{max(0.0, result['combined']['mu_v']['value'])!r} N*m*s/rad",
-             "coulomb": f"{max(0.0, result['combined']['mu_c']['value'])!r} N*m"})
-    data["name"] = path.stem
-    data["description"] = f"{prof.description} (body identified by ballbot identify)"
-    profiles.load_dict(data, str(path))  # still valid
-
-    def dump(d: dict[str, Any], prefix: str = "") -> list[str]:
-        lines: list[str] = []
-        tables: list[tuple[str, Any]] = []
-        for k, v in d.items():
-            if isinstance(v, dict):
-                tables.append((k, v))
-            elif isinstance(v, list) and v and isinstance(v[0], dict):
-                tables.append((k, v))
-            else:
-                lines.append(f"{k} = {json.dumps(v)}")
-        for k, v in tables:
-            name = f"{prefix}{k}"
-            if isinstance(v, list):
-                for item in v:
-                    lines += ["", f"[[{name}]]", *dump(item, f"{name}.")]
-            else:
-                lines += ["", f"[{name}]", *dump(v, f"{name}.")]
-        return lines
-
-    path.write_text("\n".join(dump(data)) + "\n", encoding="utf-8")
+        updates["friction"] = {
+            "viscous": f"{max(0.0, result['combined']['mu_v']['value'])!r} N*m*s/rad",
+            "coulomb": f"{max(0.0, result['combined']['mu_c']['value'])!r} N*m"}
+    text = profiles.updated_toml(prof, updates, path.stem, f"{prof.description} (body "
+                                 "identified by ballbot identify)")
+    path.write_text(text, encoding="utf-8")
 
 
 def time_window(df: Any, start: float | None, end: float | None, source: Path) -> Any:

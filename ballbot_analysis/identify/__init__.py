@@ -1,8 +1,8 @@
 """Parameter identification of the planar model.
 
 Per-plane signals from a canonical log (:mod:`.data`), the momentum-form equation error
-(:mod:`.equation_error`), vectorised N-step prediction (:mod:`.prediction`), multiple
-shooting by variable projection with bootstrap-over-segments intervals
+(:mod:`.equation_error`), vectorised prediction over short windows (:mod:`.prediction`),
+multiple shooting by variable projection with bootstrap-over-segments intervals
 (:mod:`.shooting`). ``PlanarIdentifier`` wraps them: per plane and combined, optional
 viscous and Coulomb friction, physical parameters, the ε/β check, held-out validation
 and a condition-number warning.
@@ -11,6 +11,7 @@ and a condition-number warning.
 from .data import PlaneData, plane_data
 from .equation_error import equation_error
 from .identifier import IdentificationResult, PlanarIdentifier
+from .momentum import estimate_force
 from .shooting import ShootingFit, fit, segments
 
 __all__ = [
@@ -19,6 +20,7 @@ __all__ = [
            "PlaneData",
            "ShootingFit",
            "equation_error",
+           "estimate_force",
            "fit",
            "plane_data",
            "segments",

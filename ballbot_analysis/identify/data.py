@@ -21,6 +21,7 @@ import pandas as pd
 from ..errors import InputError
 from ..profiles import Profile
 from ..reconstruct import relative_rotation_increments
+from ..results.calibration import effective_cpi
 from ..schema import require
 
 
@@ -67,8 +68,6 @@ def plane_data(log: pd.DataFrame, profile: Profile, calibration: Any = None,
     require(log, need, f"identification (lean, gyro{' and torque' if torque else ''})")
     cpi = None
     if profile.odometry.type == "mouse":
-        from ..calibration import effective_cpi
-
         cpi = effective_cpi(profile, calibration)
     d_rel = relative_rotation_increments(log, profile, cpi)
     t = log["t"].to_numpy(float)

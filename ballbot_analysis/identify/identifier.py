@@ -20,8 +20,8 @@ import pandas as pd
 
 from ..errors import ConfigError, Fitted, InputError, SimulationError
 from ..limits import check_memory, finite_number
-from ..model import PlanarParams
-from ..profiles import Profile
+from ..model import PlanarParams, body_from_lumped
+from ..profiles import Profile, resolve_profile
 from .data import PlaneData, plane_data
 from .equation_error import equation_error
 from .shooting import ShootingFit, fit, fixed_constant_residuals, profiled_cost, segments
@@ -215,7 +215,6 @@ class PlanarIdentifier(Fitted):
 
     def fit(self, logs: Sequence[pd.DataFrame], profile: Profile | str | None = None,
             calibration: Any = None) -> PlanarIdentifier:
-        from ..calibration.cpi import resolve_profile
 
         prof = resolve_profile(profile or self.profile, logs)
         if not logs:
@@ -491,10 +490,8 @@ class PlanarIdentifier(Fitted):
     @staticmethod
     def _body(prof: Profile, p: np.ndarray) -> dict[str, np.ndarray]:
         """m_b, l_b, I_b from (α, β, γ); ``p`` (..., n_p)."""
-        r, m_w, I_w = prof.ball.radius, prof.ball.mass, prof.ball.inertia
-        m_b = (p[..., 0] - I_w) / r**2 - m_w
-        l_b = p[..., 1] / (m_b * r)
-        return {"m_b": m_b, "l_b": l_b, "I_b": p[..., 2] - m_b * l_b**2}
+        return body_from_lumped(p[..., 0], p[..., 1], p[..., 2], m_w=prof.ball.mass,
+                                r_w=prof.ball.radius, I_w=prof.ball.inertia)
 
     def _physical(self, prof: Profile, p: np.ndarray, boot: np.ndarray) -> dict[str, Any]:
         """The body from the combined constants, spread from the bootstrap replicates."""

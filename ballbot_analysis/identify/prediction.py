@@ -1,7 +1,7 @@
 """Vectorised prediction of the planar model over short windows with the logged,
-zero-order-held torque: the common core of multiple shooting and of the
-N-step prediction-error variant. Open-loop simulation of a whole log would diverge (the
-plant is unstable); windows stay within a few unstable time constants."""
+zero-order-held torque: the core of the multiple-shooting fit. Open-loop simulation of a
+whole log would diverge (the plant is unstable); windows stay within a few unstable time
+constants."""
 
 from __future__ import annotations
 

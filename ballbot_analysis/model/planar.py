@@ -64,6 +64,24 @@ class PlanarParams:
         eps = self.m_b * self.g * self.l_b
         return Lumped(alpha, beta, gamma, eps)
 
+    @classmethod
+    def from_lumped(cls, alpha: float, beta: float, gamma: float, *, m_w: float, r_w: float,
+                    I_w: float, g: float = 9.81, mu_v: float = 0.0, mu_c: float = 0.0
+                    ) -> PlanarParams:
+        """The inverse of :meth:`lumped`: the body (``m_b, l_b, I_b``) from ``alpha, beta,
+        gamma`` and the ball, which the lumped constants cannot separate.
+
+        >>> p = PlanarParams(m_b=8.0, l_b=0.3, I_b=1.2, m_w=2.0, r_w=0.1, I_w=0.01)
+        >>> a, b, c, _ = p.lumped()
+        >>> q = PlanarParams.from_lumped(a, b, c, m_w=2.0, r_w=0.1, I_w=0.01)
+        >>> round(q.m_b, 12), round(q.l_b, 12), round(q.I_b, 12)
+        (8.0, 0.3, 1.2)
+        """
+        body = body_from_lumped(np.asarray(alpha, float), np.asarray(beta, float),
+                                np.asarray(gamma, float), m_w=m_w, r_w=r_w, I_w=I_w)
+        return cls(m_b=float(body["m_b"]), l_b=float(body["l_b"]), I_b=float(body["I_b"]),
+                   m_w=m_w, r_w=r_w, I_w=I_w, g=g, mu_v=mu_v, mu_c=mu_c)
+
     def scaled(self, **factors: float) -> PlanarParams:
         """A copy with some physical parameters multiplied by factors (``m_b=1.25``)."""
         unknown = set(factors) - set(asdict(self))
@@ -74,6 +92,15 @@ class PlanarParams:
 
     def to_dict(self) -> dict[str, float]:
         return {k: float(v) for k, v in asdict(self).items()}
+
+
+def body_from_lumped(alpha: np.ndarray, beta: np.ndarray, gamma: np.ndarray, *, m_w: float,
+                     r_w: float, I_w: float) -> dict[str, np.ndarray]:
+    """``m_b, l_b, I_b`` from ``alpha = (m_b + m_w) r_w² + I_w``, ``beta = m_b r_w l_b``
+    and ``gamma = I_b + m_b l_b²``, elementwise over arrays (bootstrap replicates)."""
+    m_b = (alpha - I_w) / r_w**2 - m_w
+    l_b = beta / (m_b * r_w)
+    return {"m_b": m_b, "l_b": l_b, "I_b": gamma - m_b * l_b**2}
 
 
 def mass_matrix(lumped: Lumped, phi: ArrayLike) -> np.ndarray:

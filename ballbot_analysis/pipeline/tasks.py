@@ -153,13 +153,14 @@ def _ingest(task: Task, root: Path) -> Outcome:
 def _calibrate(task: Task, root: Path) -> Outcome:
     import numpy as np
 
-    from ..calibration import CpiCalibrator, YawCalibrator
+    from ..calibration import Calibration, CpiCalibrator, YawCalibrator
     from ..io import write_json
     from ..io.writers.figures import write_png
 
     prof, _ = _load(task)
     logs = _read(task, prof)
     o = task.options
+    res: Calibration
     if task.stage == "calibrate-cpi":
         res = CpiCalibrator(method=o["method"], cpi_ref=o.get("cpi_ref"),
                             ref_distance_m=o["ref_distance"], profile=prof).fit(logs).result_

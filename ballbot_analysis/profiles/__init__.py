@@ -2,170 +2,28 @@
 
 >>> from ballbot_analysis import profiles
 >>> simbot = profiles.load("simbot")          # a shipped profile, by name
->>> mine = profiles.load("robots/mine.toml")  # or a file of your own
+>>> simbot.ball.radius
+0.1013
 """
 
-from __future__ import annotations
-
-import os
-import tomllib
-from collections.abc import Callable, Iterable
-from pathlib import Path
-from typing import Any
-
-from pydantic import ValidationError
-
-from ..errors import ConfigError
+from .loading import (
+    ENV_VAR,
+    PROFILE_BYTES_MAX,
+    available,
+    format_validation_error,
+    load,
+    load_dict,
+    read_config_text,
+    read_profile_text,
+    resolve_profile,
+    search_path,
+    shipped_dir,
+    source_of,
+    updated_toml,
+)
 from .schema import SCHEMA, Profile
 
-__all__ = ["SCHEMA", "Profile", "available", "load", "load_dict", "search_path"]
-
-ENV_VAR = "BALLBOT_PROFILE_PATH"
-
-
-PROFILE_BYTES_MAX = 1 << 20  # a profile larger than 1 MiB is not a profile
-
-
-def shipped_dir() -> Path:
-    """The folder of the profiles shipped inside the package (``simbot``, ``ball_rider``)."""
-    from importlib.resources import files
-
-    return Path(str(files(__package__) / "robots"))
-
-
-def search_path() -> list[Path]:
-    """Folders searched for a profile given by name, first match wins.
-
-    ``$BALLBOT_PROFILE_PATH`` (os.pathsep-separated), then ``./pipelines/robots``,
-    then the profiles shipped inside the package.
-    """
-    dirs = [Path(p) for p in os.environ.get(ENV_VAR, "").split(os.pathsep) if p]
-    dirs.append(Path.cwd() / "pipelines" / "robots")
-    dirs.append(shipped_dir())
-    seen: list[Path] = []
-    for d in dirs:
-        if d not in seen:
-            seen.append(d)
-    return seen
-
-
-def available() -> dict[str, Path]:
-    """Profile names that :func:`load` finds by name, with their files."""
-    found: dict[str, Path] = {}
-    for d in search_path():
-        if d.is_dir():
-            for f in sorted(d.glob("*.toml")):
-                found.setdefault(f.stem, f)
-    return found
-
-
-def _resolve(name_or_path: str | os.PathLike[str]) -> Path:
-    text = os.fspath(name_or_path)
-    candidate = Path(text)
-    if candidate.suffix == ".toml" or os.sep in text or "/" in text:
-        if not candidate.is_file():
-            raise ConfigError(f"robot profile {text}: no such file")
-        return candidate
-    found = available()
-    if text not in found:
-        names = ", ".join(sorted(found)) or "none"
-        raise ConfigError(
-            f"robot profile '{text}': not found by name (shipped and on the search path: {names}); "
-            "give a path to a .toml file for your own robot"
-        )
-    return found[text]
-
-
-def _key(loc: Iterable[Any], tags: Callable[[list[str], Any], bool] | None = None) -> str:
-    parts: list[str] = []
-    for p in loc:
-        if isinstance(p, int):
-            parts[-1:] = [f"{parts[-1]}[{p}]" if parts else f"[{p}]"]
-        elif (p in ("sim", "omniwheel", "mouse", "encoders") and parts and parts[-1] in (
-                "drive", "odometry")) or (tags is not None and tags(parts, p)):
-            continue  # discriminated-union tag, not a key the user wrote
-        else:
-            parts.append("schema" if p == "schema_" else str(p))
-    return ".".join(parts) or "(top level)"
-
-
-def format_validation_error(source: str, err: ValidationError,
-                            tags: Callable[[list[str], Any], bool] | None = None) -> str:
-    """One line per problem, naming its key; ``tags(parts, p)`` tells which location
-    parts are the tags of discriminated unions (not keys the user wrote)."""
-    lines = [f"{source}: invalid ({err.error_count()} problem{'s' * (err.error_count() > 1)})"]
-    for e in err.errors():
-        key = _key(e["loc"], tags)
-        if e["type"] == "missing":
-            what = "required key is missing"
-        elif e["type"] == "extra_forbidden":
-            what = f"unknown key (found value {e['input']!r})"
-        else:
-            msg = e["msg"].removeprefix("Value error, ")
-            what = f"{msg} (found {e['input']!r})" if "found" not in msg else msg
-        lines.append(f"  key '{key}': {what}")
-    return "\n".join(lines)
-
-
-def load_dict(data: dict[str, Any], source: str = "<dict>") -> Profile:
-    """Validate a profile given as a mapping (what a TOML file parses to)."""
-    try:
-        profile = Profile.model_validate(data)
-    except ValidationError as err:
-        raise ConfigError(format_validation_error(f"robot profile {source}", err)) from err
-    if profile.schema_ != SCHEMA:  # pragma: no cover - Literal already enforces it
-        raise ConfigError(f"robot profile {source}: key 'schema': expected {SCHEMA}")
-    object.__setattr__(profile, "__source__", source)
-    return profile
-
-
-def load(name_or_path: str | os.PathLike[str] | Profile) -> Profile:
-    """Load and validate a robot profile by shipped name or by path.
-
-    Raises :class:`~ballbot_analysis.errors.ConfigError` naming the file and key.
-    """
-    if isinstance(name_or_path, Profile):
-        return name_or_path
-    path = _resolve(name_or_path)
-    return load_dict(_parse(read_profile_text(path), path), str(path))
-
-
-def read_profile_text(path: Path) -> str:
-    """The text of a profile file: a regular file of at most 1 MiB of UTF-8."""
-    return read_config_text(path, "robot profile")
-
-
-def read_config_text(path: Path, what: str) -> str:
-    """The text of a small config file (a profile, a pipeline): a regular file of at most
-    1 MiB of UTF-8; errors name ``what`` and the file."""
-    import stat
-
-    try:
-        st = path.stat()
-        if not stat.S_ISREG(st.st_mode):
-            raise ConfigError(f"{what} {path}: not a regular file")
-        if st.st_size > PROFILE_BYTES_MAX:
-            raise ConfigError(f"{what} {path}: {st.st_size} bytes; a {what} is a small TOML "
-                              f"file (at most {PROFILE_BYTES_MAX} bytes)")
-        raw = path.read_bytes()
-    except FileNotFoundError as err:
-        raise ConfigError(f"{what} {path}: no such file") from err
-    except OSError as err:
-        raise ConfigError(f"{what} {path}: cannot read ({err.strerror})") from err
-    try:
-        return raw.decode("utf-8")
-    except UnicodeDecodeError as err:
-        raise ConfigError(f"{what} {path}: not UTF-8 text (byte {raw[err.start]:#04x} "
-                          f"at position {err.start}); save it as UTF-8 TOML") from err
-
-
-def _parse(text: str, path: Path) -> dict[str, Any]:
-    try:
-        return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as err:
-        raise ConfigError(f"robot profile {path}: not valid TOML: {err}") from err
-
-
-def source_of(profile: Profile) -> str:
-    """The file a profile was loaded from (or ``<dict>``)."""
-    return str(getattr(profile, "__source__", "<dict>"))
+__all__ = ["ENV_VAR", "PROFILE_BYTES_MAX", "SCHEMA", "Profile", "available",
+           "format_validation_error", "load", "load_dict", "read_config_text",
+           "read_profile_text", "resolve_profile", "search_path", "shipped_dir", "source_of",
+           "updated_toml"]

@@ -7,6 +7,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from ..identify.momentum import estimate_force
 from ..profiles import Profile
 
 
@@ -109,14 +110,13 @@ def _push_figure(log: pd.DataFrame, profile: Profile, calibration: Any,
     from matplotlib.figure import Figure
 
     from ..errors import BallbotError
-    from . import metrics as M
 
     source = station.get("push_source", "none")
     if source == "force sensor":
         f = log[["t", "force_x", "force_y"]]
     elif source.endswith("momentum balance"):
         try:
-            f = M.estimate_force(log, profile, params, calibration,
+            f = estimate_force(log, profile, params, calibration,
                                  equation=source.split()[0])
         except BallbotError:
             return {}

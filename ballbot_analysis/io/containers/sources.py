@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from ...errors import FormatError, InputError
+from ..provenance.inputs import check_input, read_bytes
 from .layout import Serialization
 
 
@@ -567,32 +568,6 @@ class Rosbag2Source(Source):
                 else:
                     self.lost.setdefault(k, v)
         self.warnings += [w for w in part.warnings if w not in self.warnings]
-
-
-def check_input(p: Path) -> None:
-    """An input must exist and be a regular file or a folder (a FIFO or a device would
-    block or never end)."""
-    import stat
-
-    try:
-        mode = p.stat().st_mode
-    except FileNotFoundError as err:
-        raise InputError(f"{p}: no such file or folder") from err
-    except OSError as err:
-        raise InputError(f"{p}: cannot be read ({err.strerror})") from err
-    if not (stat.S_ISREG(mode) or stat.S_ISDIR(mode)):
-        raise InputError(f"{p}: not a regular file or folder (a device, FIFO or socket); "
-                         "give the log file itself")
-
-
-def read_bytes(p: Path, limit: int) -> bytes:
-    """A small file's bytes (metadata, sidecars), refusing one larger than ``limit``."""
-    check_input(p)
-    size = p.stat().st_size
-    if size > limit:
-        raise FormatError(f"{p}: {size} bytes; a file of this kind is expected to hold at "
-                          f"most {limit}")
-    return p.read_bytes()
 
 
 BINARY_SUFFIX = {".bag": "ROS 1 bag", ".mcap": "MCAP file", ".db3": "rosbag2 sqlite3 file",

@@ -13,7 +13,8 @@ from ... import profiles as _profiles
 from ...errors import BallbotError, FormatError
 from ...profiles import Profile
 from ..containers.read import read_source_topic
-from ..containers.sources import check_input, open_source
+from ..containers.sources import open_source
+from ..provenance.inputs import check_input
 from .logs import _read_text_table, detect, find_gaps
 
 

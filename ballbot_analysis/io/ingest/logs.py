@@ -27,8 +27,9 @@ from ...profiles.units import to_si
 from ...schema import ORDER as CANONICAL_ORDER
 from ...schema import check_table, unit_of
 from ..containers.read import read_source_topic
-from ..containers.sources import BINARY_SUFFIX, check_input, magic_of, open_source, unknown_format
+from ..containers.sources import BINARY_SUFFIX, magic_of, open_source, unknown_format
 from ..provenance.hashing import sha256_path
+from ..provenance.inputs import check_input
 
 INGEST_VERSION = "1"
 

@@ -52,7 +52,7 @@ def read_json(path: str | os.PathLike[str], what: str, max_bytes: int = 1 << 28
     """A JSON file that must hold an object; a :class:`FormatError` naming the file and
     saying what was found otherwise (not UTF-8, not JSON, a list...)."""
     from ...errors import FormatError
-    from ..containers.sources import read_bytes
+    from ..provenance.inputs import read_bytes
 
     p = Path(path)
     raw = read_bytes(p, max_bytes)

@@ -7,14 +7,14 @@ from typing import Any
 
 import numpy as np
 
-from .results import Calibration
+from .calibration import Calibration
 
 
 def calibration_figures(cal: Calibration) -> list[Any]:
     from matplotlib.figure import Figure
 
     figs = []
-    with_data = [s for s in cal.series if s.t.size]
+    with_data = [s for s in getattr(cal, "series", []) if s.t.size]
     if with_data:
         n = len(with_data)
         fig = Figure(figsize=(4.2 * n, 4), layout="constrained")
