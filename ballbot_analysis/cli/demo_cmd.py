@@ -1,16 +1,13 @@
-"""``ballbot demo`` and ``ballbot sample-data``."""
+"""``ballbot demo``: the main job on the shipped sample data."""
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Any
 
 import typer
 
 from ..errors import ConfigError
-from ..sample_data import make_sample_data
-from .options import overwrite_option
 
 
 def _table(rows: list[dict[str, object]]) -> str:
@@ -36,60 +33,55 @@ def _task(res: Any, unit: str) -> dict[str, Any]:
     return next((t for t in res.summary["tasks"] if t["unit"] == unit), {"metrics": {}})
 
 
-def register(app: typer.Typer) -> None:
-    @app.command(epilog="Examples:\n\n  ballbot demo\n\n  ballbot demo --out reports/demo "
-                        "--workers 1\n\n  ballbot run pipelines/demo.toml   (the same job)")
-    def demo(out: Path = typer.Option(Path("reports/demo"), "--out", help="Output root."),
-             samples: Path = typer.Option(Path("sample_data"), "--samples",
-                                          help="The sample data folder."),
-             workers: int | None = typer.Option(None, "--workers", min=1,
-                                                help="1: in this process; N: N local "
-                                                     "processes (default: one per core)."),
-             force: bool = typer.Option(False, "--force", help="Re-run every task.")) -> None:
-        """The main job on the shipped sample data, as the pipeline pipelines/demo.toml:
-        ingest every format, calibrate the mouse sensors, reconstruct a drive, identify
-        the model, write re-simulated reports; compare each with the logs' ground truth
-        and print a summary (index.html in the output root)."""
-        from ..demo import run_demo
-        from .run_cmd import report_run
+def demo(out: Path = typer.Option(Path("reports/demo"), "--out", help="Output root."),
+         samples: Path = typer.Option(Path("sample_data"), "--samples",
+                                      help="The sample data folder."),
+         workers: int | None = typer.Option(None, "--workers", min=1,
+                                            help="1: in this process; N: N local "
+                                                 "processes (default: one per core)."),
+         force: bool = typer.Option(False, "--force", help="Re-run every task.")) -> None:
+    """Run the main job on the shipped sample data and compare it with the truth.
 
-        if not samples.is_dir():
-            raise ConfigError(f"option --samples {samples}: no such folder (run from the "
-                              "repository, or regenerate it with `ballbot sample-data`)")
-        res, extra = run_demo(samples, out, workers=workers, force=force)
-        rows = [{"scenario": t["logs"][0], **t["metrics"]} for t in res.summary["tasks"]
-                if t["stage"] == "ingest" and t["status"] == "passed"]
-        typer.echo(_table(rows))
-        agree = extra["formats_agree_max_abs"]
-        if agree:
-            typer.echo(f"\ningest: every format of the station-keeping run agrees with its "
-                       f"CSV to {max(agree.values()):.1e}")
-        c = _task(res, "cpi")["metrics"]
-        if "relative_error" in c:
-            typer.echo("CPI calibration (pinv): " + ", ".join(
-                f"{e:.1f} (truth {t:.1f}, {r:+.3%})" for e, t, r in
-                zip(c["cpi_effective"], c["cpi_true"], c["relative_error"], strict=True)))
-        r = _task(res, "reconstruct/trajectory_simbot.parquet")["metrics"]
-        if "max_error_m" in r:
-            typer.echo(f"reconstruction of the {r['path_length_m']:.2f} m drive: max error "
-                       f"{r['max_error_m'] * 1000:.2f} mm with the calibration")
-        i = _task(res, "identify/identification_simbot.parquet")["metrics"]
-        if "relative_error" in i:
-            typer.echo("identification (true body 20 % off its profile): relative errors "
-                       + ", ".join(f"{n} {e:+.2%} ({z:+.1f} std)" for n, e, z in
-                                   zip(("alpha", "beta", "gamma", "eps"), i["relative_error"],
-                                       i["error_over_std"], strict=True)))
-        sk = _task(res, "report/station_keeping_simbot.bag")["metrics"]
-        if sk:
-            typer.echo(f"report ({sk.get('kind')}): {sk.get('pushes_detected', 0)} push(es), "
-                       f"largest displacement {sk.get('displacement_max_m', float('nan')):.3f} "
-                       f"m, re-simulation fidelity {sk.get('fidelity', '-')}")
-        report_run(res)
+    The pipeline pipelines/demo.toml: ingest every format, calibrate the mouse sensors,
+    reconstruct a drive, identify the model, write re-simulated reports; compare each
+    with the logs' ground truth and print a summary (index.html in the output root)."""
+    from ..demo import run_demo
+    from .run_cmd import report_run
 
-    @app.command("sample-data", epilog="Example:\n\n  ballbot sample-data --out sample_data")
-    def sample_data(out: Path = typer.Option(Path("sample_data"), "--out", help="Folder."),
-                    overwrite: bool = overwrite_option()) -> None:
-        """Regenerate the sample data (byte-identical for the same package versions)."""
-        index = make_sample_data(out, overwrite=overwrite)
-        typer.echo(json.dumps([{k: e[k] for k in ("file", "format", "scenario", "ticks")}
-                               for e in index], indent=1))
+    if not samples.is_dir():
+        raise ConfigError(f"option --samples {samples}: no such folder (run from the "
+                          "repository, or regenerate it with `ballbot sample-data`)")
+    res, extra = run_demo(samples, out, workers=workers, force=force)
+    rows = [{"scenario": t["logs"][0], **t["metrics"]} for t in res.summary["tasks"]
+            if t["stage"] == "ingest" and t["status"] == "passed"]
+    typer.echo(_table(rows))
+    agree = extra["formats_agree_max_abs"]
+    if agree:
+        typer.echo(f"\ningest: every format of the station-keeping run agrees with its "
+                   f"CSV to {max(agree.values()):.1e}")
+    c = _task(res, "cpi")["metrics"]
+    if "relative_error" in c:
+        typer.echo("CPI calibration (pinv): " + ", ".join(
+            f"{e:.1f} (truth {t:.1f}, {r:+.3%})" for e, t, r in
+            zip(c["cpi_effective"], c["cpi_true"], c["relative_error"], strict=True)))
+    r = _task(res, "reconstruct/trajectory_simbot.parquet")["metrics"]
+    if "max_error_m" in r:
+        typer.echo(f"reconstruction of the {r['path_length_m']:.2f} m drive: max error "
+                   f"{r['max_error_m'] * 1000:.2f} mm with the calibration")
+    i = _task(res, "identify/identification_simbot.parquet")["metrics"]
+    if "relative_error" in i:
+        typer.echo("identification (true body 20 % off its profile): relative errors "
+                   + ", ".join(f"{n} {e:+.2%} ({z:+.1f} std)" for n, e, z in
+                               zip(("alpha", "beta", "gamma", "eps"), i["relative_error"],
+                                   i["error_over_std"], strict=True)))
+    sk = _task(res, "report/station_keeping_simbot.bag")["metrics"]
+    if sk:
+        typer.echo(f"report ({sk.get('kind')}): {sk.get('pushes_detected', 0)} push(es), "
+                   f"largest displacement {sk.get('displacement_max_m', float('nan')):.3f} "
+                   f"m, re-simulation fidelity {sk.get('fidelity', '-')}")
+    report_run(res)
+
+
+def register(root: typer.Typer) -> None:
+    root.command(epilog="Examples:\n\n  ballbot demo\n\n  ballbot demo --out reports/demo "
+                    "--workers 1\n\n  ballbot run pipelines/demo.toml   (the same job)")(demo)

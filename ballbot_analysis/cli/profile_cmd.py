@@ -102,3 +102,7 @@ def check(path: str = typer.Argument(..., metavar="PATH")) -> None:
     prof = profiles.load(path)
     typer.echo(f"ok: {profiles.source_of(prof)} is a valid {profiles.SCHEMA} profile "
                f"('{prof.name}' {prof.version})")
+
+
+def register(root: typer.Typer) -> None:
+    root.add_typer(app, name="profile")

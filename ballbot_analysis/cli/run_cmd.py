@@ -48,39 +48,42 @@ def report_run(res: object) -> None:
         raise typer.Exit(code=res.exit_code)
 
 
-def register(app: typer.Typer) -> None:
-    @app.command(epilog="Examples:\n\n  ballbot run pipelines/demo.toml\n\n"
-                        "  ballbot run lab.toml --out reports/nightly --workers 2\n\n"
-                        "  ballbot run lab.toml --dry-run\n\n"
-                        "  ballbot run lab.toml --scheduler tcp://cluster:8786")
-    def run(pipeline: Path = typer.Argument(..., help="Pipeline file (ballbot.pipeline/1)."),
-            out: Path | None = typer.Option(None, "--out", help="Output root (default: the "
-                                            "file's 'output', relative to the file)."),
-            inputs: Path | None = typer.Option(None, "--inputs", help="Where the input globs "
-                                               "start (default: the file's 'inputs_root')."),
-            workers: int | None = typer.Option(None, "--workers", min=1,
-                                               help="1: in this process; N: N local "
-                                                    "processes (default: one per core)."),
-            scheduler: str | None = typer.Option(None, "--scheduler",
-                                                 help="Address of a running Dask "
-                                                      "distributed scheduler, e.g. "
-                                                      "tcp://host:8786."),
-            keep_going: bool = typer.Option(True, "--keep-going/--fail-fast",
-                                            help="Go on after a failed task (its readers "
-                                                 "are skipped), or stop at the first."),
-            force: bool = typer.Option(False, "--force", help="Re-run every task, cached "
-                                                              "or not."),
-            dry_run: bool = typer.Option(False, "--dry-run", help="Print what would run and "
-                                                                  "why; write nothing.")
-            ) -> None:
-        """Run a pipeline over many logs: each stage re-runs only where its inputs, options,
-        profile or versions changed; writes index.html, summary.json and junit.xml in the
-        output root.
+def run(pipeline: Path = typer.Argument(..., help="Pipeline file (ballbot.pipeline/1)."),
+        out: Path | None = typer.Option(None, "--out", help="Output root (default: the "
+                                        "file's 'output', relative to the file)."),
+        inputs: Path | None = typer.Option(None, "--inputs", help="Where the input globs "
+                                           "start (default: the file's 'inputs_root')."),
+        workers: int | None = typer.Option(None, "--workers", min=1,
+                                           help="1: in this process; N: N local "
+                                                "processes (default: one per core)."),
+        scheduler: str | None = typer.Option(None, "--scheduler",
+                                             help="Address of a running Dask "
+                                                  "distributed scheduler, e.g. "
+                                                  "tcp://host:8786."),
+        keep_going: bool = typer.Option(True, "--keep-going/--fail-fast",
+                                        help="Go on after a failed task (its readers "
+                                             "are skipped), or stop at the first."),
+        force: bool = typer.Option(False, "--force", help="Re-run every task, cached "
+                                                          "or not."),
+        dry_run: bool = typer.Option(False, "--dry-run", help="Print what would run and "
+                                                              "why; write nothing.")
+        ) -> None:
+    """Run a pipeline over many logs, re-running only what changed.
 
-        Exit code 0 when every task passed, 1 when a check failed, 2 when an input or a
-        stage failed (the other logs are processed all the same)."""
-        from ..pipeline import run as run_pipeline
+    Each stage re-runs only where its inputs, options, profile or versions changed;
+    writes index.html, summary.json and junit.xml in the output root.
 
-        report_run(run_pipeline(pipeline, out, inputs=inputs, workers=workers,
-                                scheduler=scheduler, fail_fast=not keep_going, force=force,
-                                dry_run=dry_run))
+    Exit code 0 when every task passed, 1 when a check failed, 2 when an input or a
+    stage failed (the other logs are processed all the same)."""
+    from ..pipeline import run as run_pipeline
+
+    report_run(run_pipeline(pipeline, out, inputs=inputs, workers=workers,
+                            scheduler=scheduler, fail_fast=not keep_going, force=force,
+                            dry_run=dry_run))
+
+
+def register(root: typer.Typer) -> None:
+    root.command(epilog="Examples:\n\n  ballbot run pipelines/demo.toml\n\n"
+                    "  ballbot run lab.toml --out reports/nightly --workers 2\n\n"
+                    "  ballbot run lab.toml --dry-run\n\n"
+                    "  ballbot run lab.toml --scheduler tcp://cluster:8786")(run)

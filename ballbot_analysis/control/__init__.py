@@ -2,8 +2,8 @@
 
 from .cascade import CascadeGains, cascade_closed_loop, cascade_poles, is_stable
 from .lqr import LqrDesign, design_lqr, design_lqr_reduced, lqr_gain
+from .planning import MinJerkPlan, plan_point_to_point
 from .runtime import ControlLaw, Measurement, Reference, control_law_from_profile
-from .trajectory import MinJerkPlan, plan_point_to_point
 
 __all__ = [
     "CascadeGains",

@@ -8,10 +8,10 @@ __all__ = ["FORMATS", "default_suffix", "read_csv", "read_parquet", "write_csv",
            "write_log", "write_mcap", "write_parquet", "write_ros", "write_ros1",
            "write_rosbag2"]
 
+from .containers.formats import open_container
 from .containers.read import read_topic
-from .containers.sources import open_source
 
-__all__ += ["open_source", "read_topic"]
+__all__ += ["open_container", "read_topic"]
 from .ingest.logs import read_log, read_logs  # noqa: E402
 
 __all__ += ["read_log", "read_logs"]

@@ -23,7 +23,6 @@ from ..profiles.schema import Length, Strict
 
 SCHEMA = "ballbot.pipeline/1"
 NAME = r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$"  # a group's or step's name: also a folder name
-REPORT_KINDS = ("balancing", "station-keeping", "trajectory")
 
 
 class InputGroup(Strict):

@@ -72,7 +72,7 @@ class SimDrive(Strict):
     limit_method: Literal["uniform", "per_axis"] = "per_axis"
 
 
-class OmniwheelDrive(Strict):
+class OmniwheelGeometry(Strict):
     """Omniwheels pressing on the ball from above."""
 
     type: Literal["omniwheel"]
@@ -84,7 +84,7 @@ class OmniwheelDrive(Strict):
     wheel_torque_max: Torque = Field(gt=0)
 
     @model_validator(mode="after")
-    def _signs_match(self) -> OmniwheelDrive:
+    def _signs_match(self) -> OmniwheelGeometry:
         if self.signs is not None:
             if len(self.signs) != len(self.azimuths):
                 raise ValueError(
@@ -305,7 +305,7 @@ class SourceMap(Strict):
         return self.align or ("sum" if unit_of(self.column) == "count" else "nearest")
 
 
-class Source(Strict):
+class LogSource(Strict):
     """How the robot's logs map to canonical columns."""
 
     format: Literal["ros", "text"] = "ros"
@@ -324,7 +324,7 @@ class Source(Strict):
     map: list[SourceMap] = Field(default_factory=list)
 
     @model_validator(mode="after")
-    def _tick(self) -> Source:
+    def _tick(self) -> LogSource:
         if self.format == "ros" and self.map and not self.tick:
             raise ValueError("tick: expected the topic that defines the control tick")
         cols = [m.column for m in self.map]
@@ -345,12 +345,12 @@ class Profile(Strict):
     ball: Ball
     environment: Environment = Environment()
     friction: Friction = Friction()
-    drive: Annotated[SimDrive | OmniwheelDrive, Field(discriminator="type")]
+    drive: Annotated[SimDrive | OmniwheelGeometry, Field(discriminator="type")]
     odometry: Annotated[MouseOdometry | EncoderOdometry, Field(discriminator="type")]
     imu: Imu = Imu()
     mouse_noise: MouseNoise = MouseNoise()
     controller: Controller
-    source: Source = Source()
+    source: LogSource = LogSource()
 
     model_config = ConfigDict(extra="forbid", frozen=True, populate_by_name=True,
                               allow_inf_nan=False)

@@ -32,8 +32,6 @@ from .scenarios import SCENARIOS, Push
 
 __all__ = ["SCENARIOS", "BatchResult", "Push", "simulate", "simulate_batch", "true_params"]
 
-SIM_OPTIONS = ("controller", "noise", "params", "param_scale", "cpi_true", "integrator",
-               "substeps", "progress")
 
 
 def true_params(profile: Profile, params: Mapping[str, float] | None = None,

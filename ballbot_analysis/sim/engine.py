@@ -14,8 +14,8 @@ from typing import Literal
 
 import numpy as np
 
+from ..control.planning import lean_per_acceleration
 from ..control.runtime import ControlLaw, Measurement, Reference
-from ..control.trajectory import lean_per_acceleration
 from ..frames import body_rates
 from ..motor import OmniwheelDrive, StatorArray
 from ..sensors import EncoderArray, ImuModel, MouseArray

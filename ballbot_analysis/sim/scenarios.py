@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from ..control.trajectory import MinJerkPlan, plan_point_to_point
+from ..control.planning import MinJerkPlan, plan_point_to_point
 from ..errors import ConfigError
 
 SCENARIOS = ("balancing", "station-keeping", "trajectory", "cpi-series", "yaw-turns",

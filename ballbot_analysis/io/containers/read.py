@@ -15,11 +15,11 @@ import numpy as np
 import pandas as pd
 
 from ...errors import FormatError, InputError
+from .formats import Container, TopicInfo, open_container
 from .layout import column_names, decode_bulk, decode_slow, leaves
-from .sources import Source, TopicInfo, open_source
 
 
-def typestore_for(src: Source, info: TopicInfo,
+def typestore_for(src: Container, info: TopicInfo,
                   definitions: Mapping[str, str] | None = None) -> tuple[Any, str]:
     """A rosbags typestore that knows the topic's type, and the type's name in it.
 
@@ -99,7 +99,7 @@ class _Columns:
         return {k: np.concatenate([p[k] for p in self.parts]) for k in keys}
 
 
-def read_source_topic(src: Source, topic: str, definitions: Mapping[str, str] | None = None,
+def read_container_topic(src: Container, topic: str, definitions: Mapping[str, str] | None = None,
                       bulk: bool = True) -> pd.DataFrame:
     """Decode every message of ``topic``: bulk numpy decode where the layout is fixed,
     rosbags' per-message deserialisation otherwise."""
@@ -156,4 +156,4 @@ def read_topic(path: str | os.PathLike[str], topic: str, *, recover: bool = Fals
     arrays. ``recover=True`` reads what is intact of a damaged file (``attrs["lost"]``
     says how much was not); ``definitions`` adds .msg texts for types the file lacks.
     """
-    return read_source_topic(open_source(path, recover), topic, definitions, bulk)
+    return read_container_topic(open_container(path, recover), topic, definitions, bulk)

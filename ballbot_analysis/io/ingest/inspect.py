@@ -12,8 +12,8 @@ import numpy as np
 from ... import profiles as _profiles
 from ...errors import BallbotError, FormatError
 from ...profiles import Profile
-from ..containers.read import read_source_topic
-from ..containers.sources import open_source
+from ..containers.formats import open_container
+from ..containers.read import read_container_topic
 from ..provenance.inputs import check_input
 from .logs import _read_text_table, detect, find_gaps
 
@@ -35,7 +35,7 @@ def inspect_log(path: str | os.PathLike[str], profile: Profile | str | None = No
     prof = _profiles.load(profile) if profile is not None else None
     out: dict[str, Any] = {"path": str(p), "format": detect(p)}
     if out["format"] == "ros":
-        src = open_source(p, recover)
+        src = open_container(p, recover)
         out["container"] = src.kind
         topics = []
         for name, info in sorted(src.topics.items()):
@@ -46,7 +46,7 @@ def inspect_log(path: str | os.PathLike[str], profile: Profile | str | None = No
                 topics.append(row)
                 continue
             try:
-                df = read_source_topic(src, name, prof.source.definitions if prof else None)
+                df = read_container_topic(src, name, prof.source.definitions if prof else None)
             except FormatError:
                 raise  # a damaged file: refused (with a pointer to --recover), not listed
             except BallbotError as err:

@@ -26,8 +26,8 @@ from ...profiles.schema import SourceMap
 from ...profiles.units import to_si
 from ...schema import ORDER as CANONICAL_ORDER
 from ...schema import check_table, unit_of
-from ..containers.read import read_source_topic
-from ..containers.sources import BINARY_SUFFIX, magic_of, open_source, unknown_format
+from ..containers.formats import BINARY_SUFFIX, magic_of, open_container, unknown_format
+from ..containers.read import read_container_topic
 from ..provenance.hashing import sha256_path
 from ..provenance.inputs import check_input
 
@@ -262,7 +262,7 @@ def _finish(cols: dict[str, np.ndarray], t_ns_or_s: np.ndarray, seconds: bool) -
 
 # --------------------------------------------------------------------------- ROS
 def _read_ros(path: Path, profile: Profile, recover: bool) -> tuple[pd.DataFrame, dict[str, Any]]:
-    src = open_source(path, recover)
+    src = open_container(path, recover)
     s = profile.source
     where_prof = f"robot profile {_profiles.source_of(profile)}"
     if not s.map or not s.tick:
@@ -280,7 +280,7 @@ def _read_ros(path: Path, profile: Profile, recover: bool) -> tuple[pd.DataFrame
     info: dict[str, Any] = {"topics": {}, "warnings": list(src.warnings), "gaps": [],
                             "skipped": []}
     for topic in sorted(t for t in needed if t in src.topics):
-        df = read_source_topic(src, topic, s.definitions)
+        df = read_container_topic(src, topic, s.definitions)
         frames[topic] = df
         info["topics"][topic] = {"msgtype": df.attrs["msgtype"], "messages": len(df),
                                  "decoder": df.attrs["decoder"]}

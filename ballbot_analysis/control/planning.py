@@ -1,4 +1,4 @@
-"""Point-to-point trajectories with planned lean.
+"""Point-to-point plans: a minimum-jerk path with the lean that drives it.
 
 A minimum-jerk path in the world frame; the planned lean that makes the planar
 model accelerate the ball at ``a`` in steady state is ``phi = k a`` with

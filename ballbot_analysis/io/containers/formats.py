@@ -1,6 +1,6 @@
 """Log containers: ROS 1 bags, rosbag2 folders (sqlite3 / mcap, split), bare .mcap, bare .db3.
 
-A :class:`Source` lists its topics with the message counts the container reports and
+A :class:`Container` lists its topics with the message counts the container reports and
 yields a topic's raw payloads as *segments*: one byte buffer with the start and
 length of every payload and its log time, so that decoders can view them in bulk.
 Containers are read with rosbags (bags), mcap (MCAP) and sqlite3 (db3); rosbag2
@@ -47,7 +47,7 @@ class Segment:
 
 
 @dataclass
-class Source:
+class Container:
     path: Path
     kind: str
     topics: dict[str, TopicInfo] = field(default_factory=dict)
@@ -100,7 +100,7 @@ def _segment(items: list[tuple[int, bytes]]) -> Segment:
 
 
 # --------------------------------------------------------------------------- ROS 1 bag
-class BagSource(Source):
+class Bag1Container(Container):
     """ROS 1 bag v2.0 (uncompressed, bz2 or lz4 chunks, in any time order)."""
 
     def __init__(self, path: Path, recover: bool = False) -> None:
@@ -173,7 +173,7 @@ class BagSource(Source):
 
 
 # --------------------------------------------------------------------------- MCAP
-class McapSource(Source):
+class McapContainer(Container):
     def __init__(self, path: Path, recover: bool = False, kind: str = "mcap") -> None:
         super().__init__(path, kind, recover=recover)
         self._recover = recover
@@ -400,7 +400,7 @@ class McapSource(Source):
 
 
 # --------------------------------------------------------------------------- sqlite3
-class Db3Source(Source):
+class Db3Container(Container):
     def __init__(self, path: Path, kind: str = "db3", recover: bool = False) -> None:
         super().__init__(path, kind, recover=recover)
         from urllib.parse import quote
@@ -485,7 +485,7 @@ def _check_sqlite_size(path: Path) -> None:
 
 
 # --------------------------------------------------------------------------- rosbag2 folder
-class Rosbag2Source(Source):
+class Rosbag2Container(Container):
     def __init__(self, path: Path, recover: bool = False) -> None:
         super().__init__(path, "rosbag2", recover=recover)
         from ruamel.yaml import YAML
@@ -515,7 +515,7 @@ class Rosbag2Source(Source):
             raise FormatError(f"{path}: compressed rosbag2 ({info.get('compression_mode')}, "
                               f"{info.get('compression_format')}) is not supported yet; "
                               "decompress it with `ros2 bag convert`")
-        self._parts: list[Source] = []
+        self._parts: list[Container] = []
         root = path.resolve()
         for rel in files:
             f = path / rel
@@ -524,8 +524,8 @@ class Rosbag2Source(Source):
                                   "folder; a rosbag2 bag's files must be inside it")
             if not f.is_file():
                 raise FormatError(f"{path}: storage file {rel} listed in metadata.yaml is missing")
-            self._parts.append(McapSource(f, recover, "rosbag2-mcap") if f.suffix == ".mcap"
-                               else Db3Source(f, "rosbag2-sqlite3", recover))
+            self._parts.append(McapContainer(f, recover, "rosbag2-mcap") if f.suffix == ".mcap"
+                               else Db3Container(f, "rosbag2-sqlite3", recover))
         if not self._parts:
             raise FormatError(f"{meta_path}: lists no storage files")
         self.kind = self._parts[0].kind
@@ -557,7 +557,7 @@ class Rosbag2Source(Source):
                 yield from part.segments(topic)
                 self._collect(part)
 
-    def _collect(self, part: Source) -> None:
+    def _collect(self, part: Container) -> None:
         """A part's losses and warnings become the bag's."""
         if part.lost:
             self.lost = self.lost or {}
@@ -590,21 +590,21 @@ def magic_of(p: Path) -> bytes:
         return fh.read(16)
 
 
-def open_source(path: str | os.PathLike[str], recover: bool = False) -> Source:
+def open_container(path: str | os.PathLike[str], recover: bool = False) -> Container:
     """Open a log container by what it is (not only by its name)."""
     p = Path(path)
     check_input(p)
     if p.is_dir():
         if (p / "metadata.yaml").exists():
-            return Rosbag2Source(p, recover)
+            return Rosbag2Container(p, recover)
         raise FormatError(f"{p}: a folder but not a rosbag2 bag (no metadata.yaml)")
     magic = magic_of(p)
     if not magic:
         raise FormatError(f"{p}: the file is empty")
     if magic.startswith(b"\x89MCAP"):
-        return McapSource(p, recover)
+        return McapContainer(p, recover)
     if magic.startswith(b"#ROSBAG V2.0"):
-        return BagSource(p, recover)
+        return Bag1Container(p, recover)
     if magic.startswith(b"SQLite format 3"):
-        return Db3Source(p, recover=recover)
+        return Db3Container(p, recover=recover)
     raise unknown_format(p, magic, "a ROS 1 bag, MCAP or rosbag2 sqlite3 file")

@@ -1,0 +1,135 @@
+"""``ballbot identify``: the planar model's constants from logs."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import typer
+
+from .. import profiles
+from ..errors import ConfigError, FitError
+from ..io import read_log, write_json
+from ..io.provenance.atomic import staged_outputs
+from ..io.provenance.manifest import input_entry, manifest
+from .options import (
+    calibration_option,
+    input_paths,
+    load_calibrations,
+    overwrite_option,
+    recover_option,
+    robot_option,
+)
+
+
+def _write_profile(prof: profiles.Profile, result: dict[str, Any], path: Path) -> None:
+    """A copy of the profile's file with the identified body values (written to ``path``,
+    which the caller stages)."""
+    phys = result["physical"]
+    updates: dict[str, dict[str, str]] = {"body": {
+        "mass": f"{phys['m_b']!r} kg", "com_distance": f"{phys['l_b']!r} m",
+        "inertia": f"{phys['I_b']!r} kg*m^2"}}
+    if "mu_v" in result["combined"]:
+        updates["friction"] = {
+            "viscous": f"{max(0.0, result['combined']['mu_v']['value'])!r} N*m*s/rad",
+            "coulomb": f"{max(0.0, result['combined']['mu_c']['value'])!r} N*m"}
+    text = profiles.updated_toml(prof, updates, path.stem, f"{prof.description} (body "
+                                 "identified by ballbot identify)")
+    path.write_text(text, encoding="utf-8")
+
+
+def identify(logs: list[Path] = typer.Argument(...),
+             robot: str = robot_option(),
+             out: Path = typer.Option(..., "--out", help="params.json (ballbot.params/1)"),
+             write_profile: Path | None = typer.Option(None, "--write-profile",
+                                                       help="Also write a profile with "
+                                                            "the identified body."),
+             calibration: list[Path] | None = calibration_option(),
+             friction: bool = typer.Option(False, "--friction",
+                                           help="Also fit viscous and Coulomb friction."),
+             segment: float = typer.Option(0.5, "--segment", min=0.05,
+                                           help="Shooting segment length, s."),
+             bootstrap: int = typer.Option(2000, "--bootstrap", min=50,
+                                           help="Bootstrap replicates over segments."),
+             seed: int = typer.Option(0, "--seed", help="Bootstrap seed."),
+             sensor_bias: bool = typer.Option(True, "--sensor-bias/--no-sensor-bias",
+                                              help="Fit each log's constant lean offset "
+                                                   "and gyro bias per plane."),
+             write_failed: bool = typer.Option(False, "--write-failed",
+                                               help="Write the outputs even when the fit "
+                                                    "fails its verdict (exit code 1 "
+                                                    "all the same)."),
+             recover: bool = recover_option(),
+             overwrite: bool = overwrite_option()) -> None:
+    """Identify the planar model's constants from logs, with intervals and a verdict.
+
+    Multiple shooting per plane, bootstrap-over-segments intervals, ε/β check, held-out
+    validation.
+
+    The result carries a verdict (moved from its start, estimates inside their own
+    intervals, well-conditioned, identified, a physical body, ε/β consistent); a fit
+    that fails it exits with code 1 and writes nothing unless --write-failed."""
+    from ..identify import PlanarIdentifier
+    from ..io.writers.figures import write_png
+
+    if out.suffix != ".json":
+        raise ConfigError(f"option --out {out}: expected a .json file")
+    if write_profile is not None and write_profile.suffix != ".toml":
+        raise ConfigError(f"option --write-profile {write_profile}: expected a .toml file")
+    prof = profiles.load(robot)
+    png = out.with_suffix(".png")
+    targets = [out, png, *([write_profile] if write_profile is not None else [])]
+    with staged_outputs("identify", targets, inputs=input_paths(prof, logs, calibration),
+                        overwrite=overwrite) as stage:
+        cal = load_calibrations(calibration, prof)
+        dfs = [read_log(p, prof, recover=recover) for p in logs]
+        res = PlanarIdentifier(profile=prof, friction=friction, segment_s=segment,
+                               bootstrap=bootstrap, seed=seed, sensor_bias=sensor_bias
+                               ).fit(dfs, calibration=cal).result_
+        if not res.trustworthy and not write_failed:
+            raise FitError("the identification is not trustworthy, nothing was written "
+                           "(--write-failed writes it anyway):\n  "
+                           + "\n  ".join(res.verdict["reasons"]))
+        d = res.to_dict()
+        d["inputs"] = [input_entry(p, df) for p, df in zip(logs, dfs, strict=True)]
+        d["manifest"] = manifest("identify", d["inputs"], prof, {
+            "calibration": [str(c) for c in calibration or []], "friction": friction,
+            "segment_s": segment, "bootstrap": bootstrap, "seed": seed,
+            "sensor_bias": sensor_bias, "recover": recover},
+            outputs=[t.name for t in targets])
+        if write_profile is not None:
+            _write_profile(prof, d, stage.path(write_profile))
+        write_json(stage.path(out), d)
+        write_png(res.plot(), stage.path(png), dpi=90)
+    for n, e in d["combined"].items():
+        typer.echo(f"{n:<6} {e['value']:.6g} ± {e['std']:.3g}  95% [{e['ci95'][0]:.6g}, "
+                   f"{e['ci95'][1]:.6g}]")
+    for plane, v in d["planes"].items():
+        for b in v["sensor_bias"]:
+            typer.echo(f"plane {plane} {Path(b['source']).name}: lean offset "
+                       f"{b['lean_offset_deg']:+.3f}° ± {b['lean_offset_std_deg']:.3f}, "
+                       f"gyro bias {b['gyro_bias_deg_s']:+.3f}°/s ± "
+                       f"{b['gyro_bias_std_deg_s']:.3f}")
+    ts = d["physical"].get("torque_scale")
+    if ts:
+        typer.echo(f"torque scale {ts['value']:.5g} ± {ts['std']:.3g} N·m per command unit "
+                   f"(95% [{ts['ci95'][0]:.5g}, {ts['ci95'][1]:.5g}]; from the ball and "
+                   "the profile's body mass)")
+    c = d["checks"]
+    typer.echo(f"eps/beta {c['eps_over_beta']:.4g} vs g/r_w {c['g_over_r_w']:.4g} "
+               f"({'consistent' if c['consistent'] else 'NOT consistent'})")
+    for w in res.warnings:
+        typer.echo(f"warning: {w}", err=True)
+    if write_profile is not None:
+        typer.echo(f"wrote {write_profile}")
+    typer.echo(f"wrote {out} and {png}")
+    if not res.trustworthy:
+        typer.echo("the fit failed its verdict:\n  " + "\n  ".join(res.verdict["reasons"]),
+                   err=True)
+        raise typer.Exit(code=1)
+
+
+def register(root: typer.Typer) -> None:
+    root.command(epilog="Examples:\n\n  ballbot identify id.bag --robot simbot --out params.json"
+                    "\n\n  ballbot identify a.mcap b.mcap --robot simbot --out params.json "
+                    "--write-profile pipelines/robots/simbot_identified.toml")(identify)
