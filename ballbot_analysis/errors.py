@@ -51,16 +51,10 @@ class RecoveryWarning(BallbotWarning):
     ``lost`` record says which chunks, messages and time ranges)."""
 
 
+class IdentificationWarning(BallbotWarning):
+    """An identification result is to be read with care (poor excitation, far from the
+    profile, a large residual, rates derived from the angles); also in its ``warnings``."""
+
+
 class NotFittedError(BallbotError, AttributeError):
     """A learned attribute (``name_``) of an estimator was read before ``fit``."""
-
-
-class Fitted:
-    """Mixin of the estimators: reading a learned attribute (``result_``, ``params_``)
-    before ``fit`` says so, instead of a bare ``AttributeError``."""
-
-    def __getattr__(self, name: str) -> object:
-        if name.endswith("_") and not name.startswith("__"):
-            raise NotFittedError(f"{type(self).__name__} is not fitted: call fit(...) before "
-                                 f"reading {name}")
-        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")

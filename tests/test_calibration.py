@@ -155,7 +155,7 @@ def test_bad_series(simbot, clean):
     with pytest.raises(ConfigError, match="ref_distance_m"):
         CpiCalibrator(profile=simbot).fit(runs)
     with pytest.raises(ConfigError, match="CPI calibration needs mouse sensors"):
-        CpiCalibrator(ref_distance_m=0.3).fit(runs, profile="ball_rider")
+        CpiCalibrator(ref_distance_m=0.3, profile="ball_rider").fit(runs)
 
 
 def test_profile_from_the_runs(clean):
@@ -172,6 +172,38 @@ def _anonymous(df):
     return out
 
 
+def test_estimators_follow_scikit_learn():
+    """Configuration only in __init__, get/set_params, clone, the fitted check."""
+    import inspect
+
+    from sklearn.base import clone
+    from sklearn.exceptions import NotFittedError as SkNotFitted
+    from sklearn.utils.validation import check_is_fitted
+
+    from ballbot_analysis.identify import PlanarIdentifier
+
+    for est in (CpiCalibrator(ref_distance_m=0.3, method="l1"), YawCalibrator(min_turn_deg=45),
+                PlanarIdentifier(bootstrap=300, friction=True)):
+        twin = clone(est)
+        assert twin is not est and twin.get_params() == est.get_params()
+        assert twin.set_params(profile="simbot") is twin and twin.profile == "simbot"
+        assert est.profile is None  # the original is untouched
+        with pytest.raises(SkNotFitted):
+            check_is_fitted(twin)
+        assert "profile" not in inspect.signature(type(est).fit).parameters
+    assert CpiCalibrator(ref_distance_m=0.3, method="l1").get_params()["method"] == "l1"
+
+
+def test_a_fitted_estimator_passes_the_check(simbot):
+    from sklearn.utils.validation import check_is_fitted
+
+    log = sim.simulate("yaw-turns", simbot, seed=4)
+    cal = YawCalibrator(simbot).fit([log])
+    check_is_fitted(cal)
+    cal.check_fitted()
+    assert cal.result_.absolute is True
+
+
 def test_learned_attributes_before_fit_say_so():
     from ballbot_analysis.errors import NotFittedError
 
@@ -181,3 +213,5 @@ def test_learned_attributes_before_fit_say_so():
         YawCalibrator().result_  # noqa: B018
     with pytest.raises(AttributeError, match="no attribute 'nonsense'"):
         CpiCalibrator().nonsense  # noqa: B018
+    with pytest.raises(NotFittedError, match="YawCalibrator is not fitted: call fit"):
+        YawCalibrator().check_fitted()

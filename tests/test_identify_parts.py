@@ -210,14 +210,23 @@ def test_a_far_off_profile_still_converges(simbot):
 def test_a_log_without_excitation_gets_a_warning(simbot):
     """Plain balancing excites the constants little: the identifier says so; an
     excitation log of the same length does not get the warning."""
+    import warnings
+
+    from ballbot_analysis.errors import IdentificationWarning
     from ballbot_analysis.identify import PlanarIdentifier
 
     log = sim.simulate("balancing", simbot, seed=1, duration=20, cpi_true=simbot.odometry.cpi())
-    res = PlanarIdentifier(profile=simbot).fit([log]).result_
+    with pytest.warns(IdentificationWarning, match="does not excite") as raised:
+        res = PlanarIdentifier(profile=simbot).fit([log]).result_
     assert any("does not excite" in w for w in res.warnings)
+    # the same warnings, raised (a notebook shows them) and recorded in the result
+    assert sorted(str(w.message) for w in raised
+                  if issubclass(w.category, IdentificationWarning)) == sorted(res.warnings)
     exc = sim.simulate("identification", simbot, seed=1, duration=20, param_scale=SCALE,
                        cpi_true=simbot.odometry.cpi())
-    assert PlanarIdentifier(profile=simbot).fit([exc]).result_.warnings == []
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", IdentificationWarning)  # none is raised
+        assert PlanarIdentifier(profile=simbot).fit([exc]).result_.warnings == []
 
 
 def test_imu_lean_offset_and_gyro_bias_are_fitted(simbot):

@@ -24,7 +24,8 @@ import pandas as pd
 from scipy.optimize import least_squares
 from sklearn.decomposition import PCA
 
-from ..errors import ConfigError, Fitted, InputError
+from ..errors import ConfigError, InputError
+from ..estimator import Estimator, learned
 from ..profiles import Profile, resolve_profile
 from ..reconstruct import trajectory
 from ..results.calibration import CpiCalibration, SensorResult, SeriesResult, layout_of
@@ -197,15 +198,37 @@ def solve(profile: Profile, series: Sequence[SeriesResult], method: Method,
     return k, cov
 
 
-class CpiCalibrator(Fitted):
+class CpiCalibrator(Estimator):
     """CPI calibration from one back-and-forth series per sensor (scikit-learn style).
 
-    >>> cal = CpiCalibrator(method="pinv", ref_distance_m=0.30).fit([run0, run1, run2])
-    >>> cal.result_.to_dict()["sensors"][0]["cpi_effective"]
+    >>> from ballbot_analysis import sim
+    >>> cpi = [3400, 3400, 3300, 3400, 3500, 3400]  # the sensors' true CPI: x0, y0, x1, ...
+    >>> runs = [sim.simulate("cpi-series", "simbot", seed=i, facing_sensor=i, noise=False,
+    ...                      cpi_true=cpi) for i in range(3)]
+    >>> cal = CpiCalibrator(method="pinv", ref_distance_m=0.30).fit(runs)
+    >>> [round(s.cpi_effective) for s in cal.result_.sensors]
+    [3400, 3300, 3500]
 
-    The robot profile comes from ``profile`` (here or in ``fit``), else from the runs'
-    ``attrs["robot"]`` (set by ingest and by the simulator).
+    Parameters
+    ----------
+    method : {"pinv", "l1"}
+        ``pinv``: the exact least-squares solution; ``l1``: each series attributed to
+        its facing sensor (a report of how far that shortcut is off).
+    cpi_ref : float or None
+        The CPI the scales refer to (default: the profile's nominal CPI).
+    ref_distance_m : float
+        The reference travel of each stroke (stopper spacing minus twice the offset).
+    profile : Profile, str or None
+        The robot profile; None: the one the runs name in their ``attrs["robot"]`` (set
+        by ingest and by the simulator).
+    min_explained : float
+        The least share of a series' motion along its main axis.
     """
+
+    result_ = learned("the CpiCalibration")
+    series_ = learned("the analysed series, by facing sensor")
+    scales_ = learned("per-sensor scales against the reference travel")
+    scales_cov_ = learned("their covariance")
 
     def __init__(self, method: Method = "pinv", cpi_ref: float | None = None,
                  ref_distance_m: float | None = None, profile: Profile | str | None = None,
@@ -216,9 +239,9 @@ class CpiCalibrator(Fitted):
         self.profile = profile
         self.min_explained = min_explained
 
-    def fit(self, runs: Sequence[pd.DataFrame],
-            profile: Profile | str | None = None) -> CpiCalibrator:
-        prof = resolve_profile(profile or self.profile, runs)
+    def fit(self, runs: Sequence[pd.DataFrame]) -> CpiCalibrator:
+        """Fit the CPI to ``runs``: one back-and-forth series (canonical log) per sensor."""
+        prof = resolve_profile(self.profile, runs)
         layout = layout_of(prof)
         if self.method not in ("pinv", "l1"):
             raise ConfigError(f"method: expected 'pinv' or 'l1', found {self.method!r}")

@@ -13,22 +13,44 @@ from collections.abc import Sequence
 import numpy as np
 import pandas as pd
 
-from ..errors import Fitted, InputError
+from ..errors import InputError
+from ..estimator import Estimator, learned
 from ..profiles import Profile, resolve_profile
 from ..results.calibration import SensorResult, YawCalibration, layout_of
 from ..schema import require
 from ..sensors import INCH, sensor_matrix
 
 
-class YawCalibrator(Fitted):
+class YawCalibrator(Estimator):
+    """Yaw-axis (y) scales of the mouse sensors from turns on the spot (scikit-learn
+    style): relative between the sensors always, absolute when the logs have the IMU's
+    yaw.
+
+    >>> cal = YawCalibrator(profile="simbot").fit([turns])   # doctest: +SKIP
+    >>> cal.result_.absolute                                  # doctest: +SKIP
+    True
+
+    Parameters
+    ----------
+    profile : Profile, str or None
+        The robot profile (object, name or path); None: the one the runs name in their
+        ``attrs["robot"]``.
+    min_turn_deg : float
+        The least total turn a run must make.
+    """
+
+    result_ = learned("the YawCalibration")
+    scales_ = learned("per-sensor scales (absolute when the yaw is logged, else relative)")
+    relative_scales_ = learned("per-sensor scales relative to their mean")
+    absolute_ = learned("whether the IMU's yaw gave absolute scales")
+
     def __init__(self, profile: Profile | str | None = None, min_turn_deg: float = 30.0) -> None:
         self.profile = profile
         self.min_turn_deg = min_turn_deg
 
-    def fit(self, runs: Sequence[pd.DataFrame],
-            profile: Profile | str | None = None) -> YawCalibrator:
-
-        prof = resolve_profile(profile or self.profile, runs)
+    def fit(self, runs: Sequence[pd.DataFrame]) -> YawCalibrator:
+        """Fit the scales to ``runs`` (canonical logs of turns on the spot)."""
+        prof = resolve_profile(self.profile, runs)
         layout = layout_of(prof)
         odo = prof.odometry
         assert odo.type == "mouse"

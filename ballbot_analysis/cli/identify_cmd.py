@@ -118,8 +118,6 @@ def identify(logs: list[Path] = typer.Argument(...),
     c = d["checks"]
     typer.echo(f"eps/beta {c['eps_over_beta']:.4g} vs g/r_w {c['g_over_r_w']:.4g} "
                f"({'consistent' if c['consistent'] else 'NOT consistent'})")
-    for w in res.warnings:
-        typer.echo(f"warning: {w}", err=True)
     if write_profile is not None:
         typer.echo(f"wrote {write_profile}")
     typer.echo(f"wrote {out} and {png}")

@@ -18,7 +18,8 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from ..errors import ConfigError, Fitted, InputError, SimulationError
+from ..errors import ConfigError, IdentificationWarning, InputError, SimulationError
+from ..estimator import Estimator, learned
 from ..limits import check_memory, finite_number
 from ..model import PlanarParams, body_from_lumped
 from ..profiles import Profile, resolve_profile
@@ -192,8 +193,50 @@ SEGMENT_MAX_S = 10.0
 SNR_NO_GYRO = 4.0
 
 
-class PlanarIdentifier(Fitted):
-    """Estimate (α, β, γ, ε) per plane and combined (scikit-learn style)."""
+class PlanarIdentifier(Estimator):
+    """Estimate the planar model's lumped constants (α, β, γ, ε) per plane and combined,
+    with bootstrap intervals and a verdict (scikit-learn style).
+
+    >>> from ballbot_analysis import sim
+    >>> log = sim.simulate("identification", "simbot", seed=1, duration=20)
+    >>> res = PlanarIdentifier(bootstrap=200).fit([log]).result_
+    >>> res.trustworthy
+    True
+    >>> truth = log.attrs["truth"]["lumped"]
+    >>> abs(res.combined["alpha"]["value"] / truth["alpha"] - 1) < 0.03
+    True
+
+    Parameters
+    ----------
+    profile : Profile, str or None
+        The robot profile; None: the one the logs name in their ``attrs["robot"]``.
+    segment_s : float
+        Length of the multiple-shooting segments, seconds.
+    holdout_every : int
+        Every n-th segment is held out for validation.
+    sigma : three floats or None
+        Noise levels of the wheel angle (rad), lean (rad) and lean rate (rad/s); default
+        from the profile's IMU.
+    condition_warn, rel_std_warn, residual_warn : float
+        Thresholds of the warnings (curvature condition number, relative standard
+        deviation, held-out residual ratio).
+    friction : bool
+        Also identify viscous and Coulomb friction.
+    sensor_bias : bool
+        Also estimate each log's lean offset and gyro bias.
+    bootstrap : int
+        Bootstrap replicates over segments (50 to 100000).
+    seed : int
+        Seed of the bootstrap.
+
+    Warnings recorded in the result are also raised as
+    :class:`~ballbot_analysis.errors.IdentificationWarning`.
+    """
+
+    result_ = learned("the IdentificationResult")
+    params_ = learned("the combined constants (alpha, beta, gamma, eps[, mu_v, mu_c])")
+    cov_ = learned("their bootstrap covariance")
+    fits_ = learned("the per-plane shooting fits")
 
     def __init__(self, profile: Profile | str | None = None, segment_s: float = 0.5,
                  holdout_every: int = 5, sigma: Sequence[float] | None = None,
@@ -213,10 +256,10 @@ class PlanarIdentifier(Fitted):
         self.bootstrap = bootstrap
         self.seed = seed
 
-    def fit(self, logs: Sequence[pd.DataFrame], profile: Profile | str | None = None,
-            calibration: Any = None) -> PlanarIdentifier:
-
-        prof = resolve_profile(profile or self.profile, logs)
+    def fit(self, logs: Sequence[pd.DataFrame], calibration: Any = None) -> PlanarIdentifier:
+        """Fit the constants to ``logs`` (canonical logs); ``calibration``: CPI / yaw
+        calibrations (objects or JSON paths) of mouse odometry."""
+        prof = resolve_profile(self.profile, logs)
         if not logs:
             raise InputError("identification: expected at least one log, found none")
         lean_sigma = max(prof.imu.lean_noise, np.deg2rad(0.01))
@@ -327,6 +370,7 @@ class PlanarIdentifier(Fitted):
         checks = self._checks(prof, self.params_, np.asarray(boot))
         self.result_ = IdentificationResult(planes, combined, physical, checks, val, warnings,
                                             verdict(planes, combined, physical, checks))
+        self._warn(warnings, IdentificationWarning)
         return self
 
     @staticmethod

@@ -162,6 +162,10 @@ class _Problem:
         r = (traj.reshape(K, reps, self.n + 1, 3) - self.meas[:, None]) / self.sigma
         return r.reshape(K, reps, -1)
 
+    def residual(self, p: np.ndarray, x: np.ndarray) -> np.ndarray:
+        """Residual (K, M) of the segments' predictions from states ``x`` (K, 4)."""
+        return self._run(p, x[:, None, :], 1)[:, 0]
+
     def state_jacobian(self, p: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Residual (K, M) and its Jacobian (K, M, 4) w.r.t. the scaled states."""
         xs = np.repeat(x[:, None, :], 7, axis=1)
