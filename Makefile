@@ -5,7 +5,7 @@ VENV   ?= .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test lint typecheck unit sample-data bench bench-pipeline clean
+.PHONY: demo test lint typecheck docs unit sample-data bench bench-pipeline clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -17,7 +17,7 @@ demo: $(STAMP)
 	MPLBACKEND=Agg $(BIN)/ballbot demo --out reports/demo
 
 lint: $(STAMP)
-	$(BIN)/ruff check ballbot_analysis tests benchmarks examples
+	$(BIN)/ruff check ballbot_analysis tests benchmarks examples docs
 	$(BIN)/lint-imports
 
 typecheck: $(STAMP)
@@ -26,7 +26,7 @@ typecheck: $(STAMP)
 unit: $(STAMP)
 	MPLBACKEND=Agg $(BIN)/python -m pytest -q -n auto --dist loadfile
 
-test: lint typecheck unit
+test: lint typecheck docs unit
 
 sample-data: $(STAMP)
 	$(BIN)/ballbot sample-data --out sample_data --overwrite
@@ -40,3 +40,6 @@ bench-pipeline: $(STAMP)  # about an hour on 2 cores: 100 logs, three ways, and 
 
 clean:
 	rm -rf $(VENV) .pytest_cache .mypy_cache .ruff_cache
+
+docs: $(STAMP)  # the documentation site, warnings are errors
+	$(BIN)/python -m sphinx -W --keep-going -q -b html docs build/docs

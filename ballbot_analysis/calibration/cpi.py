@@ -117,6 +117,8 @@ def _unit_rotation(profile: Profile, direction_deg: float) -> np.ndarray:
 
 
 def l1_shares(profile: Profile, directions_deg: Sequence[float]) -> np.ndarray:
+    """The ``l1`` method's shares: per series direction (degrees, body frame), each sensor's
+    normalised absolute rolling-axis reading of a unit rotation."""
     odo = profile.odometry
     assert odo.type == "mouse"
     S = sensor_matrix(odo, profile.ball.radius)[0::2]

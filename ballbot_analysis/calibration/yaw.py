@@ -26,9 +26,11 @@ class YawCalibrator(Estimator):
     style): relative between the sensors always, absolute when the logs have the IMU's
     yaw.
 
-    >>> cal = YawCalibrator(profile="simbot").fit([turns])   # doctest: +SKIP
-    >>> cal.result_.absolute                                  # doctest: +SKIP
-    True
+    >>> from ballbot_analysis import sim
+    >>> turns = sim.simulate("yaw-turns", "simbot", seed=4, noise=False)
+    >>> cal = YawCalibrator(profile="simbot").fit([turns])
+    >>> cal.result_.absolute, len(cal.result_.sensors)
+    (True, 3)
 
     Parameters
     ----------

@@ -80,10 +80,13 @@ def cascade_closed_loop(params: PlanarParams, gains: CascadeGains, l_b: float | 
 
 
 def cascade_poles(params: PlanarParams, gains: CascadeGains, **kw: float | None) -> np.ndarray:
+    """Closed-loop poles of the cascaded PID on the linear model, largest magnitude first (discrete
+    when ``dt`` is given)."""
     ev = np.linalg.eigvals(cascade_closed_loop(params, gains, **kw))
     return ev[np.argsort(-np.abs(ev))]
 
 
 def is_stable(params: PlanarParams, gains: CascadeGains, dt: float | None = None) -> bool:
+    """Whether the cascaded PID stabilises the linear model (continuous, or discrete at ``dt``)."""
     ev = cascade_poles(params, gains, dt=dt)
     return bool(np.all(np.abs(ev) < 1.0)) if dt else bool(np.all(ev.real < 0))

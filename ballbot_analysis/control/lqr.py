@@ -38,6 +38,7 @@ class LqrDesign:
         return ev[np.argsort(ev.real)]
 
     def to_dict(self) -> dict[str, object]:
+        """The design as JSON data: form, gain ``K``, precompensation ``V``, closed-loop poles."""
         return {"form": self.form, "K": self.K.ravel().tolist(), "V": self.V,
                 "closed_loop_poles": [complex(p).__repr__() for p in self.closed_loop_poles]}
 

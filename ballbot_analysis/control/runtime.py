@@ -57,6 +57,7 @@ class ControlLaw:
     integral: np.ndarray | None = None
 
     def reset(self, batch: int) -> None:
+        """Clear the integrators for a batch of ``batch`` robots (before a run)."""
         self.integral = np.zeros((batch, 2))
 
     def __call__(self, m: Measurement, ref: Reference, dt: float) -> np.ndarray:

@@ -38,6 +38,7 @@ class PlaneData:
     valid: np.ndarray | None = None  # ticks usable by the estimators (None: all)
 
     def usable(self) -> np.ndarray:
+        """The ticks the estimators may use (all of them when no validity mask is set)."""
         return np.ones(self.t.size, bool) if self.valid is None else self.valid
 
     @property

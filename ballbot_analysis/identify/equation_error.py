@@ -2,7 +2,7 @@
 
 The momentum form ``p(t2) - p(t1) = ∫ (forces) dt`` is the equation weighted by a box
 window over ``[t1, t2]``. Weighting by a smooth window ``ψ`` instead (zero with its
-slope at both ends) moves every time derivative onto ``ψ``:
+slope at both ends) moves every time derivative onto ``ψ``::
 
     -α ∫ψ'(dθ + φ' dt) - β ∫ψ' cos φ φ' dt                      = ∫ψ (T - μ_v dθ - μ_c sgn θ' dt)
     -α ∫ψ'(dθ + φ' dt) - γ ∫ψ' φ' dt - 2β ∫ψ' cos φ φ' dt - β ∫(ψ cos φ)' dθ

@@ -60,12 +60,14 @@ class IdentificationResult:
         return bool(self.verdict.get("trustworthy", True))
 
     def to_dict(self) -> dict[str, Any]:
+        """The result as ``ballbot.params/1`` JSON data."""
         return {"schema": SCHEMA, "planes": self.planes, "combined": self.combined,
                 "physical": self.physical, "checks": self.checks,
                 "validation": self.validation, "warnings": self.warnings,
                 "verdict": self.verdict}
 
     def lumped(self) -> np.ndarray:
+        """The combined ``(alpha, beta, gamma, eps)`` estimates."""
         return np.array([self.combined[n]["value"] for n in NAMES])
 
     @classmethod
@@ -77,6 +79,7 @@ class IdentificationResult:
                    list(d.get("warnings", [])), dict(d.get("verdict", {})))
 
     def save(self, path: Any) -> None:
+        """Write :meth:`to_dict` as JSON at ``path`` (atomically)."""
         from ..io import write_json
 
         write_json(path, self.to_dict())
@@ -126,6 +129,8 @@ class IdentificationResult:
         return fig
 
     def to_frame(self) -> pd.DataFrame:
+        """One row per estimate (combined, plane x, plane y) and constant: value and standard
+        deviation."""
         rows = [{"estimate": k, "param": n, **{kk: v[n][kk] for kk in ("value", "std")}}
                 for k, v in (("combined", self.combined), *self.planes.items()) for n in NAMES]
         return pd.DataFrame(rows)

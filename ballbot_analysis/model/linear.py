@@ -31,6 +31,7 @@ def poles(params: PlanarParams) -> np.ndarray:
 
 
 def controllability_matrix(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """``[B, AB, A²B, ...]``."""
     n = A.shape[0]
     cols = [B]
     for _ in range(n - 1):
@@ -39,6 +40,7 @@ def controllability_matrix(A: np.ndarray, B: np.ndarray) -> np.ndarray:
 
 
 def is_controllable(A: np.ndarray, B: np.ndarray) -> bool:
+    """Whether the controllability matrix has full rank."""
     return bool(np.linalg.matrix_rank(controllability_matrix(A, B)) == A.shape[0])
 
 

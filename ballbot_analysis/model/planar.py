@@ -91,6 +91,7 @@ class PlanarParams:
         return replace(self, **{k: getattr(self, k) * v for k, v in factors.items()})
 
     def to_dict(self) -> dict[str, float]:
+        """The parameters as a plain dict of floats."""
         return {k: float(v) for k, v in asdict(self).items()}
 
 

@@ -73,7 +73,7 @@ class OmniwheelDrive:
         return k * np.asarray(wheel_torques, float) @ self.geometry
 
     def limit(self, tau: np.ndarray, t_max: float | None = None) -> np.ndarray:
-        """Achievable torque with |t_w| <= t_max per wheel (uniform scaling, direction kept)."""
+        """Achievable torque with ``|t_w| <= t_max`` per wheel (uniform scaling, direction kept)."""
         tm = self.wheel_torque_max if t_max is None else t_max
         if tm is None:
             raise ValueError("OmniwheelDrive: no wheel torque limit given (wheel_torque_max)")

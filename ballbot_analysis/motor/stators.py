@@ -70,7 +70,7 @@ class StatorArray:
 
     @cached_property
     def axis_torque_max(self) -> np.ndarray:
-        """Per-axis torque bound F_max / max_i |T⁺|_ij (needs ``force_max``)."""
+        """Per-axis torque bound ``F_max / max_i |T⁺_ij|`` (needs ``force_max``)."""
         return self._f_max() / np.max(np.abs(self.pinv), axis=0)
 
     def _f_max(self, f_max: float | None = None) -> float:
@@ -85,10 +85,11 @@ class StatorArray:
 
     def limit(self, tau: np.ndarray, f_max: float | None = None,
               method: Literal["uniform", "per_axis"] | None = None) -> np.ndarray:
-        """The torque actually achievable with |F_i| <= f_max.
+        """The torque actually achievable with ``|F_i| <= f_max``.
 
         ``uniform`` scales τ by f_max / max|F| when that exceeds 1 (direction kept);
-        ``per_axis`` first clamps each component to ±F_max / max_i |T⁺_ij|, then scales.
+        ``per_axis`` first clamps each component to ``±F_max / max_i |T⁺_ij|``, then
+        scales.
         Vectorised over leading axes of ``tau``.
         """
         fm = self._f_max(f_max)

@@ -173,6 +173,8 @@ class LoadedPipeline:
         return Path(os.path.normpath(self.base / self.config.inputs_root))
 
     def output_root(self, override: str | os.PathLike[str] | None = None) -> Path:
+        """The output root: ``override`` when given, else the file's ``output`` relative to the
+        file."""
         return Path(override) if override is not None else self.base / self.config.output
 
     def robot(self, group: str) -> str:

@@ -112,6 +112,8 @@ def parse_checks(checks: list[str]) -> list[tuple[str, str, float]]:
 
 
 def evaluate_checks(checks: list[str], metrics: dict[str, Any]) -> list[dict[str, Any]]:
+    """Each ``NAME<=NUMBER`` / ``NAME>=NUMBER`` check against the flattened metrics: name, value,
+    limit, passed."""
     values = flat(metrics)
     out = []
     for expr in checks:
@@ -304,6 +306,7 @@ class Report:
         return all(c["passed"] for c in self.checks)
 
     def to_dict(self) -> dict[str, Any]:
+        """The report as ``ballbot.metrics/1`` JSON data."""
         return {"schema": SCHEMA, "source": self.source, "kind": self.kind,
                 "package_version": __version__, "metrics": self.metrics,
                 "simulation": self.simulated, "simulation_setup": self.simulation_setup,
@@ -313,6 +316,8 @@ class Report:
 def build_report(log: pd.DataFrame, profile: Profile, kind: str = "auto",
                  calibration: Any = None, params: dict[str, Any] | None = None,
                  checks: list[str] | None = None, simulate: bool = True) -> Report:
+    """Metrics, figures and checks of one log: the kind detected (or given), the log re-simulated
+    beside it (``simulate``), the checks evaluated."""
     kind = detect_kind(log, profile, params, calibration) if kind == "auto" else kind
     if kind not in KINDS:
         raise ConfigError(f"option --kind: expected auto or one of {', '.join(KINDS)}, "

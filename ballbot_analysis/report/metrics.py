@@ -51,8 +51,8 @@ def _spans(on: np.ndarray) -> list[tuple[int, int]]:
 def pushes_from_force(t: np.ndarray, fx: np.ndarray, fy: np.ndarray, threshold_n: float,
                       min_duration_s: float = 0.05, half_max: bool = False
                       ) -> list[dict[str, Any]]:
-    """Spans where |F| exceeds ``threshold_n``; with ``half_max`` (a smoothed, noisy
-    estimate) each span is then re-cut where |F| exceeds half its peak, so that the
+    """Spans where ``|F|`` exceeds ``threshold_n``; with ``half_max`` (a smoothed, noisy
+    estimate) each span is then re-cut where ``|F|`` exceeds half its peak, so that the
     start and duration are those of the push, not of the smoothing."""
     f = np.nan_to_num(np.hypot(fx, fy))
     dt = float(np.median(np.diff(t)))
@@ -82,7 +82,7 @@ def pushes_from_force(t: np.ndarray, fx: np.ndarray, fy: np.ndarray, threshold_n
 
 def detect_pushes(log: pd.DataFrame, threshold_n: float = 1.0,
                   min_duration_s: float = 0.05) -> list[dict[str, Any]]:
-    """Pushes from the force sensor: spans where |F| exceeds ``threshold_n``."""
+    """Pushes from the force sensor: spans where ``|F|`` exceeds ``threshold_n``."""
     if not {"force_x", "force_y"} <= set(log.columns):
         return []
     return pushes_from_force(log["t"].to_numpy(float), log["force_x"].to_numpy(float),

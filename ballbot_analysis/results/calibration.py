@@ -65,6 +65,7 @@ class SeriesResult:
                                 default_factory=lambda: np.zeros(0, int))
 
     def to_dict(self) -> dict[str, Any]:
+        """The series as JSON data (without the arrays kept for the figures)."""
         return {"source": self.source, "direction_deg": self.direction_deg,
                 "facing_sensor": self.facing_sensor, "strokes": self.strokes,
                 "mean_m": self.mean_m, "std_m": self.std_m,
@@ -82,6 +83,7 @@ class SensorResult:
     cpi_setting: float | None
 
     def to_dict(self) -> dict[str, Any]:
+        """The sensor axis's result as JSON data."""
         return asdict(self)
 
 

@@ -16,6 +16,8 @@ if TYPE_CHECKING:
 
 def odometry_from_profile(profile: Profile, rng: np.random.Generator, batch: int,
                           cpi_true: np.ndarray | None = None) -> MouseArray | EncoderArray:
+    """The simulated odometry a profile describes: mouse sensors or wheel encoders, for a batch of
+    robots."""
     if profile.odometry.type == "mouse":
         return MouseArray.from_profile(profile, rng, batch, cpi_true)
     drive = drive_from_profile(profile)

@@ -33,6 +33,7 @@ class Push:
     height: float = 0.5
 
     def to_dict(self) -> dict[str, float]:
+        """The push as JSON data."""
         return {"t": self.t, "duration": self.duration, "force": self.force,
                 "direction_deg": self.direction_deg, "height": self.height}
 

@@ -1,8 +1,15 @@
 """Read one topic of any supported container into a flat DataFrame.
 
->>> from ballbot_analysis.io import read_topic
->>> imu = read_topic("run.bag", "/imu/data")
->>> imu[["log_time_ns", "stamp_ns", "orientation.w", "angular_velocity.z"]]
+>>> import tempfile, pathlib
+>>> from ballbot_analysis import sim
+>>> from ballbot_analysis.io import read_topic, write_log
+>>> path = pathlib.Path(tempfile.mkdtemp()) / "run.bag"
+>>> _ = write_log(sim.simulate("balancing", "simbot", seed=1, duration=0.5), path, "ros1")
+>>> imu = read_topic(path, "/imu/data")
+>>> len(imu), imu.attrs["decoder"]
+(101, 'bulk')
+>>> list(imu.columns[:3])
+['log_time_ns', 'header.seq', 'header.stamp.sec']
 """
 
 from __future__ import annotations

@@ -639,5 +639,6 @@ def _warn(attrs: Mapping[Any, Any]) -> None:
 
 def read_logs(paths: Sequence[str | os.PathLike[str]], profile: Profile | str,
               recover: bool = False) -> list[pd.DataFrame]:
+    """Ingest several logs of one robot: :func:`read_log` on each."""
     prof = _profiles.load(profile)
     return [read_log(p, prof, recover=recover) for p in paths]

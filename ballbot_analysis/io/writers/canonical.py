@@ -74,6 +74,8 @@ def sidecar_path(path: str | os.PathLike[str]) -> Path:
 
 
 def write_parquet(df: pd.DataFrame, path: str | os.PathLike[str]) -> Path:
+    """Write a canonical table as Parquet (zstd, page checksums, attrs in the metadata),
+    atomically."""
     table = pa.Table.from_pandas(df, preserve_index=False)
     meta = dict(table.schema.metadata or {})
     meta[ATTRS_KEY] = attrs_json(df.attrs).encode()
@@ -98,12 +100,14 @@ def json_bytes(data: Any) -> bytes:
 
 
 def write_json(path: str | os.PathLike[str], data: Any) -> Path:
+    """Write ``data`` as JSON (sorted keys, indented, no NaN), atomically."""
     with atomic_path(path) as tmp:
         tmp.write_bytes(json_bytes(data))
     return Path(path)
 
 
 def read_parquet(path: str | os.PathLike[str]) -> pd.DataFrame:
+    """A canonical Parquet table (page checksums verified), attrs from the file's metadata."""
     table = pq.read_table(path, page_checksum_verification=True)
     df = table.to_pandas()
     raw = (table.schema.metadata or {}).get(ATTRS_KEY)
@@ -112,6 +116,8 @@ def read_parquet(path: str | os.PathLike[str]) -> pd.DataFrame:
 
 
 def read_csv(path: str | os.PathLike[str]) -> pd.DataFrame:
+    """A canonical CSV table, with its attrs from the ``.meta.json`` sidecar when there is one;
+    mouse counts as int64."""
     df = pd.read_csv(path)
     for c in df.columns:
         if c.startswith("mouse") and df[c].dtype.kind in "iu":

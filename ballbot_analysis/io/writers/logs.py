@@ -17,6 +17,7 @@ _SUFFIX = {"csv": ".csv", "parquet": ".parquet", "mcap": ".mcap", "ros1": ".bag"
 
 
 def default_suffix(fmt: str) -> str:
+    """The file suffix a log format is written with (``mcap`` -> ``.mcap``; folders have none)."""
     return _SUFFIX[fmt]
 
 

@@ -1,19 +1,16 @@
 """Write canonical logs as ROS data: bare MCAP (cdr), ROS 1 bags, rosbag2 folders.
 
-Topics (one message each per control tick):
+Topics (one message each per control tick)::
 
-=====================  ==============================  ================================
-topic                  type                            content
-=====================  ==============================  ================================
-/imu/data              sensor_msgs/msg/Imu             orientation (yaw, lean), gyro
-/ballbot/mouse         ballbot_msgs/msg/MouseCounts    count increments dx[i], dy[i]
-/ballbot/wheels        ballbot_msgs/msg/WheelAngles    encoder angles (omniwheel robots)
-/ballbot/torque_cmd    geometry_msgs/msg/Vector3Stamped commanded torque (N m, body)
-/ballbot/push          geometry_msgs/msg/WrenchStamped measured push force (N, world)
-/ballbot/lean_ref      geometry_msgs/msg/Vector3Stamped x = lean_x_ref, y = lean_y_ref
-/ballbot/position_ref  geometry_msgs/msg/Vector3Stamped x = x_ref, y = y_ref
-/ballbot/truth         ballbot_msgs/msg/Truth          ground truth (synthetic logs)
-=====================  ==============================  ================================
+    topic                  type                              content
+    /imu/data              sensor_msgs/msg/Imu               orientation (yaw, lean), gyro
+    /ballbot/mouse         ballbot_msgs/msg/MouseCounts      count increments dx[i], dy[i]
+    /ballbot/wheels        ballbot_msgs/msg/WheelAngles      encoder angles (omniwheel robots)
+    /ballbot/torque_cmd    geometry_msgs/msg/Vector3Stamped  commanded torque (N m, body)
+    /ballbot/push          geometry_msgs/msg/WrenchStamped   measured push force (N, world)
+    /ballbot/lean_ref      geometry_msgs/msg/Vector3Stamped  x = lean_x_ref, y = lean_y_ref
+    /ballbot/position_ref  geometry_msgs/msg/Vector3Stamped  x = x_ref, y = y_ref
+    /ballbot/truth         ballbot_msgs/msg/Truth            ground truth (synthetic logs)
 
 Header stamps are ``T0 + t``; log time is the stamp plus a fixed transport latency.
 """
