@@ -159,3 +159,14 @@ def third_party_profile(path: Path, roll_sign: int = -1) -> Path:
             {k: v for k, v in m.items() if k != "sign"} for m in THIRD_PARTY_MAPS]
     return text_profile(path, 'delimiter = "whitespace"\ntime_column = "time_ms"\n'
                               'time_unit = "ms"\n', maps)
+
+
+#: Identification data come from a finer integration than the identifier's predictor (RK4
+#: at the log's tick): RK4 with this many substeps per tick, so that the estimator never
+#: shares the data's discretisation.
+ID_SUBSTEPS = 3
+
+
+def identification_log(profile, **kw) -> pd.DataFrame:
+    """An ``identification`` scenario log integrated with :data:`ID_SUBSTEPS` substeps."""
+    return sim.simulate("identification", profile, substeps=ID_SUBSTEPS, **kw)

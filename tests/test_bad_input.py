@@ -47,6 +47,7 @@ def _check_refused(args: list[str], match: str, out: Path, inputs: list[Path],
     assert "Traceback" not in text
     assert match in text, text
     assert _tree(out) == out_before, f"{out} changed"
+    assert inputs  # the loop below checks something
     for p in inputs:
         assert _tree(p) == before[str(p)], f"input {p} changed"
     if out.parent.exists():  # no partial / staging files left beside it

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import identification_log
 from typer.testing import CliRunner
 
 from ballbot_analysis.cli import app
@@ -116,6 +117,7 @@ def test_demo_runs_the_pipeline_on_the_sample_data(tmp_path):
     manifest = json.loads((out / "manifest.json").read_text())
     assert len(manifest["inputs"]) == 14 and all(len(i["sha256"]) == 64
                                                  for i in manifest["inputs"])
+    assert manifest["outputs"]  # the loop below checks something
     for name in manifest["outputs"]:
         assert (out / name).exists()
     assert (out / "report" / "station_keeping_simbot.bag" / "report.html").exists()
@@ -180,6 +182,7 @@ def test_ingest_inspect_export(tmp_path):
     manifest = json.loads((out / "manifest.json").read_text())
     assert [e["sha256"] for e in manifest["inputs"]] == before
     assert manifest["robot_profile"]["name"] == "simbot"
+    assert manifest["inputs"]  # the loop below checks something
     for e in manifest["inputs"]:
         assert read_parquet(out / e["output"])["mouse2_y"].dtype == "int64"
     assert [sha256_path(p) for p in inputs] == before
@@ -236,6 +239,7 @@ def test_calibrate_and_reconstruct_commands(tmp_path):
     assert data["schema"] == "ballbot.cpi/1" and data["ref_distance_m"] == pytest.approx(0.3)
     got = [s["cpi_effective"] for s in data["sensors"]]
     assert got == pytest.approx([3300, 3500, 3450], rel=2e-3)
+    assert data["figures"]  # the loop below checks something
     for f in data["figures"]:
         assert (tmp_path / f).stat().st_size > 1000
     assert [len(i["sha256"]) for i in data["manifest"]["inputs"]] == [64] * 3
@@ -278,10 +282,9 @@ def read_csv_truth(path):
 def test_ingest_then_identify_and_report_on_a_log_with_gaps(tmp_path, simbot):
     """Ingest writes gaps as NaN; the Parquet it wrote goes on through identify and report
     (the canonical table accepts NaN gaps and reports them)."""
-    from ballbot_analysis import sim
     from ballbot_analysis.io import write_log
 
-    log = sim.simulate("identification", simbot, seed=8, duration=20.0,
+    log = identification_log(simbot, seed=8, duration=20.0,
                        cpi_true=simbot.odometry.cpi())
     log.loc[1000:1100, ["tau_x", "lean_y"]] = np.nan
     log.loc[2000:2040, "mouse0_x"] = np.nan

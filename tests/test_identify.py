@@ -6,7 +6,7 @@ import json
 
 import numpy as np
 import pytest
-from helpers import text_profile
+from helpers import identification_log, text_profile
 from typer.testing import CliRunner
 
 from ballbot_analysis import profiles, sim
@@ -18,7 +18,7 @@ SCALE = {"m_b": 1.25, "I_b": 0.75, "l_b": 1.2}  # the true robot is 20-30 % off 
 
 
 def test_sixty_second_log_within_one_percent(simbot):
-    log = sim.simulate("identification", simbot, seed=3, duration=60, param_scale=SCALE,
+    log = identification_log(simbot, seed=3, duration=60, param_scale=SCALE,
                        cpi_true=simbot.odometry.cpi())
     truth = np.array(list(log.attrs["truth"]["lumped"].values()))
     ident = PlanarIdentifier(profile=simbot).fit([log])
@@ -41,7 +41,7 @@ def test_intervals_cover_the_truth(simbot):
     about 95 % of the time; Jacobian-only intervals would be clearly optimistic."""
     inside, z_boot, z_jac = [], [], []
     for rep in range(10):
-        log = sim.simulate("identification", simbot, seed=200 + rep, duration=15,
+        log = identification_log(simbot, seed=200 + rep, duration=15,
                            param_scale=SCALE, cpi_true=simbot.odometry.cpi())
         truth = np.array(list(log.attrs["truth"]["lumped"].values()))
         res = PlanarIdentifier(profile=simbot).fit([log]).result_.to_dict()
@@ -59,7 +59,7 @@ def test_intervals_cover_the_truth(simbot):
 
 def test_several_logs_fit_together(simbot):
     """Two logs of one robot: one fit over both, tighter than either alone."""
-    logs = [sim.simulate("identification", simbot, seed=s, duration=12, param_scale=SCALE,
+    logs = [identification_log(simbot, seed=s, duration=12, param_scale=SCALE,
                          cpi_true=simbot.odometry.cpi()) for s in (31, 32)]
     truth = np.array(list(logs[0].attrs["truth"]["lumped"].values()))
     both = PlanarIdentifier(profile=simbot).fit(logs)
@@ -70,7 +70,7 @@ def test_several_logs_fit_together(simbot):
 
 
 def test_identify_command_and_profile(tmp_path, simbot):
-    log = sim.simulate("identification", simbot, seed=5, duration=10, param_scale=SCALE,
+    log = identification_log(simbot, seed=5, duration=10, param_scale=SCALE,
                        cpi_true=simbot.odometry.cpi())
     from ballbot_analysis.io import write_log
 
@@ -133,7 +133,7 @@ def test_identify_command_and_profile(tmp_path, simbot):
 def test_an_omniwheel_robot_is_identified_too(ball_rider):
     """Another robot, other odometry (omniwheel encoders), other controller: the same
     identifier, configured by the profile alone."""
-    log = sim.simulate("identification", ball_rider, seed=3, duration=20,
+    log = identification_log(ball_rider, seed=3, duration=20,
                        param_scale={"m_b": 1.2, "I_b": 0.8})
     truth = np.array(list(log.attrs["truth"]["lumped"].values()))
     ident = PlanarIdentifier(profile=ball_rider).fit([log])
@@ -194,7 +194,7 @@ def test_torque_in_command_units_with_an_unknown_scale(simbot):
     """The robot logs T / k (a normalised command, k hidden): the constants come out per
     command unit, the scale k from the ball and the body mass, within its interval."""
     k_true = 12.5
-    log = sim.simulate("identification", simbot, seed=21, duration=30.0,
+    log = identification_log(simbot, seed=21, duration=30.0,
                        param_scale={"l_b": 1.15, "I_b": 0.85}, cpi_true=simbot.odometry.cpi())
     truth = log.attrs["truth"]
     cmd = log.assign(tau_x=log["tau_x"] / k_true, tau_y=log["tau_y"] / k_true)

@@ -4,9 +4,17 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from helpers import identification_log
 
 from ballbot_analysis import sim
-from ballbot_analysis.identify import PlaneData, equation_error, fit, plane_data, segments
+from ballbot_analysis.identify import (
+    PlanarIdentifier,
+    PlaneData,
+    equation_error,
+    fit,
+    plane_data,
+    segments,
+)
 from ballbot_analysis.model import PlanarParams
 
 SCALE = {"m_b": 1.25, "I_b": 0.75, "l_b": 1.2}
@@ -14,7 +22,7 @@ SCALE = {"m_b": 1.25, "I_b": 0.75, "l_b": 1.2}
 
 @pytest.fixture(scope="module")
 def clean_log(simbot):
-    return sim.simulate("identification", simbot, seed=3, duration=10, noise=False,
+    return identification_log(simbot, seed=3, duration=10, noise=False,
                         param_scale=SCALE, cpi_true=simbot.odometry.cpi())
 
 
@@ -50,7 +58,9 @@ def test_multiple_shooting_recovers_the_truth_noise_free(clean_log, simbot):
     res = fit(segments([d["x"], d["y"]], 0.5), p0, simbot.ball.radius,
               np.array([1.5e-4, np.deg2rad(0.05), np.deg2rad(0.05)]))
     np.testing.assert_allclose(res.params, truth, rtol=2e-3)
-    assert res.condition > 1 and res.cov.shape == (4, 4)
+    # an excitation log determines the constants: below the identifier's warning level
+    assert 1 <= res.condition < PlanarIdentifier().condition_warn
+    assert res.cov.shape == (4, 4)
 
 
 def test_planar_identifier_on_a_noisy_log(simbot, tmp_path):
@@ -61,7 +71,7 @@ def test_planar_identifier_on_a_noisy_log(simbot, tmp_path):
     with pytest.raises(NotFittedError, match="PlanarIdentifier is not fitted"):
         PlanarIdentifier().result_  # noqa: B018
 
-    log = sim.simulate("identification", simbot, seed=3, duration=20, param_scale=SCALE,
+    log = identification_log(simbot, seed=3, duration=20, param_scale=SCALE,
                        cpi_true=simbot.odometry.cpi())
     truth = np.array(list(log.attrs["truth"]["lumped"].values()))
     ident = PlanarIdentifier().fit([log])  # the profile comes from the log's attrs
@@ -88,7 +98,7 @@ def test_planar_identifier_on_a_noisy_log(simbot, tmp_path):
 
 @pytest.fixture(scope="module")
 def noisy_x(simbot):
-    log = sim.simulate("identification", simbot, seed=11, duration=10, param_scale=SCALE,
+    log = identification_log(simbot, seed=11, duration=10, param_scale=SCALE,
                        cpi_true=simbot.odometry.cpi())
     return plane_data(log, simbot)["x"]
 
@@ -154,7 +164,7 @@ def test_friction_is_identified(simbot):
     lumped constants stay within 1 %; left out, the constants are biased by several %."""
     from ballbot_analysis.identify import PlanarIdentifier
 
-    log = sim.simulate("identification", simbot, seed=7, duration=20, param_scale=SCALE,
+    log = identification_log(simbot, seed=7, duration=20, param_scale=SCALE,
                        params={"mu_v": 0.03, "mu_c": 0.02}, cpi_true=simbot.odometry.cpi())
     truth = np.array(list(log.attrs["truth"]["lumped"].values()))
     with_f = PlanarIdentifier(profile=simbot, friction=True).fit([log])
@@ -194,7 +204,7 @@ def test_a_far_off_profile_still_converges(simbot):
     """True body 2.5x heavier, 60 % higher, 60 % less inertia than the profile says."""
     from ballbot_analysis.identify import PlanarIdentifier
 
-    log = sim.simulate("identification", simbot, seed=9, duration=20,
+    log = identification_log(simbot, seed=9, duration=20,
                        param_scale={"m_b": 2.5, "l_b": 1.6, "I_b": 0.4},
                        cpi_true=simbot.odometry.cpi())
     truth = np.array(list(log.attrs["truth"]["lumped"].values()))
@@ -203,7 +213,11 @@ def test_a_far_off_profile_still_converges(simbot):
     ident = PlanarIdentifier(profile=simbot).fit([log])
     np.testing.assert_allclose(ident.params_, truth, rtol=0.02)
     start = ident.result_.planes["x"]["start"]
-    assert start["used"] in ("profile", "equation-error")
+    # the better start of the two is used
+    cost_e = start["cost_equation_error"]
+    better = "equation-error" if cost_e is not None and cost_e < start["cost_profile"] \
+        else "profile"
+    assert start["used"] == better
     assert set(start["equation_error"]) == {"alpha", "beta", "gamma", "eps"}
 
 
@@ -222,7 +236,7 @@ def test_a_log_without_excitation_gets_a_warning(simbot):
     # the same warnings, raised (a notebook shows them) and recorded in the result
     assert sorted(str(w.message) for w in raised
                   if issubclass(w.category, IdentificationWarning)) == sorted(res.warnings)
-    exc = sim.simulate("identification", simbot, seed=1, duration=20, param_scale=SCALE,
+    exc = identification_log(simbot, seed=1, duration=20, param_scale=SCALE,
                        cpi_true=simbot.odometry.cpi())
     with warnings.catch_warnings():
         warnings.simplefilter("error", IdentificationWarning)  # none is raised
@@ -237,7 +251,7 @@ def test_imu_lean_offset_and_gyro_bias_are_fitted(simbot):
     imu = simbot.imu.model_copy(update={"lean_bias": np.deg2rad(0.3),
                                         "gyro_bias": np.deg2rad(0.3)})
     biased = simbot.model_copy(update={"imu": imu})
-    log = sim.simulate("identification", biased, seed=12, duration=20, param_scale=SCALE,
+    log = identification_log(biased, seed=12, duration=20, param_scale=SCALE,
                        cpi_true=simbot.odometry.cpi())
     truth = np.array(list(log.attrs["truth"]["lumped"].values()))
     ident = PlanarIdentifier(profile=simbot).fit([log])
@@ -258,7 +272,7 @@ def test_gaps_are_skipped_not_filled(simbot):
     touch them are left out (and counted), the rest identify the robot as before."""
     from ballbot_analysis.identify import PlanarIdentifier
 
-    log = sim.simulate("identification", simbot, seed=21, duration=20, param_scale=SCALE,
+    log = identification_log(simbot, seed=21, duration=20, param_scale=SCALE,
                        cpi_true=simbot.odometry.cpi())
     truth = np.array(list(log.attrs["truth"]["lumped"].values()))
     gappy = log.copy()
@@ -283,7 +297,7 @@ def test_logs_of_different_rates_fit_together(simbot):
 
     slow = simbot.model_copy(update={"controller": simbot.controller.model_copy(
         update={"rate": 100.0})})
-    logs = [sim.simulate("identification", p, seed=41, duration=10, noise=False,
+    logs = [identification_log(p, seed=41, duration=10, noise=False,
                          param_scale=SCALE, cpi_true=simbot.odometry.cpi())
             for p in (slow, simbot)]
     assert np.median(np.diff(logs[0]["t"])) == pytest.approx(2 * np.median(np.diff(logs[1]["t"])))
@@ -298,7 +312,7 @@ def test_reversed_or_misscaled_torque_is_reported(simbot):
     from ballbot_analysis.errors import InputError
     from ballbot_analysis.identify import PlanarIdentifier
 
-    log = sim.simulate("identification", simbot, seed=3, duration=10, param_scale=SCALE,
+    log = identification_log(simbot, seed=3, duration=10, param_scale=SCALE,
                        cpi_true=simbot.odometry.cpi())
     flipped = log.assign(tau_x=-log["tau_x"], tau_y=-log["tau_y"])
     with pytest.raises(InputError, match="sign looks reversed"):
@@ -317,7 +331,7 @@ def test_uncalibrated_odometry_shows_in_the_residuals(simbot):
     from ballbot_analysis.identify import PlanarIdentifier
 
     for cpi, warned in ((None, True), (simbot.odometry.cpi(), False)):
-        log = sim.simulate("identification", simbot, seed=4, duration=15, param_scale=SCALE,
+        log = identification_log(simbot, seed=4, duration=15, param_scale=SCALE,
                            cpi_true=cpi)
         res = PlanarIdentifier(profile=simbot).fit([log]).result_
         assert any("uncalibrated odometry" in w for w in res.warnings) is warned

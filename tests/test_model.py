@@ -94,7 +94,9 @@ def test_poles_closed_form_and_controllability(simbot_params):
     assert is_controllable(A, B)
     assert np.linalg.matrix_rank(controllability_matrix(A, B)) == 4
     # an input that only moves theta cannot stabilise phi
-    assert not is_controllable(A, np.array([[0.0], [0.0], [1.0], [0.0]]) * 0)
+    assert not is_controllable(A, np.array([[0.0], [0.0], [1.0], [0.0]]))
+    assert np.linalg.matrix_rank(controllability_matrix(A, np.array([[0.0], [0.0], [1.0],
+                                                                     [0.0]]))) == 2
 
 
 def test_zoh_discretisation_matches_augmented_exponential(simbot_params):

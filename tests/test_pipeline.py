@@ -136,6 +136,7 @@ def test_a_run_writes_every_stage_and_the_overview(ran):
                      "ingest/id_short.parquet", "cpi", "identify/id_short.parquet",
                      "report/sk_push.parquet", "report/sk_still.parquet"]
     for t in s["tasks"]:
+        assert t["outputs"]  # the loop below checks something
         for o in t["outputs"]:
             assert (out / t["unit"] / o).is_file(), (t["unit"], o)
         m = json.loads((out / t["unit"] / "manifest.json").read_text())

@@ -7,6 +7,7 @@ import warnings
 
 import numpy as np
 import pytest
+from helpers import identification_log
 
 from ballbot_analysis import profiles, sim
 from ballbot_analysis.io import read_log, write_log
@@ -59,7 +60,7 @@ def test_a_log_without_gyro_gets_derived_rates_close_to_the_true_ones(tmp_path):
 
 def test_identification_runs_without_a_gyro_and_says_how_far_to_trust_it():
     simbot = profiles.load("simbot")
-    log = sim.simulate("identification", simbot, seed=11, duration=20.0, noise=False,
+    log = identification_log(simbot, seed=11, duration=20.0, noise=False,
                        cpi_true=simbot.odometry.cpi())
     nog = log.drop(columns=["rate_x", "rate_y", "rate_z"])
     nog.attrs = dict(log.attrs)

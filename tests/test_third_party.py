@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from helpers import BOOT_S, third_party_profile, third_party_text_log
+from helpers import BOOT_S, identification_log, third_party_profile, third_party_text_log
 
 from ballbot_analysis import profiles
 from ballbot_analysis.consistency import frame_consistency
@@ -108,12 +108,11 @@ def excited(tmp_path_factory):
     from helpers import write_third_party_text
     from typer.testing import CliRunner
 
-    from ballbot_analysis import sim
     from ballbot_analysis.cli import app
 
     d = tmp_path_factory.mktemp("excited")
     prof = profiles.load("simbot")
-    log = sim.simulate("identification", prof, seed=7, duration=25.0, torque_dither=6.0,
+    log = identification_log(prof, seed=7, duration=25.0, torque_dither=6.0,
                        cpi_true=prof.odometry.cpi())
     _, scale = write_third_party_text(log, d / "id.txt", drop=0.0)
     robot_toml = third_party_profile(d / "robot.toml")
