@@ -164,7 +164,7 @@ def third_party_profile(path: Path, roll_sign: int = -1) -> Path:
 #: Identification data come from a finer integration than the identifier's predictor (RK4
 #: at the log's tick): RK4 with this many substeps per tick, so that the estimator never
 #: shares the data's discretisation.
-ID_SUBSTEPS = 3
+ID_SUBSTEPS = 2
 
 
 def identification_log(profile, **kw) -> pd.DataFrame:

@@ -392,3 +392,21 @@ def test_jitter_is_not_a_gap_and_each_torque_is_held_over_its_own_interval(simbo
                         meas[:, 1], X[:, 2], meas[:, 3], tq, "as if regular")
     wrong = fit(segments([regular], 0.5), p0, simbot.ball.radius, sigma, bootstrap=200)
     assert np.abs(wrong.params / truth - 1).max() > 5 * np.abs(res.params / truth - 1).max()
+
+
+def test_the_fast_predictor_is_the_models_rk4_step():
+    """The identifier's written-out RK4 gives what the model's general functions give."""
+    from ballbot_analysis.identify.prediction import predict, predict_reference
+
+    rng = np.random.default_rng(0)
+    K, N = 60, 40
+    x0 = rng.normal(0, [1.0, 0.05, 1.0, 0.3], (K, 4))
+    tq = rng.normal(0, 0.5, (K, N))
+    per_window = rng.uniform([0.07, 0.04, 1.0, 4.0, 0.0, 0.001],
+                             [0.09, 0.06, 1.3, 5.0, 0.02, 0.01], (K, 6))
+    for p in (np.array([0.08, 0.05, 1.2, 4.5]), per_window, per_window[:, :4]):
+        for dt in (0.005, np.full((K, 1), 0.004), rng.uniform(0.004, 0.006, (K, N))):
+            fast, ref = predict(p, 0.1, x0, tq, dt), predict_reference(p, 0.1, x0, tq, dt)
+            assert fast.shape == (K, N, 4)
+            np.testing.assert_allclose(fast, ref, rtol=1e-12, atol=1e-12)
+            assert np.ptp(fast[:, -1, 1]) > 0.01  # the windows moved: a real comparison

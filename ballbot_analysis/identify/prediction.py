@@ -19,6 +19,72 @@ def predict(p: np.ndarray, r_w: float, x0: np.ndarray, torque: np.ndarray, dt: f
     sensitivities of all windows then cost a single call. ``dt`` is one step, one per
     window (``(K, 1)``) or one per window and tick (``(K, N)``, for logs whose steps
     jitter: each torque is held over its own interval).
+
+    Classic RK4 per tick with the planar model's accelerations (no push) written out on
+    the four state components as separate arrays; :func:`predict_reference` is the same
+    step through the model's general functions (the tests hold the two to 1e-12).
+    """
+    p = np.asarray(p, float)
+    cols = p.T if p.ndim == 2 else p
+    a, b, e = cols[0], cols[1], cols[3]
+    ag = cols[0] + cols[2]
+    friction = p.shape[-1] > 4
+    mu_v = cols[4] if friction else 0.0
+    mu_c = cols[5] if friction else 0.0
+    coulomb = friction and bool(np.any(np.asarray(mu_c) != 0))
+
+    def acc(ph: np.ndarray, dth: np.ndarray, dph: np.ndarray, T: np.ndarray
+            ) -> tuple[np.ndarray, np.ndarray]:
+        s, c = np.sin(ph), np.cos(ph)
+        q1 = T - mu_v * dth if friction else T
+        if coulomb:
+            q1 = q1 - mu_c * np.tanh(dth / smoothing)
+        bc = b * c
+        m12 = a + bc
+        m22 = ag + 2 * bc
+        cen = b * s * dph * dph
+        r1 = q1 + cen
+        r2 = cen + e * s
+        det = a * m22 - m12 * m12
+        return (m22 * r1 - m12 * r2) / det, (a * r2 - m12 * r1) / det
+
+    x0 = np.asarray(x0, float)
+    K, N = torque.shape
+    out = np.empty((K, N, 4))
+    th, ph, dth, dph = (np.ascontiguousarray(x0[:, i]) for i in range(4))
+    dt = np.asarray(dt, float)
+    steps = dt if dt.ndim == 2 and dt.shape[1] == N else np.broadcast_to(
+        dt[:, :1] if dt.ndim == 2 else dt, (K, N))
+    for j in range(N):
+        h = steps[:, j]
+        T = torque[:, j]
+        k1a, k1b = acc(ph, dth, dph, T)
+        ph2, dth2, dph2 = ph + 0.5 * h * dph, dth + 0.5 * h * k1a, dph + 0.5 * h * k1b
+        k2a, k2b = acc(ph2, dth2, dph2, T)
+        ph3, dth3, dph3 = ph + 0.5 * h * dph2, dth + 0.5 * h * k2a, dph + 0.5 * h * k2b
+        k3a, k3b = acc(ph3, dth3, dph3, T)
+        ph4, dth4, dph4 = ph + h * dph3, dth + h * k3a, dph + h * k3b
+        k4a, k4b = acc(ph4, dth4, dph4, T)
+        h6 = h / 6.0
+        th = th + h6 * (dth + 2.0 * dth2 + 2.0 * dth3 + dth4)
+        ph = ph + h6 * (dph + 2.0 * dph2 + 2.0 * dph3 + dph4)
+        dth, dph = (dth + h6 * (k1a + 2.0 * k2a + 2.0 * k3a + k4a),
+                    dph + h6 * (k1b + 2.0 * k2b + 2.0 * k3b + k4b))
+        out[:, j, 0], out[:, j, 1], out[:, j, 2], out[:, j, 3] = th, ph, dth, dph
+    return out
+
+
+def predict_reference(p: np.ndarray, r_w: float, x0: np.ndarray, torque: np.ndarray,
+                      dt: float | np.ndarray, smoothing: float = 1e-3) -> np.ndarray:
+    """:func:`predict` through the model's general functions (``accelerations_lumped`` and
+    ``rk4_step`` on the stacked state): slower, the reference the fast path is tested
+    against. States (K, N, 4) after 1..N ticks from ``x0`` (K, 4) with torques (K, N).
+
+    ``p`` is ``(alpha, beta, gamma, eps[, mu_v, mu_c])``, one set for every window
+    (shape ``(n_p,)``) or one per window (``(K, n_p)``): finite-difference
+    sensitivities of all windows then cost a single call. ``dt`` is one step, one per
+    window (``(K, 1)``) or one per window and tick (``(K, N)``, for logs whose steps
+    jitter: each torque is held over its own interval).
     """
     p = np.asarray(p, float)
     cols = p.T if p.ndim == 2 else p
