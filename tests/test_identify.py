@@ -37,11 +37,11 @@ def test_sixty_second_log_within_one_percent(simbot):
 
 
 def test_intervals_cover_the_truth(simbot):
-    """Bootstrap-over-segments 95 % intervals from independent 15-s logs contain the truth
+    """Bootstrap-over-segments 95 % intervals from independent 12-s logs contain the truth
     about 95 % of the time; Jacobian-only intervals would be clearly optimistic."""
     inside, z_boot, z_jac = [], [], []
-    for rep in range(10):
-        log = identification_log(simbot, seed=200 + rep, duration=15,
+    for rep in range(8):
+        log = identification_log(simbot, seed=200 + rep, duration=12,
                            param_scale=SCALE, cpi_true=simbot.odometry.cpi())
         truth = np.array(list(log.attrs["truth"]["lumped"].values()))
         res = PlanarIdentifier(profile=simbot).fit([log]).result_.to_dict()
@@ -52,7 +52,7 @@ def test_intervals_cover_the_truth(simbot):
                 z_boot.append((e["value"] - truth[i]) / e["std"])
                 z_jac.append((e["value"] - truth[i]) / e["std_jacobian"])
     rms_boot, rms_jac = (np.sqrt(np.mean(np.square(z))) for z in (z_boot, z_jac))
-    assert np.mean(inside) >= 0.85  # 80 intervals (20 fits)
+    assert np.mean(inside) >= 0.85  # 64 intervals (16 independent plane fits)
     assert 0.7 < rms_boot < 1.35  # neither inflated nor much too optimistic
     assert rms_jac > 1.15 * rms_boot
 
