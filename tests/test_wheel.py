@@ -34,8 +34,9 @@ def installed(tmp_path_factory):
     base = getattr(sys, "_base_executable", sys.executable)
     _run([base, "-m", "venv", "--without-pip", str(venv)], cwd=tmp)
     py = venv / "bin" / "python"
+    clean = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}  # no source tree
     _run([sys.executable, "-m", "pip", "--python", str(py), "install", "--no-deps",
-          "--no-index", "-q", str(wheel)], cwd=tmp)
+          "--no-index", "-q", str(wheel)], cwd=tmp, env=clean)
     # the dependencies come from this environment's site-packages, added as a plain path
     # (its .pth files, among them an editable install of this package, are not run)
     site = Path(subprocess.check_output([str(py), "-c", "import sysconfig; print("
