@@ -5,7 +5,7 @@ VENV   ?= .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test lint typecheck docs unit sample-data bench bench-pipeline clean
+.PHONY: demo test lint typecheck docs unit unit-fast sample-data bench bench-pipeline clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -43,3 +43,6 @@ clean:
 
 docs: $(STAMP)  # the documentation site, warnings are errors
 	$(BIN)/python -m sphinx -W --keep-going -q -b html docs build/docs
+
+unit-fast: $(STAMP)  # a quicker loop while developing: the tests not marked slow
+	MPLBACKEND=Agg $(BIN)/python -m pytest -q -n auto --dist loadfile -m "not slow"

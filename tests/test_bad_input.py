@@ -467,6 +467,7 @@ def test_impossible_values_are_named(semantic, tmp_path):
     assert res.exit_code == 0 and "column 'tau_x' reaches" in res.output, res.output
 
 
+@pytest.mark.slow
 def test_no_third_party_warning_reaches_the_terminal(tmp_path):
     """With every warning switched on, stderr holds only the project's own lines: a log
     with gaps and a lean axis that is all NaN (numpy warns "All-NaN slice" on it, as the

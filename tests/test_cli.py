@@ -92,6 +92,7 @@ def test_simulate_bad_input(tmp_path):
     assert list(tmp_path.iterdir()) == []  # nothing half-written
 
 
+@pytest.mark.slow
 def test_demo_runs_the_pipeline_on_the_sample_data(tmp_path):
     """``ballbot demo`` is pipelines/demo.toml over the samples; every stage is compared
     with the samples' ground truth (from the simulator)."""
@@ -157,6 +158,7 @@ def _ci_commands_run(demo_out, work):
     assert (work / "reports/ci/index.html").is_file()
 
 
+@pytest.mark.slow
 def test_sample_data_regenerates_byte_identical(tmp_path):
     from ballbot_analysis.io.provenance.hashing import sha256_path as digest
     from ballbot_analysis.sample_data import size_of
@@ -279,6 +281,7 @@ def read_csv_truth(path):
     return read_log(path, "simbot")
 
 
+@pytest.mark.slow
 def test_ingest_then_identify_and_report_on_a_log_with_gaps(tmp_path, simbot):
     """Ingest writes gaps as NaN; the Parquet it wrote goes on through identify and report
     (the canonical table accepts NaN gaps and reports them)."""

@@ -6,9 +6,12 @@ from __future__ import annotations
 import runpy
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
+@pytest.mark.slow
 def test_walkthrough_runs_and_recovers_the_truth(tmp_path, capsys):
     ns = runpy.run_path(str(ROOT / "examples" / "walkthrough.py"), run_name="walkthrough")
     got = ns["main"](ROOT / "sample_data", tmp_path / "wt")

@@ -50,6 +50,7 @@ def simbot():
     return profiles.load("simbot")
 
 
+@pytest.mark.slow
 def test_the_report_says_when_the_plant_is_not_the_logs(simbot):
     """A launch from 8°: re-simulated with the true plant the transient is followed
     closely; with the body's inertia 3× off in the log's robot, much less so."""

@@ -17,6 +17,7 @@ from ballbot_analysis.io import write_log
 SCALE = {"m_b": 1.25, "I_b": 0.75, "l_b": 1.2}  # the true robot is 20-30 % off its profile
 
 
+@pytest.mark.slow
 def test_sixty_second_log_within_one_percent(simbot):
     log = identification_log(simbot, seed=3, duration=60, param_scale=SCALE,
                        cpi_true=simbot.odometry.cpi())
@@ -36,13 +37,20 @@ def test_sixty_second_log_within_one_percent(simbot):
         assert abs(phys[k] - true_phys[k]) < 3 * phys["uncertainty"][k]["std"]
 
 
+@pytest.mark.slow
 def test_intervals_cover_the_truth(simbot):
-    """Bootstrap-over-segments 95 % intervals from independent 12-s logs contain the truth
-    about 95 % of the time; Jacobian-only intervals would be clearly optimistic."""
+    """Bootstrap-over-segments 95 % intervals from 8 logs of 12 s with independent noise
+    (one batch simulation) contain the truth about 95 % of the time; Jacobian-only
+    intervals would be clearly optimistic."""
+    from helpers import ID_SUBSTEPS
+
     inside, z_boot, z_jac = [], [], []
+    true = sim.true_params(simbot, param_scale=SCALE)
+    batch = sim.simulate_batch("identification", simbot, params=[true] * 8, seed=200,
+                               duration=12, cpi_true=simbot.odometry.cpi(), record=None,
+                               substeps=ID_SUBSTEPS)
     for rep in range(8):
-        log = identification_log(simbot, seed=200 + rep, duration=12,
-                           param_scale=SCALE, cpi_true=simbot.odometry.cpi())
+        log = batch.log(rep)
         truth = np.array(list(log.attrs["truth"]["lumped"].values()))
         res = PlanarIdentifier(profile=simbot).fit([log]).result_.to_dict()
         for plane in ("x", "y"):  # the planes' data are independent
@@ -57,6 +65,7 @@ def test_intervals_cover_the_truth(simbot):
     assert rms_jac > 1.15 * rms_boot
 
 
+@pytest.mark.slow
 def test_several_logs_fit_together(simbot):
     """Two logs of one robot: one fit over both, tighter than either alone."""
     logs = [identification_log(simbot, seed=s, duration=12, param_scale=SCALE,
@@ -69,6 +78,7 @@ def test_several_logs_fit_together(simbot):
     assert np.all(np.abs(both.params_ - truth) < 3 * np.sqrt(np.diag(both.cov_)))
 
 
+@pytest.mark.slow
 def test_identify_command_and_profile(tmp_path, simbot):
     log = identification_log(simbot, seed=5, duration=10, param_scale=SCALE,
                        cpi_true=simbot.odometry.cpi())
@@ -130,6 +140,7 @@ def test_identify_command_and_profile(tmp_path, simbot):
     assert not (tmp_path / "p3.json").exists()
 
 
+@pytest.mark.slow
 def test_an_omniwheel_robot_is_identified_too(ball_rider):
     """Another robot, other odometry (omniwheel encoders), other controller: the same
     identifier, configured by the profile alone."""
@@ -190,6 +201,7 @@ def test_identify_cli_exits_1_and_writes_nothing_for_a_failed_fit(tmp_path, simb
     assert d["verdict"]["trustworthy"] is False and d["verdict"]["reasons"]
 
 
+@pytest.mark.slow
 def test_torque_in_command_units_with_an_unknown_scale(simbot):
     """The robot logs T / k (a normalised command, k hidden): the constants come out per
     command unit, the scale k from the ball and the body mass, within its interval."""

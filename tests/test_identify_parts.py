@@ -63,6 +63,7 @@ def test_multiple_shooting_recovers_the_truth_noise_free(clean_log, simbot):
     assert res.cov.shape == (4, 4)
 
 
+@pytest.mark.slow
 def test_planar_identifier_on_a_noisy_log(simbot, tmp_path):
     """20 s with 0.05° lean and 0.05°/s gyro noise, true robot 20-30 % off its profile."""
     from ballbot_analysis.errors import NotFittedError
@@ -106,6 +107,7 @@ def noisy_x(simbot):
 SIGMA = np.array([1.5e-4, np.deg2rad(0.05), np.deg2rad(0.05)])
 
 
+@pytest.mark.slow
 def test_projected_jacobian_is_the_gradient_of_the_profiled_cost(noisy_x, simbot):
     """Variable projection: with the segment states solved for, J_red' r is the
     gradient of the profiled cost; check it against central differences of that cost."""
@@ -159,6 +161,7 @@ def test_one_step_bootstrap_replicates_match_full_refits(noisy_x, simbot):
                                rtol=0.2)
 
 
+@pytest.mark.slow
 def test_friction_is_identified(simbot):
     """Viscous and Coulomb friction in the true plant: fitted, they are recovered and the
     lumped constants stay within 1 %; left out, the constants are biased by several %."""
@@ -200,6 +203,7 @@ def test_projected_jacobian_is_the_derivative_of_the_profiled_residual(clean_log
     assert np.linalg.norm(Jp - fd) > np.linalg.norm(fd)
 
 
+@pytest.mark.slow
 def test_a_far_off_profile_still_converges(simbot):
     """True body 2.5x heavier, 60 % higher, 60 % less inertia than the profile says."""
     from ballbot_analysis.identify import PlanarIdentifier
@@ -221,6 +225,7 @@ def test_a_far_off_profile_still_converges(simbot):
     assert set(start["equation_error"]) == {"alpha", "beta", "gamma", "eps"}
 
 
+@pytest.mark.slow
 def test_a_log_without_excitation_gets_a_warning(simbot):
     """Plain balancing excites the constants little: the identifier says so; an
     excitation log of the same length does not get the warning."""
@@ -243,6 +248,7 @@ def test_a_log_without_excitation_gets_a_warning(simbot):
         assert PlanarIdentifier(profile=simbot).fit([exc]).result_.warnings == []
 
 
+@pytest.mark.slow
 def test_imu_lean_offset_and_gyro_bias_are_fitted(simbot):
     """A tilted IMU (lean offset) and an uncalibrated gyro: both are recovered per plane
     and the constants stay within 1 %; not fitted, the gyro bias biases ε by >10 %."""
@@ -324,6 +330,7 @@ def test_reversed_or_misscaled_torque_is_reported(simbot):
     np.testing.assert_allclose(res.lumped() / truth, 1000, rtol=0.05)
 
 
+@pytest.mark.slow
 def test_uncalibrated_odometry_shows_in_the_residuals(simbot):
     """Mouse CPIs 3 % off their nominal values and no calibration given: the held-out
     gyro residuals exceed the noise and the result says why that may be; with the

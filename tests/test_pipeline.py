@@ -125,6 +125,7 @@ def ran(archive, tmp_path_factory):
     return lab, res
 
 
+@pytest.mark.slow
 def test_a_run_writes_every_stage_and_the_overview(ran):
     lab, _ = ran
     out = lab / "out"
@@ -358,6 +359,7 @@ def test_outputs_inside_the_archive_are_never_read_as_logs(archive, tmp_path):
     assert "8 of 8 tasks would run" in res.output
 
 
+@pytest.mark.slow
 def test_the_three_executors_write_the_same_bytes(archive, tmp_path):
     """In this process, two local processes and a two-worker Dask LocalCluster."""
     distributed = pytest.importorskip("distributed")

@@ -20,6 +20,7 @@ def drive(simbot):
                         hold=0.5)
 
 
+@pytest.mark.slow
 def test_drive_meets_the_conditions(drive):
     lean = np.rad2deg(drive[["true_lean_x", "true_lean_y"]].abs().to_numpy().max())
     assert 2.5 < lean < 3.6

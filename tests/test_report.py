@@ -25,6 +25,7 @@ def sk_log(simbot):
                         cpi_true=simbot.odometry.cpi())
 
 
+@pytest.mark.slow
 def test_three_pushes_detected_and_displacement_within_5_mm(sk_log, simbot):
     rep = build_report(sk_log, simbot)
     assert rep.kind == "station-keeping"
@@ -57,6 +58,7 @@ def _true_displacement(log, t0, window=15.0):
                     log["true_y"][a:b] - log["true_y"][a]).max()
 
 
+@pytest.mark.slow
 def test_pushes_from_the_momentum_balance_without_a_force_sensor(sk_log, simbot):
     """No force sensor: the ball's momentum balance (torque, lean, gyro, odometry) finds
     the three pushes, their timing, force and direction; the displacement stays within
@@ -93,6 +95,7 @@ def test_pushes_from_the_body_balance_without_torque(sk_log, simbot):
         assert abs((got["direction_deg"] - want["direction_deg"] + 180) % 360 - 180) < 3
 
 
+@pytest.mark.slow
 def test_report_files_and_checks(sk_log, simbot, tmp_path):
     rep = build_report(sk_log, simbot, checks=["pushes_detected==3", "lean_max_deg<=0.1"])
     assert [c["passed"] for c in rep.checks] == [True, False] and not rep.passed
@@ -172,6 +175,7 @@ def test_third_party_log_without_torque_or_mouse(tmp_path):
     assert "not computed" in (tmp_path / "r" / "report.html").read_text()
 
 
+@pytest.mark.slow
 def test_report_command_exit_codes(sk_log, tmp_path):
     path = write_log(sk_log.iloc[:2000].copy(), tmp_path / "sk.parquet", "parquet")
     runner = CliRunner()

@@ -22,6 +22,7 @@ def test_balancing_keeps_lean_small_with_noise(simbot):
     assert df.attrs["truth"]["fall"] is None
 
 
+@pytest.mark.slow
 def test_station_keeping_returns_after_a_push(simbot):
     push = [{"t": 2.0, "duration": 2.0, "force": 10.0, "direction_deg": 0.0, "height": 0.5}]
     df = sim.simulate("station-keeping", simbot, seed=12, duration=75, pushes=push)
@@ -180,3 +181,28 @@ def test_initial_state_option(simbot):
         sim.simulate("balancing", simbot, duration=0.1, initial_state={"lean": [1, 2]})
     with pytest.raises(ConfigError, match=r"initial_state\.velocity"):
         sim.simulate("balancing", simbot, duration=0.1, initial_state={"velocity": [1]})
+
+
+def test_a_batch_members_log_is_the_single_run(simbot):
+    """A batch of one, every signal recorded, gives simulate()'s log; members of a larger
+    batch share the scenario's inputs and carry their own plant and noise."""
+    from ballbot_analysis.model import PlanarParams
+
+    one = sim.simulate("identification", simbot, seed=7, duration=2.0)
+    base = PlanarParams.from_profile(simbot)
+    batch = sim.simulate_batch("identification", simbot, params=[base], seed=7, duration=2.0,
+                               record=None)
+    log = batch.log(0)
+    pd.testing.assert_frame_equal(log, one)
+    assert log.attrs["truth"] == one.attrs["truth"]
+    assert log.attrs["batch_member"] == 0
+    heavy = base.scaled(m_b=1.3)
+    many = sim.simulate_batch("identification", simbot, params=[base, heavy, base], seed=7,
+                              duration=2.0, record=None)
+    logs = [many.log(i) for i in range(3)]
+    assert logs[1].attrs["truth"]["params"]["m_b"] == pytest.approx(1.3 * base.m_b)
+    assert not np.allclose(logs[0]["lean_x"], logs[2]["lean_x"])  # their own noise
+    for other in logs[1:]:
+        assert list(other.columns) == list(logs[0].columns)
+    with pytest.raises(ConfigError, match="record=None"):
+        sim.simulate_batch("balancing", simbot, size=1, duration=0.5).log(0)

@@ -121,6 +121,7 @@ def excited(tmp_path_factory):
     return log, scale, robot_toml, d, res, json.loads((d / "params.json").read_text())
 
 
+@pytest.mark.slow
 def test_identification_without_a_gyro_recovers_the_hidden_torque_scale(excited):
     log, scale, _, _, res, params = excited
     assert res.exit_code == 0, res.output

@@ -4,7 +4,7 @@ ground truth) or a batch of robots at once (:func:`simulate_batch`)."""
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -171,13 +171,42 @@ def _fall_info(traces: Traces, i: int) -> dict[str, Any] | None:
 
 @dataclass(frozen=True)
 class BatchResult:
-    """Signals of a batch run, each (B, n_ticks, ...), and who fell when."""
+    """Signals of a batch run, each (B, n_ticks, ...), and who fell when; with every
+    signal recorded (``record=None``), :meth:`log` gives a member's canonical log."""
 
     t: np.ndarray
     signals: dict[str, np.ndarray]
     fallen: np.ndarray
     fall_time: np.ndarray
     params: tuple[PlanarParams, ...]
+    _context: dict[str, Any] | None = field(default=None, repr=False, compare=False)
+
+    def log(self, member: int) -> pd.DataFrame:
+        """Member ``member``'s canonical log with its ground truth, as :func:`simulate`
+        writes one (the members share the scenario's inputs; their noise is their own).
+        A member that fell ends at its fall."""
+        ctx = self._context
+        if ctx is None:
+            raise ConfigError("BatchResult.log: the batch did not record every signal; "
+                              "run simulate_batch(..., record=None)")
+        if not 0 <= member < len(self.params):
+            raise ConfigError(f"BatchResult.log: member {member}: expected 0 to "
+                              f"{len(self.params) - 1}")
+        tr: Traces = ctx["traces"]
+        p = self.params[member]
+        truth: dict[str, Any] = {"params": p.to_dict(), "lumped": dict(zip(
+            ("alpha", "beta", "gamma", "eps"), map(float, p.lumped()), strict=True))}
+        if ctx["cpi_true"] is not None:
+            truth["cpi_true"] = ctx["cpi_true"][member].tolist()
+            truth["cpi_nominal"] = ctx["cpi_nominal"]
+        truth.update(ctx["meta"])
+        truth["fall"] = _fall_info(tr, member)
+        attrs = {**ctx["attrs"], "batch_member": int(member), "truth": truth}
+        df = canonical_frame(tr, ctx["mode"], ctx["odometry"], ctx["r_w"], attrs, member)
+        if self.fallen[member]:
+            df = df[df["t"] <= self.fall_time[member] + 1e-12].reset_index(drop=True)
+            df.attrs = attrs
+        return df
 
     @property
     def lean(self) -> np.ndarray:
@@ -247,4 +276,18 @@ def simulate_batch(scenario: str, profile: Profile | str, params: Sequence[Plana
     traces = run(plant, law, inp, cfg, imu, odometry, rng, record=record, progress=progress)
     if not traces.signals:
         raise SimulationError("simulate_batch: nothing recorded")
-    return BatchResult(traces.t, traces.signals, traces.fallen, traces.fall_time, tuple(plist))
+    context = None
+    if record is None:  # everything a log needs
+        mouse = isinstance(odometry, MouseArray)
+        context = {"traces": traces, "mode": inp.mode, "meta": inp.meta,
+                   "odometry": prof.odometry.type, "r_w": prof.ball.radius,
+                   "cpi_true": odometry.cpi_true if mouse else None,
+                   "cpi_nominal": odometry.cpi_nominal.tolist() if mouse else None,
+                   "attrs": {"source": "simulation", "robot": prof.name,
+                             "robot_version": prof.version, "scenario": scenario,
+                             "seed": int(seed), "clock": "simulation",
+                             "control_rate_hz": prof.controller.rate,
+                             "controller": controller or prof.controller.type,
+                             "noise": bool(noise)}}
+    return BatchResult(traces.t, traces.signals, traces.fallen, traces.fall_time, tuple(plist),
+                       context)
