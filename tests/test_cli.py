@@ -11,6 +11,7 @@ from helpers import identification_log
 from typer.testing import CliRunner
 
 from ballbot_analysis.cli import app
+from ballbot_analysis.errors import ConfigError
 from ballbot_analysis.io import read_csv, read_parquet
 
 runner = CliRunner()
@@ -250,6 +251,17 @@ def test_calibrate_and_reconstruct_commands(tmp_path):
     yaw = tmp_path / "yaw.json"
     _ok(["calibrate", "yaw", str(turns), "--robot", "simbot", "--out", str(yaw)])
     assert json.loads(yaw.read_text())["absolute"] is True
+    # the result protocol: each calibration file loads, as its own type, and saves to the
+    # same bytes (manifest and figure names included)
+    from ballbot_analysis.calibration import Calibration, CpiCalibration, YawCalibration
+
+    for path, kind in ((cal, CpiCalibration), (yaw, YawCalibration)):
+        loaded = Calibration.load(path)
+        assert type(loaded) is kind and loaded.manifest["command"].startswith("calibrate")
+        assert loaded.save(tmp_path / f"re_{path.name}").read_bytes() == path.read_bytes()
+    assert CpiCalibration.load(cal).figures == json.loads(cal.read_text())["figures"]
+    with pytest.raises(ConfigError, match=r"expected ballbot\.cpi/1"):
+        CpiCalibration.load(yaw)
     drive = tmp_path / "drive.bag"
     _ok(["simulate", "trajectory", "--out", str(drive), "--duration", "6", "--set",
          f"cpi_true={cpi}", "--set", "goal=[0.8,0.3]"])

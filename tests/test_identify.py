@@ -11,7 +11,7 @@ from typer.testing import CliRunner
 
 from ballbot_analysis import profiles, sim
 from ballbot_analysis.cli import app
-from ballbot_analysis.identify import PlanarIdentifier
+from ballbot_analysis.identify import IdentificationResult, PlanarIdentifier
 from ballbot_analysis.io import write_log
 
 SCALE = {"m_b": 1.25, "I_b": 0.75, "l_b": 1.2}  # the true robot is 20-30 % off its profile
@@ -101,6 +101,13 @@ def test_identify_command_and_profile(tmp_path, simbot):
                                 str(tmp_path / "mine.toml")])
     assert again.exit_code == 0, again.output
     assert (tmp_path / "params.json").read_bytes() == first
+    # the result protocol: what the command wrote loads and saves to the same bytes
+    loaded = IdentificationResult.load(tmp_path / "params.json")
+    assert loaded.manifest == d["manifest"] and loaded.inputs == d["inputs"]
+    assert loaded.save(tmp_path / "again.json").read_bytes() == first
+    alpha = loaded.estimate("alpha")
+    assert alpha.value == d["combined"]["alpha"]["value"] and alpha.contains(alpha.value)
+    assert loaded.estimate("beta", "y").std == d["planes"]["y"]["beta"]["std"]
     # the report takes it: the re-simulation runs the identified body
     res = runner.invoke(app, ["report", str(path), "--robot", "simbot", "--params",
                               str(tmp_path / "params.json"), "--out", str(tmp_path / "rp")])

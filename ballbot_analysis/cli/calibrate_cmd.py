@@ -11,7 +11,7 @@ import typer
 from .. import profiles
 from ..calibration import CpiCalibrator, YawCalibrator
 from ..errors import ConfigError
-from ..io import read_log, write_json
+from ..io import read_log
 from ..io.provenance.atomic import Stage, staged_outputs
 from ..io.provenance.manifest import input_entry, manifest
 from ..io.writers.figures import write_png
@@ -85,10 +85,11 @@ def cpi(runs: list[Path] = typer.Argument(..., help="One back-and-forth series p
                             ref_distance_m=ref_distance, profile=prof).fit(logs)
         res = cal.result_
         figures = _save_figures(res.plot(), stage, figs)
-        write_json(stage.path(out), {**res.to_dict(), "figures": figures, "manifest": manifest(
+        res.with_manifest(manifest(
             "calibrate cpi", [input_entry(r, d) for r, d in zip(runs, logs, strict=True)], prof,
             {"ref_distance_m": ref_distance, "cpi_ref": cpi_ref, "method": method.value,
-             "recover": recover}, outputs=[out.name, *figures])})
+             "recover": recover}, outputs=[out.name, *figures]), figures=figures
+        ).save(stage.path(out))
     for s in res.sensors:
         typer.echo(f"sensor {s.sensor} {s.axis}: cpi_effective {s.cpi_effective:.1f} ± "
                    f"{s.cpi_effective_std:.1f}  cpi_setting {s.cpi_setting:.1f}  "
@@ -108,9 +109,9 @@ def yaw(runs: list[Path] = typer.Argument(..., help="Logs of turns on the spot."
                         overwrite=overwrite) as stage:
         logs = [read_log(r, prof, recover=recover) for r in runs]
         res = YawCalibrator(prof).fit(logs).result_
-        write_json(stage.path(out), {**res.to_dict(), "manifest": manifest(
+        res.with_manifest(manifest(
             "calibrate yaw", [input_entry(r, d) for r, d in zip(runs, logs, strict=True)], prof,
-            {"recover": recover}, outputs=[out.name])})
+            {"recover": recover}, outputs=[out.name])).save(stage.path(out))
     kind = "absolute (IMU yaw)" if res.absolute else "relative only (no IMU yaw)"
     for s in res.sensors:
         typer.echo(f"sensor {s.sensor} y: scale {s.scale:.5f}  cpi_effective "

@@ -9,7 +9,7 @@ import typer
 
 from .. import profiles
 from ..errors import ConfigError, FitError
-from ..io import read_log, write_json
+from ..io import read_log
 from ..io.provenance.atomic import staged_outputs
 from ..io.provenance.manifest import input_entry, manifest
 from .options import (
@@ -90,16 +90,16 @@ def identify(logs: list[Path] = typer.Argument(...),
             raise FitError("the identification is not trustworthy, nothing was written "
                            "(--write-failed writes it anyway):\n  "
                            + "\n  ".join(res.verdict["reasons"]))
-        d = res.to_dict()
-        d["inputs"] = [input_entry(p, df) for p, df in zip(logs, dfs, strict=True)]
-        d["manifest"] = manifest("identify", d["inputs"], prof, {
+        inputs = [input_entry(p, df) for p, df in zip(logs, dfs, strict=True)]
+        res = res.with_manifest(manifest("identify", inputs, prof, {
             "calibration": [str(c) for c in calibration or []], "friction": friction,
             "segment_s": segment, "bootstrap": bootstrap, "seed": seed,
             "sensor_bias": sensor_bias, "recover": recover},
-            outputs=[t.name for t in targets])
+            outputs=[t.name for t in targets]), inputs=inputs)
+        d = res.to_dict()
         if write_profile is not None:
             _write_profile(prof, d, stage.path(write_profile))
-        write_json(stage.path(out), d)
+        res.save(stage.path(out))
         write_png(res.plot(), stage.path(png), dpi=90)
     for n, e in d["combined"].items():
         typer.echo(f"{n:<6} {e['value']:.6g} ± {e['std']:.3g}  95% [{e['ci95'][0]:.6g}, "

@@ -23,6 +23,7 @@ from ..estimator import Estimator, learned
 from ..limits import check_memory, finite_number
 from ..model import PlanarParams, body_from_lumped
 from ..profiles import Profile, resolve_profile
+from ..results.base import Estimate, Result
 from .data import PlaneData, plane_data
 from .equation_error import equation_error
 from .shooting import ShootingFit, fit, fixed_constant_residuals, profiled_cost, segments
@@ -45,7 +46,12 @@ def _entries(names: Sequence[str], value: np.ndarray, boot: np.ndarray,
 
 
 @dataclass(frozen=True)
-class IdentificationResult:
+class IdentificationResult(Result):
+    """The identified constants (``ballbot.params/1``): per plane and combined, the body's
+    physical parameters, the ε/β check, the held-out validation, warnings and the
+    verdict; ``inputs`` and ``manifest`` are provenance, written when set (the command
+    line sets them, so :meth:`save` writes its bytes)."""
+
     planes: dict[str, dict[str, Any]]
     combined: dict[str, Any]
     physical: dict[str, Any]
@@ -53,6 +59,15 @@ class IdentificationResult:
     validation: dict[str, Any]
     warnings: list[str] = field(default_factory=list)
     verdict: dict[str, Any] = field(default_factory=dict)
+    inputs: list[dict[str, Any]] | None = field(default=None, compare=False)
+    manifest: dict[str, Any] | None = field(default=None, compare=False)
+
+    schema = SCHEMA
+
+    def estimate(self, name: str, plane: str | None = None) -> Estimate:
+        """Constant ``name`` (``alpha``, ``mu_v``...) combined, or of ``plane`` (x, y)."""
+        table = self.combined if plane is None else self.planes[plane]
+        return Estimate.from_dict(table[name])
 
     @property
     def trustworthy(self) -> bool:
@@ -64,39 +79,22 @@ class IdentificationResult:
         return {"schema": SCHEMA, "planes": self.planes, "combined": self.combined,
                 "physical": self.physical, "checks": self.checks,
                 "validation": self.validation, "warnings": self.warnings,
-                "verdict": self.verdict}
+                "verdict": self.verdict,
+                **({"inputs": self.inputs} if self.inputs is not None else {}),
+                **({"manifest": self.manifest} if self.manifest is not None else {})}
 
     def lumped(self) -> np.ndarray:
         """The combined ``(alpha, beta, gamma, eps)`` estimates."""
         return np.array([self.combined[n]["value"] for n in NAMES])
 
     @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> IdentificationResult:
-        if d.get("schema") != SCHEMA:
-            raise InputError(f"identification result: expected schema {SCHEMA}, found "
-                             f"{d.get('schema')!r}")
-        return cls(d["planes"], d["combined"], d["physical"], d["checks"], d["validation"],
-                   list(d.get("warnings", [])), dict(d.get("verdict", {})))
-
-    def save(self, path: Any) -> None:
-        """Write :meth:`to_dict` as JSON at ``path`` (atomically)."""
-        from ..io import write_json
-
-        write_json(path, self.to_dict())
-
-    @classmethod
-    def load(cls, path: Any) -> IdentificationResult:
-        from ..io.writers.canonical import read_json
-
-        d = read_json(path, f"{SCHEMA} file (the output of ballbot identify)")
-        try:
-            res = cls.from_dict(d)
-            for n in NAMES:
-                float(res.combined[n]["value"])
-            return res
-        except (ValueError, KeyError, TypeError) as err:
-            raise InputError(f"{path}: not a readable {SCHEMA} file (key {err} is missing "
-                             "or malformed)") from err
+    def _from_dict(cls, d: dict[str, Any]) -> IdentificationResult:
+        res = cls(d["planes"], d["combined"], d["physical"], d["checks"], d["validation"],
+                  list(d.get("warnings", [])), dict(d.get("verdict", {})), d.get("inputs"),
+                  d.get("manifest"))
+        for n in NAMES:
+            float(res.combined[n]["value"])
+        return res
 
     def plot(self, ax: Any = None) -> Any:
         """Each constant per plane and combined with its 95 % interval, relative to the

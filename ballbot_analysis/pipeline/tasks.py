@@ -154,7 +154,6 @@ def _calibrate(task: Task, root: Path) -> Outcome:
     import numpy as np
 
     from ..calibration import Calibration, CpiCalibrator, YawCalibrator
-    from ..io import write_json
     from ..io.writers.figures import write_png
 
     prof, _ = _load(task)
@@ -181,7 +180,7 @@ def _calibrate(task: Task, root: Path) -> Outcome:
         if task.stage == "calibrate-cpi":
             for fig, name in zip(res.plot(), ("paths", "strokes", "sensors"), strict=False):
                 figures.append(write_png(fig, d / f"cal_{name}.png", dpi=80).name)
-        write_json(d / "cal.json", {**res.to_dict(), "figures": figures})
+        res.with_manifest(None, figures=figures).save(d / "cal.json")
         return Outcome("passed", metrics=metrics)
     return _publish(task, root, write, prof)
 
@@ -216,7 +215,6 @@ def _identify(task: Task, root: Path) -> Outcome:
     import numpy as np
 
     from ..identify import PlanarIdentifier
-    from ..io import write_json
     from ..io.provenance.manifest import input_entry
     from ..io.writers.figures import write_png
 
@@ -226,9 +224,9 @@ def _identify(task: Task, root: Path) -> Outcome:
     res = PlanarIdentifier(profile=prof, friction=o["friction"], segment_s=o["segment"],
                            bootstrap=o["bootstrap"], seed=o["seed"],
                            sensor_bias=o["sensor_bias"]).fit(dfs, calibration=cal).result_
+    res = res.with_manifest(None, inputs=[{**input_entry(n, df), "path": n}
+                                          for n, df in zip(task.names, dfs, strict=True)])
     d = res.to_dict()
-    d["inputs"] = [{**input_entry(n, df), "path": n} for n, df in zip(task.names, dfs,
-                                                                      strict=True)]
     metrics: dict[str, Any] = {"constants": {n: d["combined"][n] for n in CONSTANTS},
                                "warnings": list(res.warnings)}
     ts = d["physical"].get("torque_scale")
@@ -245,7 +243,7 @@ def _identify(task: Task, root: Path) -> Outcome:
                else "; ".join(res.verdict["reasons"]), "passed": bool(res.trustworthy)}
 
     def write(folder: Path) -> Outcome:
-        write_json(folder / "params.json", d)
+        res.save(folder / "params.json")
         write_png(res.plot(), folder / "params.png", dpi=90)
         return Outcome("passed" if res.trustworthy else "check-failed",
                        "" if res.trustworthy else "the fit failed its verdict",

@@ -14,8 +14,9 @@ from typing import Any
 import numpy as np
 
 from ..errors import ConfigError, InputError
-from ..io.writers.canonical import read_json, write_json
+from ..io.writers.canonical import read_json
 from ..profiles import Profile
+from .base import Result
 
 CPI_SCHEMA = "ballbot.cpi/1"
 YAW_SCHEMA = "ballbot.yaw/1"
@@ -88,11 +89,12 @@ class SensorResult:
 
 
 @dataclass(frozen=True)
-class Calibration:
+class Calibration(Result):
     """What both calibrations share: per-sensor results for one sensor layout.
 
     ``Calibration.load(path)`` reads either kind (by its ``schema``) and returns a
-    :class:`CpiCalibration` or a :class:`YawCalibration`.
+    :class:`CpiCalibration` or a :class:`YawCalibration`. ``manifest`` and ``figures``
+    (the names of the figure files beside the JSON) are provenance, written when set.
     """
 
     method: str
@@ -100,8 +102,7 @@ class Calibration:
     sensors: list[SensorResult]
     layout: dict[str, Any]
     manifest: dict[str, Any] | None = field(default=None, compare=False)
-
-    schema = ""  # each kind's JSON schema
+    figures: list[str] | None = field(default=None, compare=False)
 
     def __post_init__(self) -> None:
         for s in self.sensors:
@@ -118,18 +119,20 @@ class Calibration:
     def _base_dict(self) -> dict[str, Any]:
         return {"schema": self.schema, "method": self.method, "cpi_ref": self.cpi_ref,
                 "sensors": [s.to_dict() for s in self.sensors], "layout": self.layout,
-                **({"manifest": self.manifest} if self.manifest is not None else {})}
+                **({"manifest": self.manifest} if self.manifest is not None else {}),
+                **({"figures": list(self.figures)} if self.figures is not None else {})}
+
+    @staticmethod
+    def _common(d: dict[str, Any]) -> dict[str, Any]:
+        return {"method": d["method"], "cpi_ref": float(d["cpi_ref"]),
+                "sensors": [SensorResult(**s) for s in d["sensors"]], "layout": d["layout"],
+                "manifest": d.get("manifest"), "figures": d.get("figures")}
 
     def to_frame(self) -> Any:
         """One row per calibrated sensor axis."""
         import pandas as pd
 
         return pd.DataFrame([s.to_dict() for s in self.sensors])
-
-    def save(self, path: str | os.PathLike[str]) -> Path:
-        """Write :meth:`to_dict` as JSON (atomically; the bytes ``ballbot calibrate``
-        writes when the calibration carries the same manifest)."""
-        return write_json(path, self.to_dict())
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> Calibration:
@@ -141,10 +144,6 @@ class Calibration:
             want = cls.schema or f"{CPI_SCHEMA} or {YAW_SCHEMA}"
             raise ConfigError(f"key 'schema': expected {want}, found {d.get('schema')!r}")
         return kind._from_dict(d)
-
-    @classmethod
-    def _from_dict(cls, d: dict[str, Any]) -> Calibration:
-        raise NotImplementedError
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> Calibration:
@@ -185,9 +184,8 @@ class CpiCalibration(Calibration):
 
     @classmethod
     def _from_dict(cls, d: dict[str, Any]) -> CpiCalibration:
-        return cls(d["method"], float(d["cpi_ref"]), [SensorResult(**s) for s in d["sensors"]],
-                   d["layout"], d.get("manifest"), d.get("ref_distance_m"),
-                   [SeriesResult(**s) for s in d.get("series", [])])
+        return cls(**cls._common(d), ref_distance_m=d.get("ref_distance_m"),
+                   series=[SeriesResult(**s) for s in d.get("series", [])])
 
 
 @dataclass(frozen=True)
@@ -209,9 +207,8 @@ class YawCalibration(Calibration):
 
     @classmethod
     def _from_dict(cls, d: dict[str, Any]) -> YawCalibration:
-        return cls(d["method"], float(d["cpi_ref"]), [SensorResult(**s) for s in d["sensors"]],
-                   d["layout"], d.get("manifest"), bool(d.get("absolute", False)),
-                   [float(x) for x in d.get("relative_scales", [])])
+        return cls(**cls._common(d), absolute=bool(d.get("absolute", False)),
+                   relative_scales=[float(x) for x in d.get("relative_scales", [])])
 
 
 def load_checked(paths: Sequence[str | os.PathLike[str]] | None,
