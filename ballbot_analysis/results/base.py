@@ -62,6 +62,13 @@ class Result:
 
     schema: ClassVar[str] = ""
     manifest: dict[str, Any] | None
+    #: how :meth:`load` words a file whose keys are missing or malformed
+    malformed: ClassVar[str] = "not a readable {what} (key {err} is missing or malformed)"
+
+    @classmethod
+    def file_kind(cls) -> str:
+        """What a file of this result is called in messages."""
+        return f"{cls.schema or cls.__name__} file"
 
     def to_dict(self) -> dict[str, Any]:
         """The result as JSON data, its manifest included when it has one."""
@@ -92,11 +99,11 @@ class Result:
     def load(cls, path: str | os.PathLike[str]) -> Self:
         """Read a result's JSON file; an error names the file and the key."""
         p = Path(path)
-        d = read_json(p, f"{cls.schema or cls.__name__} file")
+        d = read_json(p, cls.file_kind())
         try:
             return cls.from_dict(d)
         except ConfigError as err:
             raise ConfigError(f"{p}: {err}") from err
         except (KeyError, TypeError, ValueError, AttributeError, IndexError) as err:
-            raise ConfigError(f"{p}: not a readable {cls.schema or cls.__name__} file (key "
-                              f"{err} is missing or malformed)") from err
+            raise ConfigError(f"{p}: " + cls.malformed.format(what=cls.file_kind(), err=err)) \
+                from err

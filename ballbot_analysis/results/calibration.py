@@ -8,13 +8,11 @@ import math
 import os
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from ..errors import ConfigError, InputError
-from ..io.writers.canonical import read_json
 from ..profiles import Profile
 from .base import Result
 
@@ -145,18 +143,12 @@ class Calibration(Result):
             raise ConfigError(f"key 'schema': expected {want}, found {d.get('schema')!r}")
         return kind._from_dict(d)
 
+    malformed = "calibration JSON is missing or has a bad key ({err})"
+
     @classmethod
-    def load(cls, path: str | os.PathLike[str]) -> Calibration:
-        """Read a calibration JSON file; errors name the file and the key."""
-        p = Path(path)
-        d = read_json(p, f"calibration ({cls.schema or f'{CPI_SCHEMA} or {YAW_SCHEMA}'})")
-        try:
-            return cls.from_dict(d)
-        except ConfigError as err:
-            raise ConfigError(f"{p}: {err}") from err
-        except (KeyError, TypeError, ValueError, AttributeError) as err:
-            raise ConfigError(f"{p}: calibration JSON is missing or has a bad key ({err})") \
-                from err
+    def file_kind(cls) -> str:
+        """``calibration (SCHEMA)``, either schema for the base class."""
+        return f"calibration ({cls.schema or f'{CPI_SCHEMA} or {YAW_SCHEMA}'})"
 
     def plot(self) -> list[Any]:
         """The calibration's figures (matplotlib, one per view)."""
