@@ -26,8 +26,8 @@ import pandas as pd
 
 from .errors import InputError
 
-__all__ = ["COLUMNS", "MODES", "ORDER", "PATTERNS", "ColumnSpec", "check_table", "column_spec",
-           "require", "unit_of"]
+__all__ = ["COLUMNS", "MODES", "ORDER", "PATTERNS", "ColumnSpec", "check_table", "check_times",
+           "column_spec", "require", "unit_of"]
 
 
 @dataclass(frozen=True)
@@ -150,6 +150,26 @@ def require(log: pd.DataFrame, columns: Iterable[str], what: str) -> None:
                          f"the log has {', '.join(map(str, log.columns)) or 'no columns'}")
 
 
+def check_times(t: np.ndarray, where: str) -> None:
+    """Strictly increasing, finite time stamps, or an error that says where they are not."""
+    if t.size == 0:
+        raise InputError(f"{where}: no samples")
+    bad = ~np.isfinite(t)
+    if bad.any():
+        raise InputError(f"{where}: {int(bad.sum())} time stamps are NaN/inf "
+                         f"(first at row {int(np.argmax(bad))})")
+    d = np.diff(t)
+    if np.any(d == 0):
+        i = int(np.argmax(d == 0))
+        raise InputError(f"{where}: duplicate time stamp at rows {i} and {i + 1} "
+                         f"(t = {float(t[i]):.9g}); expected strictly increasing stamps")
+    if np.any(d < 0):
+        i = int(np.argmax(d < 0))
+        raise InputError(f"{where}: time goes backwards at row {i + 1} ({float(t[i]):.9g} "
+                         f"-> {float(t[i + 1]):.9g}); expected strictly increasing stamps "
+                         "(a clock jump?)")
+
+
 def check_table(df: pd.DataFrame, where: str) -> dict[str, int]:
     """Check a canonical table against the schema; the NaN count of each column that has
     gaps. Unknown columns, a missing or non-increasing ``t``, non-numeric cells, infinity
@@ -165,7 +185,7 @@ def check_table(df: pd.DataFrame, where: str) -> dict[str, int]:
             raise InputError(f"{where}: column '{name}' is not canonical (expected one of "
                              f"{', '.join(COLUMNS)}, or mouse{{i}}_x/y, wheel{{i}}, u{{i}}, "
                              "x_NAME, true_NAME)")
-        if spec.dtype == "category":
+        if spec.dtype == "category" or name == "t":  # t: check_times, below
             continue
         if df[c].dtype.kind not in "fiub":
             raise InputError(f"{where}: column '{name}': non-numeric cells (dtype "
@@ -183,9 +203,8 @@ def check_table(df: pd.DataFrame, where: str) -> dict[str, int]:
                 raise InputError(f"{where}: column '{name}': NaN at row {int(np.argmax(nan))}"
                                  f"; expected a number in every row")
             gaps[name] = int(nan.sum())
-    t = df["t"].to_numpy(float)
-    if t.size > 1 and not np.all(np.diff(t) > 0):
-        i = int(np.argmax(~(np.diff(t) > 0))) + 1
-        raise InputError(f"{where}: column 't': {float(t[i])!r} at row {i} after "
-                         f"{float(t[i - 1])!r}; expected strictly increasing times")
+    if df["t"].dtype.kind not in "fiu":
+        raise InputError(f"{where}: column 't': non-numeric cells (dtype {df['t'].dtype}); "
+                         "expected seconds")
+    check_times(df["t"].to_numpy(float), f"{where}: column 't'")
     return gaps

@@ -30,8 +30,8 @@ def test_nan_is_a_gap_counted_per_column():
     ({"lean_y": ["a", "b", "c"]},
      r"column 'lean_y': non-numeric cells \(dtype \w+, first 'a'\); expected numbers \(rad\)"),
     ({"battery": [1.0, 2.0, 3.0]}, r"column 'battery' is not canonical"),
-    ({"t": [0.0, np.nan, 0.02]}, r"column 't': NaN at row 1"),
-    ({"t": [0.0, 0.02, 0.01]}, r"column 't': 0.01 at row 2 after 0.02"),
+    ({"t": [0.0, np.nan, 0.02]}, r"column 't': 1 time stamps are NaN/inf \(first at row 1\)"),
+    ({"t": [0.0, 0.02, 0.01]}, r"column 't': time goes backwards at row 2 \(0.02 -> 0.01\)"),
 ])
 def test_bad_tables_name_the_column_and_row(cols, match):
     with pytest.raises(InputError, match=match):

@@ -25,7 +25,7 @@ from ...profiles import Profile
 from ...profiles.schema import SourceMap
 from ...profiles.units import to_si
 from ...schema import ORDER as CANONICAL_ORDER
-from ...schema import check_table, unit_of
+from ...schema import check_table, check_times, unit_of
 from ..containers.formats import BINARY_SUFFIX, magic_of, open_container, unknown_format
 from ..containers.read import read_container_topic
 from ..provenance.hashing import sha256_path
@@ -35,26 +35,6 @@ INGEST_VERSION = "1"
 
 
 # --------------------------------------------------------------------------- helpers
-def check_times(t: np.ndarray, where: str) -> None:
-    """Strictly increasing, finite time stamps, or an error that says where they are not."""
-    if t.size == 0:
-        raise InputError(f"{where}: no samples")
-    bad = ~np.isfinite(t)
-    if bad.any():
-        raise InputError(f"{where}: {int(bad.sum())} time stamps are NaN/inf "
-                         f"(first at row {int(np.argmax(bad))})")
-    d = np.diff(t)
-    if np.any(d == 0):
-        i = int(np.argmax(d == 0))
-        raise InputError(f"{where}: duplicate time stamp at rows {i} and {i + 1} "
-                         f"(t = {float(t[i]):.9g}); expected strictly increasing stamps")
-    if np.any(d < 0):
-        i = int(np.argmax(d < 0))
-        raise InputError(f"{where}: time goes backwards at row {i + 1} ({float(t[i]):.9g} "
-                         f"-> {float(t[i + 1]):.9g}); expected strictly increasing stamps "
-                         "(a clock jump?)")
-
-
 def find_gaps(t: np.ndarray, factor: float = 1.5) -> list[dict[str, float]]:
     """Intervals longer than ``factor`` × the median tick: dropped samples."""
     if t.size < 3:
@@ -465,7 +445,6 @@ def _canonical_table(table: pd.DataFrame, path: Path,
     if unknown:
         raise InputError(f"{path}: columns {', '.join(map(str, unknown[:6]))} are not "
                          "canonical; map them in the robot profile (key 'source.map')")
-    check_times(numeric_column(table, "t", path), f"{path}: column 't'")
     table = table.copy()
     for c in table.columns:
         if c != "mode":
