@@ -11,7 +11,7 @@ rotated by yaw is computed beside it, as a diagnostic.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -20,11 +20,9 @@ from .errors import InputError
 from .frames import quat_apply, quat_conj, quat_from_euler, quat_midpoint, quat_mul, quat_to_rotvec
 from .profiles import Profile
 from .results.calibration import effective_cpi
+from .results.trajectory import Trajectory
 from .schema import require
 from .sensors import INCH, sensor_matrix
-
-if TYPE_CHECKING:
-    from matplotlib.figure import Figure
 
 COLUMNS = ["t", "x", "y", "vx", "vy", "omega_x", "omega_y", "omega_z", "heading"]
 
@@ -60,13 +58,20 @@ BALL_SPEED_MAX = 20.0  # m/s: faster than any ballbot rolls; odometry that says 
 
 def trajectory(log: pd.DataFrame, profile: Profile, calibration: Any = None,
                use_gyro: bool | None = None) -> pd.DataFrame:
+    """The table of :func:`reconstruct`'s trajectory, its summary in ``attrs``."""
+    return reconstruct(log, profile, calibration, use_gyro).path
+
+
+def reconstruct(log: pd.DataFrame, profile: Profile, calibration: Any = None,
+                use_gyro: bool | None = None) -> Trajectory:
     """Reconstruct the ball centre's path in the world frame.
 
-    Returns ``t, x, y, vx, vy, omega_x, omega_y, omega_z, heading`` (world ball angular
-    velocity, body heading) plus ``x_small, y_small`` (small-angle form) and, in attrs,
-    diagnostics: the largest small-angle difference and the patch radius.
-    ``calibration``: a :class:`~ballbot_analysis.calibration.Calibration` or a list of
-    them (CPI and yaw), or a path to their JSON. ``use_gyro``: default, when logged.
+    The :class:`~ballbot_analysis.results.Trajectory`'s table holds ``t, x, y, vx, vy,
+    omega_x, omega_y, omega_z, heading`` (world ball angular velocity, body heading) plus
+    ``x_small, y_small`` (small-angle form); its summary the length, the patch radius, the
+    largest small-angle difference and the gaps. ``calibration``: a
+    :class:`~ballbot_analysis.results.Calibration` or a list of them (CPI and yaw), or a
+    path to their JSON. ``use_gyro``: default, when logged.
     """
     require(log, ["t", "lean_x", "lean_y", "yaw"], "the orientation")
     t = log["t"].to_numpy(float)
@@ -128,51 +133,20 @@ def trajectory(log: pd.DataFrame, profile: Profile, calibration: Any = None,
                         "vx": np.r_[0.0, dx[1:] / dt], "vy": np.r_[0.0, dy[1:] / dt],
                         "omega_x": rate[:, 0], "omega_y": rate[:, 1], "omega_z": rate[:, 2],
                         "heading": yaw, "x_small": np.cumsum(dxs), "y_small": np.cumsum(dys)})
-    diff = np.hypot(out["x"] - out["x_small"], out["y"] - out["y_small"])
-    out.attrs = {"source": log.attrs.get("source"), "robot": profile.name,
-                 "odometry": profile.odometry.type, "body_rotation": "gyro" if use_gyro
-                 else "orientation", "calibrated": calibration is not None,
-                 "small_angle_diff_max_m": float(diff.max()),
-                 "patch_radius_m": patch_radius(out), "path_length_m":
-                 float(np.hypot(np.diff(x), np.diff(y)).sum()),
-                 "gap_ticks": int(gap.sum())}
+    first_gap = float(t[int(np.argmax(gap))]) if gap.any() else None
+    traj = Trajectory.from_frame(
+        out, source=log.attrs.get("source"), source_sha256=log.attrs.get("sha256"),
+        robot=profile.name, odometry=profile.odometry.type,
+        body_rotation="gyro" if use_gyro else "orientation",
+        calibrated=calibration is not None, gap_ticks=int(gap.sum()),
+        gap_first_t_s=first_gap)
     if gap.any():
-        first = int(np.argmax(gap))
-        out.attrs["gap_first_t_s"] = float(t[first])
         import warnings
 
         from .errors import BallbotWarning
 
         warnings.warn(f"{log.attrs.get('source', 'the log')}: {int(gap.sum())} ticks have no "
-                      f"odometry or orientation (gaps, first at t = {t[first]:.3f} s); the "
+                      f"odometry or orientation (gaps, first at t = {first_gap:.3f} s); the "
                       "path does not move over them, so the position after the first gap is "
                       "uncertain", BallbotWarning, stacklevel=2)
-    return out
-
-
-def patch_radius(traj: pd.DataFrame) -> float:
-    """Radius of the smallest circle about the mean position holding the whole path."""
-    x, y = traj["x"].to_numpy(), traj["y"].to_numpy()
-    return float(np.max(np.hypot(x - x.mean(), y - y.mean())))
-
-
-def plot_trajectory(traj: pd.DataFrame, truth: pd.DataFrame | None = None) -> Figure:
-    """The path coloured by time, its patch circle, and the truth when given."""
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(6, 5.5), layout="constrained")
-    ax = fig.subplots()
-    sc = ax.scatter(traj["x"], traj["y"], c=traj["t"], s=2, cmap="viridis")
-    fig.colorbar(sc, ax=ax, label="t [s]")
-    if truth is not None and {"true_x", "true_y"} <= set(truth.columns):
-        ax.plot(truth["true_x"], truth["true_y"], "k--", lw=0.8, label="truth")
-    ax.plot(traj["x_small"], traj["y_small"], color="tab:red", lw=0.6, alpha=0.6,
-            label="small-angle")
-    cx, cy, rad = traj["x"].mean(), traj["y"].mean(), patch_radius(traj)
-    a = np.linspace(0, 2 * np.pi, 200)
-    ax.plot(cx + rad * np.cos(a), cy + rad * np.sin(a), color="0.6", lw=0.6,
-            label=f"patch radius {rad:.3f} m")
-    ax.set(xlabel="x [m]", ylabel="y [m]", title="reconstructed ball path")
-    ax.set_aspect("equal", adjustable="datalim")
-    ax.legend(loc="best", fontsize=8)
-    return fig
+    return traj

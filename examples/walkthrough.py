@@ -63,16 +63,16 @@ def main(samples: Path, out: Path) -> dict[str, float]:
     frame = result.to_frame()                         # one row per plane and constant
     print(frame[frame["estimate"] == "combined"].to_string(index=False))
     truth = ident_log.attrs["truth"]["lumped"]
-    id_error = max(abs(result.combined[n]["value"] / truth[n] - 1)
+    id_error = max(abs(result.combined[n].value / truth[n] - 1)
                    for n in ("alpha", "beta", "gamma", "eps"))
     print(f"4. identified; largest error vs truth {id_error:.2%}, verdict "
-          f"{'trustworthy' if result.trustworthy else result.verdict['reasons']}")
+          f"{'trustworthy' if result.trustworthy else result.verdict.reasons}")
 
     # 5. Report: metrics, checks, and the log beside its re-simulation with the
     #    identified constants.
-    rep = build_report(log, simbot, calibration=[cal], params=result.to_dict(),
-                       checks=["pushes_detected>=1"])
-    rep.source = str(samples / "station_keeping_simbot.bag")
+    rep = build_report(log, simbot, calibration=[cal], params=result,
+                       checks=["pushes_detected>=1"],
+                       source=str(samples / "station_keeping_simbot.bag"))
     write_report(rep, out / "report")
     sk = rep.metrics["station_keeping"]
     print(f"5. {rep.kind} report: {sk['pushes_detected']} push(es), checks "

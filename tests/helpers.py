@@ -170,3 +170,50 @@ ID_SUBSTEPS = 2
 def identification_log(profile, **kw) -> pd.DataFrame:
     """An ``identification`` scenario log integrated with :data:`ID_SUBSTEPS` substeps."""
     return sim.simulate("identification", profile, substeps=ID_SUBSTEPS, **kw)
+
+
+def _close(a, b, path: str = "") -> None:
+    """JSON-like data equal, floats to within rounding (rtol 1e-9)."""
+    if isinstance(a, float) or isinstance(b, float):
+        assert a is not None and b is not None and np.isclose(a, b, rtol=1e-9, atol=1e-12), \
+            (path, a, b)
+    elif isinstance(a, dict):
+        assert isinstance(b, dict) and set(a) == set(b), (path, sorted(a), sorted(b))
+        for k in a:
+            _close(a[k], b[k], f"{path}.{k}")
+    elif isinstance(a, list):
+        assert isinstance(b, list) and len(a) == len(b), path
+        for i, (x, y) in enumerate(zip(a, b, strict=True)):
+            _close(x, y, f"{path}[{i}]")
+    else:
+        assert a == b, (path, a, b)
+
+
+def assert_same_sample(shipped: Path, made: Path) -> None:
+    """A regenerated sample file is the shipped one: the same bytes, or (on a machine
+    whose floating-point library rounds the last bit differently, e.g. numpy's vectorised
+    sin and cos on another CPU) the same content to within rounding: the same columns,
+    values within 1e-9 relative, the same metadata."""
+    import json
+
+    from ballbot_analysis.io import read_log
+    from ballbot_analysis.io.provenance.hashing import sha256_path
+
+    if sha256_path(shipped) == sha256_path(made):
+        return
+    assert shipped.suffix != ".md", f"{shipped.name}: the text differs"
+    if shipped.suffix == ".json":
+        _close(json.loads(shipped.read_text()), json.loads(made.read_text()), shipped.name)
+        return
+    robot = "ball_rider" if "ball_rider" in shipped.name else "simbot"
+    a, b = read_log(shipped, robot), read_log(made, robot)
+    assert list(a.columns) == list(b.columns), shipped.name
+    for c in a.columns:
+        x, y = a[c].to_numpy(), b[c].to_numpy()
+        if x.dtype.kind == "f":
+            np.testing.assert_allclose(x, y, rtol=1e-9, atol=1e-12, err_msg=f"{shipped.name} {c}")
+        else:
+            assert (x == y).all(), (shipped.name, c)
+    skip = {"source", "sha256"}
+    _close({k: v for k, v in a.attrs.items() if k not in skip},
+           {k: v for k, v in b.attrs.items() if k not in skip}, shipped.name)

@@ -160,8 +160,11 @@ def _ci_commands_run(demo_out, work):
 
 
 @pytest.mark.slow
-def test_sample_data_regenerates_byte_identical(tmp_path):
-    from ballbot_analysis.io.provenance.hashing import sha256_path as digest
+def test_sample_data_regenerates_to_the_shipped_files(tmp_path):
+    """The same bytes where the machine rounds as the one that made them, the same
+    content to within rounding elsewhere (:func:`helpers.assert_same_sample`)."""
+    from helpers import assert_same_sample
+
     from ballbot_analysis.sample_data import size_of
 
     _ok(["sample-data", "--out", str(tmp_path / "sd")])
@@ -169,7 +172,7 @@ def test_sample_data_regenerates_byte_identical(tmp_path):
     names = sorted(p.name for p in shipped.iterdir())
     assert names == sorted(p.name for p in (tmp_path / "sd").iterdir())
     for name in names:
-        assert digest(shipped / name) == digest(tmp_path / "sd" / name), name
+        assert_same_sample(shipped / name, tmp_path / "sd" / name)
     assert sum(size_of(shipped / n) for n in names) < 6 * 1024 * 1024  # small: a clone stays quick
 
 
@@ -273,6 +276,19 @@ def test_calibrate_and_reconstruct_commands(tmp_path):
     assert (tmp_path / "traj.png").exists() and (tmp_path / "traj.json").exists()
     man = json.loads((tmp_path / "traj.json").read_text())["manifest"]
     assert [i["path"] for i in man["inputs"]] == [str(drive), str(cal), str(yaw)]
+    # the trajectory's result protocol: table and summary load and save to the same bytes
+    from ballbot_analysis.results import Trajectory
+
+    loaded = Trajectory.load(traj)
+    assert loaded.calibrated and loaded.manifest == man and loaded.source == str(drive)
+    again = loaded.save(tmp_path / "again" / "traj.parquet")
+    assert again.read_bytes() == traj.read_bytes()
+    assert again.with_suffix(".json").read_bytes() == (tmp_path / "traj.json").read_bytes()
+    assert loaded.to_frame().equals(tr) and loaded == Trajectory.load(again)
+    with pytest.raises(ConfigError, match=r"traj\.json: key 'schema'"):
+        (tmp_path / "cal_traj.parquet").write_bytes(traj.read_bytes())
+        (tmp_path / "cal_traj.json").write_bytes(cal.read_bytes())
+        Trajectory.load(tmp_path / "cal_traj.parquet")
     # bad input: too few series, wrong format, a calibration for another layout
     _fails(["calibrate", "cpi", runs[0], "--robot", "simbot", "--ref-distance", "0.3",
             "--out", str(tmp_path / "x.json")], "one series per sensor")

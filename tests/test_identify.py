@@ -28,13 +28,14 @@ def test_sixty_second_log_within_one_percent(simbot):
     np.testing.assert_allclose(est, truth, rtol=0.01)
     assert np.all(np.abs(est - truth) < 3 * std)
     checks = ident.result_.checks
-    assert checks["consistent"]
+    assert checks.consistent
     # the ratio's bootstrap spread agrees with the delta method on the covariance
     g = np.array([0.0, -est[3] / est[1] ** 2, 0.0, 1.0 / est[1]])
-    assert checks["eps_over_beta_std"] == pytest.approx(np.sqrt(g @ ident.cov_ @ g), rel=0.1)
+    assert checks.eps_over_beta_std == pytest.approx(np.sqrt(g @ ident.cov_ @ g), rel=0.1)
     phys, true_phys = ident.result_.physical, log.attrs["truth"]["params"]
     for k in ("m_b", "l_b", "I_b"):
-        assert abs(phys[k] - true_phys[k]) < 3 * phys["uncertainty"][k]["std"]
+        e = getattr(phys, k)
+        assert abs(e.value - true_phys[k]) < 3 * e.std
 
 
 @pytest.mark.slow
@@ -52,13 +53,13 @@ def test_intervals_cover_the_truth(simbot):
     for rep in range(8):
         log = batch.log(rep)
         truth = np.array(list(log.attrs["truth"]["lumped"].values()))
-        res = PlanarIdentifier(profile=simbot).fit([log]).result_.to_dict()
+        res = PlanarIdentifier(profile=simbot).fit([log]).result_
         for plane in ("x", "y"):  # the planes' data are independent
             for i, n in enumerate(("alpha", "beta", "gamma", "eps")):
-                e = res["planes"][plane][n]
-                inside.append(e["ci95"][0] <= truth[i] <= e["ci95"][1])
-                z_boot.append((e["value"] - truth[i]) / e["std"])
-                z_jac.append((e["value"] - truth[i]) / e["std_jacobian"])
+                e = res.estimate(n, plane)
+                inside.append(e.contains(truth[i]))
+                z_boot.append((e.value - truth[i]) / e.std)
+                z_jac.append((e.value - truth[i]) / e.std_jacobian)
     rms_boot, rms_jac = (np.sqrt(np.mean(np.square(z))) for z in (z_boot, z_jac))
     assert np.mean(inside) >= 0.85  # 64 intervals (16 independent plane fits)
     assert 0.7 < rms_boot < 1.35  # neither inflated nor much too optimistic
@@ -73,7 +74,7 @@ def test_several_logs_fit_together(simbot):
     truth = np.array(list(logs[0].attrs["truth"]["lumped"].values()))
     both = PlanarIdentifier(profile=simbot).fit(logs)
     one = PlanarIdentifier(profile=simbot).fit(logs[:1])
-    assert both.result_.planes["x"]["segments"] == 2 * one.result_.planes["x"]["segments"]
+    assert both.result_.planes["x"].segments == 2 * one.result_.planes["x"].segments
     assert np.all(np.sqrt(np.diag(both.cov_)) < np.sqrt(np.diag(one.cov_)))
     assert np.all(np.abs(both.params_ - truth) < 3 * np.sqrt(np.diag(both.cov_)))
 
@@ -157,36 +158,51 @@ def test_an_omniwheel_robot_is_identified_too(ball_rider):
     ident = PlanarIdentifier(profile=ball_rider).fit([log])
     np.testing.assert_allclose(ident.params_, truth, rtol=0.01)
     assert np.all(np.abs(ident.params_ - truth) < 3 * np.sqrt(np.diag(ident.cov_)))
-    assert ident.result_.checks["consistent"]
+    assert ident.result_.checks.consistent
 
 
 def test_verdict_checks_fail_where_the_fit_cannot_be_trusted():
-    from ballbot_analysis.identify.identifier import verdict
+    from ballbot_analysis.identify.result import (
+        Body,
+        ConstantEstimate,
+        EpsBetaCheck,
+        PlaneFit,
+        StartChoice,
+        verdict,
+    )
+    from ballbot_analysis.results import Estimate
 
     def plane(value=1.0, ci=(0.9, 1.1), std=0.05, start=2.0, cond=400.0):
-        return {**{n: {"value": value, "std": std, "ci95": list(ci)} for n in
-                   ("alpha", "beta", "gamma", "eps")},
-                "condition": cond, "start": {"values": [start] * 4}}
+        return PlaneFit({n: ConstantEstimate(value, std, ci) for n in
+                         ("alpha", "beta", "gamma", "eps")}, 40, 0, cond,
+                        StartChoice({}, "profile", None, 1.0, (start,) * 4))
 
-    body = {"m_b": 40.0, "l_b": 0.7, "I_b": 12.0}
-    good = {"eps_over_beta": 96.0, "eps_over_beta_std": 1.0, "g_over_r_w": 96.8,
-            "consistent": True}
-    ok = verdict({"x": plane(), "y": plane()}, {}, body, good)
-    assert ok["trustworthy"] and not ok["reasons"]
+    def body(m_b=40.0, l_b=0.7, I_b=12.0):
+        return Body(Estimate(m_b), Estimate(l_b), Estimate(I_b), {})
+
+    def eps_beta(ratio=96.0, std=1.0):
+        g = 96.8
+        return EpsBetaCheck(ratio, std, g, ratio / g - 1, abs(ratio - g) < 3 * std + 1e-3 * g)
+
+    ok = verdict({"x": plane(), "y": plane()}, body(), eps_beta())
+    assert ok.trustworthy and not ok.reasons and len(ok.checks) == 10
     cases = {
-        "moved from its start": ({"x": plane(start=1.0)}, body, good),
-        "inside their 95 % intervals": ({"x": plane(ci=(1.2, 1.4))}, body, good),
-        "well-conditioned": ({"x": plane(cond=1e12)}, body, good),
-        "constants identified": ({"x": plane(std=0.9)}, body, good),
-        "physically valid body": ({"x": plane()}, {**body, "I_b": -3.0}, good),
+        "moved from its start": ({"x": plane(start=1.0)}, body(), eps_beta()),
+        "inside their 95 % intervals": ({"x": plane(ci=(1.2, 1.4))}, body(), eps_beta()),
+        "well-conditioned": ({"x": plane(cond=1e12)}, body(), eps_beta()),
+        "constants identified": ({"x": plane(std=0.9)}, body(), eps_beta()),
+        "physically valid body": ({"x": plane()}, body(I_b=-3.0), eps_beta()),
         # consistent by 3 sigma only because the interval is huge: not a pass
-        "eps/beta consistent": ({"x": plane()}, body, {**good, "eps_over_beta": 140.0,
-                                                       "eps_over_beta_std": 40.0}),
+        "eps/beta consistent": ({"x": plane()}, body(), eps_beta(140.0, 40.0)),
     }
     for what, (planes, b, checks) in cases.items():
-        v = verdict(planes, {}, b, checks)
-        assert not v["trustworthy"] and len(v["reasons"]) == 1, (what, v["reasons"])
-        assert what in v["reasons"][0]
+        v = verdict(planes, b, checks)
+        assert not v.trustworthy and len(v.reasons) == 1, (what, v.reasons)
+        assert what in v.reasons[0]
+        # the JSON form says the same, and reads back to the same verdict
+        d = v.to_dict()
+        assert d["trustworthy"] is False and d["reasons"] == v.reasons
+        assert type(v).from_dict(d) == v
 
 
 def test_identify_cli_exits_1_and_writes_nothing_for_a_failed_fit(tmp_path, simbot):
@@ -219,14 +235,14 @@ def test_torque_in_command_units_with_an_unknown_scale(simbot):
     cmd = log.assign(tau_x=log["tau_x"] / k_true, tau_y=log["tau_y"] / k_true)
     cmd.attrs = {**log.attrs, "torque_unit": "command"}
     res = PlanarIdentifier(profile=simbot, bootstrap=500).fit([cmd]).result_
-    k = res.physical["torque_scale"]
-    assert k["value"] == pytest.approx(k_true, rel=0.03)
-    assert k["ci95"][0] < k_true < k["ci95"][1]
+    k = res.physical.torque_scale
+    assert k.value == pytest.approx(k_true, rel=0.03)
+    assert k.contains(k_true)
     for n in ("alpha", "beta", "gamma", "eps"):  # per command unit
-        assert res.combined[n]["value"] * k_true == pytest.approx(truth["lumped"][n], rel=0.03)
-    assert res.physical["l_b"] == pytest.approx(truth["params"]["l_b"], rel=0.04)
-    assert res.physical["I_b"] == pytest.approx(truth["params"]["I_b"], rel=0.06)
-    assert res.checks["consistent"] and any("command units" in w for w in res.warnings)
+        assert res.combined[n].value * k_true == pytest.approx(truth["lumped"][n], rel=0.03)
+    assert res.physical.l_b.value == pytest.approx(truth["params"]["l_b"], rel=0.04)
+    assert res.physical.I_b.value == pytest.approx(truth["params"]["I_b"], rel=0.06)
+    assert res.checks.consistent and any("command units" in w for w in res.warnings)
     with pytest.raises(Exception, match="mix torque"):
         PlanarIdentifier(profile=simbot, bootstrap=50).fit([cmd, log])
 

@@ -80,18 +80,21 @@ def test_planar_identifier_on_a_noisy_log(simbot, tmp_path):
     std = np.sqrt(np.diag(ident.cov_))
     assert np.all(np.abs(res.lumped() - truth) < 3 * std)
     np.testing.assert_allclose(res.lumped(), truth, rtol=0.02)
-    assert res.checks["consistent"]
+    assert res.checks.consistent
     phys = log.attrs["truth"]["params"]
-    assert res.physical["m_b"] == pytest.approx(phys["m_b"], rel=0.02)
-    assert res.physical["l_b"] == pytest.approx(phys["l_b"], rel=0.02)
-    assert res.physical["I_b"] == pytest.approx(phys["I_b"], rel=0.03)
+    assert res.physical.m_b.value == pytest.approx(phys["m_b"], rel=0.02)
+    assert res.physical.l_b.value == pytest.approx(phys["l_b"], rel=0.02)
+    assert res.physical.I_b.value == pytest.approx(phys["I_b"], rel=0.03)
     for plane in ("x", "y"):  # held out: lean and gyro residuals are the sensor noise
-        ratio = res.validation[plane]["residual_over_noise"]
+        ratio = res.validation[plane].residual_over_noise
         assert 0.9 < ratio["lean"] < 1.1 and 0.9 < ratio["gyro"] < 1.1
     d = res.to_dict()
     assert d["schema"] == "ballbot.params/1"
     res.save(tmp_path / "p.json")
-    assert IdentificationResult.load(tmp_path / "p.json").to_dict() == d
+    loaded = IdentificationResult.load(tmp_path / "p.json")
+    assert loaded == res and loaded.to_dict() == d  # typed all the way, and the same JSON
+    frame = res.to_frame()
+    assert len(frame) == 12 and frame.loc[0, "value"] == res.combined["alpha"].value
     assert res.plot().axes  # intervals per plane and combined
     assert {"value", "std", "ci95"} <= set(d["combined"]["alpha"])
     assert d["validation"]["x"]["nrmse_wheel"] < 0.05
@@ -216,13 +219,13 @@ def test_a_far_off_profile_still_converges(simbot):
     assert np.max(np.abs(p0 / truth - 1)) > 0.5
     ident = PlanarIdentifier(profile=simbot).fit([log])
     np.testing.assert_allclose(ident.params_, truth, rtol=0.02)
-    start = ident.result_.planes["x"]["start"]
+    start = ident.result_.planes["x"].start
     # the better start of the two is used
-    cost_e = start["cost_equation_error"]
-    better = "equation-error" if cost_e is not None and cost_e < start["cost_profile"] \
+    cost_e = start.cost_equation_error
+    better = "equation-error" if cost_e is not None and cost_e < start.cost_profile \
         else "profile"
-    assert start["used"] == better
-    assert set(start["equation_error"]) == {"alpha", "beta", "gamma", "eps"}
+    assert start.used == better
+    assert set(start.equation_error) == {"alpha", "beta", "gamma", "eps"}
 
 
 @pytest.mark.slow
@@ -264,11 +267,11 @@ def test_imu_lean_offset_and_gyro_bias_are_fitted(simbot):
     np.testing.assert_allclose(ident.params_, truth, rtol=0.01)
     for plane, lean, true_lean, rate, sign in (("x", "lean_x", "true_lean_x", "rate_y", 1),
                                                ("y", "lean_y", "true_lean_y", "rate_x", -1)):
-        b = ident.result_.planes[plane]["sensor_bias"][0]
+        b = ident.result_.planes[plane].sensor_bias[0]
         offset = np.rad2deg(np.mean(log[lean] - log[true_lean]))
         gyro = np.rad2deg(np.mean(sign * log[rate] - log[f"true_d{lean}"]))
-        assert abs(b["lean_offset_deg"] - offset) < 4 * b["lean_offset_std_deg"] + 0.005
-        assert abs(b["gyro_bias_deg_s"] - gyro) < 4 * b["gyro_bias_std_deg_s"] + 0.005
+        assert abs(b.lean_offset_deg - offset) < 4 * b.lean_offset_std_deg + 0.005
+        assert abs(b.gyro_bias_deg_s - gyro) < 4 * b.gyro_bias_std_deg_s + 0.005
     plain = PlanarIdentifier(profile=simbot, sensor_bias=False).fit([log]).params_
     assert np.max(np.abs(plain / truth - 1)) > 0.1
 
@@ -289,7 +292,7 @@ def test_gaps_are_skipped_not_filled(simbot):
     gappy.attrs = dict(log.attrs)
     ident = PlanarIdentifier(profile=simbot).fit([gappy])
     plane = ident.result_.planes["x"]
-    assert plane["segments_with_gaps_skipped"] >= 4  # one or two per gap
+    assert plane.segments_with_gaps_skipped >= 4  # one or two per gap
     np.testing.assert_allclose(ident.params_, truth, rtol=0.015)
     assert np.all(np.abs(ident.params_ - truth) < 3 * np.sqrt(np.diag(ident.cov_)))
     # the input is not modified
@@ -342,7 +345,7 @@ def test_uncalibrated_odometry_shows_in_the_residuals(simbot):
                            cpi_true=cpi)
         res = PlanarIdentifier(profile=simbot).fit([log]).result_
         assert any("uncalibrated odometry" in w for w in res.warnings) is warned
-        ratio = max(v["residual_over_noise"]["gyro"] for v in res.validation.values())
+        ratio = max(v.residual_over_noise["gyro"] for v in res.validation.values())
         assert (ratio > 1.1) is warned
 
 

@@ -7,7 +7,8 @@ import pytest
 
 from ballbot_analysis import sim
 from ballbot_analysis.errors import ConfigError, InputError
-from ballbot_analysis.reconstruct import plot_trajectory, trajectory
+from ballbot_analysis.reconstruct import reconstruct, trajectory
+from ballbot_analysis.results.trajectory import plot_trajectory
 
 SQUARE = [[2.5, 0], [2.5, 2.5], [0, 2.5], [0, 0], [2.5, 0], [2.5, 2.5], [0, 2.5], [0, 0.5]]
 
@@ -49,7 +50,11 @@ def test_full_rotation_is_within_3_mm_and_small_angle_is_worse(drive, simbot, us
 
 
 def test_world_angular_velocity_matches_rolling(drive, simbot):
+    traj = reconstruct(drive, simbot)
     tr = trajectory(drive, simbot)
+    assert traj.path.equals(tr) and traj.to_frame().attrs == tr.attrs == traj.summary()
+    assert traj.path_length_m == pytest.approx(
+        np.hypot(np.diff(drive["true_x"]), np.diff(drive["true_y"])).sum(), rel=1e-3)
     r = simbot.ball.radius
     np.testing.assert_allclose(r * tr["omega_y"][1:], tr["vx"][1:], atol=1e-9)
     np.testing.assert_allclose(-r * tr["omega_x"][1:], tr["vy"][1:], atol=1e-9)

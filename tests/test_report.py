@@ -98,13 +98,25 @@ def test_pushes_from_the_body_balance_without_torque(sk_log, simbot):
 @pytest.mark.slow
 def test_report_files_and_checks(sk_log, simbot, tmp_path):
     rep = build_report(sk_log, simbot, checks=["pushes_detected==3", "lean_max_deg<=0.1"])
-    assert [c["passed"] for c in rep.checks] == [True, False] and not rep.passed
+    assert [c.passed for c in rep.checks] == [True, False] and not rep.passed
     files = write_report(rep, tmp_path / "r")
     html = (tmp_path / "r" / "report.html").read_text()
     assert "data:image/png;base64," in html and "FAIL" in html
     assert json.loads((tmp_path / "r" / "metrics.json").read_text())["schema"] == \
         "ballbot.metrics/1"
     assert all((tmp_path / "r" / f).exists() for f in files)
+    # the result protocol: the file loads to the same report and saves to the same bytes
+    from ballbot_analysis.report import Report
+
+    written = (tmp_path / "r" / "metrics.json").read_bytes()
+    loaded = Report.load(tmp_path / "r" / "metrics.json")
+    assert loaded == rep and not loaded.passed
+    assert loaded.save(tmp_path / "again.json").read_bytes() == written
+    frame = loaded.to_frame()
+    row = frame[frame["metric"] == "pushes_detected"].iloc[0]
+    assert row["log"] == 3 and row["simulation"] == rep.simulated["station_keeping"][
+        "pushes_detected"]
+    assert loaded.plot().axes[0].patches  # one bar per metric both have
 
 
 def test_balancing_metrics_against_truth(simbot):
@@ -223,19 +235,39 @@ def test_gaps_do_not_break_push_detection(sk_log, simbot):
 def test_a_report_on_untrustworthy_constants_says_so(simbot):
     """Constants whose identification failed its verdict are used, and the headline says
     they failed (the pipeline passes them on rather than dropping the report)."""
+    from dataclasses import replace
+
     from ballbot_analysis import sim
+    from ballbot_analysis.identify.result import (
+        Body,
+        ConstantEstimate,
+        EpsBetaCheck,
+        IdentificationResult,
+        Verdict,
+        VerdictCheck,
+    )
+    from ballbot_analysis.model import PlanarParams
     from ballbot_analysis.report import build_report
     from ballbot_analysis.report.build import headline
+    from ballbot_analysis.results import Estimate
 
     log = sim.simulate("balancing", simbot, seed=3, duration=2)
-    body = {"m_b": simbot.body.mass, "l_b": simbot.body.com_distance,
-            "I_b": simbot.body.inertia}
-    bad = {"physical": body, "verdict": {"trustworthy": False,
-                                         "reasons": ["beta is not identified"]}}
+    lumped = PlanarParams.from_profile(simbot).lumped()
+    g = simbot.environment.gravity / simbot.ball.radius
+    bad = IdentificationResult(
+        {}, {n: ConstantEstimate(float(v)) for n, v in zip(("alpha", "beta", "gamma", "eps"),
+                                                           lumped, strict=True)},
+        Body(Estimate(simbot.body.mass), Estimate(simbot.body.com_distance),
+             Estimate(simbot.body.inertia), {}),
+        EpsBetaCheck(g, 1.0, g, 0.0, True), {},
+        Verdict((VerdictCheck("plane x: constants identified", False,
+                              "beta is not identified"),)))
     rep = build_report(log, simbot, "balancing", params=bad)
     assert rep.simulation_setup["plant"] == "identified"
+    assert rep.simulation_setup["body"] == bad.physical.values()
     lines = [x for x in headline(rep) if x.startswith("Plant:")]
     assert len(lines) == 1 and "beta is not identified" in lines[0]
-    good = {**bad, "verdict": {"trustworthy": True, "reasons": []}}
+    good = replace(bad, verdict=Verdict((VerdictCheck("plane x: constants identified",
+                                                      True),)))
     rep = build_report(log, simbot, "balancing", params=good)
     assert not [x for x in headline(rep) if x.startswith("Plant:")]

@@ -70,7 +70,7 @@ def test_identification_runs_without_a_gyro_and_says_how_far_to_trust_it():
     res = PlanarIdentifier(profile=simbot, bootstrap=200).fit([with_derived_rates(nog)]).result_
     truth = log.attrs["truth"]["lumped"]
     for n, v in truth.items():  # noise-free angles: the differentiator's bias only
-        assert res.combined[n]["value"] == pytest.approx(v, rel=0.05), n
+        assert res.combined[n].value == pytest.approx(v, rel=0.05), n
     assert any("derived from the angles" in w for w in res.warnings)
 
 

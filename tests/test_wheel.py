@@ -74,7 +74,7 @@ def test_installed_cli_runs_from_anywhere(installed):
     assert summary["status"] == "passed" and max(map(abs, cal["relative_error"])) < 0.01
     assert (work / "demo" / "report" / "station_keeping_simbot.bag" / "report.html").exists()
     # the same files as the samples shipped in the repository
-    from ballbot_analysis.io.provenance.hashing import sha256_path
+    from helpers import assert_same_sample
 
     for f in (ROOT / "sample_data").iterdir():
-        assert sha256_path(f) == sha256_path(work / "samples" / f.name), f.name
+        assert_same_sample(f, work / "samples" / f.name)

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 import typer
 
@@ -12,6 +12,10 @@ from ..errors import ConfigError, FitError
 from ..io import read_log
 from ..io.provenance.atomic import staged_outputs
 from ..io.provenance.manifest import input_entry, manifest
+
+if TYPE_CHECKING:
+    from ..identify.result import IdentificationResult
+    from ..results import Estimate
 from .options import (
     calibration_option,
     input_paths,
@@ -22,20 +26,24 @@ from .options import (
 )
 
 
-def _write_profile(prof: profiles.Profile, result: dict[str, Any], path: Path) -> None:
+def _write_profile(prof: profiles.Profile, result: IdentificationResult, path: Path) -> None:
     """A copy of the profile's file with the identified body values (written to ``path``,
     which the caller stages)."""
-    phys = result["physical"]
+    phys = result.physical.values()
     updates: dict[str, dict[str, str]] = {"body": {
         "mass": f"{phys['m_b']!r} kg", "com_distance": f"{phys['l_b']!r} m",
         "inertia": f"{phys['I_b']!r} kg*m^2"}}
-    if "mu_v" in result["combined"]:
+    if result.friction:
         updates["friction"] = {
-            "viscous": f"{max(0.0, result['combined']['mu_v']['value'])!r} N*m*s/rad",
-            "coulomb": f"{max(0.0, result['combined']['mu_c']['value'])!r} N*m"}
+            "viscous": f"{max(0.0, result.combined['mu_v'].value)!r} N*m*s/rad",
+            "coulomb": f"{max(0.0, result.combined['mu_c'].value)!r} N*m"}
     text = profiles.updated_toml(prof, updates, path.stem, f"{prof.description} (body "
                                  "identified by ballbot identify)")
     path.write_text(text, encoding="utf-8")
+
+
+def _interval(e: Estimate, fmt: str) -> str:
+    return "-" if e.ci95 is None else f"[{e.ci95[0]:{fmt}}, {e.ci95[1]:{fmt}}]"
 
 
 def identify(logs: list[Path] = typer.Argument(...),
@@ -89,41 +97,36 @@ def identify(logs: list[Path] = typer.Argument(...),
         if not res.trustworthy and not write_failed:
             raise FitError("the identification is not trustworthy, nothing was written "
                            "(--write-failed writes it anyway):\n  "
-                           + "\n  ".join(res.verdict["reasons"]))
+                           + "\n  ".join(res.verdict.reasons))
         inputs = [input_entry(p, df) for p, df in zip(logs, dfs, strict=True)]
         res = res.with_manifest(manifest("identify", inputs, prof, {
             "calibration": [str(c) for c in calibration or []], "friction": friction,
             "segment_s": segment, "bootstrap": bootstrap, "seed": seed,
             "sensor_bias": sensor_bias, "recover": recover},
             outputs=[t.name for t in targets]), inputs=inputs)
-        d = res.to_dict()
         if write_profile is not None:
-            _write_profile(prof, d, stage.path(write_profile))
+            _write_profile(prof, res, stage.path(write_profile))
         res.save(stage.path(out))
         write_png(res.plot(), stage.path(png), dpi=90)
-    for n, e in d["combined"].items():
-        typer.echo(f"{n:<6} {e['value']:.6g} ± {e['std']:.3g}  95% [{e['ci95'][0]:.6g}, "
-                   f"{e['ci95'][1]:.6g}]")
-    for plane, v in d["planes"].items():
-        for b in v["sensor_bias"]:
-            typer.echo(f"plane {plane} {Path(b['source']).name}: lean offset "
-                       f"{b['lean_offset_deg']:+.3f}° ± {b['lean_offset_std_deg']:.3f}, "
-                       f"gyro bias {b['gyro_bias_deg_s']:+.3f}°/s ± "
-                       f"{b['gyro_bias_std_deg_s']:.3f}")
-    ts = d["physical"].get("torque_scale")
-    if ts:
-        typer.echo(f"torque scale {ts['value']:.5g} ± {ts['std']:.3g} N·m per command unit "
-                   f"(95% [{ts['ci95'][0]:.5g}, {ts['ci95'][1]:.5g}]; from the ball and "
-                   "the profile's body mass)")
-    c = d["checks"]
-    typer.echo(f"eps/beta {c['eps_over_beta']:.4g} vs g/r_w {c['g_over_r_w']:.4g} "
-               f"({'consistent' if c['consistent'] else 'NOT consistent'})")
+    for n, e in res.combined.items():
+        typer.echo(f"{n:<6} {e.value:.6g} ± {e.std:.3g}  95% {_interval(e, '.6g')}")
+    for plane, v in res.planes.items():
+        for b in v.sensor_bias:
+            typer.echo(f"plane {plane} {Path(b.source).name}: lean offset "
+                       f"{b.lean_offset_deg:+.3f}° ± {b.lean_offset_std_deg:.3f}, "
+                       f"gyro bias {b.gyro_bias_deg_s:+.3f}°/s ± {b.gyro_bias_std_deg_s:.3f}")
+    ts = res.physical.torque_scale
+    if ts is not None:
+        typer.echo(f"torque scale {ts.value:.5g} ± {ts.std:.3g} N·m per command unit "
+                   f"(95% {_interval(ts, '.5g')}; from the ball and the profile's body mass)")
+    c = res.checks
+    typer.echo(f"eps/beta {c.eps_over_beta:.4g} vs g/r_w {c.g_over_r_w:.4g} "
+               f"({'consistent' if c.consistent else 'NOT consistent'})")
     if write_profile is not None:
         typer.echo(f"wrote {write_profile}")
     typer.echo(f"wrote {out} and {png}")
     if not res.trustworthy:
-        typer.echo("the fit failed its verdict:\n  " + "\n  ".join(res.verdict["reasons"]),
-                   err=True)
+        typer.echo("the fit failed its verdict:\n  " + "\n  ".join(res.verdict.reasons), err=True)
         raise typer.Exit(code=1)
 
 

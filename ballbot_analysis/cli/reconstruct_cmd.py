@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import typer
 
 from .. import profiles
 from ..errors import ConfigError
-from ..io import read_log, write_json, write_parquet
+from ..io import read_log
 from ..io.provenance.atomic import staged_outputs
 from ..io.provenance.manifest import input_entry, manifest
 from ..io.writers.figures import write_png
@@ -30,7 +31,7 @@ def reconstruct(log: Path = typer.Argument(...),
                 recover: bool = recover_option(),
                 overwrite: bool = overwrite_option()) -> None:
     """Global position of the ball from odometry and orientation."""
-    from ..reconstruct import plot_trajectory, trajectory
+    from ..reconstruct import reconstruct as reconstruct_path
 
     if out.suffix != ".parquet":
         raise ConfigError(f"option --out {out}: expected a .parquet file")
@@ -41,19 +42,15 @@ def reconstruct(log: Path = typer.Argument(...),
                         overwrite=overwrite) as stage:
         cal = load_calibrations(calibration, prof)
         df = read_log(log, prof, recover=recover)
-        traj = trajectory(df, prof, calibration=cal)
-        traj.attrs.update({"source": str(log), "source_sha256": df.attrs.get("sha256")})
-        write_parquet(traj, stage.path(out))
-        write_png(plot_trajectory(traj, df), stage.path(png))
-        a = traj.attrs
-        write_json(stage.path(js), {"schema": "ballbot.trajectory/1", **a,
-                                    "manifest": manifest(
-            "reconstruct", [input_entry(log, df),
-                            *(input_entry(c) for c in calibration or [])],
-            prof, {"recover": recover}, outputs=[out.name, png.name, js.name])})
-    typer.echo(f"wrote {out}, {png.name} and {js.name}: path {a['path_length_m']:.3f} m, "
-               f"patch radius {a['patch_radius_m']:.3f} m, small-angle difference up to "
-               f"{a['small_angle_diff_max_m'] * 1000:.2f} mm")
+        traj = replace(reconstruct_path(df, prof, calibration=cal), source=str(log),
+                       manifest=manifest("reconstruct", [
+                           input_entry(log, df), *(input_entry(c) for c in calibration or [])],
+                           prof, {"recover": recover}, outputs=[out.name, png.name, js.name]))
+        traj.save(stage.path(out))
+        write_png(traj.plot(df), stage.path(png))
+    typer.echo(f"wrote {out}, {png.name} and {js.name}: path {traj.path_length_m:.3f} m, "
+               f"patch radius {traj.patch_radius_m:.3f} m, small-angle difference up to "
+               f"{traj.small_angle_diff_max_m * 1000:.2f} mm")
 
 
 def register(root: typer.Typer) -> None:

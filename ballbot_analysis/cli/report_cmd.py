@@ -89,12 +89,12 @@ def report(log: Path = typer.Argument(...),
         if params is not None:
             from ..identify import IdentificationResult
 
-            par = IdentificationResult.load(params).to_dict()
+            par = IdentificationResult.load(params)
         df = read_log(log, prof, recover=recover)
         if start is not None or end is not None:
             df = time_window(df, start, end, log)
-        rep = build_report(df, prof, kind.value, cal, par, checks, simulate=not no_sim)
-        rep.source = str(log)
+        rep = build_report(df, prof, kind.value, cal, par, checks, simulate=not no_sim,
+                           source=str(log))
         inputs = [input_entry(log, df),
                   *(input_entry(p) for p in [*(calibration or []),
                                              *([params] if params else [])])]
@@ -103,7 +103,7 @@ def report(log: Path = typer.Argument(...),
             "start_s": start, "end_s": end, "recover": recover}))
     typer.echo(f"{rep.kind} report: wrote {', '.join(files)} in {out}")
     for c in rep.checks:
-        typer.echo(f"{'PASS' if c['passed'] else 'FAIL'} {c['check']} (value {c['value']})")
+        typer.echo(f"{'PASS' if c.passed else 'FAIL'} {c.check} (value {c.value})")
     if not rep.passed:
         raise typer.Exit(code=1)
 

@@ -12,7 +12,6 @@ body) complete the result.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -23,170 +22,24 @@ from ..estimator import Estimator, learned
 from ..limits import check_memory, finite_number
 from ..model import PlanarParams, body_from_lumped
 from ..profiles import Profile, resolve_profile
-from ..results.base import Estimate, Result
+from ..results.base import Estimate
 from .data import PlaneData, plane_data
 from .equation_error import equation_error
+from .result import (
+    FRICTION_NAMES,
+    NAMES,
+    Body,
+    EpsBetaCheck,
+    IdentificationResult,
+    PlaneFit,
+    SensorBias,
+    StartChoice,
+    TorqueScale,
+    Validation,
+    constant_estimates,
+    verdict,
+)
 from .shooting import ShootingFit, fit, fixed_constant_residuals, profiled_cost, segments
-
-SCHEMA = "ballbot.params/1"
-NAMES = ("alpha", "beta", "gamma", "eps")
-FRICTION_NAMES = ("mu_v", "mu_c")
-
-
-def _entries(names: Sequence[str], value: np.ndarray, boot: np.ndarray,
-             cov_jacobian: np.ndarray) -> dict[str, Any]:
-    """Value, bootstrap std and percentile 95 % interval; the Jacobian-only std beside
-    them shows how optimistic it would have been."""
-    lo, hi = np.percentile(boot, [2.5, 97.5], axis=0)
-    sd = np.std(boot, axis=0, ddof=1)
-    return {n: {"value": float(value[i]), "std": float(sd[i]),
-                "ci95": [float(lo[i]), float(hi[i])],
-                "std_jacobian": float(np.sqrt(cov_jacobian[i, i]))}
-            for i, n in enumerate(names)}
-
-
-@dataclass(frozen=True)
-class IdentificationResult(Result):
-    """The identified constants (``ballbot.params/1``): per plane and combined, the body's
-    physical parameters, the ε/β check, the held-out validation, warnings and the
-    verdict; ``inputs`` and ``manifest`` are provenance, written when set (the command
-    line sets them, so :meth:`save` writes its bytes)."""
-
-    planes: dict[str, dict[str, Any]]
-    combined: dict[str, Any]
-    physical: dict[str, Any]
-    checks: dict[str, Any]
-    validation: dict[str, Any]
-    warnings: list[str] = field(default_factory=list)
-    verdict: dict[str, Any] = field(default_factory=dict)
-    inputs: list[dict[str, Any]] | None = field(default=None, compare=False)
-    manifest: dict[str, Any] | None = field(default=None, compare=False)
-
-    schema = SCHEMA
-
-    def estimate(self, name: str, plane: str | None = None) -> Estimate:
-        """Constant ``name`` (``alpha``, ``mu_v``...) combined, or of ``plane`` (x, y)."""
-        table = self.combined if plane is None else self.planes[plane]
-        return Estimate.from_dict(table[name])
-
-    @property
-    def trustworthy(self) -> bool:
-        """Whether the fit passed every check of :attr:`verdict` (see :func:`verdict`)."""
-        return bool(self.verdict.get("trustworthy", True))
-
-    def to_dict(self) -> dict[str, Any]:
-        """The result as ``ballbot.params/1`` JSON data."""
-        return {"schema": SCHEMA, "planes": self.planes, "combined": self.combined,
-                "physical": self.physical, "checks": self.checks,
-                "validation": self.validation, "warnings": self.warnings,
-                "verdict": self.verdict,
-                **({"inputs": self.inputs} if self.inputs is not None else {}),
-                **({"manifest": self.manifest} if self.manifest is not None else {})}
-
-    def lumped(self) -> np.ndarray:
-        """The combined ``(alpha, beta, gamma, eps)`` estimates."""
-        return np.array([self.combined[n]["value"] for n in NAMES])
-
-    @classmethod
-    def _from_dict(cls, d: dict[str, Any]) -> IdentificationResult:
-        res = cls(d["planes"], d["combined"], d["physical"], d["checks"], d["validation"],
-                  list(d.get("warnings", [])), dict(d.get("verdict", {})), d.get("inputs"),
-                  d.get("manifest"))
-        for n in NAMES:
-            float(res.combined[n]["value"])
-        return res
-
-    def plot(self, ax: Any = None) -> Any:
-        """Each constant per plane and combined with its 95 % interval, relative to the
-        combined value (the planes should agree within their intervals)."""
-        from matplotlib.figure import Figure
-
-        fig = ax.figure if ax is not None else Figure(figsize=(7, 3.5), layout="constrained")
-        ax = ax if ax is not None else fig.subplots()
-        names = list(self.combined)
-        rows = [("combined", self.combined), *((f"plane {k}", v) for k, v in self.planes.items())]
-        for j, (label, est) in enumerate(rows):
-            x = np.arange(len(names)) + (j - 1) * 0.22
-            ref = np.array([self.combined[n]["value"] for n in names])
-            scale = np.where(np.abs(ref) > 0, np.abs(ref), 1.0)
-            v = np.array([est[n]["value"] for n in names], float)
-            lo, hi = (np.array([est[n]["ci95"][i] for n in names], float) for i in (0, 1))
-            # an estimate outside its own interval (a failed fit) draws a hollow marker
-            outside = (v < lo) | (v > hi)
-            err = np.nan_to_num(np.clip([100 * (v - lo) / scale, 100 * (hi - v) / scale],
-                                        0, None))
-            y = 100 * (v - ref) / scale
-            bar = ax.errorbar(x, y, yerr=err, fmt="o", capsize=3, label=label)
-            if outside.any():
-                ax.plot(x[outside], y[outside], "o", mfc="white",
-                        color=bar.lines[0].get_color(), label=f"{label}: outside its interval")
-        ax.axhline(0, color="0.6", lw=0.6)
-        ax.set_xticks(np.arange(len(names)), names)
-        ax.set(ylabel="relative to combined [%]", title="identified constants, 95 % intervals")
-        ax.legend(fontsize=8)
-        return fig
-
-    def to_frame(self) -> pd.DataFrame:
-        """One row per estimate (combined, plane x, plane y) and constant: value and standard
-        deviation."""
-        rows = [{"estimate": k, "param": n, **{kk: v[n][kk] for kk in ("value", "std")}}
-                for k, v in (("combined", self.combined), *self.planes.items()) for n in NAMES]
-        return pd.DataFrame(rows)
-
-
-CONDITION_MAX = 1e8       # the reduced curvature's condition number
-RELATIVE_STD_MAX = 0.5    # a constant known to worse than ±50 % is not identified
-EPS_BETA_STD_MAX = 0.1    # the ε/β test needs an interval tighter than ±10 % to pass
-
-
-def verdict(planes: dict[str, Any], combined: dict[str, Any], physical: dict[str, Any],
-            checks: dict[str, Any]) -> dict[str, Any]:
-    """Whether an identification can be trusted, check by check.
-
-    Per plane: the fit moved from its start (a plane whose values equal the starting
-    guess did not fit); every estimate lies inside its own 95 % interval; the curvature
-    is well conditioned; every constant is known to better than ±50 %. Combined: a
-    physically valid body (m_b, l_b, I_b > 0) and ε/β consistent with g/r_w by a test a
-    huge interval cannot pass (the interval must also be tighter than ±10 %)."""
-    items: list[dict[str, Any]] = []
-
-    def check(name: str, ok: bool, why: str) -> None:
-        items.append({"check": name, "passed": bool(ok), **({} if ok else {"why": why})})
-
-    for k, pl in planes.items():
-        vals = np.array([pl[n]["value"] for n in NAMES])
-        start = np.asarray(pl.get("start", {}).get("values", vals * 0), float)
-        moved = float(np.max(np.abs(vals / np.where(start == 0, 1, start) - 1))) \
-            if start.any() else 1.0
-        check(f"plane {k}: moved from its start", moved > 1e-6,
-              f"the estimate equals the starting guess (changed by {moved:.1e}): the fit did "
-              "not move")
-        outside = [n for n in NAMES if not pl[n]["ci95"][0] <= pl[n]["value"] <= pl[n]["ci95"][1]]
-        check(f"plane {k}: estimates inside their 95 % intervals", not outside,
-              f"{', '.join(outside)} outside their own interval (the bootstrap replicates "
-              "disagree with the fit)")
-        cond = float(pl.get("condition", 0.0))
-        check(f"plane {k}: well-conditioned curvature", np.isfinite(cond) and cond < CONDITION_MAX,
-              f"condition number {cond:.3g} (at most {CONDITION_MAX:.0e}): the data do not "
-              "separate the constants")
-        vague = [n for n in NAMES if not abs(pl[n]["std"]) < RELATIVE_STD_MAX * abs(pl[n]["value"])]
-        check(f"plane {k}: constants identified", not vague,
-              f"{', '.join(vague)} known to worse than ±{RELATIVE_STD_MAX:.0%}")
-    body = {n: physical.get(n) for n in ("m_b", "l_b", "I_b")}
-    bad = [n for n, v in body.items() if not (v is not None and np.isfinite(v) and v > 0)]
-    check("physically valid body", not bad,
-          f"{', '.join(f'{n} = {body[n]:.4g}' for n in bad)}: not a body (check the torque's "
-          "units and sign, and the ball's mass, inertia and radius in the profile)")
-    ratio, std = checks.get("eps_over_beta"), checks.get("eps_over_beta_std")
-    tight = ratio is not None and std is not None and std < EPS_BETA_STD_MAX * abs(ratio)
-    check("eps/beta consistent with g/r_w", bool(checks.get("consistent")) and tight,
-          f"eps/beta = {ratio:.4g} ± {std:.3g} against g/r_w = {checks.get('g_over_r_w'):.4g}"
-          + ("" if tight else f" (the interval is wider than ±{EPS_BETA_STD_MAX:.0%}, so "
-             "the test cannot tell)"))
-    failed = [c for c in items if not c["passed"]]
-    return {"trustworthy": not failed, "checks": items,
-            "reasons": [f"{c['check']}: {c['why']}" for c in failed]}
-
 
 BOOTSTRAP_MAX = 100_000
 SEGMENT_MAX_S = 10.0
@@ -206,7 +59,8 @@ class PlanarIdentifier(Estimator):
     >>> res.trustworthy
     True
     >>> truth = log.attrs["truth"]["lumped"]
-    >>> abs(res.combined["alpha"]["value"] / truth["alpha"] - 1) < 0.03
+    >>> alpha = res.estimate("alpha")
+    >>> abs(alpha.value / truth["alpha"] - 1) < 0.03
     True
 
     Parameters
@@ -308,9 +162,9 @@ class PlanarIdentifier(Estimator):
             p0 = np.r_[p0, pp.mu_v, pp.mu_c]
             names = NAMES + FRICTION_NAMES
         fits: dict[str, ShootingFit] = {}
-        starts: dict[str, dict[str, Any]] = {}
+        starts: dict[str, StartChoice] = {}
         skipped: dict[str, int] = {}
-        val: dict[str, Any] = {}
+        val: dict[str, Validation] = {}
         warnings: list[str] = []
         if command:  # start from the profile's constants in command units
             k_prior = self._command_scale_prior(per_plane["x"], p0)
@@ -326,7 +180,6 @@ class PlanarIdentifier(Estimator):
                                  "needed")
             skipped[k] = all_seg.skipped
             start, starts[k] = self._start(data, train, p0, prof.ball.radius, sigma)
-            starts[k]["values"] = [float(v) for v in np.asarray(start)[:len(NAMES)]]
             fits[k] = fit(train, start, prof.ball.radius, sigma, friction=self.friction,
                           bootstrap=self.bootstrap, seed=self.seed + len(fits),
                           sensor_bias=self.sensor_bias)
@@ -335,10 +188,9 @@ class PlanarIdentifier(Estimator):
                                     fits[k].bias)
             warnings += self._excitation_warnings(k, fits[k])
             warnings += self._residual_warnings(k, val[k])
-        planes = {k: _entries(names, f.params, f.boot, f.cov_naive)
-                  | {"segments": f.n_segments, "segments_with_gaps_skipped": skipped[k],
-                     "condition": f.condition, "start": starts[k],
-                     "sensor_bias": self._bias_entries(f, per_plane[k])}
+        planes = {k: PlaneFit(constant_estimates(names, f.params, f.boot, f.cov_naive),
+                              f.n_segments, skipped[k], f.condition, starts[k],
+                              self._bias_entries(f, per_plane[k]))
                   for k, f in fits.items()}
         # combined: inverse-covariance weighted mean of the two planes (independent data);
         # its replicates are the same mean of the planes' independent replicates
@@ -349,30 +201,25 @@ class PlanarIdentifier(Estimator):
         boot = sum(f.boot @ m.T for m, f in zip(mats, fits.values(), strict=True))
         naive = np.linalg.pinv(sum(np.linalg.pinv(f.cov_naive) for f in fits.values()))
         cov = np.cov(np.asarray(boot).T)
-        combined = _entries(names, np.asarray(value), np.asarray(boot), naive)
+        combined = constant_estimates(names, np.asarray(value), np.asarray(boot), naive)
         self.fits_, self.params_, self.cov_ = fits, np.asarray(value), cov
-        scale = None
+        scale, k_boot = None, np.ones((np.asarray(boot).shape[0], 1))
         if command:
-            scale = self._command_scale(prof, np.asarray(value), np.asarray(boot))
+            scale, reps = self._command_scale(prof, np.asarray(value), np.asarray(boot))
+            k_boot = reps[:, None]
             warnings.append(
                 "torque in command units with an unknown scale: the constants are per "
-                f"command unit; the scale, {scale['value']:.4g} ± {scale['std']:.2g} N·m per "
+                f"command unit; the scale, {scale.value:.4g} ± {scale.std:.2g} N·m per "
                 "unit, follows from the ball and the profile's body mass (assumed, not "
                 "identified)")
-        k_val = scale["value"] if scale else 1.0
+        k_val = scale.value if scale else 1.0
         warnings += self._plausibility_warnings(np.asarray(value) * k_val, p0_si, prof)
         if gains:
             warnings.append(self._derived_rates_warning(per_plane, lean_sigma))
-        if scale is not None:
-            k_boot = np.asarray(scale.pop("_replicates"))[:, None]
-            physical = self._physical(prof, self.params_ * scale["value"],
-                                      np.asarray(boot) * k_boot)
-            physical["torque_scale"] = scale
-        else:
-            physical = self._physical(prof, self.params_, np.asarray(boot))
+        physical = self._physical(prof, self.params_ * k_val, np.asarray(boot) * k_boot, scale)
         checks = self._checks(prof, self.params_, np.asarray(boot))
-        self.result_ = IdentificationResult(planes, combined, physical, checks, val, warnings,
-                                            verdict(planes, combined, physical, checks))
+        self.result_ = IdentificationResult(planes, combined, physical, checks, val,
+                                            verdict(planes, physical, checks), warnings)
         self._warn(warnings, IdentificationWarning)
         return self
 
@@ -394,7 +241,7 @@ class PlanarIdentifier(Estimator):
                        "the robot more (torque dither, pushes), or log the gyro")
 
     def _start(self, data: list[PlaneData], train: Any, p0: np.ndarray, r_w: float,
-               sigma: np.ndarray) -> tuple[np.ndarray, dict[str, Any]]:
+               sigma: np.ndarray) -> tuple[np.ndarray, StartChoice]:
         """The better start, by profiled shooting cost, of the equation-error guess
         (the momentum form; biased toward zero by noise) and the profile's values."""
         guesses = []
@@ -414,28 +261,26 @@ class PlanarIdentifier(Estimator):
         cost_p = profiled_cost(train, p0, r_w, sigma)
         cost_e = profiled_cost(train, ee, r_w, sigma) if physical else float("inf")
         use_ee = cost_e < cost_p
-        info = {"equation_error": dict(zip(NAMES + FRICTION_NAMES, map(float, ee),
-                                           strict=False)),
-                "used": "equation-error" if use_ee else "profile",
-                "cost_equation_error": cost_e if np.isfinite(cost_e) else None,
-                "cost_profile": cost_p if np.isfinite(cost_p) else None}
+        start = ee if use_ee else p0
+        info = StartChoice(dict(zip(NAMES + FRICTION_NAMES, map(float, ee), strict=False)),
+                           "equation-error" if use_ee else "profile",
+                           float(cost_e) if np.isfinite(cost_e) else None,
+                           float(cost_p) if np.isfinite(cost_p) else None,
+                           tuple(float(v) for v in np.asarray(start)[:len(NAMES)]))
         if not (use_ee or np.isfinite(cost_p)):
             raise SimulationError("identification: the shooting predictions diverge from "
                                   "both the profile's constants and the equation-error "
                                   f"guess {ee.tolist()}; check the torque sign and units "
                                   "of the log and the profile")
-        return (ee if use_ee else p0), info
+        return start, info
 
-    def _bias_entries(self, f: ShootingFit, data: list[PlaneData]) -> list[dict[str, Any]]:
+    def _bias_entries(self, f: ShootingFit, data: list[PlaneData]) -> tuple[SensorBias, ...]:
         """Per log: the plane's lean offset and lean-rate (gyro) bias, fitted or not."""
         if not self.sensor_bias:
-            return []
-        return [{"source": d.source,
-                 "lean_offset_deg": float(np.rad2deg(b[0])),
-                 "lean_offset_std_deg": float(np.rad2deg(sd[0])),
-                 "gyro_bias_deg_s": float(np.rad2deg(b[1])),
-                 "gyro_bias_std_deg_s": float(np.rad2deg(sd[1]))}
-                for d, b, sd in zip(data, f.bias, f.bias_std, strict=True)]
+            return ()
+        return tuple(SensorBias(d.source, *(float(np.rad2deg(v)) for v in (b[0], sd[0], b[1],
+                                                                           sd[1])))
+                     for d, b, sd in zip(data, f.bias, f.bias_std, strict=True))
 
     def _plausibility_warnings(self, p: np.ndarray, p0: np.ndarray, prof: Profile
                                ) -> list[str]:
@@ -455,10 +300,10 @@ class PlanarIdentifier(Estimator):
                        "I_w): check those, and the torque scale")
         return out
 
-    def _residual_warnings(self, plane: str, val: dict[str, Any]) -> list[str]:
+    def _residual_warnings(self, plane: str, val: Validation) -> list[str]:
         """Held-out lean or gyro residuals clearly above the assumed sensor noise: the
         model does not explain the log."""
-        ratio = val.get("residual_over_noise", {})
+        ratio = val.residual_over_noise
         high = {k: v for k, v in ratio.items() if k in ("lean", "gyro")
                 and v > self.residual_warn}
         if not high:
@@ -489,22 +334,20 @@ class PlanarIdentifier(Estimator):
 
     @staticmethod
     def _validate(held: Any, params: np.ndarray, r_w: float, sigma: np.ndarray,
-                  bias: np.ndarray | None = None
-                  ) -> dict[str, Any]:
+                  bias: np.ndarray | None = None) -> Validation:
         """NRMSE of lean and wheel angle on held-out segments (their states fitted, the
         constants and sensor biases fixed)."""
         if held.count == 0:
-            return {"segments": 0}
+            return Validation(0)
         res, meas = fixed_constant_residuals(held, params, r_w, sigma, bias)
         res, meas = res[:, 1:], meas[:, 1:]
-        return {"segments": held.count,
-                "nrmse_lean": float(np.sqrt(np.mean((res[..., 1] * sigma[1]) ** 2))
-                                    / np.std(meas[..., 1])),
-                "nrmse_wheel": float(np.sqrt(np.mean((res[..., 0] * sigma[0]) ** 2))
-                                     / np.std(meas[..., 0])),
-                # about 1 when the model explains everything but the sensor noise
-                "residual_over_noise": {n: float(np.sqrt(np.mean(res[..., i] ** 2)))
-                                        for i, n in enumerate(("wheel", "lean", "gyro"))}}
+        return Validation(
+            held.count,
+            float(np.sqrt(np.mean((res[..., 1] * sigma[1]) ** 2)) / np.std(meas[..., 1])),
+            float(np.sqrt(np.mean((res[..., 0] * sigma[0]) ** 2)) / np.std(meas[..., 0])),
+            # about 1 when the model explains everything but the sensor noise
+            {n: float(np.sqrt(np.mean(res[..., i] ** 2)))
+             for i, n in enumerate(("wheel", "lean", "gyro"))})
 
     @staticmethod
     def _command_scale_prior(data: list[PlaneData], p0: np.ndarray) -> float:
@@ -520,7 +363,8 @@ class PlanarIdentifier(Estimator):
         return 1.0
 
     @staticmethod
-    def _command_scale(prof: Profile, p: np.ndarray, boot: np.ndarray) -> dict[str, Any]:
+    def _command_scale(prof: Profile, p: np.ndarray, boot: np.ndarray
+                       ) -> tuple[TorqueScale, np.ndarray]:
         """N·m per command unit from α in command units: α k = I_w + (m_w + m_b) r_w², with
         the ball's constants and the body mass of the profile (a robot is easy to weigh);
         spread from the bootstrap replicates."""
@@ -528,11 +372,10 @@ class PlanarIdentifier(Estimator):
                             prof.body.mass)
         alpha_si = I_w + (m_w + m_b) * r**2
         reps = alpha_si / boot[:, 0]
-        return {"value": float(alpha_si / p[0]), "std": float(np.std(reps, ddof=1)),
-                "ci95": [float(x) for x in np.percentile(reps, [2.5, 97.5])],
-                "unit": "N*m per command unit",
-                "assumed": {"m_b": m_b, "m_w": m_w, "I_w": I_w, "r_w": r},
-                "_replicates": reps.tolist()}
+        lo, hi = np.percentile(reps, [2.5, 97.5])
+        return TorqueScale(float(alpha_si / p[0]), float(np.std(reps, ddof=1)),
+                           (float(lo), float(hi)), assumed={"m_b": m_b, "m_w": m_w,
+                                                            "I_w": I_w, "r_w": r}), reps
 
     @staticmethod
     def _body(prof: Profile, p: np.ndarray) -> dict[str, np.ndarray]:
@@ -540,23 +383,24 @@ class PlanarIdentifier(Estimator):
         return body_from_lumped(p[..., 0], p[..., 1], p[..., 2], m_w=prof.ball.mass,
                                 r_w=prof.ball.radius, I_w=prof.ball.inertia)
 
-    def _physical(self, prof: Profile, p: np.ndarray, boot: np.ndarray) -> dict[str, Any]:
+    def _physical(self, prof: Profile, p: np.ndarray, boot: np.ndarray,
+                  torque_scale: TorqueScale | None) -> Body:
         """The body from the combined constants, spread from the bootstrap replicates."""
         value, reps = self._body(prof, p), self._body(prof, boot)
-        return {"assumed": {"r_w": prof.ball.radius, "m_w": prof.ball.mass,
-                            "I_w": prof.ball.inertia},
-                **{k: float(v) for k, v in value.items()},
-                "uncertainty": {k: {"std": float(np.std(reps[k], ddof=1)),
-                                    "ci95": [float(x) for x in np.percentile(reps[k],
-                                                                             [2.5, 97.5])]}
-                                for k in value}}
+        est = {}
+        for k in ("m_b", "l_b", "I_b"):
+            lo, hi = np.percentile(reps[k], [2.5, 97.5])
+            est[k] = Estimate(float(value[k]), float(np.std(reps[k], ddof=1)),
+                              (float(lo), float(hi)))
+        return Body(est["m_b"], est["l_b"], est["I_b"],
+                    {"r_w": prof.ball.radius, "m_w": prof.ball.mass, "I_w": prof.ball.inertia},
+                    torque_scale)
 
     @staticmethod
-    def _checks(prof: Profile, p: np.ndarray, boot: np.ndarray) -> dict[str, Any]:
+    def _checks(prof: Profile, p: np.ndarray, boot: np.ndarray) -> EpsBetaCheck:
         """ε/β against g/r_w, its spread from the bootstrap replicates."""
         ratio = p[3] / p[1]
         std = float(np.std(boot[:, 3] / boot[:, 1], ddof=1))
         expect = prof.environment.gravity / prof.ball.radius
-        return {"eps_over_beta": float(ratio), "eps_over_beta_std": std,
-                "g_over_r_w": float(expect), "relative_difference": float(ratio / expect - 1),
-                "consistent": bool(abs(ratio - expect) < 3 * std + 1e-3 * expect)}
+        return EpsBetaCheck(float(ratio), std, float(expect), float(ratio / expect - 1),
+                            bool(abs(ratio - expect) < 3 * std + 1e-3 * expect))

@@ -13,11 +13,12 @@ import pandas as pd
 from ..model import PlanarParams
 from ..profiles import Profile
 from .data import plane_data
+from .result import IdentificationResult
 
 NO_GYRO_SMOOTHING = 2  # the lean rate's window over the force's, without a gyro
 
 
-def estimate_force(log: pd.DataFrame, profile: Profile, params: dict[str, Any] | None = None,
+def estimate_force(log: pd.DataFrame, profile: Profile, params: IdentificationResult | None = None,
                    calibration: Any = None, smooth_s: float = 0.2, equation: str = "ball"
                    ) -> pd.DataFrame:
     """The horizontal push on the body from a momentum balance, per plane.
@@ -29,18 +30,17 @@ def estimate_force(log: pd.DataFrame, profile: Profile, params: dict[str, Any] |
     e.g. an IMU mounting offset times ε) removed. θ' and the final derivative come from
     Savitzky–Golay fits over ``smooth_s`` (NaN within half a window of the ends and of
     gaps), and so does the lean rate when the log has no gyro (derived rates); the
-    constants from ``params`` (``ballbot.params/1``) or the profile.
+    constants from ``params`` (an identification result) or the profile.
     """
     from scipy.signal import savgol_filter
 
     pp = PlanarParams.from_profile(profile)
     a, b, g, e = (float(v) for v in pp.lumped())
     mu_v, mu_c = pp.mu_v, pp.mu_c
-    if params and "combined" in params:
-        comb = params["combined"]
-        a, b, g, e = (float(comb[k]["value"]) for k in ("alpha", "beta", "gamma", "eps"))
-        mu_v = comb.get("mu_v", {}).get("value", mu_v)
-        mu_c = comb.get("mu_c", {}).get("value", mu_c)
+    if params is not None:
+        a, b, g, e = (float(v) for v in params.lumped())
+        if params.friction:
+            mu_v, mu_c = params.combined["mu_v"].value, params.combined["mu_c"].value
     r_w = profile.ball.radius
     out = {"t": log["t"].to_numpy(float)}
     derived = set(log.attrs.get("derived") or {})

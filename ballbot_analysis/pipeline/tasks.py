@@ -186,27 +186,25 @@ def _calibrate(task: Task, root: Path) -> Outcome:
 
 
 def _reconstruct(task: Task, root: Path) -> Outcome:
+    from dataclasses import replace
+
     import numpy as np
 
-    from ..io import write_json, write_parquet
     from ..io.writers.figures import write_png
-    from ..reconstruct import plot_trajectory, trajectory
+    from ..reconstruct import reconstruct
 
     prof, cal = _load(task)
     (df,) = _read(task, prof)
-    traj = trajectory(df, prof, calibration=cal)
-    traj.attrs.update({"source": task.names[0], "source_sha256": df.attrs.get("sha256")})
-    a = traj.attrs
-    metrics: dict[str, Any] = {k: a[k] for k in ("path_length_m", "patch_radius_m",
-                                                 "small_angle_diff_max_m") if k in a}
+    traj = replace(reconstruct(df, prof, calibration=cal), source=task.names[0])
+    metrics: dict[str, Any] = {k: getattr(traj, k) for k in (
+        "path_length_m", "patch_radius_m", "small_angle_diff_max_m")}
     if {"true_x", "true_y"} <= set(df.columns):
-        metrics["max_error_m"] = float(np.nanmax(np.hypot(traj["x"] - df["true_x"],
-                                                          traj["y"] - df["true_y"])))
+        metrics["max_error_m"] = float(np.nanmax(np.hypot(traj.path["x"] - df["true_x"],
+                                                          traj.path["y"] - df["true_y"])))
 
     def write(d: Path) -> Outcome:
-        write_parquet(traj, d / "trajectory.parquet")
-        write_png(plot_trajectory(traj, df), d / "trajectory.png", dpi=80)
-        write_json(d / "trajectory.json", {"schema": "ballbot.trajectory/1", **a})
+        traj.save(d / "trajectory.parquet")
+        write_png(traj.plot(df), d / "trajectory.png", dpi=80)
         return Outcome("passed", metrics=metrics)
     return _publish(task, root, write, prof)
 
@@ -226,21 +224,20 @@ def _identify(task: Task, root: Path) -> Outcome:
                            sensor_bias=o["sensor_bias"]).fit(dfs, calibration=cal).result_
     res = res.with_manifest(None, inputs=[{**input_entry(n, df), "path": n}
                                           for n, df in zip(task.names, dfs, strict=True)])
-    d = res.to_dict()
-    metrics: dict[str, Any] = {"constants": {n: d["combined"][n] for n in CONSTANTS},
+    metrics: dict[str, Any] = {"constants": {n: res.combined[n].to_dict() for n in CONSTANTS},
                                "warnings": list(res.warnings)}
-    ts = d["physical"].get("torque_scale")
-    if ts:
-        metrics["torque_scale"] = ts
+    ts = res.physical.torque_scale
+    if ts is not None:
+        metrics["torque_scale"] = ts.to_dict()
     truth = [df.attrs.get("truth", {}).get("lumped") for df in dfs]
     if all(t is not None for t in truth) and len({str(t) for t in truth}) == 1:
         true = np.array([truth[0][n] for n in CONSTANTS], float)
-        est = np.array([d["combined"][n]["value"] for n in CONSTANTS])
-        std = np.array([d["combined"][n]["std"] for n in CONSTANTS])
+        est = np.array([res.combined[n].value for n in CONSTANTS])
+        std = np.array([res.combined[n].std for n in CONSTANTS], float)
         metrics["relative_error"] = (est / true - 1).tolist()
         metrics["error_over_std"] = ((est - true) / std).tolist()
     verdict = {"check": "identification verdict", "value": "trustworthy" if res.trustworthy
-               else "; ".join(res.verdict["reasons"]), "passed": bool(res.trustworthy)}
+               else "; ".join(res.verdict.reasons), "passed": bool(res.trustworthy)}
 
     def write(folder: Path) -> Outcome:
         res.save(folder / "params.json")
@@ -260,12 +257,12 @@ def _report(task: Task, root: Path) -> Outcome:
     if task.params is not None:
         from ..identify import IdentificationResult
 
-        par = IdentificationResult.load(task.params).to_dict()
+        par = IdentificationResult.load(task.params)
     o = task.options
     kind = detect_kind(df, prof, par, cal) if o["kind"] == "auto" else o["kind"]
     checks = [*o["check"], *o["kind_checks"].get(kind, [])]
-    rep = build_report(df, prof, kind, cal, par, checks, simulate=o["simulate"])
-    rep.source = task.names[0]
+    rep = build_report(df, prof, kind, cal, par, checks, simulate=o["simulate"],
+                       source=task.names[0])
     values = {k: v for g in rep.metrics.values() for k, v in g.items()
               if k in KEY_METRICS and _number(v)}
     metrics: dict[str, Any] = {"kind": kind, **values}
@@ -279,7 +276,8 @@ def _report(task: Task, root: Path) -> Outcome:
     def write(d: Path) -> Outcome:
         write_report_files(rep, d, None)
         return Outcome("passed" if rep.passed else "check-failed",
-                       "" if rep.passed else "a check failed", checks=rep.checks,
+                       "" if rep.passed else "a check failed",
+                       checks=[c.to_dict() for c in rep.checks],
                        metrics=metrics)
     return _publish(task, root, write, prof)
 

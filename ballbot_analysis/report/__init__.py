@@ -2,8 +2,6 @@
 
 from .build import (
     KINDS,
-    SCHEMA,
-    Report,
     build_report,
     detect_kind,
     evaluate_checks,
@@ -12,6 +10,7 @@ from .build import (
     write_report_files,
 )
 from .metrics import detect_pushes
+from .result import SCHEMA, CheckOutcome, Report
 
-__all__ = ["KINDS", "SCHEMA", "Report", "build_report", "detect_kind", "detect_pushes",
-           "evaluate_checks", "parse_checks", "write_report", "write_report_files"]
+__all__ = ["KINDS", "SCHEMA", "CheckOutcome", "Report", "build_report", "detect_kind",
+           "detect_pushes", "evaluate_checks", "parse_checks", "write_report", "write_report_files"]

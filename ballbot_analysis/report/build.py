@@ -15,14 +15,12 @@ import math
 import operator
 import re
 import warnings
-from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, cast, get_args
+from typing import TYPE_CHECKING, Any, cast, get_args
 
 import numpy as np
 import pandas as pd
 
-from .. import __version__
 from ..consistency import frame_consistency
 from ..control.runtime import Kind
 from ..episodes import Episode, episodes
@@ -30,15 +28,18 @@ from ..errors import BallbotWarning, ConfigError
 from ..profiles import Profile
 from . import fidelity as F
 from . import metrics as M
+from .result import CheckOutcome, Report
 
-SCHEMA = "ballbot.metrics/1"
+if TYPE_CHECKING:
+    from ..identify.result import IdentificationResult
+
 KINDS = ("balancing", "station-keeping", "trajectory")
 _OPS = {"<=": operator.le, ">=": operator.ge, "<": operator.lt, ">": operator.gt,
         "==": operator.eq}
 
 
 def detect_kind(log: pd.DataFrame, profile: Profile | None = None,
-                params: dict[str, Any] | None = None, calibration: Any = None) -> str:
+                params: IdentificationResult | None = None, calibration: Any = None) -> str:
     """Pushes on the force sensor, a moving reference, the controller mode, or (with
     a profile) pushes found from the momentum balance; balancing otherwise."""
     if M.detect_pushes(log):
@@ -58,7 +59,7 @@ def detect_kind(log: pd.DataFrame, profile: Profile | None = None,
 
 
 def compute_metrics(log: pd.DataFrame, profile: Profile, kind: str,
-                    calibration: Any = None, params: dict[str, Any] | None = None,
+                    calibration: Any = None, params: IdentificationResult | None = None,
                     position: tuple[pd.DataFrame | None, str | None] | None = None,
                     eps: list[Episode] | None = None) -> dict[str, Any]:
     """The metrics of ``kind``; ``position`` is :func:`metrics.position` of the log when
@@ -111,9 +112,9 @@ def parse_checks(checks: list[str]) -> list[tuple[str, str, float]]:
     return [parse_check(c) for c in checks]
 
 
-def evaluate_checks(checks: list[str], metrics: dict[str, Any]) -> list[dict[str, Any]]:
-    """Each ``NAME<=NUMBER`` / ``NAME>=NUMBER`` check against the flattened metrics: name, value,
-    limit, passed."""
+def evaluate_checks(checks: list[str], metrics: dict[str, Any]) -> tuple[CheckOutcome, ...]:
+    """Each ``NAME<=NUMBER`` / ``NAME>=NUMBER`` check against the flattened metrics: the
+    check, the metric's value, whether it passed."""
     values = flat(metrics)
     out = []
     for expr in checks:
@@ -123,8 +124,8 @@ def evaluate_checks(checks: list[str], metrics: dict[str, Any]) -> list[dict[str
                               f"(have: {', '.join(sorted(values))})")
         v = values[name]
         ok = v is not None and bool(_OPS[op](v, limit))
-        out.append({"check": expr, "value": v, "passed": ok})
-    return out
+        out.append(CheckOutcome(expr, v, ok))
+    return tuple(out)
 
 
 CONTROLLERS = get_args(Kind)
@@ -158,7 +159,7 @@ def _initial_state(log: pd.DataFrame) -> dict[str, list[float]]:
 
 
 def _resimulate(log: pd.DataFrame, profile: Profile, kind: str,
-                params: dict[str, Any] | None, metrics: dict[str, Any],
+                params: IdentificationResult | None, metrics: dict[str, Any],
                 eps: list[Episode]) -> tuple[pd.DataFrame | None, dict[str, Any]]:
     """The log's scenario on the plant: identified body (or the profile's), the
     controller type the log records (canonical logs carry no gains: those are the
@@ -177,22 +178,20 @@ def _resimulate(log: pd.DataFrame, profile: Profile, kind: str,
     logged = str(log.attrs.get("controller", ""))
     controller = logged if logged in CONTROLLERS else profile.controller.type
     setup: dict[str, Any] = {
-        "plant": "identified" if params and "physical" in params else "profile",
+        "plant": "identified" if params is not None else "profile",
         "controller": controller,
         "controller_from": "log" if logged in CONTROLLERS else "profile",
         "gains_from": "profile", "duration_s": duration,
         "start_s": float(log["t"].iloc[0])}
-    verdict = (params or {}).get("verdict") or {}
-    if verdict.get("trustworthy") is False:
+    if params is not None and not params.trustworthy:
         setup["plant_warning"] = ("the identified constants failed their verdict ("
-                                  + "; ".join(verdict.get("reasons", [])) + "); the "
+                                  + "; ".join(params.verdict.reasons) + "); the "
                                   "re-simulation uses them all the same: read it with care")
     if duration <= 0.1:
         return None, setup
     command = log.attrs.get("torque_unit") == "command"
-    scale_entry = ((params or {}).get("physical") or {}).get("torque_scale") if command \
-        else None
-    scale = float(scale_entry["value"]) if scale_entry else None
+    scale_entry = params.physical.torque_scale if command and params is not None else None
+    scale = scale_entry.value if scale_entry is not None else None
     unstable = _unstable_controller(profile, controller, scale)
     if unstable:
         setup["skipped"] = unstable
@@ -209,8 +208,8 @@ def _resimulate(log: pd.DataFrame, profile: Profile, kind: str,
                            "torque is in N·m, compare shapes only (identify the log and pass "
                            "its parameters to use the scale)")
     phys = None
-    if params and "physical" in params:
-        phys = {k: params["physical"][k] for k in ("m_b", "l_b", "I_b")}
+    if params is not None:
+        phys = params.physical.values()
         setup["body"] = phys
     opts: dict[str, Any] = {}
     scenario = {"balancing": "balancing", "station-keeping": "station-keeping",
@@ -291,33 +290,15 @@ def _unstable_controller(profile: Profile, controller: str, torque_scale: float 
             "only fall; check the gains' units, or the torque's scale")
 
 
-@dataclass
-class Report:
-    kind: str
-    metrics: dict[str, Any]
-    simulated: dict[str, Any] | None
-    checks: list[dict[str, Any]]
-    simulation_setup: dict[str, Any] | None = None
-    figures: dict[str, Any] = field(default_factory=dict)
-    source: str = ""
-
-    @property
-    def passed(self) -> bool:
-        return all(c["passed"] for c in self.checks)
-
-    def to_dict(self) -> dict[str, Any]:
-        """The report as ``ballbot.metrics/1`` JSON data."""
-        return {"schema": SCHEMA, "source": self.source, "kind": self.kind,
-                "package_version": __version__, "metrics": self.metrics,
-                "simulation": self.simulated, "simulation_setup": self.simulation_setup,
-                "checks": self.checks, "passed": self.passed}
-
-
 def build_report(log: pd.DataFrame, profile: Profile, kind: str = "auto",
-                 calibration: Any = None, params: dict[str, Any] | None = None,
-                 checks: list[str] | None = None, simulate: bool = True) -> Report:
-    """Metrics, figures and checks of one log: the kind detected (or given), the log re-simulated
-    beside it (``simulate``), the checks evaluated."""
+                 calibration: Any = None, params: IdentificationResult | None = None,
+                 checks: list[str] | None = None, simulate: bool = True,
+                 source: str | None = None) -> Report:
+    """Metrics, figures and checks of one log: the kind detected (or given), the log
+    re-simulated beside it (``simulate``) on the identified plant (``params``, the result of
+    :class:`~ballbot_analysis.identify.PlanarIdentifier`) or the profile's, the checks
+    evaluated. ``source`` names the log in the report (default: its ``attrs["source"]``).
+    """
     kind = detect_kind(log, profile, params, calibration) if kind == "auto" else kind
     if kind not in KINDS:
         raise ConfigError(f"option --kind: expected auto or one of {', '.join(KINDS)}, "
@@ -329,15 +310,16 @@ def build_report(log: pd.DataFrame, profile: Profile, kind: str = "auto",
     sim_log, setup = (_resimulate(log, profile, kind, params, metrics, eps) if simulate
                       else (None, None))
     sim_metrics = compute_metrics(sim_log, profile, kind) if sim_log is not None else None
-    rep = Report(kind, metrics, sim_metrics, evaluate_checks(checks or [], metrics),
-                 simulation_setup=setup, source=str(log.attrs.get("source", "")))
     from .figures import report_figures
 
-    rep.figures = report_figures(log, sim_log, profile, position[0], calibration, params,
-                                 metrics.get("station_keeping"), eps=eps)
+    figures = report_figures(log, sim_log, profile, position[0], calibration, params,
+                             metrics.get("station_keeping"), eps=eps)
     if setup and setup.get("fidelity"):
-        rep.figures["fidelity"] = F.figure(setup["fidelity"])
-    return rep
+        figures["fidelity"] = F.figure(setup["fidelity"])
+    return Report(kind, metrics, sim_metrics, evaluate_checks(checks or [], metrics),
+                  simulation_setup=setup,
+                  source=str(log.attrs.get("source", "")) if source is None else source,
+                  figures=figures)
 
 
 def _table(rows: dict[str, Any], sim_rows: dict[str, Any] | None) -> str:
@@ -440,7 +422,7 @@ def headline(rep: Report) -> list[str]:
     if sk:
         out.append(f"{sk.get('pushes_detected', 0)} push(es) found ({sk.get('push_source')}).")
     if rep.checks:
-        failed = [c["check"] for c in rep.checks if not c["passed"]]
+        failed = [c.check for c in rep.checks if not c.passed]
         out.append("Checks: all passed." if not failed else f"Checks FAILED: {', '.join(failed)}.")
     setup = rep.simulation_setup or {}
     if setup.get("skipped"):
@@ -486,8 +468,8 @@ def write_report_files(rep: Report, out: Path, manifest: dict[str, Any] | None) 
             sections.append("<p class='missing'>not computed: " + "; ".join(
                 f"{html.escape(k)} ({html.escape(v)})" for k, v in vals["missing"].items())
                 + "</p>")
-    checks = "".join(f"<li class='{'ok' if c['passed'] else 'fail'}'>{html.escape(c['check'])}"
-                     f": {_fmt(c['value'])} — {'pass' if c['passed'] else 'FAIL'}</li>"
+    checks = "".join(f"<li class='{'ok' if c.passed else 'fail'}'>{html.escape(c.check)}"
+                     f": {_fmt(c.value)} — {'pass' if c.passed else 'FAIL'}</li>"
                      for c in rep.checks)
     page = ("<!doctype html><html><head><meta charset='utf-8'><title>ballbot report</title>"
             "<style>body{font-family:sans-serif;max-width:1100px;margin:auto}"
@@ -496,7 +478,7 @@ def write_report_files(rep: Report, out: Path, manifest: dict[str, Any] | None) 
             ".headline{background:#f4f6f8;padding:4px 14px;border-left:4px solid #468}"
             "figcaption{color:#444;font-size:90%}</style></head><body>"
             f"<h1>{html.escape(rep.kind)} report</h1><p>{html.escape(rep.source)} — "
-            f"ballbot-analysis {__version__}</p>"
+            f"ballbot-analysis {rep.package_version}</p>"
             + "<div class='headline'>" + "".join(f"<p>{html.escape(x)}</p>"
                                                   for x in headline(rep)) + "</div>"
             + (f"<h2>checks</h2><ul>{checks}</ul>" if rep.checks else "")
@@ -508,7 +490,7 @@ def write_report_files(rep: Report, out: Path, manifest: dict[str, Any] | None) 
             + _fidelity_table((rep.simulation_setup or {}).get("fidelity"))
             + "".join(sections) + "".join(imgs) + "</body></html>")
     (out / "report.html").write_text(page, encoding="utf-8")
-    write_json(out / "metrics.json", rep.to_dict())
+    rep.save(out / "metrics.json")
     files = ["report.html", "metrics.json", *names]
     if manifest is not None:
         write_json(out / "manifest.json", {**manifest, "outputs": [*files, "manifest.json"]})

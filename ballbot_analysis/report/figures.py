@@ -8,12 +8,13 @@ import numpy as np
 import pandas as pd
 
 from ..identify.momentum import estimate_force
+from ..identify.result import IdentificationResult
 from ..profiles import Profile
 
 
 def report_figures(log: pd.DataFrame, sim_log: pd.DataFrame | None, profile: Profile,
                    pos: pd.DataFrame | None, calibration: Any = None,
-                   params: dict[str, Any] | None = None,
+                   params: IdentificationResult | None = None,
                    station: dict[str, Any] | None = None, eps: list[Any] | None = None
                    ) -> dict[str, Any]:
     """Lean (log and simulation), lean spectrum, torque, position, displacement over
@@ -106,7 +107,7 @@ def report_figures(log: pd.DataFrame, sim_log: pd.DataFrame | None, profile: Pro
 
 
 def _push_figure(log: pd.DataFrame, profile: Profile, calibration: Any,
-                 params: dict[str, Any] | None, station: dict[str, Any]) -> dict[str, Any]:
+                 params: IdentificationResult | None, station: dict[str, Any]) -> dict[str, Any]:
     from matplotlib.figure import Figure
 
     from ..errors import BallbotError

@@ -15,6 +15,7 @@ from scipy.signal import welch
 
 from ..frames import tilt
 from ..identify.momentum import estimate_force
+from ..identify.result import IdentificationResult
 from ..profiles import Profile
 
 
@@ -89,7 +90,7 @@ def detect_pushes(log: pd.DataFrame, threshold_n: float = 1.0,
                              log["force_y"].to_numpy(float), threshold_n, min_duration_s)
 
 
-def find_pushes(log: pd.DataFrame, profile: Profile, params: dict[str, Any] | None = None,
+def find_pushes(log: pd.DataFrame, profile: Profile, params: IdentificationResult | None = None,
                 calibration: Any = None) -> tuple[list[dict[str, Any]], str, str | None]:
     """Pushes, how they were found and, if they were not, why: the force sensor when
     it is logged, else the ball's momentum balance (torque, lean, gyro and odometry),
@@ -189,7 +190,7 @@ def balancing(log: pd.DataFrame, profile: Profile, pos: pd.DataFrame | None,
             r["yaw_drift_deg"] = float(_deg(yaw[st][-1] - yaw[st][0]))
         m["yaw_drift_deg"] = float(sum(r["yaw_drift_deg"] for r in rows))
     if pos is not None:
-        from ..reconstruct import patch_radius
+        from ..results.trajectory import patch_radius
 
         for r, st in zip(rows, stretches, strict=True):
             part = pos[st] if len(pos) == len(st) else pos
@@ -213,7 +214,7 @@ def balancing(log: pd.DataFrame, profile: Profile, pos: pd.DataFrame | None,
 
 
 def station_keeping(log: pd.DataFrame, pos: pd.DataFrame | None, profile: Profile,
-                    params: dict[str, Any] | None = None, calibration: Any = None,
+                    params: IdentificationResult | None = None, calibration: Any = None,
                     tolerance_m: float = 0.05, window_s: float = 15.0) -> dict[str, Any]:
     pushes, source, why = find_pushes(log, profile, params, calibration)
     out: dict[str, Any] = {"pushes_detected": len(pushes), "pushes": pushes,

@@ -16,7 +16,23 @@ from .calibration import (
     layout_of,
     load_checked,
 )
+from .trajectory import TRAJECTORY_SCHEMA, Trajectory
 
-__all__ = ["CPI_SCHEMA", "YAW_SCHEMA", "Calibration", "CpiCalibration", "Estimate", "Result",
-           "SensorResult", "SeriesResult", "YawCalibration", "as_calibrations", "check_layout",
-           "effective_cpi", "layout_of", "load_checked"]
+__all__ = [
+    "CPI_SCHEMA",
+    "TRAJECTORY_SCHEMA",
+    "YAW_SCHEMA",
+    "Calibration",
+    "CpiCalibration",
+    "Estimate",
+    "Result",
+    "SensorResult",
+    "SeriesResult",
+    "Trajectory",
+    "YawCalibration",
+    "as_calibrations",
+    "check_layout",
+    "effective_cpi",
+    "layout_of",
+    "load_checked",
+]

@@ -1,0 +1,445 @@
+"""The identification's result (``ballbot.params/1``), typed: per-plane fits and the
+combined constants as :class:`ConstantEstimate`, the body as :class:`Estimate`, the ε/β
+check, the held-out validation and the :class:`Verdict`.
+
+Every part has ``to_dict`` / ``from_dict``; :meth:`IdentificationResult.to_dict` writes
+the same JSON the command line writes (keys in the same order), and a loaded file saves
+to the same bytes.
+
+>>> est = ConstantEstimate(2.0, 0.1, (1.8, 2.2), std_jacobian=0.05)
+>>> est.to_dict()
+{'value': 2.0, 'std': 0.1, 'ci95': [1.8, 2.2], 'std_jacobian': 0.05}
+>>> ConstantEstimate.from_dict(est.to_dict()) == est
+True
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from ..results.base import Estimate, Result
+
+SCHEMA = "ballbot.params/1"
+NAMES = ("alpha", "beta", "gamma", "eps")
+FRICTION_NAMES = ("mu_v", "mu_c")
+BODY_NAMES = ("m_b", "l_b", "I_b")
+
+CONDITION_MAX = 1e8       # the reduced curvature's condition number
+RELATIVE_STD_MAX = 0.5    # a constant known to worse than ±50 % is not identified
+EPS_BETA_STD_MAX = 0.1    # the ε/β test needs an interval tighter than ±10 % to pass
+
+
+def _opt(v: Any) -> float | None:
+    return None if v is None else float(v)
+
+
+@dataclass(frozen=True)
+class ConstantEstimate(Estimate):
+    """A fitted constant: the bootstrap's std and percentile interval, and beside them the
+    std the Jacobian alone gives (how optimistic it would have been)."""
+
+    std_jacobian: float | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        """``{"value", "std", "ci95", "std_jacobian"}``."""
+        return {**super().to_dict(), "std_jacobian": self.std_jacobian}
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> ConstantEstimate:
+        """From the JSON entry (``std_jacobian`` optional)."""
+        e = Estimate.from_dict(d)
+        return cls(e.value, e.std, e.ci95, _opt(d.get("std_jacobian")))
+
+
+def constant_estimates(names: tuple[str, ...], value: np.ndarray, boot: np.ndarray,
+                       cov_jacobian: np.ndarray) -> dict[str, ConstantEstimate]:
+    """Per name: value, bootstrap std, percentile 95 % interval and the Jacobian std."""
+    lo, hi = np.percentile(boot, [2.5, 97.5], axis=0)
+    sd = np.std(boot, axis=0, ddof=1)
+    return {n: ConstantEstimate(float(value[i]), float(sd[i]), (float(lo[i]), float(hi[i])),
+                                float(np.sqrt(cov_jacobian[i, i])))
+            for i, n in enumerate(names)}
+
+
+@dataclass(frozen=True)
+class StartChoice:
+    """Where a plane's fit started: the equation-error guess or the profile, whichever had
+    the lower shooting cost (``None``: that start diverged)."""
+
+    equation_error: dict[str, float]
+    used: str
+    cost_equation_error: float | None
+    cost_profile: float | None
+    values: tuple[float, ...] = ()
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON entry."""
+        return {"equation_error": self.equation_error, "used": self.used,
+                "cost_equation_error": self.cost_equation_error,
+                "cost_profile": self.cost_profile, "values": list(self.values)}
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> StartChoice:
+        """From the JSON entry."""
+        return cls({k: float(v) for k, v in d.get("equation_error", {}).items()},
+                   str(d.get("used", "")), _opt(d.get("cost_equation_error")),
+                   _opt(d.get("cost_profile")), tuple(float(v) for v in d.get("values", [])))
+
+
+@dataclass(frozen=True)
+class SensorBias:
+    """One log's fitted lean offset and lean-rate (gyro) bias in one plane, degrees."""
+
+    source: str
+    lean_offset_deg: float
+    lean_offset_std_deg: float
+    gyro_bias_deg_s: float
+    gyro_bias_std_deg_s: float
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON entry."""
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> SensorBias:
+        """From the JSON entry."""
+        return cls(str(d["source"]), *(float(d[k]) for k in (
+            "lean_offset_deg", "lean_offset_std_deg", "gyro_bias_deg_s",
+            "gyro_bias_std_deg_s")))
+
+
+@dataclass(frozen=True)
+class PlaneFit:
+    """One plane's fit: its constants, the segments used and skipped, the curvature's
+    condition number, the start and the per-log sensor biases."""
+
+    constants: dict[str, ConstantEstimate]
+    segments: int
+    segments_with_gaps_skipped: int
+    condition: float
+    start: StartChoice
+    sensor_bias: tuple[SensorBias, ...] = ()
+
+    def __getitem__(self, name: str) -> ConstantEstimate:
+        return self.constants[name]
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON entry: the constants by name, then the fit's facts."""
+        return {**{n: e.to_dict() for n, e in self.constants.items()},
+                "segments": self.segments,
+                "segments_with_gaps_skipped": self.segments_with_gaps_skipped,
+                "condition": self.condition, "start": self.start.to_dict(),
+                "sensor_bias": [b.to_dict() for b in self.sensor_bias]}
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> PlaneFit:
+        """From the JSON entry."""
+        return cls({n: ConstantEstimate.from_dict(d[n])
+                    for n in (*NAMES, *(f for f in FRICTION_NAMES if f in d))},
+                   int(d.get("segments", 0)), int(d.get("segments_with_gaps_skipped", 0)),
+                   float(d.get("condition", 0.0)), StartChoice.from_dict(d.get("start", {})),
+                   tuple(SensorBias.from_dict(b) for b in d.get("sensor_bias", [])))
+
+
+@dataclass(frozen=True)
+class TorqueScale(Estimate):
+    """N·m per command unit, for a torque logged in command units: from α and the ball's
+    constants and the profile's body mass (``assumed``, not identified)."""
+
+    unit: str = "N*m per command unit"
+    assumed: dict[str, float] = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON entry."""
+        return {**super().to_dict(), "unit": self.unit, "assumed": self.assumed}
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> TorqueScale:
+        """From the JSON entry."""
+        e = Estimate.from_dict(d)
+        return cls(e.value, e.std, e.ci95, str(d.get("unit", "N*m per command unit")),
+                   {k: float(v) for k, v in d.get("assumed", {}).items()})
+
+
+@dataclass(frozen=True)
+class Body:
+    """The body's mass ``m_b``, centre-of-mass distance ``l_b`` and inertia ``I_b`` that
+    the combined constants give with the profile's ball (``assumed``)."""
+
+    m_b: Estimate
+    l_b: Estimate
+    I_b: Estimate
+    assumed: dict[str, float]
+    torque_scale: TorqueScale | None = None
+
+    def values(self) -> dict[str, float]:
+        """``{"m_b", "l_b", "I_b"}``: the values alone."""
+        return {n: getattr(self, n).value for n in BODY_NAMES}
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON entry: the values, then their std and ci95 under ``uncertainty``."""
+        ests = {n: getattr(self, n) for n in BODY_NAMES}
+        return {"assumed": self.assumed, **{n: e.value for n, e in ests.items()},
+                "uncertainty": {n: {"std": e.std, "ci95": None if e.ci95 is None
+                                    else list(e.ci95)} for n, e in ests.items()},
+                **({"torque_scale": self.torque_scale.to_dict()}
+                   if self.torque_scale is not None else {})}
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> Body:
+        """From the JSON entry."""
+        unc = d.get("uncertainty", {})
+        m_b, l_b, I_b = (Estimate.from_dict({"value": d[n], **unc.get(n, {})})
+                         for n in BODY_NAMES)
+        ts = d.get("torque_scale")
+        return cls(m_b, l_b, I_b, {k: float(v) for k, v in d.get("assumed", {}).items()},
+                   None if ts is None else TorqueScale.from_dict(ts))
+
+
+@dataclass(frozen=True)
+class EpsBetaCheck:
+    """ε/β against g/r_w (the physics the lumped constants must obey), its bootstrap std,
+    and whether they agree within three of it."""
+
+    eps_over_beta: float
+    eps_over_beta_std: float
+    g_over_r_w: float
+    relative_difference: float
+    consistent: bool
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON entry."""
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> EpsBetaCheck:
+        """From the JSON entry."""
+        return cls(float(d["eps_over_beta"]), float(d["eps_over_beta_std"]),
+                   float(d["g_over_r_w"]), float(d["relative_difference"]),
+                   bool(d["consistent"]))
+
+
+@dataclass(frozen=True)
+class Validation:
+    """One plane's held-out segments: the NRMSE of lean and wheel angle, and the residuals
+    over the assumed sensor noise (about 1 when the model explains all but the noise)."""
+
+    segments: int
+    nrmse_lean: float | None = None
+    nrmse_wheel: float | None = None
+    residual_over_noise: dict[str, float] = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON entry (only ``segments`` when none was held out)."""
+        if self.segments == 0:
+            return {"segments": 0}
+        return {"segments": self.segments, "nrmse_lean": self.nrmse_lean,
+                "nrmse_wheel": self.nrmse_wheel,
+                "residual_over_noise": self.residual_over_noise}
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> Validation:
+        """From the JSON entry."""
+        return cls(int(d.get("segments", 0)), _opt(d.get("nrmse_lean")),
+                   _opt(d.get("nrmse_wheel")),
+                   {k: float(v) for k, v in d.get("residual_over_noise", {}).items()})
+
+
+@dataclass(frozen=True)
+class VerdictCheck:
+    """One check of the verdict; ``why`` says what failed."""
+
+    check: str
+    passed: bool
+    why: str | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON entry (``why`` only when failed)."""
+        return {"check": self.check, "passed": self.passed,
+                **({} if self.why is None else {"why": self.why})}
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """Whether the identification can be trusted, check by check."""
+
+    checks: tuple[VerdictCheck, ...]
+
+    @property
+    def trustworthy(self) -> bool:
+        """Every check passed."""
+        return all(c.passed for c in self.checks)
+
+    @property
+    def reasons(self) -> list[str]:
+        """``"check: why"`` for each failed check."""
+        return [f"{c.check}: {c.why}" for c in self.checks if not c.passed]
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON entry."""
+        return {"trustworthy": self.trustworthy, "checks": [c.to_dict() for c in self.checks],
+                "reasons": self.reasons}
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> Verdict:
+        """From the JSON entry (its ``trustworthy`` and ``reasons`` follow from the
+        checks)."""
+        return cls(tuple(VerdictCheck(str(c["check"]), bool(c["passed"]), c.get("why"))
+                         for c in d.get("checks", [])))
+
+
+def verdict(planes: dict[str, PlaneFit], physical: Body, checks: EpsBetaCheck) -> Verdict:
+    """Whether an identification can be trusted, check by check.
+
+    Per plane: the fit moved from its start (a plane whose values equal the starting
+    guess did not fit); every estimate lies inside its own 95 % interval; the curvature
+    is well conditioned; every constant is known to better than ±50 %. Combined: a
+    physically valid body (m_b, l_b, I_b > 0) and ε/β consistent with g/r_w by a test a
+    huge interval cannot pass (the interval must also be tighter than ±10 %)."""
+    items: list[VerdictCheck] = []
+
+    def check(name: str, ok: bool, why: str) -> None:
+        items.append(VerdictCheck(name, bool(ok), None if ok else why))
+
+    for k, pl in planes.items():
+        vals = np.array([pl[n].value for n in NAMES])
+        start = np.asarray(pl.start.values or vals * 0, float)
+        moved = float(np.max(np.abs(vals / np.where(start == 0, 1, start) - 1))) \
+            if start.any() else 1.0
+        check(f"plane {k}: moved from its start", moved > 1e-6,
+              f"the estimate equals the starting guess (changed by {moved:.1e}): the fit did "
+              "not move")
+        outside = [n for n in NAMES if pl[n].ci95 is None or not pl[n].contains(pl[n].value)]
+        check(f"plane {k}: estimates inside their 95 % intervals", not outside,
+              f"{', '.join(outside)} outside their own interval (the bootstrap replicates "
+              "disagree with the fit)")
+        cond = pl.condition
+        check(f"plane {k}: well-conditioned curvature", np.isfinite(cond) and cond < CONDITION_MAX,
+              f"condition number {cond:.3g} (at most {CONDITION_MAX:.0e}): the data do not "
+              "separate the constants")
+        vague = [n for n, e in ((n, pl[n]) for n in NAMES)
+                 if e.std is None or not abs(e.std) < RELATIVE_STD_MAX * abs(e.value)]
+        check(f"plane {k}: constants identified", not vague,
+              f"{', '.join(vague)} known to worse than ±{RELATIVE_STD_MAX:.0%}")
+    body = physical.values()
+    bad = [n for n, v in body.items() if not (np.isfinite(v) and v > 0)]
+    check("physically valid body", not bad,
+          f"{', '.join(f'{n} = {body[n]:.4g}' for n in bad)}: not a body (check the torque's "
+          "units and sign, and the ball's mass, inertia and radius in the profile)")
+    ratio, std = checks.eps_over_beta, checks.eps_over_beta_std
+    tight = std < EPS_BETA_STD_MAX * abs(ratio)
+    check("eps/beta consistent with g/r_w", checks.consistent and tight,
+          f"eps/beta = {ratio:.4g} ± {std:.3g} against g/r_w = {checks.g_over_r_w:.4g}"
+          + ("" if tight else f" (the interval is wider than ±{EPS_BETA_STD_MAX:.0%}, so "
+             "the test cannot tell)"))
+    return Verdict(tuple(items))
+
+
+@dataclass(frozen=True)
+class IdentificationResult(Result):
+    """The identified constants (``ballbot.params/1``): per plane and combined, the body's
+    physical parameters, the ε/β check, the held-out validation, warnings and the
+    verdict; ``inputs`` and ``manifest`` are provenance, written when set (the command
+    line sets them, so :meth:`save` writes its bytes).
+
+    A file without a verdict (written before there was one) gets it computed on load.
+    """
+
+    planes: dict[str, PlaneFit]
+    combined: dict[str, ConstantEstimate]
+    physical: Body
+    checks: EpsBetaCheck
+    validation: dict[str, Validation]
+    verdict: Verdict
+    warnings: list[str] = field(default_factory=list)
+    inputs: list[dict[str, Any]] | None = field(default=None, compare=False)
+    manifest: dict[str, Any] | None = field(default=None, compare=False)
+
+    schema = SCHEMA
+
+    def estimate(self, name: str, plane: str | None = None) -> ConstantEstimate:
+        """Constant ``name`` (``alpha``, ``mu_v``...) combined, or of ``plane`` (x, y)."""
+        return self.combined[name] if plane is None else self.planes[plane][name]
+
+    @property
+    def trustworthy(self) -> bool:
+        """Whether the fit passed every check of :attr:`verdict`."""
+        return self.verdict.trustworthy
+
+    @property
+    def friction(self) -> bool:
+        """Whether viscous and Coulomb friction were fitted."""
+        return "mu_v" in self.combined
+
+    def lumped(self) -> np.ndarray:
+        """The combined ``(alpha, beta, gamma, eps)`` estimates."""
+        return np.array([self.combined[n].value for n in NAMES])
+
+    def to_dict(self) -> dict[str, Any]:
+        """The result as ``ballbot.params/1`` JSON data."""
+        return {"schema": SCHEMA, "planes": {k: p.to_dict() for k, p in self.planes.items()},
+                "combined": {n: e.to_dict() for n, e in self.combined.items()},
+                "physical": self.physical.to_dict(), "checks": self.checks.to_dict(),
+                "validation": {k: v.to_dict() for k, v in self.validation.items()},
+                "warnings": self.warnings, "verdict": self.verdict.to_dict(),
+                **({"inputs": self.inputs} if self.inputs is not None else {}),
+                **({"manifest": self.manifest} if self.manifest is not None else {})}
+
+    @classmethod
+    def _from_dict(cls, d: dict[str, Any]) -> IdentificationResult:
+        comb = d["combined"]
+        planes = {k: PlaneFit.from_dict(v) for k, v in d["planes"].items()}
+        body, checks = Body.from_dict(d["physical"]), EpsBetaCheck.from_dict(d["checks"])
+        return cls(planes, {n: ConstantEstimate.from_dict(comb[n])
+                            for n in (*NAMES, *(f for f in FRICTION_NAMES if f in comb))},
+                   body, checks,
+                   {k: Validation.from_dict(v) for k, v in d.get("validation", {}).items()},
+                   Verdict.from_dict(d["verdict"]) if d.get("verdict")
+                   else verdict(planes, body, checks),
+                   [str(w) for w in d.get("warnings", [])], d.get("inputs"), d.get("manifest"))
+
+    def plot(self, ax: Any = None) -> Any:
+        """Each constant per plane and combined with its 95 % interval, relative to the
+        combined value (the planes should agree within their intervals)."""
+        from matplotlib.figure import Figure
+
+        fig = ax.figure if ax is not None else Figure(figsize=(7, 3.5), layout="constrained")
+        ax = ax if ax is not None else fig.subplots()
+        names = list(self.combined)
+        rows = [("combined", self.combined),
+                *((f"plane {k}", v.constants) for k, v in self.planes.items())]
+        ref = np.array([self.combined[n].value for n in names])
+        scale = np.where(np.abs(ref) > 0, np.abs(ref), 1.0)
+        for j, (label, est) in enumerate(rows):
+            x = np.arange(len(names)) + (j - 1) * 0.22
+            v = np.array([est[n].value for n in names], float)
+            ci = [est[n].ci95 or (np.nan, np.nan) for n in names]
+            lo, hi = np.array(ci, float).T
+            # an estimate outside its own interval (a failed fit) draws a hollow marker
+            outside = (v < lo) | (v > hi)
+            err = np.nan_to_num(np.clip([100 * (v - lo) / scale, 100 * (hi - v) / scale],
+                                        0, None))
+            y = 100 * (v - ref) / scale
+            bar = ax.errorbar(x, y, yerr=err, fmt="o", capsize=3, label=label)
+            if outside.any():
+                ax.plot(x[outside], y[outside], "o", mfc="white",
+                        color=bar.lines[0].get_color(), label=f"{label}: outside its interval")
+        ax.axhline(0, color="0.6", lw=0.6)
+        ax.set_xticks(np.arange(len(names)), names)
+        ax.set(ylabel="relative to combined [%]", title="identified constants, 95 % intervals")
+        ax.legend(fontsize=8)
+        return fig
+
+    def to_frame(self) -> pd.DataFrame:
+        """One row per estimate (combined, plane x, plane y) and constant: value, standard
+        deviation and 95 % interval."""
+        tables = (("combined", self.combined),
+                  *((k, v.constants) for k, v in self.planes.items()))
+        return pd.DataFrame([{"estimate": k, "param": n, "value": e.value, "std": e.std,
+                              "ci95_low": None if e.ci95 is None else e.ci95[0],
+                              "ci95_high": None if e.ci95 is None else e.ci95[1]}
+                             for k, table in tables for n, e in table.items()])

@@ -1,0 +1,139 @@
+"""The report's result (``ballbot.metrics/1``): the metrics of a log and of its
+re-simulation, how the re-simulation was set up, and the ``--check`` outcomes.
+
+The metrics are named values in groups (``balancing``, ``station_keeping``,
+``trajectory``; the names ``--check`` uses); :meth:`Report.to_frame` gives them as a
+table, log beside simulation.
+
+>>> rep = Report("balancing", {"balancing": {"lean_max_deg": 0.2}},
+...              {"balancing": {"lean_max_deg": 0.25}},
+...              (CheckOutcome("lean_max_deg<=0.5", 0.2, True),), source="run.bag")
+>>> rep.passed, float(rep.to_frame().loc[0, "simulation"])
+(True, 0.25)
+>>> Report.from_dict(rep.to_dict()) == rep
+True
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from .. import __version__
+from ..results.base import Result
+
+SCHEMA = "ballbot.metrics/1"
+
+
+@dataclass(frozen=True)
+class CheckOutcome:
+    """One ``--check NAME<=LIMIT``: the metric's value and whether it passed."""
+
+    check: str
+    value: Any
+    passed: bool
+
+    def to_dict(self) -> dict[str, Any]:
+        """``{"check", "value", "passed"}``."""
+        return {"check": self.check, "value": self.value, "passed": self.passed}
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> CheckOutcome:
+        """From the JSON entry."""
+        return cls(str(d["check"]), d.get("value"), bool(d["passed"]))
+
+
+def _scalar(v: Any) -> bool:
+    return isinstance(v, int | float | bool) or v is None
+
+
+@dataclass(frozen=True)
+class Report(Result):
+    """A balancing, station-keeping or trajectory report of one log.
+
+    ``metrics`` and ``simulated`` (None without a re-simulation) map each group to its
+    named values; ``simulation_setup`` says how the re-simulation was set up (plant,
+    controller, initial state, pushes replayed, fidelity); ``figures`` are the report's
+    matplotlib figures by name (not part of the JSON). :meth:`save` writes the
+    ``metrics.json`` the command line writes.
+    """
+
+    kind: str
+    metrics: dict[str, Any]
+    simulated: dict[str, Any] | None
+    checks: tuple[CheckOutcome, ...] = ()
+    simulation_setup: dict[str, Any] | None = None
+    source: str = ""
+    package_version: str = __version__
+    figures: dict[str, Any] = field(default_factory=dict, compare=False, repr=False)
+    manifest: dict[str, Any] | None = field(default=None, compare=False)
+
+    schema = SCHEMA
+
+    @property
+    def passed(self) -> bool:
+        """Every check passed (True without checks)."""
+        return all(c.passed for c in self.checks)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The report as ``ballbot.metrics/1`` JSON data (the manifest is a file of its
+        own beside it)."""
+        return {"schema": SCHEMA, "source": self.source, "kind": self.kind,
+                "package_version": self.package_version, "metrics": self.metrics,
+                "simulation": self.simulated, "simulation_setup": self.simulation_setup,
+                "checks": [c.to_dict() for c in self.checks], "passed": self.passed}
+
+    @classmethod
+    def _from_dict(cls, d: dict[str, Any]) -> Report:
+        metrics = d["metrics"]
+        if not isinstance(metrics, dict) or not all(isinstance(g, dict)
+                                                    for g in metrics.values()):
+            raise TypeError("metrics")
+        return cls(str(d["kind"]), metrics, d.get("simulation"),
+                   tuple(CheckOutcome.from_dict(c) for c in d.get("checks", [])),
+                   d.get("simulation_setup"), str(d.get("source", "")),
+                   str(d.get("package_version", "")))
+
+    def values(self, simulated: bool = False) -> dict[str, Any]:
+        """The scalar metrics by name, of the log or of the re-simulation."""
+        groups = (self.simulated or {}) if simulated else self.metrics
+        return {k: v for g in groups.values() for k, v in g.items() if _scalar(v)}
+
+    def to_frame(self) -> pd.DataFrame:
+        """One row per scalar metric: group, name, the log's value and the
+        re-simulation's (None without one)."""
+        rows = []
+        for group, vals in self.metrics.items():
+            sim = (self.simulated or {}).get(group) or {}
+            rows += [{"group": group, "metric": k, "log": v, "simulation": sim.get(k)}
+                     for k, v in vals.items() if _scalar(v)]
+        return pd.DataFrame(rows, columns=["group", "metric", "log", "simulation"])
+
+    def plot(self, ax: Any = None) -> Any:
+        """The re-simulation's metrics over the log's (1: the simulation stands in for
+        the log), one bar per metric both have; the checks' outcome in the title."""
+        from matplotlib.figure import Figure
+
+        fig = ax.figure if ax is not None else Figure(figsize=(7, 4), layout="constrained")
+        ax = ax if ax is not None else fig.subplots()
+        frame = self.to_frame()
+        num = frame[[isinstance(a, int | float) and not isinstance(a, bool)
+                     and isinstance(b, int | float) and not isinstance(b, bool)
+                     and a != 0 and np.isfinite(a) and np.isfinite(b)
+                     for a, b in zip(frame["log"], frame["simulation"], strict=True)]]
+        if len(num):
+            ratio = num["simulation"].astype(float) / num["log"].astype(float)
+            ax.barh(num["metric"], ratio, color="tab:blue")
+            ax.axvline(1.0, color="0.4", lw=0.8)
+            ax.axvspan(1 / 1.5, 1.5, color="tab:green", alpha=0.12)
+            ax.set(xlabel="simulation / log")
+        else:
+            ax.text(0.5, 0.5, "no re-simulation to compare", ha="center", va="center",
+                    transform=ax.transAxes)
+        verdict = "no checks" if not self.checks else (
+            "checks passed" if self.passed else "checks FAILED")
+        ax.set_title(f"{self.kind} report of {self.source or 'a log'}: {verdict}", fontsize=9)
+        return fig
