@@ -531,9 +531,17 @@ def test_parameter_plot_survives_an_estimate_outside_its_interval(tmp_path):
     """A failed fit (estimate outside its own 95 % interval) used to crash the plot."""
     from ballbot_analysis.identify import IdentificationResult
 
-    est = {n: {"value": 1.0, "std": 0.1, "ci95": [1.1, 1.3]} for n in
-           ("alpha", "beta", "gamma", "eps")}
-    res = IdentificationResult({"x": est, "y": est}, est, {}, {}, {}, [])
+    names = ("alpha", "beta", "gamma", "eps")
+    est = {n: {"value": 1.0, "std": 0.1, "ci95": [1.1, 1.3]} for n in names}
+    body = {"m_b": 1.0, "l_b": 1.0, "I_b": 1.0, "assumed": {}}
+    checks = {"eps_over_beta": 1.0, "eps_over_beta_std": 0.1, "g_over_r_w": 1.0,
+              "relative_difference": 0.0, "consistent": True}
+    res = IdentificationResult.from_dict({
+        "schema": "ballbot.params/1", "planes": {"x": est, "y": est}, "combined": est,
+        "physical": body, "checks": checks})
+    # the verdict, computed on load (the file has none), says what the plot shows
+    assert not res.trustworthy and any("outside their own interval" in r
+                                       for r in res.verdict.reasons)
     fig = res.plot()
     labels = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
     assert any("outside its interval" in t for t in labels)

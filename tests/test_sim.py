@@ -206,3 +206,41 @@ def test_a_batch_members_log_is_the_single_run(simbot):
         assert list(other.columns) == list(logs[0].columns)
     with pytest.raises(ConfigError, match="record=None"):
         sim.simulate_batch("balancing", simbot, size=1, duration=0.5).log(0)
+
+
+def test_the_compiled_plant_and_the_numpy_plant_agree(simbot, monkeypatch):
+    """The ``fast`` extra's kernel (numba) and the numpy path integrate the same tick to
+    1e-12, over a batch of different robots with friction, pushes at a height, yaw torque
+    and substeps; and a whole simulation gives the same log either way."""
+    from dataclasses import replace
+
+    from ballbot_analysis.sim import kernels
+    from ballbot_analysis.sim.plant import rk4_numpy
+
+    pytest.importorskip("numba")
+    assert kernels.enabled()
+    base = PlanarParams.from_profile(simbot)
+    plist = [base, base.scaled(m_b=1.3, l_b=0.8), base.scaled(I_b=0.7, r_w=1.05)]
+    plist = [replace(p, mu_v=0.05 * i, mu_c=0.02 * i) for i, p in enumerate(plist)]
+    plant = PlantBatch.from_params(plist, 1.5, 0.3)
+    rng = np.random.default_rng(3)
+    x = rng.normal(0, 0.3, (15, 3))
+    torque, force = rng.normal(0, 2, (2, 3)), rng.normal(0, 10, (2, 3))
+    tau_z, height = rng.normal(0, 1, 3), np.array([0.0, 0.4, 0.8])
+    for n_sub in (1, 3):
+        fast = rk4(plant, x, 1 / 200, n_sub, torque, tau_z, force, height)
+        ref = rk4_numpy(plant, x, 1 / 200, n_sub, torque, tau_z, force, height)
+        assert np.abs(fast - x).max() > 1e-3  # the tick moved the state
+        np.testing.assert_allclose(fast, ref, rtol=1e-12, atol=1e-14)
+    push = [{"t": 0.5, "duration": 0.5, "force": 12.0, "direction_deg": 60.0}]
+    logs = {}
+    for flag in ("1", "0"):
+        monkeypatch.setenv(kernels.ENV, flag)
+        assert kernels.enabled() is (flag == "1")
+        logs[flag] = sim.simulate("station-keeping", simbot, seed=2, duration=2.0,
+                                  pushes=push, cpi_true=simbot.odometry.cpi())
+    a, b = logs["1"], logs["0"]
+    assert list(a.columns) == list(b.columns)
+    num = [c for c in a.columns if a[c].dtype.kind == "f"]
+    for c in num:
+        np.testing.assert_allclose(a[c], b[c], rtol=1e-12, atol=1e-12, err_msg=c)

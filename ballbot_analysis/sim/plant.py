@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..model import Lumped, PlanarParams, accelerations_lumped, rk4_step
+from .kernels import rk4_kernel
 
 N_STATE = 15
 TX, PX, DTX, DPX, TY, PY, DTY, DPY, YAW, DYAW = range(10)
@@ -102,8 +103,24 @@ def derivatives(p: PlantBatch, x: np.ndarray, torque: np.ndarray, tau_z: np.ndar
     return dx
 
 
-def rk4(p: PlantBatch, x: np.ndarray, dt: float, n_sub: int, *inputs: np.ndarray) -> np.ndarray:
-    """Classic RK4 over one control tick of length ``dt`` with ``n_sub`` substeps."""
+def rk4(p: PlantBatch, x: np.ndarray, dt: float, n_sub: int, torque: np.ndarray,
+        tau_z: np.ndarray, force: np.ndarray, push_height: np.ndarray) -> np.ndarray:
+    """Classic RK4 over one control tick of length ``dt`` with ``n_sub`` substeps: the
+    compiled kernel when numba is installed (:mod:`.kernels`), else :func:`rk4_numpy`."""
+    kernel = rk4_kernel()
+    if kernel is None:
+        return rk4_numpy(p, x, dt, n_sub, torque, tau_z, force, push_height)
+    f64 = np.float64
+    return kernel(np.asarray(x, f64), float(dt), int(n_sub), p.alpha, p.beta, p.gamma,
+                  p.eps, p.r_w, p.mu_v, p.mu_c, p.inertia_z, p.yaw_damping,
+                  float(p.coulomb_smoothing), np.asarray(torque, f64),
+                  np.asarray(tau_z, f64), np.asarray(force, f64),
+                  np.asarray(push_height, f64))
+
+
+def rk4_numpy(p: PlantBatch, x: np.ndarray, dt: float, n_sub: int, *inputs: np.ndarray
+              ) -> np.ndarray:
+    """:func:`rk4` in numpy (the path without numba, and the kernel's reference)."""
     h = dt / n_sub
     for _ in range(n_sub):
         x = rk4_step(lambda y: derivatives(p, y, *inputs), x, h)
