@@ -110,12 +110,12 @@ def rk4(p: PlantBatch, x: np.ndarray, dt: float, n_sub: int, torque: np.ndarray,
     kernel = rk4_kernel()
     if kernel is None:
         return rk4_numpy(p, x, dt, n_sub, torque, tau_z, force, push_height)
-    f64 = np.float64
-    return kernel(np.asarray(x, f64), float(dt), int(n_sub), p.alpha, p.beta, p.gamma,
-                  p.eps, p.r_w, p.mu_v, p.mu_c, p.inertia_z, p.yaw_damping,
-                  float(p.coulomb_smoothing), np.asarray(torque, f64),
-                  np.asarray(tau_z, f64), np.asarray(force, f64),
-                  np.asarray(push_height, f64))
+    def c(a: np.ndarray) -> np.ndarray:  # one layout and dtype: one compiled version
+        return np.ascontiguousarray(a, np.float64)
+
+    return kernel(c(x), float(dt), int(n_sub), c(p.alpha), c(p.beta), c(p.gamma), c(p.eps),
+                  c(p.r_w), c(p.mu_v), c(p.mu_c), c(p.inertia_z), c(p.yaw_damping),
+                  float(p.coulomb_smoothing), c(torque), c(tau_z), c(force), c(push_height))
 
 
 def rk4_numpy(p: PlantBatch, x: np.ndarray, dt: float, n_sub: int, *inputs: np.ndarray
