@@ -4,7 +4,8 @@ Workload: N closed-loop runs of 10 s at 200 Hz (zero-order-held torque), each wi
 different physical parameters, simbot cascaded PID with station keeping, a push.
 
 - project: ``sim.simulate_batch`` — struct-of-arrays RK4 over the whole batch, with
-  the full sensor models (IMU, mouse counts) and motor allocation in the loop;
+  the full sensor models (IMU, mouse counts) and motor allocation in the loop; timed
+  with the numpy plant and, when the ``fast`` extra is installed, the numba plant;
 - baseline: per run, ``solve_ivp(RK45, max_step=dt)`` with the controller evaluated
   inside the right-hand side and its torque held per tick (computed the first time
   the integrator enters a tick), both planes, no sensor models (less work than ours).
@@ -17,6 +18,7 @@ The baseline is timed on ``--baseline-runs`` runs and scaled to N (it is linear 
 from __future__ import annotations
 
 import argparse
+import os
 import time
 
 import numpy as np
@@ -24,6 +26,7 @@ from scipy.integrate import solve_ivp
 
 from ballbot_analysis import profiles, sim
 from ballbot_analysis.model import PlanarParams, accelerations
+from ballbot_analysis.sim import kernels
 
 DURATION, DT = 10.0, 1 / 200
 PUSH = [{"t": 1.0, "duration": 1.0, "force": 10.0, "direction_deg": 30.0, "height": 0.5}]
@@ -76,11 +79,21 @@ def main() -> None:
     plist = [base.scaled(m_b=a, l_b=b, I_b=c)
              for a, b, c in rng.uniform(0.8, 1.2, (args.runs, 3))]
 
-    t0 = time.perf_counter()
-    res = sim.simulate_batch("station-keeping", prof, plist, seed=1, duration=DURATION,
-                             pushes=PUSH)
-    t_batch = time.perf_counter() - t0
-    assert not res.fallen.any()
+    def batch() -> tuple[float, np.ndarray]:
+        t0 = time.perf_counter()
+        res = sim.simulate_batch("station-keeping", prof, plist, seed=1, duration=DURATION,
+                                 pushes=PUSH)
+        assert not res.fallen.any()
+        return time.perf_counter() - t0, res.lean
+
+    times, leans = {}, {}
+    for path, flag in (("numpy", "0"), ("numba", "1")):
+        os.environ[kernels.ENV] = flag
+        if flag == "1" and not kernels.enabled():
+            continue  # the fast extra is not installed
+        if flag == "1":  # compile (or load the cached kernel) outside the timing
+            sim.simulate_batch("station-keeping", prof, plist[:2], seed=1, duration=0.1)
+        times[path], leans[path] = batch()
 
     c = prof.controller
     gains = {"kp": c.pid.kp, "ki": c.pid.ki, "kd": c.pid.kd, "kp_s": c.station.kp,
@@ -93,9 +106,16 @@ def main() -> None:
 
     print(f"workload: {args.runs} runs x {DURATION:.0f} s at {1 / DT:.0f} Hz "
           f"({args.runs * DURATION / DT:.0f} run-ticks)")
-    print(f"batch simulator (numpy RK4, 1 step per tick, sensors)  : {t_batch:8.2f} s")
     print(f"baseline solve_ivp per run (timed on {nb}, scaled):        {t_base:8.2f} s")
-    print(f"speed-up: {t_base / t_batch:.1f}x")
+    for path, t in times.items():
+        print(f"batch simulator, {path} plant RK4 (1 step per tick, sensors): {t:8.2f} s, "
+              f"speed-up {t_base / t:.1f}x")
+    if len(times) == 2:
+        diff = float(np.max(np.abs(leans["numba"] - leans["numpy"])))
+        print(f"numba over numpy: {times['numpy'] / times['numba']:.2f}x; largest lean "
+              f"difference between the two paths {diff:.1e} rad")
+    else:
+        print("numba is not installed (pip install '.[fast]'): the compiled path was not run")
 
 
 if __name__ == "__main__":

@@ -115,6 +115,15 @@ def test_identify_command_and_profile(tmp_path, simbot):
     assert res.exit_code == 0, res.output
     setup = json.loads((tmp_path / "rp" / "metrics.json").read_text())["simulation_setup"]
     assert setup["plant"] == "identified"
+    # the report's result protocol: metrics.json and its manifest load and save to the
+    # same bytes
+    from ballbot_analysis.report import Report
+
+    rep = Report.load(tmp_path / "rp" / "metrics.json")
+    assert rep.manifest["command"] == "report" and rep.kind == "balancing"
+    rep.save(tmp_path / "rp2" / "metrics.json")
+    for name in ("metrics.json", "manifest.json"):
+        assert (tmp_path / "rp2" / name).read_bytes() == (tmp_path / "rp" / name).read_bytes()
     assert setup["body"] == {k: d["physical"][k] for k in ("m_b", "l_b", "I_b")}
     # a file of another schema is refused, exit 2
     bad = tmp_path / "cal_like.json"

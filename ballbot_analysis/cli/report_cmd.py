@@ -98,9 +98,10 @@ def report(log: Path = typer.Argument(...),
         inputs = [input_entry(log, df),
                   *(input_entry(p) for p in [*(calibration or []),
                                              *([params] if params else [])])]
-        files = write_report_files(rep, stage.dir, manifest("report", inputs, prof, {
+        rep = rep.with_manifest(manifest("report", inputs, prof, {
             "kind": kind.value, "check": checks, "simulate": not no_sim,
             "start_s": start, "end_s": end, "recover": recover}))
+        files = write_report_files(rep, stage.dir)
     typer.echo(f"{rep.kind} report: wrote {', '.join(files)} in {out}")
     for c in rep.checks:
         typer.echo(f"{'PASS' if c.passed else 'FAIL'} {c.check} (value {c.value})")

@@ -349,15 +349,17 @@ def _fmt(v: Any) -> str:
 
 def write_report(rep: Report, out: str | Path, manifest: dict[str, Any] | None = None,
                  overwrite: bool = False) -> list[str]:
-    """report.html, metrics.json and one PNG per figure, in the folder ``out``; with a
-    ``manifest`` (:func:`ballbot_analysis.io.provenance.manifest.manifest`) also manifest.json
-    listing them."""
+    """report.html, metrics.json, one PNG per figure and manifest.json listing them, in
+    the folder ``out``, together; the manifest is ``manifest``
+    (:func:`ballbot_analysis.io.provenance.manifest.manifest`), else the report's own, else
+    a minimal one naming the log."""
     from ..io.provenance.atomic import staged_outputs
     from ..io.provenance.manifest import input_entry
     from ..io.provenance.manifest import manifest as make_manifest
 
     if manifest is None:
-        manifest = make_manifest("report", [input_entry(rep.source)] if rep.source else [])
+        manifest = rep.manifest or make_manifest(
+            "report", [input_entry(rep.source)] if rep.source else [])
     with staged_outputs("report", folder=out, overwrite=overwrite,
                         inputs=[rep.source] if rep.source else []) as stage:
         return write_report_files(rep, stage.dir, manifest)
@@ -439,9 +441,11 @@ def headline(rep: Report) -> list[str]:
     return out
 
 
-def write_report_files(rep: Report, out: Path, manifest: dict[str, Any] | None) -> list[str]:
+def write_report_files(rep: Report, out: Path, manifest: dict[str, Any] | None = None
+                       ) -> list[str]:
     """The report's files, written into the existing folder ``out`` (a staging folder:
-    :func:`write_report` publishes them together)."""
+    :func:`write_report` publishes them together); the manifest is ``manifest`` or the
+    report's own (none when both are None), its ``outputs`` the files written."""
     from ..io import write_json
     from ..io.writers.figures import png_bytes
 
@@ -490,8 +494,9 @@ def write_report_files(rep: Report, out: Path, manifest: dict[str, Any] | None) 
             + _fidelity_table((rep.simulation_setup or {}).get("fidelity"))
             + "".join(sections) + "".join(imgs) + "</body></html>")
     (out / "report.html").write_text(page, encoding="utf-8")
-    rep.save(out / "metrics.json")
+    write_json(out / "metrics.json", rep.to_dict())
     files = ["report.html", "metrics.json", *names]
+    manifest = rep.manifest if manifest is None else manifest
     if manifest is not None:
         write_json(out / "manifest.json", {**manifest, "outputs": [*files, "manifest.json"]})
         files.append("manifest.json")

@@ -16,7 +16,9 @@ True
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -26,6 +28,7 @@ from .. import __version__
 from ..results.base import Result
 
 SCHEMA = "ballbot.metrics/1"
+MANIFEST = "manifest.json"
 
 
 @dataclass(frozen=True)
@@ -57,8 +60,10 @@ class Report(Result):
     ``metrics`` and ``simulated`` (None without a re-simulation) map each group to its
     named values; ``simulation_setup`` says how the re-simulation was set up (plant,
     controller, initial state, pushes replayed, fidelity); ``figures`` are the report's
-    matplotlib figures by name (not part of the JSON). :meth:`save` writes the
-    ``metrics.json`` the command line writes.
+    matplotlib figures by name (not part of the JSON); ``manifest`` the provenance the
+    command line writes beside it as ``manifest.json``. :meth:`save` writes the
+    ``metrics.json`` (and that manifest) the command line writes;
+    :func:`~ballbot_analysis.report.write_report` the whole report folder.
     """
 
     kind: str
@@ -96,6 +101,35 @@ class Report(Result):
                    tuple(CheckOutcome.from_dict(c) for c in d.get("checks", [])),
                    d.get("simulation_setup"), str(d.get("source", "")),
                    str(d.get("package_version", "")))
+
+    def save(self, path: str | os.PathLike[str]) -> Path:
+        """Write ``metrics.json`` (to ``path``) and, when the report carries a manifest,
+        ``manifest.json`` beside it, together: the bytes the command line writes."""
+        from ..io.provenance.atomic import staged_outputs
+        from ..io.writers.canonical import write_json
+
+        target = Path(path)
+        beside = target.with_name(MANIFEST)
+        files = [target, *([beside] if self.manifest is not None else [])]
+        with staged_outputs("report", files, overwrite=True) as stage:
+            write_json(stage.path(target), self.to_dict())
+            if self.manifest is not None:
+                man = self.manifest if "outputs" in self.manifest else {
+                    **self.manifest, "outputs": [target.name, MANIFEST]}
+                write_json(stage.path(beside), man)
+        return target
+
+    @classmethod
+    def load(cls, path: str | os.PathLike[str]) -> Report:
+        """Read ``metrics.json`` and, when there is one beside it, its ``manifest.json``;
+        an error names the file and the key."""
+        from ..io.writers.canonical import read_json
+
+        rep = super().load(path)
+        beside = Path(path).with_name(MANIFEST)
+        if beside.is_file():
+            rep = rep.with_manifest(read_json(beside, "manifest file"))
+        return rep
 
     def values(self, simulated: bool = False) -> dict[str, Any]:
         """The scalar metrics by name, of the log or of the re-simulation."""
