@@ -86,7 +86,12 @@ def main() -> None:
         assert not res.fallen.any()
         return time.perf_counter() - t0, res.lean
 
-    times, leans = {}, {}
+    def single() -> float:  # one run, as a test or a report's re-simulation does
+        t0 = time.perf_counter()
+        sim.simulate("station-keeping", prof, seed=1, duration=DURATION, pushes=PUSH)
+        return time.perf_counter() - t0
+
+    times, leans, singles = {}, {}, {}
     for path, flag in (("numpy", "0"), ("numba", "1")):
         os.environ[kernels.ENV] = flag
         if flag == "1" and not kernels.enabled():
@@ -94,6 +99,7 @@ def main() -> None:
         if flag == "1":  # compile (or load the cached kernel) outside the timing
             sim.simulate_batch("station-keeping", prof, plist[:2], seed=1, duration=0.1)
         times[path], leans[path] = batch()
+        singles[path] = single()
 
     c = prof.controller
     gains = {"kp": c.pid.kp, "ki": c.pid.ki, "kd": c.pid.kd, "kp_s": c.station.kp,
@@ -110,9 +116,12 @@ def main() -> None:
     for path, t in times.items():
         print(f"batch simulator, {path} plant RK4 (1 step per tick, sensors): {t:8.2f} s, "
               f"speed-up {t_base / t:.1f}x")
+    for path, t in singles.items():
+        print(f"one run of {DURATION:.0f} s (sim.simulate), {path} plant: {t:.2f} s")
     if len(times) == 2:
         diff = float(np.max(np.abs(leans["numba"] - leans["numpy"])))
-        print(f"numba over numpy: {times['numpy'] / times['numba']:.2f}x; largest lean "
+        print(f"numba over numpy: {times['numpy'] / times['numba']:.2f}x (batch), "
+              f"{singles['numpy'] / singles['numba']:.2f}x (one run); largest lean "
               f"difference between the two paths {diff:.1e} rad")
     else:
         print("numba is not installed (pip install '.[fast]'): the compiled path was not run")
