@@ -66,13 +66,20 @@ def write_ros1(path: Path, n: int = 300, compression: str | None = None,
     return path
 
 
-def write_rosbag2(path: Path, n: int = 300, storage: str = "sqlite3", start: int = 0) -> Path:
-    from rosbags.rosbag2 import StoragePlugin, Writer
+def write_rosbag2(path: Path, n: int = 300, storage: str = "sqlite3", start: int = 0,
+                  compression: str | None = None) -> Path:
+    """A rosbag2 bag written by rosbags; ``compression``: ``file`` or ``message`` (zstd, as
+    ``ros2 bag record --compression-mode ... --compression-format zstd`` writes)."""
+    from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin, Writer
 
     store = get_typestore(Stores.ROS2_HUMBLE)
     vals = imu_values(start + n)
     plugin = StoragePlugin.SQLITE3 if storage == "sqlite3" else StoragePlugin.MCAP
-    with Writer(path, version=9, storage_plugin=plugin) as w:
+    w = Writer(path, version=9, storage_plugin=plugin)
+    if compression is not None:
+        w.set_compression(getattr(CompressionMode, compression.upper()),
+                          CompressionFormat.ZSTD)
+    with w:
         imu = w.add_connection("/imu", "sensor_msgs/msg/Imu", typestore=store)
         js = w.add_connection("/joints", "sensor_msgs/msg/JointState", typestore=store)
         empty = w.add_connection("/empty", "std_msgs/msg/Empty", typestore=store)

@@ -43,6 +43,10 @@ def originals(tmp_path_factory):
     out["rosbags-ros1-bz2"] = rosfiles.write_ros1(d / "bz2.bag", 200, "bz2")
     out["rosbags-ros1"] = rosfiles.write_ros1(d / "plain.bag", 200)
     out["rosbags-rosbag2"] = rosfiles.write_rosbag2(d / "r2", 200)
+    for mode in ("file", "message"):
+        out[f"rosbags-rosbag2-zstd-{mode}"] = rosfiles.write_rosbag2(
+            d / f"r2z{mode}", 200, storage="mcap" if mode == "file" else "sqlite3",
+            compression=mode)
     out["mcap-ros2"] = rosfiles.write_mcap_ros2(d / "m2.mcap", 200)
     out["mcap-ros1"] = rosfiles.write_mcap_ros1(d / "m1.mcap", 200)
     return out
@@ -51,7 +55,8 @@ def originals(tmp_path_factory):
 def _storage(path: Path) -> Path:
     """The file to damage: the file itself, or a rosbag2 folder's storage file."""
     if path.is_dir():
-        return next(p for p in sorted(path.iterdir()) if p.suffix in (".db3", ".mcap"))
+        return next(p for p in sorted(path.iterdir())
+                    if p.suffix in (".db3", ".mcap", ".zstd"))
     return path
 
 
@@ -78,11 +83,14 @@ def _read(path: Path, kind: str, recover: bool):
 # Containers that carry no checksum over their payloads, where a flipped bit inside a
 # value cannot be detected: CSV; ROS 1 bags (no checksum in the format; rosbag's lz4
 # frames carry none either); SQLite (none; only a cut file is caught, from its header's
-# page count); MCAP chunks written by rosbags' rosbag2 writer (no CRC). Every other
+# page count); MCAP chunks written by rosbags' rosbag2 writer (no CRC); zstd-compressed
+# rosbag2 files and messages as rosbags and ros2 bag write them (frames without the
+# optional content checksum: a flip may decompress to other bytes). Every other
 # container's checksum must catch the flip: MCAP chunk CRCs (plus the message index,
 # which lies outside the CRC, checked against the records), bz2's CRC, Parquet page CRCs.
 UNCHECKED = {"project-csv", "rosbags-ros1", "rosbags-ros1-lz4", "project-ros1",
-             "project-db3", "rosbags-rosbag2", "project-ros2mcap"}
+             "project-db3", "rosbags-rosbag2", "project-ros2mcap", "rosbags-rosbag2-zstd-file",
+             "rosbags-rosbag2-zstd-message"}
 
 DAMAGE = st.tuples(st.sampled_from(["truncate", "flip", "zeros"]), st.floats(0.0, 1.0),
                    st.integers(0, 7))
@@ -91,7 +99,8 @@ DAMAGE = st.tuples(st.sampled_from(["truncate", "flip", "zeros"]), st.floats(0.0
 @pytest.mark.parametrize("kind", ["project-ros1", "project-mcap", "project-db3",
                                   "project-ros2mcap", "project-csv", "project-parquet",
                                   "rosbags-ros1-lz4", "rosbags-ros1-bz2", "rosbags-ros1",
-                                  "rosbags-rosbag2", "mcap-ros2", "mcap-ros1"])
+                                  "rosbags-rosbag2", "rosbags-rosbag2-zstd-file",
+                                  "rosbags-rosbag2-zstd-message", "mcap-ros2", "mcap-ros1"])
 @FUZZ
 @given(damage=DAMAGE)
 def test_damaged_containers_give_a_result_or_the_projects_error(originals, tmp_path, kind,

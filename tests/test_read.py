@@ -63,10 +63,16 @@ def _bag_variants(tmp: Path):
     yield "ros1-unsorted", write_ros1(tmp / "d.bag", shuffle_chunks=True)
     yield "ros2-sqlite3", write_rosbag2(tmp / "e")
     yield "ros2-mcap", write_rosbag2(tmp / "f", storage="mcap")
+    for storage in ("sqlite3", "mcap"):
+        for mode in ("file", "message"):  # what ros2 bag record --compression-mode writes
+            yield (f"ros2-{storage}-zstd-{mode}",
+                   write_rosbag2(tmp / f"z{storage}{mode}", storage=storage, compression=mode))
 
 
 @pytest.mark.parametrize("variant", ["ros1-none", "ros1-lz4", "ros1-bz2", "ros1-unsorted",
-                                     "ros2-sqlite3", "ros2-mcap"])
+                                     "ros2-sqlite3", "ros2-mcap", "ros2-sqlite3-zstd-file",
+                                     "ros2-sqlite3-zstd-message", "ros2-mcap-zstd-file",
+                                     "ros2-mcap-zstd-message"])
 def test_containers_equal_rosbags_and_the_values_written(tmp_path, variant):
     path = dict(_bag_variants_one(tmp_path, variant))[variant]
     vals = imu_values(300)
@@ -273,3 +279,37 @@ def test_sequences_of_messages_become_plain_data(tmp_path):
     write_parquet(df, tmp_path / "pc.parquet")
     back = pq.read_table(tmp_path / "pc.parquet").to_pandas()
     assert len(back["points"].iloc[3]) == 4
+
+
+@pytest.mark.parametrize("mode", ["file", "message"])
+def test_a_damaged_compressed_rosbag2_names_its_file_and_the_bag_is_untouched(tmp_path, mode):
+    """zstd rosbag2, file mode: a truncated or overwritten compressed file is a clear error
+    naming it; message mode: a damaged message is an error naming its topic, and --recover
+    reads the rest and says what was lost. The bag is never modified."""
+    from ballbot_analysis.errors import FormatError
+    from ballbot_analysis.io.provenance.hashing import sha256_path
+
+    bag = write_rosbag2(tmp_path / "z", n=60, compression=mode)
+    (storage,) = [p for p in bag.iterdir() if p.name != "metadata.yaml"]
+    assert storage.name.endswith(".db3.zstd" if mode == "file" else ".db3")
+    if mode == "file":
+        data = storage.read_bytes()
+        storage.write_bytes(data[: len(data) // 2])
+        before = sha256_path(bag)
+        with pytest.raises(FormatError, match=rf"{storage.name}.*(zstd|truncated|damaged)"):
+            read_topic(bag, "/imu")
+        assert sha256_path(bag) == before
+        assert not list(bag.glob("*.db3"))  # nothing decompressed into the bag
+        return
+    import sqlite3
+
+    with sqlite3.connect(storage) as db:  # one payload overwritten with garbage
+        db.execute("UPDATE messages SET data = ? WHERE id = (SELECT min(id) FROM messages "
+                   "WHERE topic_id = (SELECT id FROM topics WHERE name = '/imu'))",
+                   (b"\x28\xb5\x2f\xfd" + b"\x00" * 20,))
+    before = sha256_path(bag)
+    with pytest.raises(FormatError, match=r"zstd-compressed message of topic '/imu'"):
+        read_topic(bag, "/imu")
+    df = read_topic(bag, "/imu", recover=True)
+    assert len(df) == 59 and df.attrs["lost"]["damaged_chunks"]
+    assert sha256_path(bag) == before

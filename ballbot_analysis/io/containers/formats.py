@@ -11,9 +11,11 @@ metadata.yaml disagrees with the storage file; this reader does not).
 
 from __future__ import annotations
 
+import contextlib
 import os
 import sqlite3
 import struct
+import tempfile
 import zlib
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -485,6 +487,9 @@ def _check_sqlite_size(path: Path) -> None:
 
 
 # --------------------------------------------------------------------------- rosbag2 folder
+MESSAGE_MAX = 1 << 30  # bytes one decompressed message may take (a zstd frame may not say)
+
+
 class Rosbag2Container(Container):
     def __init__(self, path: Path, recover: bool = False) -> None:
         super().__init__(path, "rosbag2", recover=recover)
@@ -511,10 +516,18 @@ class Rosbag2Container(Container):
                 and isinstance(t["topic_metadata"].get("name"), str) for t in topics_meta):
             raise FormatError(f"{meta_path}: key 'topics_with_message_count': expected a list "
                               "of {topic_metadata: {name: ...}, message_count: N}")
-        if info.get("compression_mode"):
-            raise FormatError(f"{path}: compressed rosbag2 ({info.get('compression_mode')}, "
-                              f"{info.get('compression_format')}) is not supported yet; "
-                              "decompress it with `ros2 bag convert`")
+        mode = str(info.get("compression_mode") or "").strip().lower()
+        fmt = str(info.get("compression_format") or "").strip().lower()
+        if mode not in ("", "none", "file", "message"):
+            raise FormatError(f"{meta_path}: key 'compression_mode': expected file, message "
+                              f"or none, found {info.get('compression_mode')!r}")
+        if mode in ("file", "message") and fmt != "zstd":
+            raise FormatError(f"{meta_path}: key 'compression_format': {fmt or 'nothing'!r} "
+                              f"with compression_mode {mode}; only zstd is read (what ros2 "
+                              "bag record writes)")
+        self._message_zstd = mode == "message"
+        self._scratch: tempfile.TemporaryDirectory[str] | None = None
+        self._names: dict[str, str] = {}  # decompressed scratch file -> the bag's file
         self._parts: list[Container] = []
         root = path.resolve()
         for rel in files:
@@ -524,8 +537,14 @@ class Rosbag2Container(Container):
                                   "folder; a rosbag2 bag's files must be inside it")
             if not f.is_file():
                 raise FormatError(f"{path}: storage file {rel} listed in metadata.yaml is missing")
-            self._parts.append(McapContainer(f, recover, "rosbag2-mcap") if f.suffix == ".mcap"
-                               else Db3Container(f, "rosbag2-sqlite3", recover))
+            if mode == "file":
+                plain = self._decompressed(f)
+                self._names[str(plain)] = str(f)
+                f = plain
+            with self._in_bag_names():
+                self._parts.append(McapContainer(f, recover, "rosbag2-mcap")
+                                   if f.suffix == ".mcap"
+                                   else Db3Container(f, "rosbag2-sqlite3", recover))
         if not self._parts:
             raise FormatError(f"{meta_path}: lists no storage files")
         self.kind = self._parts[0].kind
@@ -551,11 +570,70 @@ class Rosbag2Container(Container):
                 self.warnings.append(f"{path}: topic '{name}' is in metadata.yaml but not in "
                                      "the storage files")
 
+    def _decompressed(self, f: Path) -> Path:
+        """A zstd-compressed storage file (compression_mode file), decompressed as a stream
+        into a scratch folder that lives as long as this container (the bag is not
+        touched)."""
+        import zstandard
+
+        if self._scratch is None:
+            self._scratch = tempfile.TemporaryDirectory(prefix="ballbot-rosbag2-")
+        name = f.name[:-len(".zstd")] if f.name.endswith(".zstd") else f.name
+        if Path(name).suffix not in (".db3", ".mcap"):
+            raise FormatError(f"{f}: a compressed storage file should be NAME.db3.zstd or "
+                              f"NAME.mcap.zstd, found '{f.name}'")
+        out = Path(self._scratch.name) / name
+        try:
+            with open(f, "rb") as src, open(out, "wb") as dst:
+                zstandard.ZstdDecompressor().copy_stream(src, dst)
+        except zstandard.ZstdError as err:
+            raise FormatError(f"{f}: not a readable zstd-compressed storage file ({err}); "
+                              "is it truncated or damaged?") from err
+        if out.stat().st_size == 0:
+            raise FormatError(f"{f}: the zstd stream decompresses to nothing")
+        return out
+
+    @contextlib.contextmanager
+    def _in_bag_names(self) -> Iterator[None]:
+        """Errors about a decompressed scratch file name the bag's own file instead."""
+        try:
+            yield
+        except FormatError as err:
+            text = str(err)
+            for tmp, mine in self._names.items():
+                text = text.replace(tmp, mine)
+            if text == str(err):
+                raise
+            raise FormatError(text) from err
+
     def segments(self, topic: str) -> Iterator[Segment]:
         for part in self._parts:
             if topic in part.topics:
-                yield from part.segments(topic)
+                with self._in_bag_names():
+                    for seg in part.segments(topic):
+                        yield self._decompress_messages(part, topic, seg) \
+                            if self._message_zstd else seg
                 self._collect(part)
+
+    def _decompress_messages(self, part: Container, topic: str, seg: Segment) -> Segment:
+        """compression_mode message: every payload is its own zstd frame."""
+        import zstandard
+
+        dec = zstandard.ZstdDecompressor()
+        datas: list[bytes] = []
+        keep: list[int] = []
+        view = memoryview(seg.buf)
+        for i, (a, n) in enumerate(zip(seg.starts.tolist(), seg.lengths.tolist(), strict=True)):
+            try:
+                datas.append(dec.decompress(view[a:a + n], max_output_size=MESSAGE_MAX))
+            except zstandard.ZstdError as err:
+                part.damaged(f"the zstd-compressed message of topic '{topic}' at "
+                             f"{int(seg.log_time[i])} ns", err, messages={topic: 1})
+                continue
+            keep.append(i)
+        lengths = np.fromiter((len(d) for d in datas), np.int64, len(datas))
+        starts = np.concatenate([[0], np.cumsum(lengths)[:-1]]).astype(np.int64)
+        return Segment(b"".join(datas), starts, lengths, seg.log_time[np.asarray(keep, int)])
 
     def _collect(self, part: Container) -> None:
         """A part's losses and warnings become the bag's."""
@@ -567,7 +645,11 @@ class Rosbag2Container(Container):
                     have += [c for c in v if c not in have]
                 else:
                     self.lost.setdefault(k, v)
-        self.warnings += [w for w in part.warnings if w not in self.warnings]
+        for w in part.warnings:
+            for tmp, mine in self._names.items():
+                w = w.replace(tmp, mine)
+            if w not in self.warnings:
+                self.warnings.append(w)
 
 
 BINARY_SUFFIX = {".bag": "ROS 1 bag", ".mcap": "MCAP file", ".db3": "rosbag2 sqlite3 file",
