@@ -25,8 +25,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from ballbot_analysis import profiles, sim
-from ballbot_analysis.model import PlanarParams, accelerations
-from ballbot_analysis.sim import kernels
+from ballbot_analysis.model import PlanarParams, accelerations, kernels
 
 DURATION, DT = 10.0, 1 / 200
 PUSH = [{"t": 1.0, "duration": 1.0, "force": 10.0, "direction_deg": 30.0, "height": 0.5}]

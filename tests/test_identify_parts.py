@@ -404,9 +404,17 @@ def test_jitter_is_not_a_gap_and_each_torque_is_held_over_its_own_interval(simbo
     assert np.abs(wrong.params / truth - 1).max() > 5 * np.abs(res.params / truth - 1).max()
 
 
-def test_the_fast_predictor_is_the_models_rk4_step():
-    """The identifier's written-out RK4 gives what the model's general functions give."""
+@pytest.mark.parametrize("path", ["numpy", "numba"])
+def test_the_fast_predictor_is_the_models_rk4_step(path, monkeypatch):
+    """The identifier's written-out RK4, in numpy and compiled (the ``fast`` extra), gives
+    what the model's general functions give."""
     from ballbot_analysis.identify.prediction import predict, predict_reference
+    from ballbot_analysis.model import kernels
+
+    if path == "numba":
+        pytest.importorskip("numba")
+    monkeypatch.setenv(kernels.ENV, "1" if path == "numba" else "0")
+    assert (kernels.kernel("predict") is not None) is (path == "numba")
 
     rng = np.random.default_rng(0)
     K, N = 60, 40

@@ -214,7 +214,7 @@ def test_the_compiled_plant_and_the_numpy_plant_agree(simbot, monkeypatch):
     and substeps; and a whole simulation gives the same log either way."""
     from dataclasses import replace
 
-    from ballbot_analysis.sim import kernels
+    from ballbot_analysis.model import kernels
     from ballbot_analysis.sim.plant import rk4_numpy
 
     pytest.importorskip("numba")

@@ -8,6 +8,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..model import Lumped, accelerations_lumped, rk4_step
+from ..model.kernels import kernel as compiled
 
 
 def predict(p: np.ndarray, r_w: float, x0: np.ndarray, torque: np.ndarray, dt: float | np.ndarray,
@@ -21,8 +22,9 @@ def predict(p: np.ndarray, r_w: float, x0: np.ndarray, torque: np.ndarray, dt: f
     jitter: each torque is held over its own interval).
 
     Classic RK4 per tick with the planar model's accelerations (no push) written out on
-    the four state components as separate arrays; :func:`predict_reference` is the same
-    step through the model's general functions (the tests hold the two to 1e-12).
+    the four state components as separate arrays, or the same compiled when numba is
+    installed (:mod:`ballbot_analysis.model.kernels`); :func:`predict_reference` is the
+    same step through the model's general functions (the tests hold them to 1e-12).
     """
     p = np.asarray(p, float)
     cols = p.T if p.ndim == 2 else p
@@ -32,6 +34,20 @@ def predict(p: np.ndarray, r_w: float, x0: np.ndarray, torque: np.ndarray, dt: f
     mu_v = cols[4] if friction else 0.0
     mu_c = cols[5] if friction else 0.0
     coulomb = friction and bool(np.any(np.asarray(mu_c) != 0))
+    x0 = np.asarray(x0, float)
+    K, N = torque.shape
+    dt = np.asarray(dt, float)
+    steps = dt if dt.ndim == 2 and dt.shape[1] == N else np.broadcast_to(
+        dt[:, :1] if dt.ndim == 2 else dt, (K, N))
+    fast = compiled("predict")
+    if fast is not None:
+        def per_window(v: np.ndarray | float) -> np.ndarray:
+            return np.ascontiguousarray(np.broadcast_to(np.asarray(v, float), (K,)))
+
+        return fast(*(per_window(v) for v in (a, b, ag, e, mu_v, mu_c)), friction, coulomb,
+                    float(smoothing), np.ascontiguousarray(x0, np.float64),
+                    np.ascontiguousarray(torque, np.float64),
+                    np.ascontiguousarray(steps, np.float64))
 
     def acc(ph: np.ndarray, dth: np.ndarray, dph: np.ndarray, T: np.ndarray
             ) -> tuple[np.ndarray, np.ndarray]:
@@ -48,13 +64,8 @@ def predict(p: np.ndarray, r_w: float, x0: np.ndarray, torque: np.ndarray, dt: f
         det = a * m22 - m12 * m12
         return (m22 * r1 - m12 * r2) / det, (a * r2 - m12 * r1) / det
 
-    x0 = np.asarray(x0, float)
-    K, N = torque.shape
     out = np.empty((K, N, 4))
     th, ph, dth, dph = (np.ascontiguousarray(x0[:, i]) for i in range(4))
-    dt = np.asarray(dt, float)
-    steps = dt if dt.ndim == 2 and dt.shape[1] == N else np.broadcast_to(
-        dt[:, :1] if dt.ndim == 2 else dt, (K, N))
     for j in range(N):
         h = steps[:, j]
         T = torque[:, j]

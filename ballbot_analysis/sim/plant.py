@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..model import Lumped, PlanarParams, accelerations_lumped, rk4_step
-from .kernels import rk4_kernel
+from ..model.kernels import kernel as compiled
 
 N_STATE = 15
 TX, PX, DTX, DPX, TY, PY, DTY, DPY, YAW, DYAW = range(10)
@@ -106,8 +106,9 @@ def derivatives(p: PlantBatch, x: np.ndarray, torque: np.ndarray, tau_z: np.ndar
 def rk4(p: PlantBatch, x: np.ndarray, dt: float, n_sub: int, torque: np.ndarray,
         tau_z: np.ndarray, force: np.ndarray, push_height: np.ndarray) -> np.ndarray:
     """Classic RK4 over one control tick of length ``dt`` with ``n_sub`` substeps: the
-    compiled kernel when numba is installed (:mod:`.kernels`), else :func:`rk4_numpy`."""
-    kernel = rk4_kernel()
+    compiled kernel when numba is installed (:mod:`ballbot_analysis.model.kernels`), else
+    :func:`rk4_numpy`."""
+    kernel = compiled("rk4")
     if kernel is None:
         return rk4_numpy(p, x, dt, n_sub, torque, tau_z, force, push_height)
     def c(a: np.ndarray) -> np.ndarray:  # one layout and dtype: one compiled version

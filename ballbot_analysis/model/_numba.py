@@ -14,7 +14,7 @@ def derivatives(x: Any, alpha: Any, beta: Any, gamma: Any, eps: Any, r_w: Any,
                 mu_v: Any, mu_c: Any, inertia_z: Any, yaw_damping: Any,
                 smoothing: float, torque: Any, tau_z: Any, force: Any,
                 height: Any, dx: Any) -> None:  # pragma: no cover - compiled
-    # the same expressions, in the same order, as plant.derivatives and
+    # the same expressions, in the same order, as sim.plant.derivatives and
     # model.accelerations_lumped (per robot, both planes)
     for i in range(x.shape[1]):
         a, b, g, e, r = alpha[i], beta[i], gamma[i], eps[i], r_w[i]
@@ -91,3 +91,56 @@ def rk4(x0: Any, dt: float, n_sub: int, alpha: Any, beta: Any, gamma: Any, eps: 
                                          + k4[p, q])
     return x
 
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _planar_acc(a: float, b: float, ag: float, e: float, mu_v: float, mu_c: float,
+                friction: bool, coulomb: bool, smoothing: float, ph: float, dth: float,
+                dph: float, T: float) -> tuple[float, float]:  # pragma: no cover - compiled
+    # the same expressions, in the same order, as identify.prediction.predict's acc()
+    s, c = math.sin(ph), math.cos(ph)
+    q1 = T - mu_v * dth if friction else T
+    if coulomb:
+        q1 = q1 - mu_c * math.tanh(dth / smoothing)
+    bc = b * c
+    m12 = a + bc
+    m22 = ag + 2.0 * bc
+    cen = b * s * dph * dph
+    r1 = q1 + cen
+    r2 = cen + e * s
+    det = a * m22 - m12 * m12
+    return (m22 * r1 - m12 * r2) / det, (a * r2 - m12 * r1) / det
+
+
+@numba.njit(cache=True, nogil=True)
+def predict(a: Any, b: Any, ag: Any, e: Any, mu_v: Any, mu_c: Any, friction: bool,
+            coulomb: bool, smoothing: float, x0: Any, torque: Any, steps: Any
+            ) -> Any:  # pragma: no cover - compiled
+    """identify.prediction.predict, one window at a time: constants (K,), x0 (K, 4),
+    torque and steps (K, N); states (K, N, 4)."""
+    K, N = torque.shape
+    out = np.empty((K, N, 4))
+    for k in range(K):
+        ak, bk, agk, ek, mv, mc = a[k], b[k], ag[k], e[k], mu_v[k], mu_c[k]
+        th, ph, dth, dph = x0[k, 0], x0[k, 1], x0[k, 2], x0[k, 3]
+        for j in range(N):
+            h = steps[k, j]
+            T = torque[k, j]
+            k1a, k1b = _planar_acc(ak, bk, agk, ek, mv, mc, friction, coulomb, smoothing,
+                                   ph, dth, dph, T)
+            ph2, dth2, dph2 = ph + 0.5 * h * dph, dth + 0.5 * h * k1a, dph + 0.5 * h * k1b
+            k2a, k2b = _planar_acc(ak, bk, agk, ek, mv, mc, friction, coulomb, smoothing,
+                                   ph2, dth2, dph2, T)
+            ph3, dth3, dph3 = ph + 0.5 * h * dph2, dth + 0.5 * h * k2a, dph + 0.5 * h * k2b
+            k3a, k3b = _planar_acc(ak, bk, agk, ek, mv, mc, friction, coulomb, smoothing,
+                                   ph3, dth3, dph3, T)
+            ph4, dth4, dph4 = ph + h * dph3, dth + h * k3a, dph + h * k3b
+            k4a, k4b = _planar_acc(ak, bk, agk, ek, mv, mc, friction, coulomb, smoothing,
+                                   ph4, dth4, dph4, T)
+            h6 = h / 6.0
+            th = th + h6 * (dth + 2.0 * dth2 + 2.0 * dth3 + dth4)
+            ph = ph + h6 * (dph + 2.0 * dph2 + 2.0 * dph3 + dph4)
+            dth, dph = (dth + h6 * (k1a + 2.0 * k2a + 2.0 * k3a + k4a),
+                        dph + h6 * (k1b + 2.0 * k2b + 2.0 * k3b + k4b))
+            out[k, j, 0], out[k, j, 1], out[k, j, 2], out[k, j, 3] = th, ph, dth, dph
+    return out

@@ -1,0 +1,61 @@
+"""Compiled kernels (the ``fast`` extra: numba) for the two inner loops that dominate:
+the simulator's plant integration and the identifier's window prediction.
+
+:func:`kernel` gives a compiled function by name, or None when numba is not installed
+or ``BALLBOT_NUMBA=0`` is set; the callers (:func:`ballbot_analysis.sim.plant.rk4`,
+:func:`ballbot_analysis.identify.prediction.predict`) use it when there is one and
+keep their numpy path otherwise. Both paths evaluate the same expressions in the same
+order; they agree to about 1e-15 relative (numba calls the C library's ``sin`` and
+``cos``, numpy its own vectorised ones, which may round the last bit differently),
+which the tests hold to 1e-12.
+
+- ``rk4``: the plant's RK4 over one control tick, both planes, yaw, the odometry
+  integrals and the position, for a batch of robots;
+- ``predict``: the planar model's RK4 over short windows with the torque held per tick.
+
+The compiled code is cached on disk (numba's cache, beside the package's files or in
+``NUMBA_CACHE_DIR``), so only the first run on a machine pays the compilation (a few
+seconds).
+
+>>> import os
+>>> enabled() == (os.environ.get(ENV, "1") != "0" and kernel("rk4") is not None)
+True
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable
+from typing import Any
+
+__all__ = ["ENV", "NAMES", "enabled", "kernel"]
+
+#: set to 0 to use the numpy paths even with numba installed
+ENV = "BALLBOT_NUMBA"
+#: the kernels there are
+NAMES = ("rk4", "predict")
+
+_MODULE: list[Any] = []
+
+
+def enabled() -> bool:
+    """Whether the compiled paths are used: numba importable and not switched off."""
+    return kernel("rk4") is not None
+
+
+def kernel(name: str) -> Callable[..., Any] | None:
+    """The compiled function ``name`` (one of :data:`NAMES`), or None (no numba, or
+    ``BALLBOT_NUMBA=0``)."""
+    if name not in NAMES:
+        raise KeyError(f"no kernel {name!r}; there are {', '.join(NAMES)}")
+    if os.environ.get(ENV, "1").strip().lower() in ("0", "false", "no", "off"):
+        return None
+    if not _MODULE:
+        try:
+            from . import _numba
+        except ImportError:
+            _MODULE.append(None)
+        else:
+            _MODULE.append(_numba)
+    mod = _MODULE[0]
+    return None if mod is None else getattr(mod, name)
