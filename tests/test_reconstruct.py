@@ -53,6 +53,12 @@ def test_world_angular_velocity_matches_rolling(drive, simbot):
     traj = reconstruct(drive, simbot)
     tr = trajectory(drive, simbot)
     assert traj.path.equals(tr) and traj.to_frame().attrs == tr.attrs == traj.summary()
+    from ballbot_analysis.errors import ConfigError
+    from ballbot_analysis.results import Trajectory
+
+    assert Trajectory.from_dict(traj.to_dict(table=True)) == traj  # the whole of it
+    with pytest.raises(ConfigError, match="key 'path'"):
+        Trajectory.from_dict(traj.to_dict())  # the summary alone has no table
     assert traj.path_length_m == pytest.approx(
         np.hypot(np.diff(drive["true_x"]), np.diff(drive["true_y"])).sum(), rel=1e-3)
     r = simbot.ball.radius

@@ -124,15 +124,29 @@ class Trajectory(Result):
 
     __hash__ = None  # type: ignore[assignment]
 
-    def to_dict(self) -> dict[str, Any]:
-        """The JSON summary (``ballbot.trajectory/1``), its manifest included when set."""
-        return {"schema": TRAJECTORY_SCHEMA, **self.summary(),
-                **({"manifest": self.manifest} if self.manifest is not None else {})}
+    def to_dict(self, table: bool = False) -> dict[str, Any]:
+        """The JSON summary (``ballbot.trajectory/1``, what :meth:`save` writes beside the
+        table), its manifest included when set; ``table=True`` adds the table's columns
+        under ``"path"`` (lists), so that :meth:`from_dict` can rebuild the trajectory."""
+        out = {"schema": TRAJECTORY_SCHEMA, **self.summary(),
+               **({"manifest": self.manifest} if self.manifest is not None else {})}
+        if table:
+            out["path"] = {c: self.path[c].tolist() for c in self.path.columns}
+        return out
 
     @classmethod
     def _from_dict(cls, d: dict[str, Any]) -> Trajectory:
-        raise ConfigError("a trajectory's JSON holds only its summary: load the .parquet "
-                          "beside it with Trajectory.load(path)")
+        if "path" not in d:
+            raise ConfigError("key 'path': missing; the summary alone (the JSON beside the "
+                              ".parquet) holds no table: use Trajectory.load(the .parquet), "
+                              "or to_dict(table=True)")
+        cols = d["path"]
+        frame = pd.DataFrame({c: np.asarray(v, float) for c, v in cols.items()})
+        missing = [c for c in PATH_COLUMNS if c not in frame.columns]
+        if missing:
+            raise ConfigError(f"key 'path': missing column(s) {', '.join(missing)}")
+        known = {f.name for f in fields(cls)} - {"path"}
+        return cls.from_frame(frame, **{k: v for k, v in d.items() if k in known})
 
     def to_frame(self) -> pd.DataFrame:
         """The path table (a copy), its summary in ``attrs``."""
