@@ -13,6 +13,7 @@ estimates' agreement.
 
 from __future__ import annotations
 
+import os
 import tempfile
 import time
 
@@ -23,7 +24,7 @@ from scipy.sparse import lil_matrix
 from ballbot_analysis import profiles, sim
 from ballbot_analysis.identify import PlanarIdentifier, plane_data, segments
 from ballbot_analysis.identify.shooting import _Problem
-from ballbot_analysis.model import PlanarParams
+from ballbot_analysis.model import PlanarParams, kernels
 from ballbot_analysis.report import build_report, write_report
 
 
@@ -52,9 +53,17 @@ def main() -> None:
                        param_scale={"m_b": 1.25, "I_b": 0.75, "l_b": 1.2},
                        cpi_true=prof.odometry.cpi())
     truth = np.array(list(log.attrs["truth"]["lumped"].values()))
-    t0 = time.perf_counter()
-    ident = PlanarIdentifier(profile=prof).fit([log])
-    t_id = time.perf_counter() - t0
+    t_paths = {}
+    for path, flag in (("numpy", "0"), ("numba", "1")):
+        os.environ[kernels.ENV] = flag
+        if flag == "1" and not kernels.enabled():
+            continue  # the fast extra is not installed
+        if flag == "1":  # compile (or load the cached kernels) outside the timing
+            PlanarIdentifier(profile=prof, bootstrap=50).fit([log.iloc[:2000]])
+        t0 = time.perf_counter()
+        ident = PlanarIdentifier(profile=prof).fit([log])
+        t_paths[path] = time.perf_counter() - t0
+    t_id = min(t_paths.values())
     err = np.max(np.abs(ident.result_.lumped() / truth - 1))
 
     p0 = np.array(PlanarParams.from_profile(prof).lumped())
@@ -74,12 +83,14 @@ def main() -> None:
                               {"t": 37, "duration": 1.5, "force": 9, "direction_deg": 200}])
     sk = sk.drop(columns=["force_x", "force_y"])  # pushes from the momentum balance
     t0 = time.perf_counter()
-    rep = build_report(sk, prof, kind="station-keeping", params=ident.result_.to_dict())
+    rep = build_report(sk, prof, kind="station-keeping", params=ident.result_)
     with tempfile.TemporaryDirectory() as tmp:
         write_report(rep, tmp)
     t_rep = time.perf_counter() - t0
-    print(f"identification, 60 s log, both planes (fit, 2000 bootstrap replicates, start "
-          f"choice, validation): {t_id:6.2f} s (goal 5 s); worst relative error {err:.2%}")
+    for path, t in t_paths.items():
+        print(f"identification, 60 s log, both planes (fit, 2000 bootstrap replicates, "
+              f"start choice, validation), {path} predictor: {t:6.2f} s; worst relative "
+              f"error {err:.2%}")
     print(f"baseline: one sparse least_squares per plane over constants and states (fit "
           f"only): {t_base:6.2f} s; ratio {t_base / t_id:.1f}x; per-plane estimates agree "
           f"to {agree:.1e}")
