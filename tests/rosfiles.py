@@ -42,7 +42,11 @@ def make_joints(store: Any, i: int, ros1: bool) -> Any:
 
 
 def write_ros1(path: Path, n: int = 300, compression: str | None = None,
-               shuffle_chunks: bool = False, chunk_threshold: int | None = None) -> Path:
+               shuffle_chunks: bool = False, chunk_threshold: int | None = None,
+               image_bytes: int = 0) -> Path:
+    """A ROS 1 bag written by rosbags: /imu and /joints per tick and, with
+    ``image_bytes``, a /camera image of that size every fourth tick (a bag mostly of
+    images, as a robot with a camera records)."""
     from rosbags.rosbag1 import Writer
 
     store = get_typestore(Stores.ROS1_NOETIC)
@@ -57,7 +61,18 @@ def write_ros1(path: Path, n: int = 300, compression: str | None = None,
     with w:
         imu = w.add_connection("/imu", "sensor_msgs/msg/Imu", typestore=store)
         js = w.add_connection("/joints", "sensor_msgs/msg/JointState", typestore=store)
+        cam = w.add_connection("/camera", "sensor_msgs/msg/Image", typestore=store) \
+            if image_bytes else None
+        T = store.types
         for i in order:
+            if cam is not None and i % 4 == 0:
+                img = T["sensor_msgs/msg/Image"](
+                    header=T["std_msgs/msg/Header"](seq=i, stamp=T[
+                        "builtin_interfaces/msg/Time"](sec=0, nanosec=i), frame_id="cam"),
+                    height=1, width=image_bytes, encoding="mono8", is_bigendian=0,
+                    step=image_bytes, data=np.full(image_bytes, i % 251, np.uint8))
+                w.write(cam, T0 + i * 5_000_000 + 2, bytes(store.serialize_ros1(
+                    img, cam.msgtype)))
             t = T0 + i * 5_000_000
             w.write(imu, t, bytes(store.serialize_ros1(make_imu(store, i, vals[i], True),
                                                        imu.msgtype)))

@@ -155,16 +155,40 @@ class ChunkMessages:
     conn: np.ndarray      # connection id per message
     time_ns: np.ndarray
     offset: np.ndarray    # start of the message record in data
+    end: np.ndarray | None = None  # where each record's span ends in data (sparse reads)
+
+
+#: an uncompressed chunk is read whole only when the wanted records are at least this
+#: share of it; below, only their spans are read (a bag of camera images and an IMU)
+SPARSE_BELOW = 0.5
+
+
+def _chunk_header(fh: BinaryIO) -> tuple[dict[str, bytes], int]:
+    """The chunk record's header fields and its data length; ``fh`` at the data."""
+    raw = fh.read(4)
+    if len(raw) < 4:
+        raise EOFError
+    hl = _U32.unpack(raw)[0]
+    header = fh.read(hl)
+    raw = fh.read(4)
+    if len(header) < hl or len(raw) < 4:
+        raise EOFError
+    return fields(header), _U32.unpack(raw)[0]
 
 
 def read_chunk(fh: BinaryIO, pos: int, conns: set[int], path: Path) -> ChunkMessages:
-    """Decompress the chunk at ``pos`` and read the index-data records that follow it."""
+    """The chunk at ``pos`` and the index-data records that follow it: decompressed
+    whole, or, uncompressed with the wanted records a small share of it, only the wanted
+    records' spans (each from its offset to the next record's)."""
     fh.seek(pos)
     try:
-        h, raw, _ = _record(fh)
+        h, dl = _chunk_header(fh)
         if h.get("op") != bytes([OP_CHUNK]):
             raise ValueError(f"no chunk record at byte {pos}")
-        data = decompress(h.get("compression", b"none"), raw)
+        data_pos = fh.tell()
+        if data_pos + dl > fh.seek(0, 2):  # the chunk's data runs past the file's end
+            raise EOFError
+        fh.seek(data_pos + dl)
         parts = []
         while True:
             at = fh.tell()
@@ -180,16 +204,65 @@ def read_chunk(fh: BinaryIO, pos: int, conns: set[int], path: Path) -> ChunkMess
                 raise ValueError("an index-data record has a partial entry")
             entries = np.frombuffer(idata, _INDEX)
             parts.append((c, entries))
+        keep = [(c, e) for c, e in parts if c in conns]
+        if not keep:
+            return ChunkMessages(b"", np.zeros(0, int), np.zeros(0, np.int64),
+                                 np.zeros(0, np.int64))
+        conn = np.concatenate([np.full(e.size, c) for c, e in keep])
+        time_ns = np.concatenate([e["sec"].astype(np.int64) * 1_000_000_000 + e["nsec"]
+                                  for _, e in keep])
+        offset = np.concatenate([e["offset"].astype(np.int64) for _, e in keep])
+        kind = h.get("compression", b"none")
+        if kind == b"none":
+            sparse = _sparse(fh, data_pos, dl, offset, parts, path, pos)
+            if sparse is not None:
+                return ChunkMessages(sparse[0], conn, time_ns, sparse[1], sparse[2])
+        fh.seek(data_pos)
+        raw = fh.read(dl)
+        if len(raw) < dl:
+            raise EOFError
+        data = decompress(kind, raw)
     except (EOFError, ValueError, KeyError, OSError, struct.error) as err:
-        raise FormatError(f"{path}: chunk at byte {pos} is damaged ({err})") from err
-    keep = [(c, e) for c, e in parts if c in conns]
-    if not keep:
-        return ChunkMessages(data, np.zeros(0, int), np.zeros(0, np.int64), np.zeros(0, np.int64))
-    conn = np.concatenate([np.full(e.size, c) for c, e in keep])
-    time_ns = np.concatenate([e["sec"].astype(np.int64) * 1_000_000_000 + e["nsec"]
-                              for _, e in keep])
-    offset = np.concatenate([e["offset"].astype(np.int64) for _, e in keep])
+        raise FormatError(f"{path}: chunk at byte {pos} is damaged ({err or 'truncated'})"
+                          ) from err
     return ChunkMessages(data, conn, time_ns, offset)
+
+
+def _sparse(fh: BinaryIO, data_pos: int, size: int, offset: np.ndarray,
+            parts: list[tuple[int, np.ndarray]], path: Path, pos: int
+            ) -> tuple[bytes, np.ndarray, np.ndarray] | None:
+    """The wanted records' spans of an uncompressed chunk, packed: (data, their offsets
+    in it, where each span ends); None when reading the chunk whole is as cheap."""
+    every = np.unique(np.concatenate([e["offset"].astype(np.int64) for _, e in parts]
+                                     + [np.array([size], np.int64)]))
+    if every[-1] > size or (every.size > 1 and every[-2] >= size):
+        raise ValueError(f"an index entry points past the chunk's end ({size} bytes)")
+    nxt = every[np.searchsorted(every, offset, side="right")]
+    span = nxt - offset
+    if span.sum() >= SPARSE_BELOW * size:
+        return None
+    order = np.argsort(offset, kind="stable")
+    pieces: list[bytes] = []
+    new_off = np.empty_like(offset)
+    new_end = np.empty_like(offset)
+    at = i = 0
+    o_sorted, n_sorted = offset[order].tolist(), nxt[order].tolist()
+    while i < len(order):  # adjacent wanted records are read in one go
+        j = i
+        while j + 1 < len(order) and o_sorted[j + 1] <= n_sorted[j]:
+            j += 1
+        a, b = o_sorted[i], max(n_sorted[i:j + 1])
+        fh.seek(data_pos + a)
+        buf = fh.read(b - a)
+        if len(buf) < b - a:
+            raise EOFError
+        pieces.append(buf)
+        for k in range(i, j + 1):
+            new_off[order[k]] = at + (o_sorted[k] - a)
+            new_end[order[k]] = at + (n_sorted[k] - a)
+        at += b - a
+        i = j + 1
+    return b"".join(pieces), new_off, new_end
 
 
 _OP_MSG_FIELD = np.frombuffer(b"\x04\x00\x00\x00op=\x02", np.uint8)
@@ -242,6 +315,8 @@ def payloads(chunk: ChunkMessages, path: Path) -> tuple[np.ndarray, np.ndarray]:
         starts[i], lengths[i] = dpos_i + 4, dl_i
     if n and int((starts + lengths).max()) > len(data):
         raise FormatError(f"{path}: a message in a chunk runs past the chunk's end")
+    if n and chunk.end is not None and bool(np.any(starts + lengths > chunk.end)):
+        raise FormatError(f"{path}: a message in a chunk runs into the next record")
     return starts, lengths
 
 
