@@ -82,9 +82,10 @@ def write_ros1(path: Path, n: int = 300, compression: str | None = None,
 
 
 def write_rosbag2(path: Path, n: int = 300, storage: str = "sqlite3", start: int = 0,
-                  compression: str | None = None) -> Path:
+                  compression: str | None = None, image_bytes: int = 0) -> Path:
     """A rosbag2 bag written by rosbags; ``compression``: ``file`` or ``message`` (zstd, as
-    ``ros2 bag record --compression-mode ... --compression-format zstd`` writes)."""
+    ``ros2 bag record --compression-mode ... --compression-format zstd`` writes); with
+    ``image_bytes``, a /camera image of that size every fourth tick."""
     from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin, Writer
 
     store = get_typestore(Stores.ROS2_HUMBLE)
@@ -98,7 +99,18 @@ def write_rosbag2(path: Path, n: int = 300, storage: str = "sqlite3", start: int
         imu = w.add_connection("/imu", "sensor_msgs/msg/Imu", typestore=store)
         js = w.add_connection("/joints", "sensor_msgs/msg/JointState", typestore=store)
         empty = w.add_connection("/empty", "std_msgs/msg/Empty", typestore=store)
+        cam = w.add_connection("/camera", "sensor_msgs/msg/Image", typestore=store) \
+            if image_bytes else None
+        T = store.types
         for i in range(start, start + n):
+            if cam is not None and i % 4 == 0:
+                img = T["sensor_msgs/msg/Image"](
+                    header=T["std_msgs/msg/Header"](stamp=T["builtin_interfaces/msg/Time"](
+                        sec=0, nanosec=i), frame_id="cam"),
+                    height=1, width=image_bytes, encoding="mono8", is_bigendian=0,
+                    step=image_bytes, data=np.full(image_bytes, i % 251, np.uint8))
+                w.write(cam, T0 + i * 5_000_000 + 3, bytes(store.serialize_cdr(
+                    img, cam.msgtype)))
             t = T0 + i * 5_000_000
             w.write(imu, t, bytes(store.serialize_cdr(make_imu(store, i, vals[i], False),
                                                       imu.msgtype)))

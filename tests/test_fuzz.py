@@ -43,6 +43,8 @@ def originals(tmp_path_factory):
     out["rosbags-ros1-bz2"] = rosfiles.write_ros1(d / "bz2.bag", 200, "bz2")
     out["rosbags-ros1"] = rosfiles.write_ros1(d / "plain.bag", 200)
     out["rosbags-ros1-images"] = rosfiles.write_ros1(d / "images.bag", 200, image_bytes=20_000)
+    out["rosbags-mcap-images"] = rosfiles.write_rosbag2(d / "images_r2", 200, storage="mcap",
+                                                        image_bytes=20_000)
     out["rosbags-rosbag2"] = rosfiles.write_rosbag2(d / "r2", 200)
     for mode in ("file", "message"):
         out[f"rosbags-rosbag2-zstd-{mode}"] = rosfiles.write_rosbag2(
@@ -91,7 +93,8 @@ def _read(path: Path, kind: str, recover: bool):
 # which lies outside the CRC, checked against the records), bz2's CRC, Parquet page CRCs.
 UNCHECKED = {"project-csv", "rosbags-ros1", "rosbags-ros1-images", "rosbags-ros1-lz4",
              "project-ros1", "project-db3", "rosbags-rosbag2", "project-ros2mcap",
-             "rosbags-rosbag2-zstd-file", "rosbags-rosbag2-zstd-message"}
+             "rosbags-rosbag2-zstd-file", "rosbags-rosbag2-zstd-message",
+             "rosbags-mcap-images"}
 
 DAMAGE = st.tuples(st.sampled_from(["truncate", "flip", "zeros"]), st.floats(0.0, 1.0),
                    st.integers(0, 7))
@@ -100,7 +103,7 @@ DAMAGE = st.tuples(st.sampled_from(["truncate", "flip", "zeros"]), st.floats(0.0
 @pytest.mark.parametrize("kind", ["project-ros1", "project-mcap", "project-db3",
                                   "project-ros2mcap", "project-csv", "project-parquet",
                                   "rosbags-ros1-lz4", "rosbags-ros1-bz2", "rosbags-ros1",
-                                  "rosbags-ros1-images",
+                                  "rosbags-ros1-images", "rosbags-mcap-images",
                                   "rosbags-rosbag2", "rosbags-rosbag2-zstd-file",
                                   "rosbags-rosbag2-zstd-message", "mcap-ros2", "mcap-ros1"])
 @FUZZ

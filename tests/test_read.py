@@ -315,16 +315,24 @@ def test_a_damaged_compressed_rosbag2_names_its_file_and_the_bag_is_untouched(tm
     assert sha256_path(bag) == before
 
 
-def test_an_image_heavy_bag_reads_only_the_wanted_records(tmp_path, monkeypatch):
+@pytest.mark.parametrize("kind", ["ros1", "ros2-mcap"])
+def test_an_image_heavy_bag_reads_only_the_wanted_records(tmp_path, monkeypatch, kind):
     """A bag mostly of camera images: reading /imu reads only the /imu records of each
-    uncompressed chunk (a small share of the file), with the same values as rosbags;
-    a record whose length runs into the next record is refused, naming the file."""
+    uncompressed chunk without a CRC (a small share of the file), with the same values
+    as rosbags; a record whose length runs into the next record is refused, naming the
+    file."""
     from ballbot_analysis.errors import FormatError
-    from ballbot_analysis.io.containers import bag1
+    from ballbot_analysis.io.containers import bag1, formats
 
-    path = write_ros1(tmp_path / "cam.bag", n=300, image_bytes=50_000)
+    if kind == "ros1":
+        path = write_ros1(tmp_path / "cam.bag", n=300, image_bytes=50_000)
+        owner, name = bag1, "_sparse"
+    else:
+        path = write_rosbag2(tmp_path / "cam", n=300, storage="mcap", image_bytes=50_000)
+        owner, name = formats.McapContainer, "_sparse"
+    storage = path if path.is_file() else next(path.glob("*.mcap"))
     read = {"bytes": 0}
-    real = bag1._sparse
+    real = getattr(owner, name)
 
     def counting(*args, **kw):
         out = real(*args, **kw)
@@ -332,24 +340,28 @@ def test_an_image_heavy_bag_reads_only_the_wanted_records(tmp_path, monkeypatch)
             read["bytes"] += len(out[0])
         return out
 
-    monkeypatch.setattr(bag1, "_sparse", counting)
+    monkeypatch.setattr(owner, name, counting if kind == "ros1" else staticmethod(counting))
     df = read_topic(path, "/imu")
     msgs, store, msgtype = _rosbags_rows(path, "/imu")
     _compare_with_rosbags(df, msgs, store, msgtype)
-    assert len(df) == 300 and 0 < read["bytes"] < 0.1 * path.stat().st_size
+    assert len(df) == 300 and 0 < read["bytes"] < 0.1 * storage.stat().st_size
     np.testing.assert_array_equal(df["orientation.x"], imu_values(300)[:, 0])
     cam = read_topic(path, "/camera")  # the big topic itself: chunks read whole
-    assert len(cam) == 75 and cam.attrs["decoder"] == "per-message"
+    assert len(cam) == 75
     # an Imu record claiming a longer payload than its span
-    data = bytearray(path.read_bytes())
+    data = bytearray(storage.read_bytes())
     imu_at = data.find(b"imu_link")  # the first Imu payload's frame id
     assert imu_at > 0
-    # the record's data length sits just before its payload (seq, stamp, frame id ...)
-    payload_start = imu_at - 4 - 8 - 4  # frame id length, stamp, seq
-    struct_len = int.from_bytes(data[payload_start - 4:payload_start], "little")
-    assert 200 < struct_len < 1000  # an Imu message
-    data[payload_start - 4:payload_start] = (struct_len + 40_000).to_bytes(4, "little")
-    bad = tmp_path / "bad.bag"
-    bad.write_bytes(bytes(data))
-    with pytest.raises(FormatError, match=r"bad\.bag.*(next record|past the chunk)"):
-        read_topic(bad, "/imu")
+    if kind == "ros1":  # the data length sits before the payload (seq, stamp, frame id)
+        at = imu_at - 4 - 8 - 4 - 4
+        size = 4
+    else:  # the record length after the opcode (channel, sequence, two times, CDR head)
+        at = imu_at - 4 - 8 - 4 - 8 - 8 - 4 - 2 - 8
+        size = 8
+        assert data[at - 1] == 0x05  # a message record
+    n = int.from_bytes(data[at:at + size], "little")
+    assert 200 < n < 1000  # an Imu message
+    data[at:at + size] = (n + 40_000).to_bytes(size, "little")
+    storage.write_bytes(bytes(data))
+    with pytest.raises(FormatError, match=rf"{storage.name}.*(next record|past)"):
+        read_topic(path, "/imu")

@@ -26,6 +26,7 @@ import numpy as np
 
 from ...errors import FormatError, InputError
 from ..provenance.inputs import check_input, read_bytes
+from .bag1 import SPARSE_BELOW
 from .layout import Serialization
 
 
@@ -288,18 +289,30 @@ class McapContainer(Container):
                     continue
                 try:
                     fh.seek(ci.chunk_start_offset)
-                    rec = fh.read(ci.chunk_length)
-                    if len(rec) < ci.chunk_length:
+                    if ci.chunk_start_offset + ci.chunk_length > fh.seek(0, 2):
                         raise ValueError("the file ends inside the chunk")
-                    body = memoryview(rec)[9:]
-                    usize = struct.unpack_from("<Q", body, 16)[0]
-                    crc = struct.unpack_from("<I", body, 24)[0]
-                    clen = struct.unpack_from("<I", body, 28)[0]
-                    comp = bytes(body[32:32 + clen]).decode()
-                    dlen = struct.unpack_from("<Q", body, 32 + clen)[0]
-                    raw = body[40 + clen:40 + clen + dlen]
+                    fh.seek(ci.chunk_start_offset)
+                    head = fh.read(9 + 32)
+                    usize = struct.unpack_from("<Q", head, 9 + 16)[0]
+                    crc = struct.unpack_from("<I", head, 9 + 24)[0]
+                    clen = struct.unpack_from("<I", head, 9 + 28)[0]
+                    comp = fh.read(clen).decode()
+                    dlen = struct.unpack_from("<Q", fh.read(8))[0]
+                    records_at = ci.chunk_start_offset + 9 + 40 + clen
+                    ends = None
+                    sparse = self._sparse(fh, ci, mine, records_at, usize) \
+                        if comp == "" and not crc and dlen == usize else None
+                    if sparse is not None:
+                        data, remap, ends = sparse
+                    else:
+                        fh.seek(records_at)
+                        raw = fh.read(dlen)
+                        if len(raw) < dlen:
+                            raise ValueError("the file ends inside the chunk")
                     try:
-                        if comp == "zstd":
+                        if sparse is not None:
+                            pass
+                        elif comp == "zstd":
                             import zstandard
 
                             data = zstandard.ZstdDecompressor().decompress(
@@ -309,14 +322,14 @@ class McapContainer(Container):
 
                             data = lz4.frame.decompress(raw)
                         elif comp == "":
-                            data = bytes(raw)
+                            data = raw
                         else:
                             raise ValueError(f"unknown chunk compression {comp!r}")
                     except ValueError:
                         raise
                     except Exception as err:  # zstandard.ZstdError, lz4's RuntimeError
                         raise ValueError(f"{comp} data does not decompress ({err})") from err
-                    if len(data) != usize:
+                    if sparse is None and len(data) != usize:
                         raise ValueError(f"chunk decompresses to {len(data)} bytes, its "
                                          f"record says {usize}")
                     if crc and zlib.crc32(data) != crc:
@@ -336,6 +349,13 @@ class McapContainer(Container):
                     o = np.concatenate(offs)
                     order = np.argsort(t, kind="stable")
                     t, o = t[order], o[order]
+                    span_end = None
+                    if sparse is not None and ends is not None:  # into the packed spans
+                        at = np.searchsorted(remap[0], o)
+                        if o.size and not np.array_equal(remap[0][np.minimum(
+                                at, remap[0].size - 1)], o):
+                            raise ValueError("a message index entry was not read")
+                        o, span_end = remap[1][at], ends[at]
                     u8 = np.frombuffer(data, np.uint8)
                     if o.size and int(o.max()) + 31 > u8.size:
                         raise ValueError("a message index points past its chunk")
@@ -347,6 +367,8 @@ class McapContainer(Container):
                     if o.size and (np.any(length < 0) or int((o + 31 + length).max())
                                    > u8.size):
                         raise ValueError("a message runs past the chunk's end")
+                    if span_end is not None and bool(np.any(o + 31 + length > span_end)):
+                        raise ValueError("a message runs into the next record")
                     # the index (outside the chunk's CRC) must agree with the records
                     rec_t = u8[o[:, None] + 15 + np.arange(8)].copy().view("<u8").ravel()
                     if o.size and not np.array_equal(rec_t.astype(np.int64), t):
@@ -361,6 +383,52 @@ class McapContainer(Container):
                                  start_ns=ci.message_start_time, end_ns=ci.message_end_time)
                     continue
                 yield Segment(data, o + 31, length, t)
+
+    @staticmethod
+    def _sparse(fh: Any, ci: Any, mine: list[int], records_at: int, size: int
+                ) -> tuple[bytes, tuple[np.ndarray, np.ndarray], np.ndarray] | None:
+        """An uncompressed chunk without a CRC (nothing to verify over the whole) whose
+        wanted messages are a small share of it: only their records' spans (each to the
+        next message of any channel, from the chunk's message indexes), packed.
+        Returns (data, (wanted offsets sorted, their offsets in data), span ends in
+        data), or None to read the chunk whole."""
+        entry = np.dtype([("t", "<u8"), ("o", "<u8")])
+        every, wanted = [np.array([size], np.int64)], []
+        for cid, at in ci.message_index_offsets.items():
+            fh.seek(at)
+            head = fh.read(9)
+            body_len = struct.unpack_from("<Q", head, 1)[0]
+            mi = fh.read(body_len)
+            n_bytes = struct.unpack_from("<I", mi, 2)[0]
+            o = np.frombuffer(mi, entry, count=n_bytes // 16, offset=6)["o"].astype(np.int64)
+            every.append(o)
+            if cid in mine:
+                wanted.append(o)
+        allo = np.unique(np.concatenate(every))
+        if allo[-1] > size or (allo.size > 1 and allo[-2] >= size):
+            raise ValueError("a message index points past its chunk")
+        w = np.unique(np.concatenate(wanted))
+        nxt = allo[np.searchsorted(allo, w, side="right")]
+        if int((nxt - w).sum()) >= SPARSE_BELOW * size:
+            return None
+        pieces, new_off, new_end = [], np.empty_like(w), np.empty_like(w)
+        a_l, n_l = w.tolist(), nxt.tolist()
+        pos = i = 0
+        while i < len(a_l):  # adjacent wanted records are read in one go
+            j = i
+            while j + 1 < len(a_l) and a_l[j + 1] <= n_l[j]:
+                j += 1
+            a, b = a_l[i], max(n_l[i:j + 1])
+            fh.seek(records_at + a)
+            buf = fh.read(b - a)
+            if len(buf) < b - a:
+                raise ValueError("the file ends inside the chunk")
+            pieces.append(buf)
+            for k in range(i, j + 1):
+                new_off[k], new_end[k] = pos + a_l[k] - a, pos + n_l[k] - a
+            pos += b - a
+            i = j + 1
+        return b"".join(pieces), (w, new_off), new_end
 
     @staticmethod
     def _chunk_counts(ci: Any, fh: Any, names: dict[int, str]) -> dict[str, int]:
