@@ -73,11 +73,13 @@ def initial_state(inp: ScenarioInputs, batch: int, r_w: np.ndarray) -> np.ndarra
     return x
 
 
-def _rotate(v: np.ndarray, yaw: np.ndarray, inverse: bool = False) -> np.ndarray:
-    c, s = np.cos(yaw), np.sin(yaw)
+def _rotate(v: np.ndarray, yaw: np.ndarray | tuple[np.ndarray, np.ndarray],
+            inverse: bool = False) -> np.ndarray:
+    """``v`` (B, 2) rotated by ``yaw`` (B,), or by its ``(cos, sin)`` computed once."""
+    c, s = (np.cos(yaw), np.sin(yaw)) if isinstance(yaw, np.ndarray) else yaw
     if inverse:
         s = -s
-    out = np.empty(np.broadcast_shapes(np.shape(v), (np.size(yaw), 2)))
+    out = np.empty((c.shape[0], 2))
     out[:, 0] = c * v[:, 0] - s * v[:, 1]
     out[:, 1] = s * v[:, 0] + c * v[:, 1]
     return out
@@ -142,19 +144,20 @@ def run(plant: PlantBatch, law: ControlLaw | None, inp: ScenarioInputs, cfg: Loo
         dtheta_est = d_theta / dt if k else zeros2
         d_lean = zeros2 if prev_lean_m is None else lean_m - prev_lean_m
         prev_lean_m = lean_m
-        pos_est = pos_est + _rotate(plant.r_w[:, None] * (d_theta + d_lean), yaw_m)
+        cs_m = (np.cos(yaw_m), np.sin(yaw_m))  # the controller's yaw frame, used 5 times
+        pos_est = pos_est + _rotate(plant.r_w[:, None] * (d_theta + d_lean), cs_m)
         # the controller works in the yaw frame of its own yaw estimate
         x_ref = zeros2 if inp.x_ref is None else np.broadcast_to(inp.x_ref[k], (B, 2))
         v_ref = zeros2 if inp.v_ref is None else np.broadcast_to(inp.v_ref[k], (B, 2))
         a_ref = zeros2 if inp.a_ref is None else np.broadcast_to(inp.a_ref[k], (B, 2))
         j_ref = zeros2 if inp.j_ref is None else np.broadcast_to(inp.j_ref[k], (B, 2))
         # plane y leans about -x: its lean moves the COM toward +y, like plane x toward +x
-        ref = Reference(velocity=_rotate(v_ref, yaw_m, inverse=True),
-                        phi_plan=k_lean * _rotate(a_ref, yaw_m, inverse=True),
-                        dphi_plan=k_lean * _rotate(j_ref, yaw_m, inverse=True))
+        ref = Reference(velocity=_rotate(v_ref, cs_m, inverse=True),
+                        phi_plan=k_lean * _rotate(a_ref, cs_m, inverse=True),
+                        dphi_plan=k_lean * _rotate(j_ref, cs_m, inverse=True))
         meas = Measurement(theta=theta_est, phi=lean_m, dtheta=dtheta_est,
                            dphi=_pair(rates_m[:, 1], -rates_m[:, 0]),
-                           position_error=_rotate(x_ref - pos_est, yaw_m, inverse=True))
+                           position_error=_rotate(x_ref - pos_est, cs_m, inverse=True))
         torque = law(meas, ref, dt) if (law is not None and inp.controller_on) else zeros2.copy()
         if inp.torque_dither is not None:
             torque = torque + inp.torque_dither[k]
