@@ -39,6 +39,16 @@ def fields(header: bytes) -> dict[str, bytes]:
 
 
 def _record(fh: BinaryIO) -> tuple[dict[str, bytes], bytes, int]:
+    start = fh.tell()
+    h, dl = _record_header(fh)
+    data = fh.read(dl)
+    if len(data) < dl:
+        raise EOFError
+    return h, data, fh.tell() - start
+
+
+def _record_header(fh: BinaryIO) -> tuple[dict[str, bytes], int]:
+    """A record's header fields and its data length; ``fh`` left at the data."""
     raw = fh.read(4)
     if len(raw) < 4:
         raise EOFError
@@ -47,11 +57,7 @@ def _record(fh: BinaryIO) -> tuple[dict[str, bytes], bytes, int]:
     raw = fh.read(4)
     if len(header) < hl or len(raw) < 4:
         raise EOFError
-    dl = _U32.unpack(raw)[0]
-    data = fh.read(dl)
-    if len(data) < dl:
-        raise EOFError
-    return fields(header), data, 8 + hl + dl
+    return fields(header), _U32.unpack(raw)[0]
 
 
 def decompress(kind: bytes, data: bytes) -> bytes:
@@ -163,26 +169,13 @@ class ChunkMessages:
 SPARSE_BELOW = 0.5
 
 
-def _chunk_header(fh: BinaryIO) -> tuple[dict[str, bytes], int]:
-    """The chunk record's header fields and its data length; ``fh`` at the data."""
-    raw = fh.read(4)
-    if len(raw) < 4:
-        raise EOFError
-    hl = _U32.unpack(raw)[0]
-    header = fh.read(hl)
-    raw = fh.read(4)
-    if len(header) < hl or len(raw) < 4:
-        raise EOFError
-    return fields(header), _U32.unpack(raw)[0]
-
-
 def read_chunk(fh: BinaryIO, pos: int, conns: set[int], path: Path) -> ChunkMessages:
     """The chunk at ``pos`` and the index-data records that follow it: decompressed
     whole, or, uncompressed with the wanted records a small share of it, only the wanted
     records' spans (each from its offset to the next record's)."""
     fh.seek(pos)
     try:
-        h, dl = _chunk_header(fh)
+        h, dl = _record_header(fh)
         if h.get("op") != bytes([OP_CHUNK]):
             raise ValueError(f"no chunk record at byte {pos}")
         data_pos = fh.tell()
@@ -233,36 +226,49 @@ def _sparse(fh: BinaryIO, data_pos: int, size: int, offset: np.ndarray,
             ) -> tuple[bytes, np.ndarray, np.ndarray] | None:
     """The wanted records' spans of an uncompressed chunk, packed: (data, their offsets
     in it, where each span ends); None when reading the chunk whole is as cheap."""
-    every = np.unique(np.concatenate([e["offset"].astype(np.int64) for _, e in parts]
-                                     + [np.array([size], np.int64)]))
-    if every[-1] > size or (every.size > 1 and every[-2] >= size):
-        raise ValueError(f"an index entry points past the chunk's end ({size} bytes)")
-    nxt = every[np.searchsorted(every, offset, side="right")]
-    span = nxt - offset
-    if span.sum() >= SPARSE_BELOW * size:
+    every = [e["offset"].astype(np.int64) for _, e in parts]
+    out = read_spans(fh, data_pos, size, offset, every)
+    if out is None:
         return None
-    order = np.argsort(offset, kind="stable")
-    pieces: list[bytes] = []
-    new_off = np.empty_like(offset)
-    new_end = np.empty_like(offset)
-    at = i = 0
-    o_sorted, n_sorted = offset[order].tolist(), nxt[order].tolist()
-    while i < len(order):  # adjacent wanted records are read in one go
+    wanted, data, new_off, new_end = out
+    at = np.searchsorted(wanted, offset)
+    return data, new_off[at], new_end[at]
+
+
+def read_spans(fh: BinaryIO, base: int, size: int, wanted: np.ndarray,
+               every: list[np.ndarray]) -> tuple[np.ndarray, bytes, np.ndarray,
+                                                   np.ndarray] | None:
+    """The records at offsets ``wanted`` of a ``size``-byte block at ``base`` in the
+    file, each from its offset to the next of ``every`` record's offsets (or the block's
+    end), adjacent ones in one read, packed. Returns (the wanted offsets, sorted and
+    unique; the packed bytes; each one's offset in them; where its span ends in them),
+    or None when the spans are not under :data:`SPARSE_BELOW` of the block (read it
+    whole). ValueError for an offset past the block."""
+    allo = np.unique(np.concatenate([*every, np.array([size], np.int64)]))
+    if allo[-1] > size or (allo.size > 1 and allo[-2] >= size):
+        raise ValueError(f"an index entry points past the chunk's end ({size} bytes)")
+    w = np.unique(wanted)
+    nxt = allo[np.searchsorted(allo, w, side="right")]
+    if int((nxt - w).sum()) >= SPARSE_BELOW * size:
+        return None
+    pieces, new_off, new_end = [], np.empty_like(w), np.empty_like(w)
+    a_l, n_l = w.tolist(), nxt.tolist()
+    pos = i = 0
+    while i < len(a_l):  # adjacent wanted records are read in one go
         j = i
-        while j + 1 < len(order) and o_sorted[j + 1] <= n_sorted[j]:
+        while j + 1 < len(a_l) and a_l[j + 1] <= n_l[j]:
             j += 1
-        a, b = o_sorted[i], max(n_sorted[i:j + 1])
-        fh.seek(data_pos + a)
+        a, b = a_l[i], max(n_l[i:j + 1])
+        fh.seek(base + a)
         buf = fh.read(b - a)
         if len(buf) < b - a:
-            raise EOFError
+            raise ValueError("the file ends inside the chunk")
         pieces.append(buf)
         for k in range(i, j + 1):
-            new_off[order[k]] = at + (o_sorted[k] - a)
-            new_end[order[k]] = at + (n_sorted[k] - a)
-        at += b - a
+            new_off[k], new_end[k] = pos + a_l[k] - a, pos + n_l[k] - a
+        pos += b - a
         i = j + 1
-    return b"".join(pieces), new_off, new_end
+    return w, b"".join(pieces), new_off, new_end
 
 
 _OP_MSG_FIELD = np.frombuffer(b"\x04\x00\x00\x00op=\x02", np.uint8)

@@ -26,7 +26,7 @@ import numpy as np
 
 from ...errors import FormatError, InputError
 from ..provenance.inputs import check_input, read_bytes
-from .bag1 import SPARSE_BELOW
+from .bag1 import read_spans
 from .layout import Serialization
 
 
@@ -393,7 +393,7 @@ class McapContainer(Container):
         Returns (data, (wanted offsets sorted, their offsets in data), span ends in
         data), or None to read the chunk whole."""
         entry = np.dtype([("t", "<u8"), ("o", "<u8")])
-        every, wanted = [np.array([size], np.int64)], []
+        every, wanted = [], []
         for cid, at in ci.message_index_offsets.items():
             fh.seek(at)
             head = fh.read(9)
@@ -404,31 +404,11 @@ class McapContainer(Container):
             every.append(o)
             if cid in mine:
                 wanted.append(o)
-        allo = np.unique(np.concatenate(every))
-        if allo[-1] > size or (allo.size > 1 and allo[-2] >= size):
-            raise ValueError("a message index points past its chunk")
-        w = np.unique(np.concatenate(wanted))
-        nxt = allo[np.searchsorted(allo, w, side="right")]
-        if int((nxt - w).sum()) >= SPARSE_BELOW * size:
+        out = read_spans(fh, records_at, size, np.concatenate(wanted), every)
+        if out is None:
             return None
-        pieces, new_off, new_end = [], np.empty_like(w), np.empty_like(w)
-        a_l, n_l = w.tolist(), nxt.tolist()
-        pos = i = 0
-        while i < len(a_l):  # adjacent wanted records are read in one go
-            j = i
-            while j + 1 < len(a_l) and a_l[j + 1] <= n_l[j]:
-                j += 1
-            a, b = a_l[i], max(n_l[i:j + 1])
-            fh.seek(records_at + a)
-            buf = fh.read(b - a)
-            if len(buf) < b - a:
-                raise ValueError("the file ends inside the chunk")
-            pieces.append(buf)
-            for k in range(i, j + 1):
-                new_off[k], new_end[k] = pos + a_l[k] - a, pos + n_l[k] - a
-            pos += b - a
-            i = j + 1
-        return b"".join(pieces), (w, new_off), new_end
+        w, data, new_off, new_end = out
+        return data, (w, new_off), new_end
 
     @staticmethod
     def _chunk_counts(ci: Any, fh: Any, names: dict[int, str]) -> dict[str, int]:
