@@ -287,9 +287,11 @@ def test_a_damaged_compressed_rosbag2_names_its_file_and_the_bag_is_untouched(tm
     naming it; message mode: a damaged message is an error naming its topic, and --recover
     reads the rest and says what was lost. The bag is never modified."""
     from ballbot_analysis.errors import FormatError
+    from ballbot_analysis.io.ingest.inspect import inspect_log
     from ballbot_analysis.io.provenance.hashing import sha256_path
 
     bag = write_rosbag2(tmp_path / "z", n=60, compression=mode)
+    assert inspect_log(bag)["compression"] == f"zstd per {mode}"
     (storage,) = [p for p in bag.iterdir() if p.name != "metadata.yaml"]
     assert storage.name.endswith(".db3.zstd" if mode == "file" else ".db3")
     if mode == "file":

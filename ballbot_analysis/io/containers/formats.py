@@ -57,6 +57,7 @@ class Container:
     warnings: list[str] = field(default_factory=list)
     lost: dict[str, Any] | None = None  # what --recover could not read
     recover: bool = False
+    compression: str | None = None  # of the whole bag, e.g. "zstd per file" (rosbag2)
 
     def segments(self, topic: str) -> Iterator[Segment]:  # pragma: no cover - abstract
         raise NotImplementedError
@@ -574,6 +575,7 @@ class Rosbag2Container(Container):
                               f"with compression_mode {mode}; only zstd is read (what ros2 "
                               "bag record writes)")
         self._message_zstd = mode == "message"
+        self.compression = f"{fmt} per {mode}" if mode in ("file", "message") else None
         self._scratch: tempfile.TemporaryDirectory[str] | None = None
         self._names: dict[str, str] = {}  # decompressed scratch file -> the bag's file
         self._parts: list[Container] = []

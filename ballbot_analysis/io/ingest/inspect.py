@@ -37,6 +37,8 @@ def inspect_log(path: str | os.PathLike[str], profile: Profile | str | None = No
     if out["format"] == "ros":
         src = open_container(p, recover)
         out["container"] = src.kind
+        if src.compression:
+            out["compression"] = src.compression
         topics = []
         for name, info in sorted(src.topics.items()):
             row: dict[str, Any] = {"topic": name, "type": info.msgtype,
@@ -115,7 +117,10 @@ def _frames(p: Path, prof: Profile, recover: bool) -> dict[str, Any]:
 
 
 def format_inspection(info: dict[str, Any]) -> str:
-    lines = [f"{info['path']}  ({info.get('container') or info['format']})"]
+    what = info.get("container") or info["format"]
+    if info.get("compression"):
+        what += f", {info['compression']}"
+    lines = [f"{info['path']}  ({what})"]
     for t in info.get("topics", []):
         lt = t.get("log_time", {})
         rate = f"{lt['rate_hz']:.1f} Hz" if lt.get("rate_hz") else "-"
