@@ -208,6 +208,7 @@ def run(plant: PlantBatch, law: ControlLaw | None, inp: ScenarioInputs, cfg: Loo
         x = x_new
         if fallen.all():
             break
-    signals = {name: np.stack(vals, 1) for name, vals in store.items()}
+    # tick-major stacking is a contiguous copy; the (B, n, ...) view costs nothing
+    signals = {name: np.stack(vals, 0).swapaxes(0, 1) for name, vals in store.items()}
     n_rec = next(iter(signals.values())).shape[1] if signals else n
     return Traces(inp.t[:n_rec], signals, fallen, fall_time, fall_plane)
