@@ -545,3 +545,34 @@ def test_parameter_plot_survives_an_estimate_outside_its_interval(tmp_path):
     fig = res.plot()
     labels = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
     assert any("outside its interval" in t for t in labels)
+
+
+def test_a_result_whose_companion_file_is_missing_or_broken_names_it(tmp_path):
+    """A trajectory's table without its JSON summary, a report whose manifest beside it
+    is not JSON, a trajectory table that is not Parquet: each error names the file."""
+    import pandas as pd
+
+    from ballbot_analysis.errors import BallbotError
+    from ballbot_analysis.report import CheckOutcome, Report
+    from ballbot_analysis.results import Trajectory
+
+    path = pd.DataFrame({"t": [0.0, 0.1, 0.2], "x": [0.0, 0.1, 0.3], "y": [0.0, 0.0, 0.1]})
+    traj = Trajectory.from_frame(path, robot="simbot", odometry="mouse")
+    saved = traj.save(tmp_path / "t.parquet")
+    assert Trajectory.load(saved) == traj
+    (tmp_path / "t.json").unlink()
+    with pytest.raises(BallbotError, match=r"t\.json"):
+        Trajectory.load(saved)
+    traj.save(tmp_path / "u.parquet")
+    (tmp_path / "u.parquet").write_bytes(b"not parquet")
+    with pytest.raises(BallbotError, match=r"u\.parquet"):
+        Trajectory.load(tmp_path / "u.parquet")
+    rep = Report("balancing", {"balancing": {"lean_max_deg": 0.2}}, None,
+                 (CheckOutcome("lean_max_deg<=1", 0.2, True),), source="run.bag",
+                 manifest={"schema": "ballbot.manifest/1", "command": "report"})
+    rep.save(tmp_path / "r" / "metrics.json")
+    loaded = Report.load(tmp_path / "r" / "metrics.json")
+    assert loaded == rep and loaded.manifest["outputs"] == ["metrics.json", "manifest.json"]
+    (tmp_path / "r" / "manifest.json").write_text("{bad")
+    with pytest.raises(BallbotError, match=r"manifest\.json"):
+        Report.load(tmp_path / "r" / "metrics.json")

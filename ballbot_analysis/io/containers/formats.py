@@ -639,6 +639,9 @@ class Rosbag2Container(Container):
         except zstandard.ZstdError as err:
             raise FormatError(f"{f}: not a readable zstd-compressed storage file ({err}); "
                               "is it truncated or damaged?") from err
+        except OSError as err:  # e.g. no room left in the scratch folder
+            raise InputError(f"{f}: could not decompress it into {out.parent} ({err}); set "
+                             "TMPDIR to a folder with room for the decompressed bag") from err
         if out.stat().st_size == 0:
             raise FormatError(f"{f}: the zstd stream decompresses to nothing")
         return out
