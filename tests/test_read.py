@@ -367,3 +367,40 @@ def test_an_image_heavy_bag_reads_only_the_wanted_records(tmp_path, monkeypatch,
     storage.write_bytes(bytes(data))
     with pytest.raises(FormatError, match=rf"{storage.name}.*(next record|past)"):
         read_topic(path, "/imu")
+
+
+def test_sqlite3_rows_read_from_the_pages_equal_sqlite3s(tmp_path, monkeypatch):
+    """The compiled reader of a db3 file's pages (the ``fast`` extra) gives the rows
+    sqlite3 gives, in the same order, for fixed and variable messages; a payload on
+    overflow pages (a large image), a write-ahead log beside the file, or the switch
+    off send the read through sqlite3, with the same result."""
+    from ballbot_analysis.io.containers import formats
+
+    pytest.importorskip("numba")
+    bag = write_rosbag2(tmp_path / "db", n=400, image_bytes=8_000)
+    db3 = next(bag.glob("*.db3"))
+    used = []
+    real = formats.Db3Container._rows_compiled
+
+    def spy(self, topic):
+        out = real(self, topic)
+        used.append((topic, out is not None))
+        return out
+
+    monkeypatch.setattr(formats.Db3Container, "_rows_compiled", spy)
+    fast = {t: read_topic(bag, t) for t in ("/imu", "/joints", "/camera")}
+    assert used == [("/imu", True), ("/joints", True), ("/camera", False)]  # overflow
+    monkeypatch.setenv("BALLBOT_NUMBA", "0")
+    used.clear()
+    slow = {t: read_topic(bag, t) for t in ("/imu", "/joints", "/camera")}
+    assert [u for _, u in used] == [False, False, False]
+    for t in fast:
+        assert fast[t].drop(columns=["data"], errors="ignore").equals(
+            slow[t].drop(columns=["data"], errors="ignore")), t
+    assert len(fast["/imu"]) == 400 and fast["/imu"].attrs["decoder"] == "bulk"
+    np.testing.assert_array_equal(fast["/imu"]["orientation.x"], imu_values(400)[:, 0])
+    monkeypatch.setenv("BALLBOT_NUMBA", "1")
+    used.clear()
+    wal = db3.with_name(db3.name + "-wal")
+    wal.write_bytes(b"\0" * 32)  # a log with content: sqlite3 must apply it
+    assert read_topic(bag, "/imu").equals(fast["/imu"]) and used == [("/imu", False)]

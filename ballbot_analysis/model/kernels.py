@@ -17,21 +17,20 @@ The compiled code is cached on disk (numba's cache, beside the package's files o
 ``NUMBA_CACHE_DIR``), so only the first run on a machine pays the compilation (a few
 seconds).
 
->>> import os
->>> enabled() == (os.environ.get(ENV, "1") != "0" and kernel("rk4") is not None)
+>>> from ballbot_analysis import accelerate
+>>> enabled() == (accelerate.requested() and kernel("rk4") is not None)
 True
 """
 
 from __future__ import annotations
 
-import os
 from collections.abc import Callable
 from typing import Any
 
+from ..accelerate import ENV, requested
+
 __all__ = ["ENV", "NAMES", "enabled", "kernel"]
 
-#: set to 0 to use the numpy paths even with numba installed
-ENV = "BALLBOT_NUMBA"
 #: the kernels there are
 NAMES = ("rk4", "predict")
 
@@ -48,7 +47,7 @@ def kernel(name: str) -> Callable[..., Any] | None:
     ``BALLBOT_NUMBA=0``)."""
     if name not in NAMES:
         raise KeyError(f"no kernel {name!r}; there are {', '.join(NAMES)}")
-    if os.environ.get(ENV, "1").strip().lower() in ("0", "false", "no", "off"):
+    if not requested():
         return None
     if not _MODULE:
         try:

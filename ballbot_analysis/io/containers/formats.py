@@ -27,7 +27,7 @@ import numpy as np
 from ...errors import FormatError, InputError
 from ..provenance.inputs import check_input, read_bytes
 from .bag1 import read_spans
-from .layout import Serialization
+from .layout import Serialization, compiled_io
 
 
 @dataclass
@@ -43,7 +43,7 @@ class TopicInfo:
 
 @dataclass
 class Segment:
-    buf: bytes
+    buf: bytes | memoryview  # the payloads lie in it (a memory map of the file)
     starts: np.ndarray
     lengths: np.ndarray
     log_time: np.ndarray
@@ -451,6 +451,9 @@ class McapContainer(Container):
 
 
 # --------------------------------------------------------------------------- sqlite3
+BATCH = 200_000  # rows per segment from the compiled reader
+
+
 class Db3Container(Container):
     def __init__(self, path: Path, kind: str = "db3", recover: bool = False) -> None:
         super().__init__(path, kind, recover=recover)
@@ -480,6 +483,7 @@ class Db3Container(Container):
                 "SELECT id, name, type, serialization_format FROM topics ORDER BY id")]
         except sqlite3.DatabaseError as err:
             raise FormatError(f"{path}: sqlite3 storage is damaged ({err})") from err
+        self._total = int(sum(counts.values()))
         self._ids: dict[str, list[int]] = {}
         for row in rows:
             tid, name, msgtype, ser, count = row
@@ -493,7 +497,49 @@ class Db3Container(Container):
             self.topics[name] = info
             self._ids.setdefault(name, []).append(tid)
 
+    def _rows_compiled(self, topic: str) -> list[Segment] | None:
+        """The topic's rows read from the file's pages by the compiled reader (no Python
+        object per row), or None to read them through sqlite3: no numba, a write-ahead
+        log beside the file, or anything the reader does not expect (it then leaves the
+        judging to sqlite3)."""
+        fast = compiled_io()
+        if fast is None:
+            return None
+        wal = self.path.with_name(self.path.name + "-wal")
+        if wal.exists() and wal.stat().st_size > 0:
+            return None  # committed rows may still sit in the log
+        try:
+            (root,) = self._db.execute("SELECT rootpage FROM sqlite_master WHERE "
+                                       "type='table' AND name='messages'").fetchone()
+        except (sqlite3.DatabaseError, TypeError, ValueError):
+            return None
+        with open(self.path, "rb") as fh:
+            head = fh.read(100)
+        page = int.from_bytes(head[16:18], "big")
+        page = 65536 if page == 1 else page
+        usable = page - head[20]
+        size = self.path.stat().st_size
+        if not isinstance(root, int) or page < 512 or size < page or self._total == 0:
+            return None
+        buf = np.memmap(self.path, np.uint8, mode="r", shape=(size - size % page,))
+        status, n, rowid, tid, stamp, off, length = fast.messages(
+            buf, page, usable, root, self._total)
+        if status != fast.OK or n != self._total:
+            return None
+        keep = np.isin(tid[:n], np.asarray(self._ids.get(topic, []), np.int64))
+        rowid, stamp, off, length = rowid[:n][keep], stamp[:n][keep], off[:n][keep], \
+            length[:n][keep]
+        if off.size and int(off.min()) < 0:
+            return None  # a wanted blob on overflow pages: sqlite3 reassembles it
+        order = np.lexsort((rowid, stamp))  # ORDER BY timestamp, id
+        return [Segment(buf.data, off[order[i:i + BATCH]], length[order[i:i + BATCH]],
+                        stamp[order[i:i + BATCH]]) for i in range(0, order.size, BATCH)]
+
     def segments(self, topic: str) -> Iterator[Segment]:
+        compiled = self._rows_compiled(topic)
+        if compiled is not None:
+            yield from compiled
+            return
         ids = self._ids.get(topic, [])
         q = (f"SELECT timestamp, data FROM messages WHERE topic_id IN "
              f"({','.join('?' * len(ids))}) ORDER BY timestamp, id")

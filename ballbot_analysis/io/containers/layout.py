@@ -18,6 +18,8 @@ from typing import Any, Literal
 
 import numpy as np
 
+from ...accelerate import requested
+
 Serialization = Literal["cdr", "ros1"]
 
 _PRIM = {"bool": "u1", "byte": "u1", "char": "u1", "int8": "i1", "uint8": "u1",
@@ -165,7 +167,20 @@ def _byte_layout(lv: list[Leaf], first: bytes, ser: Serialization
     return fields, off
 
 
-def decode_bulk(lv: list[Leaf], ser: Serialization, buf: bytes | memoryview, starts: np.ndarray,
+def compiled_io() -> Any:
+    """The compiled container helpers (:mod:`._numba_io`), or None: numba not installed,
+    or switched off with ``BALLBOT_NUMBA=0`` (the same switch as the model's kernels)."""
+    if not requested():
+        return None
+    try:
+        from . import _numba_io
+    except ImportError:
+        return None
+    return _numba_io
+
+
+def decode_bulk(lv: list[Leaf], ser: Serialization, buf: bytes | memoryview,
+                starts: np.ndarray,
                 lengths: np.ndarray) -> dict[str, Any] | None:
     """Vectorised decode of payloads ``buf[starts[i]:starts[i] + lengths[i]]``, or None."""
     n = int(starts.size)
@@ -194,6 +209,8 @@ def decode_bulk(lv: list[Leaf], ser: Serialization, buf: bytes | memoryview, sta
         region = bytes(view[s0:s0 + (n - 1) * stride + L]) + b"\x00" * (stride - L)
         records = np.frombuffer(region, np.uint8).reshape(n, stride)
         block = np.ascontiguousarray(records[:, :L]).reshape(-1)
+    elif (fast := compiled_io()) is not None:  # scattered payloads, copied compiled
+        block = fast.gather(data, np.ascontiguousarray(starts, np.int64), L)
     else:  # copy the payloads next to each other (one slice per message)
         block = np.frombuffer(b"".join([view[s:s + L] for s in starts.tolist()]), np.uint8)
     names = [f[0] for f in fields if not f[1] == "V0"]
