@@ -477,8 +477,13 @@ class Db3Container(Container):
                     "FROM message_definitions"):
                 defs[t] = (enc, text)
         try:
-            counts = dict(self._db.execute(
-                "SELECT topic_id, count(*) FROM messages GROUP BY topic_id").fetchall())
+            self._scan = self._scan_pages()
+            if self._scan is not None:  # the compiled reader counted them
+                ids, n = np.unique(self._scan[1], return_counts=True)
+                counts = dict(zip(ids.tolist(), n.tolist(), strict=True))
+            else:
+                counts = dict(self._db.execute(
+                    "SELECT topic_id, count(*) FROM messages GROUP BY topic_id").fetchall())
             rows = [(*r, counts.get(r[0], 0)) for r in self._db.execute(
                 "SELECT id, name, type, serialization_format FROM topics ORDER BY id")]
         except sqlite3.DatabaseError as err:
@@ -497,11 +502,12 @@ class Db3Container(Container):
             self.topics[name] = info
             self._ids.setdefault(name, []).append(tid)
 
-    def _rows_compiled(self, topic: str) -> list[Segment] | None:
-        """The topic's rows read from the file's pages by the compiled reader (no Python
-        object per row), or None to read them through sqlite3: no numba, a write-ahead
-        log beside the file, or anything the reader does not expect (it then leaves the
-        judging to sqlite3)."""
+    def _scan_pages(self) -> tuple[np.ndarray, ...] | None:
+        """Every row of the messages table read from the file's pages by the compiled
+        reader (no Python object per row): (rowid, topic id, timestamp, blob offset,
+        blob length, the file's memory map), or None to read through sqlite3: no numba,
+        a write-ahead log beside the file, or anything the reader does not expect (it
+        then leaves the judging to sqlite3). Its count is checked against sqlite3's."""
         fast = compiled_io()
         if fast is None:
             return None
@@ -511,28 +517,44 @@ class Db3Container(Container):
         try:
             (root,) = self._db.execute("SELECT rootpage FROM sqlite_master WHERE "
                                        "type='table' AND name='messages'").fetchone()
+            (rows,) = self._db.execute("SELECT max(rowid) FROM messages").fetchone()
         except (sqlite3.DatabaseError, TypeError, ValueError):
             return None
         with open(self.path, "rb") as fh:
             head = fh.read(100)
         page = int.from_bytes(head[16:18], "big")
         page = 65536 if page == 1 else page
-        usable = page - head[20]
         size = self.path.stat().st_size
-        if not isinstance(root, int) or page < 512 or size < page or self._total == 0:
+        if not isinstance(root, int) or not isinstance(rows, int) or page < 512 \
+                or size < page:
             return None
         buf = np.memmap(self.path, np.uint8, mode="r", shape=(size - size % page,))
+        # rowids are unique and at most max(rowid): room for every row
         status, n, rowid, tid, stamp, off, length = fast.messages(
-            buf, page, usable, root, self._total)
-        if status != fast.OK or n != self._total:
+            buf, page, page - head[20], root, max(rows, 0) + 1)
+        if status != fast.OK:
             return None
-        keep = np.isin(tid[:n], np.asarray(self._ids.get(topic, []), np.int64))
-        rowid, stamp, off, length = rowid[:n][keep], stamp[:n][keep], off[:n][keep], \
-            length[:n][keep]
+        try:
+            (count,) = self._db.execute("SELECT count(*) FROM messages").fetchone()
+        except sqlite3.DatabaseError:
+            return None
+        if count != n:
+            return None
+        return rowid[:n], tid[:n], stamp[:n], off[:n], length[:n], buf
+
+    def _rows_compiled(self, topic: str) -> list[Segment] | None:
+        """The topic's rows from :meth:`_scan_pages`, ordered by timestamp and id, or None
+        (no scan, or a wanted blob that continues on overflow pages)."""
+        if self._scan is None:
+            return None
+        rowid, tid, stamp, off, length, buf = self._scan
+        keep = np.isin(tid, np.asarray(self._ids.get(topic, []), np.int64))
+        rowid, stamp, off, length = rowid[keep], stamp[keep], off[keep], length[keep]
         if off.size and int(off.min()) < 0:
             return None  # a wanted blob on overflow pages: sqlite3 reassembles it
         order = np.lexsort((rowid, stamp))  # ORDER BY timestamp, id
-        return [Segment(buf.data, off[order[i:i + BATCH]], length[order[i:i + BATCH]],
+        data = buf.data
+        return [Segment(data, off[order[i:i + BATCH]], length[order[i:i + BATCH]],
                         stamp[order[i:i + BATCH]]) for i in range(0, order.size, BATCH)]
 
     def segments(self, topic: str) -> Iterator[Segment]:
