@@ -106,6 +106,10 @@ def main() -> None:
             t_base = time.perf_counter() - t0
             t0 = time.perf_counter()
             df = read_topic(path, "/imu")
+            t_first = time.perf_counter() - t0
+            del df
+            t0 = time.perf_counter()  # again: numba imported and its kernels loaded
+            df = read_topic(path, "/imu")
             t_ours = time.perf_counter() - t0
             del df
             tracemalloc.start()  # a second, traced run for the peak memory (slower)
@@ -115,8 +119,9 @@ def main() -> None:
             size = df.memory_usage(deep=True).sum()
             assert len(df) == n_base == args.messages
             print(f"{kind:13s} read_topic {t_ours:6.2f} s ({len(df) / t_ours / 1e6:.2f} M msg/s, "
-                  f"{df.attrs['decoder']})  rosbags loop {t_base:6.2f} s  ratio "
-                  f"{t_base / t_ours:5.1f}x  peak {peak / 2**20:.0f} MiB = "
+                  f"{df.attrs['decoder']}; first call {t_first:.2f} s)  rosbags loop "
+                  f"{t_base:6.2f} s  ratio {t_base / t_ours:5.1f}x (first call "
+                  f"{t_base / t_first:.1f}x)  peak {peak / 2**20:.0f} MiB = "
                   f"{peak / size:.2f} x output ({size / 2**20:.0f} MiB)")
 
 

@@ -451,7 +451,7 @@ class McapContainer(Container):
 
 
 # --------------------------------------------------------------------------- sqlite3
-BATCH = 200_000  # rows per segment from the compiled reader
+BATCH = 20_000  # rows per segment from the compiled reader (bounds the gathered copy)
 
 
 class Db3Container(Container):
