@@ -278,3 +278,37 @@ def test_random_values_in_a_valid_pipeline_are_validated(tmp_path, key, value):
         pipeline.load(p)
     except BallbotError as err:
         assert str(p) in str(err)
+
+
+def test_the_compiled_sqlite_page_reader_survives_any_damaged_byte(tmp_path):
+    """The ``fast`` extra's page reader does not check array bounds the way numpy does:
+    every damaged byte of a db3 file (a cell pointer, a varint, a page type, a count)
+    must give a status, never a read outside the file; what it accepts stays in the
+    capacity and points inside the file."""
+    pytest.importorskip("numba")
+    from ballbot_analysis.io.containers import _numba_io as fast
+
+    bag = rosfiles.write_rosbag2(tmp_path / "r2", 120)
+    data = next(bag.glob("*.db3")).read_bytes()
+    page = int.from_bytes(data[16:18], "big")
+    import sqlite3
+
+    with sqlite3.connect(next(bag.glob("*.db3"))) as db:
+        (root,) = db.execute("SELECT rootpage FROM sqlite_master WHERE name = 'messages'"
+                             ).fetchone()
+    clean = np.frombuffer(data, np.uint8)
+    status, n, *_ = fast.messages(clean, page, page, root, 400)
+    assert status == fast.OK and n == 360
+    rng = np.random.default_rng(7)
+    accepted = 0
+    for _ in range(3000):
+        buf = clean.copy()
+        for i in rng.integers(0, buf.size, int(rng.integers(1, 4))):
+            buf[i] = rng.integers(0, 256)
+        status, n, _, _, _, off, length = fast.messages(buf, page, page, root, 400)
+        assert 0 <= n <= 400
+        if status == fast.OK:
+            accepted += 1
+            ok = off[:n] >= 0
+            assert np.all(off[:n][ok] + length[:n][ok] <= buf.size)
+    assert accepted > 0  # most single bytes land in payloads, which it cannot check

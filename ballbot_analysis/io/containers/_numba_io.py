@@ -91,6 +91,9 @@ def messages(buf: Any, page_size: int, usable: int, root: int, capacity: int
         head = base + (100 if page == 1 else 0)
         kind = buf[head]
         cells = (buf[head + 3] << 8) | buf[head + 4]
+        # the cell pointer array must lie inside the page (numba does not bounds-check)
+        if head + (12 if kind == 0x05 else 8) + 2 * cells > base + usable:
+            return UNEXPECTED, n, rowid, topic, stamp, off, length
         if kind == 0x05:  # interior: children left to right, then the right-most
             if top + cells + 1 > stack.size:
                 return UNEXPECTED, n, rowid, topic, stamp, off, length
@@ -143,6 +146,8 @@ def messages(buf: Any, page_size: int, usable: int, root: int, capacity: int
                         or s_data < 12 or s_data % 2:
                     return UNEXPECTED, n, rowid, topic, stamp, off, length
                 v = at + hsize
+                if v + _int_size(s_topic) + _int_size(s_stamp) > rec_end:
+                    return UNEXPECTED, n, rowid, topic, stamp, off, length
                 t_id = _int_value(buf, v, s_topic)
                 v += _int_size(s_topic)
                 ts = _int_value(buf, v, s_stamp)
