@@ -24,6 +24,7 @@ True
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from typing import Any
 
@@ -33,9 +34,6 @@ __all__ = ["ENV", "NAMES", "enabled", "kernel"]
 
 #: the kernels there are
 NAMES = ("rk4", "predict")
-
-_MODULE: list[Any] = []
-
 
 def enabled() -> bool:
     """Whether the compiled paths are used: numba importable and not switched off."""
@@ -49,12 +47,14 @@ def kernel(name: str) -> Callable[..., Any] | None:
         raise KeyError(f"no kernel {name!r}; there are {', '.join(NAMES)}")
     if not requested():
         return None
-    if not _MODULE:
-        try:
-            from . import _numba
-        except ImportError:
-            _MODULE.append(None)
-        else:
-            _MODULE.append(_numba)
-    mod = _MODULE[0]
+    mod = _numba_module()
     return None if mod is None else getattr(mod, name)
+
+
+@functools.cache
+def _numba_module() -> Any:
+    try:
+        from . import _numba
+    except ImportError:
+        return None
+    return _numba

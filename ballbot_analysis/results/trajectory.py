@@ -88,7 +88,6 @@ class Trajectory(Result):
     manifest: dict[str, Any] | None = None
 
     schema = TRAJECTORY_SCHEMA
-    malformed = "not a readable {what} (key {err} is missing or malformed)"
 
     @classmethod
     def from_frame(cls, path: pd.DataFrame, **summary: Any) -> Trajectory:

@@ -177,6 +177,40 @@ class Bag1Container(Container):
 
 
 # --------------------------------------------------------------------------- MCAP
+_INDEX_ENTRY = np.dtype([("t", "<u8"), ("o", "<u8")])
+
+
+def _message_index(fh: Any, at: int) -> tuple[np.ndarray, np.ndarray]:
+    """A message index record at byte ``at``: its entries' log times and offsets."""
+    fh.seek(at)
+    head = fh.read(9)
+    body_len = struct.unpack_from("<Q", head, 1)[0]
+    mi = fh.read(body_len)
+    n_bytes = struct.unpack_from("<I", mi, 2)[0]
+    e = np.frombuffer(mi, _INDEX_ENTRY, count=n_bytes // 16, offset=6)
+    return e["t"].astype(np.int64), e["o"].astype(np.int64)
+
+
+def _decompress_chunk(comp: str, raw: bytes, usize: int) -> bytes:
+    """An MCAP chunk's records; ValueError when they do not decompress."""
+    try:
+        if comp == "zstd":
+            import zstandard
+
+            return zstandard.ZstdDecompressor().decompress(raw, max_output_size=usize)
+        if comp == "lz4":
+            import lz4.frame
+
+            return bytes(lz4.frame.decompress(raw))
+        if comp == "":
+            return raw
+    except ValueError:
+        raise
+    except Exception as err:  # zstandard.ZstdError, lz4's RuntimeError
+        raise ValueError(f"{comp} data does not decompress ({err})") from err
+    raise ValueError(f"unknown chunk compression {comp!r}")
+
+
 class McapContainer(Container):
     def __init__(self, path: Path, recover: bool = False, kind: str = "mcap") -> None:
         super().__init__(path, kind, recover=recover)
@@ -282,14 +316,12 @@ class McapContainer(Container):
 
     def _iter_chunks(self, ids: set[int]) -> Iterator[Segment]:
         assert self._summary is not None
-        entry = np.dtype([("t", "<u8"), ("o", "<u8")])
         with open(self.path, "rb") as fh:
             for ci in sorted(self._summary.chunk_indexes, key=lambda c: c.message_start_time):
                 mine = [c for c in ids if c in ci.message_index_offsets]
                 if not mine:
                     continue
                 try:
-                    fh.seek(ci.chunk_start_offset)
                     if ci.chunk_start_offset + ci.chunk_length > fh.seek(0, 2):
                         raise ValueError("the file ends inside the chunk")
                     fh.seek(ci.chunk_start_offset)
@@ -300,8 +332,10 @@ class McapContainer(Container):
                     comp = fh.read(clen).decode()
                     dlen = struct.unpack_from("<Q", fh.read(8))[0]
                     records_at = ci.chunk_start_offset + 9 + 40 + clen
+                    index = {cid: _message_index(fh, ci.message_index_offsets[cid])
+                             for cid in mine}
                     ends = None
-                    sparse = self._sparse(fh, ci, mine, records_at, usize) \
+                    sparse = self._sparse(fh, ci, index, records_at, usize) \
                         if comp == "" and not crc and dlen == usize else None
                     if sparse is not None:
                         data, remap, ends = sparse
@@ -310,42 +344,15 @@ class McapContainer(Container):
                         raw = fh.read(dlen)
                         if len(raw) < dlen:
                             raise ValueError("the file ends inside the chunk")
-                    try:
-                        if sparse is not None:
-                            pass
-                        elif comp == "zstd":
-                            import zstandard
-
-                            data = zstandard.ZstdDecompressor().decompress(
-                                raw, max_output_size=usize)
-                        elif comp == "lz4":
-                            import lz4.frame
-
-                            data = lz4.frame.decompress(raw)
-                        elif comp == "":
-                            data = raw
-                        else:
-                            raise ValueError(f"unknown chunk compression {comp!r}")
-                    except ValueError:
-                        raise
-                    except Exception as err:  # zstandard.ZstdError, lz4's RuntimeError
-                        raise ValueError(f"{comp} data does not decompress ({err})") from err
-                    if sparse is None and len(data) != usize:
-                        raise ValueError(f"chunk decompresses to {len(data)} bytes, its "
-                                         f"record says {usize}")
+                        data = _decompress_chunk(comp, raw, usize)
+                        if len(data) != usize:
+                            raise ValueError(f"chunk decompresses to {len(data)} bytes, its "
+                                             f"record says {usize}")
                     if crc and zlib.crc32(data) != crc:
                         raise ValueError(f"CRC mismatch (recorded {crc:#010x}, computed "
                                          f"{zlib.crc32(data):#010x})")
-                    times, offs = [], []
-                    for cid in mine:
-                        fh.seek(ci.message_index_offsets[cid])
-                        head = fh.read(9)
-                        body_len = struct.unpack_from("<Q", head, 1)[0]
-                        mi = fh.read(body_len)
-                        n_bytes = struct.unpack_from("<I", mi, 2)[0]
-                        e = np.frombuffer(mi, entry, count=n_bytes // 16, offset=6)
-                        times.append(e["t"].astype(np.int64))
-                        offs.append(e["o"].astype(np.int64))
+                    times = [index[cid][0] for cid in mine]
+                    offs = [index[cid][1] for cid in mine]
                     t = np.concatenate(times)
                     o = np.concatenate(offs)
                     order = np.argsort(t, kind="stable")
@@ -386,26 +393,18 @@ class McapContainer(Container):
                 yield Segment(data, o + 31, length, t)
 
     @staticmethod
-    def _sparse(fh: Any, ci: Any, mine: list[int], records_at: int, size: int
+    def _sparse(fh: Any, ci: Any, index: dict[int, tuple[np.ndarray, np.ndarray]],
+                records_at: int, size: int
                 ) -> tuple[bytes, tuple[np.ndarray, np.ndarray], np.ndarray] | None:
         """An uncompressed chunk without a CRC (nothing to verify over the whole) whose
-        wanted messages are a small share of it: only their records' spans (each to the
-        next message of any channel, from the chunk's message indexes), packed.
+        wanted messages (``index``: their channels' message indexes) are a small share of
+        it: only their records' spans (each to the next message of any channel), packed.
         Returns (data, (wanted offsets sorted, their offsets in data), span ends in
         data), or None to read the chunk whole."""
-        entry = np.dtype([("t", "<u8"), ("o", "<u8")])
-        every, wanted = [], []
-        for cid, at in ci.message_index_offsets.items():
-            fh.seek(at)
-            head = fh.read(9)
-            body_len = struct.unpack_from("<Q", head, 1)[0]
-            mi = fh.read(body_len)
-            n_bytes = struct.unpack_from("<I", mi, 2)[0]
-            o = np.frombuffer(mi, entry, count=n_bytes // 16, offset=6)["o"].astype(np.int64)
-            every.append(o)
-            if cid in mine:
-                wanted.append(o)
-        out = read_spans(fh, records_at, size, np.concatenate(wanted), every)
+        every = [index[cid][1] if cid in index else _message_index(fh, at)[1]
+                 for cid, at in ci.message_index_offsets.items()]
+        wanted = np.concatenate([o for _, o in index.values()])
+        out = read_spans(fh, records_at, size, wanted, every)
         if out is None:
             return None
         w, data, new_off, new_end = out
@@ -459,7 +458,7 @@ class Db3Container(Container):
         super().__init__(path, kind, recover=recover)
         from urllib.parse import quote
 
-        _check_sqlite_size(path)
+        self._head = _check_sqlite_size(path)
         try:  # a quoted URI: '%', '?' and '#' in the name are the name's own
             uri = f"file:{quote(str(path.resolve()))}?mode=ro&immutable=1"
             self._db = sqlite3.connect(uri, uri=True)
@@ -520,8 +519,7 @@ class Db3Container(Container):
             (rows,) = self._db.execute("SELECT max(rowid) FROM messages").fetchone()
         except (sqlite3.DatabaseError, TypeError, ValueError):
             return None
-        with open(self.path, "rb") as fh:
-            head = fh.read(100)
+        head = self._head
         page = int.from_bytes(head[16:18], "big")
         page = 65536 if page == 1 else page
         size = self.path.stat().st_size
@@ -584,9 +582,9 @@ class Db3Container(Container):
             raise FormatError(f"{self.path}: sqlite3 storage is damaged ({err})") from err
 
 
-def _check_sqlite_size(path: Path) -> None:
+def _check_sqlite_size(path: Path) -> bytes:
     """SQLite has no checksums, but its header records the page size and count: a file
-    shorter than that was cut (a copy that did not finish)."""
+    shorter than that was cut (a copy that did not finish). Returns the 100-byte header."""
     with open(path, "rb") as fh:
         head = fh.read(100)
     if len(head) < 100:
@@ -601,6 +599,7 @@ def _check_sqlite_size(path: Path) -> None:
     if pages and valid_for == change and size < page * pages:
         raise FormatError(f"{path}: the sqlite3 file is truncated ({size} bytes; its header "
                           f"says {pages} pages of {page} bytes = {page * pages})")
+    return head
 
 
 # --------------------------------------------------------------------------- rosbag2 folder

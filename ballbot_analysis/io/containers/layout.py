@@ -13,6 +13,7 @@ variable-size sequences (one column of numpy arrays). Two decoders share the lea
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from typing import Any, Literal
 
@@ -170,8 +171,11 @@ def _byte_layout(lv: list[Leaf], first: bytes, ser: Serialization
 def compiled_io() -> Any:
     """The compiled container helpers (:mod:`._numba_io`), or None: numba not installed,
     or switched off with ``BALLBOT_NUMBA=0`` (the same switch as the model's kernels)."""
-    if not requested():
-        return None
+    return _numba_io_module() if requested() else None
+
+
+@functools.cache
+def _numba_io_module() -> Any:
     try:
         from . import _numba_io
     except ImportError:
