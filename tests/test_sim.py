@@ -244,3 +244,50 @@ def test_the_compiled_plant_and_the_numpy_plant_agree(simbot, monkeypatch):
     num = [c for c in a.columns if a[c].dtype.kind == "f"]
     for c in num:
         np.testing.assert_allclose(a[c], b[c], rtol=1e-12, atol=1e-12, err_msg=c)
+
+
+_PUSH_HIGH = [{"t": 0.4, "duration": 0.4, "force": 15.0, "direction_deg": 60.0, "height": 0.4}]
+
+
+@pytest.mark.parametrize("robot, controller, scenario, options", [
+    ("simbot", "pid", "station-keeping", {"pushes": _PUSH_HIGH}),
+    ("simbot", "lqr", "trajectory", {}),
+    ("simbot", "lqr_reduced", "identification", {}),
+    ("simbot", "pid", "fall", {}),
+    ("ball_rider", "lqr_reduced", "balancing", {"yaw_rate_deg_s": 30.0}),
+    ("ball_rider", "pid", "station-keeping", {"pushes": _PUSH_HIGH}),
+])
+def test_the_compiled_loop_and_the_numpy_loop_agree(robot, controller, scenario, options,
+                                                    monkeypatch):
+    """With numba the whole tick's sensing and control (IMU, mouse counts or wheel
+    encoders, odometry and position estimates, PID/LQR/reduced LQR, torque and drive
+    limits) runs compiled; every recorded signal of a batch of different robots (with
+    noise, pushes at a height, yaw control, a fall) matches the numpy loop to 1e-12."""
+    from ballbot_analysis.model import kernels
+    from ballbot_analysis.profiles import load
+    from ballbot_analysis.sim import engine
+
+    pytest.importorskip("numba")
+    prof = load(robot)
+    base = PlanarParams.from_profile(prof)
+    plist = [base, base.scaled(m_b=1.3, l_b=0.8), base.scaled(I_b=0.7, r_w=1.05)]
+    runs = {}
+    for flag in ("1", "0"):
+        monkeypatch.setenv(kernels.ENV, flag)
+        with monkeypatch.context() as m:
+            if flag == "1":  # the compiled tick must be the one that runs
+                m.setattr(engine, "_NumpyTick", None)
+            runs[flag] = sim.simulate_batch(scenario, prof, plist, seed=5, duration=1.5,
+                                            controller=controller, record=None, **options)
+    fast, ref = runs["1"], runs["0"]
+    assert set(fast.signals) == set(ref.signals) and len(fast.signals) == 11
+    for name, a in fast.signals.items():
+        b = ref.signals[name]
+        assert a.dtype == b.dtype and a.shape == b.shape, name
+        np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12, err_msg=name)
+    np.testing.assert_array_equal(fast.fallen, ref.fallen)
+    np.testing.assert_allclose(fast.fall_time, ref.fall_time, rtol=1e-12)
+    moved = np.abs(ref.signals["state"][:, -1, [1, 5]]).max()
+    assert moved > (1.0 if scenario == "fall" else 1e-4)  # something happened
+    if scenario == "fall":
+        assert ref.fallen.all()

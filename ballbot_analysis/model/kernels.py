@@ -1,5 +1,7 @@
-"""Compiled kernels (the ``fast`` extra: numba) for the two inner loops that dominate:
-the simulator's plant integration and the identifier's window prediction.
+"""Compiled kernels (the ``fast`` extra: numba) for the model's two inner loops: the
+simulator's plant integration and the identifier's window prediction. (The simulator's
+sensing and control tick has its own compiled twin, ``sim._numba_loop``, used by
+:func:`ballbot_analysis.sim.engine.run`.)
 
 :func:`kernel` gives a compiled function by name, or None when numba is not installed
 or ``BALLBOT_NUMBA=0`` is set; the callers (:func:`ballbot_analysis.sim.plant.rk4`,
@@ -24,11 +26,10 @@ True
 
 from __future__ import annotations
 
-import functools
 from collections.abc import Callable
 from typing import Any
 
-from ..accelerate import ENV, requested
+from ..accelerate import ENV, compiled
 
 __all__ = ["ENV", "NAMES", "enabled", "kernel"]
 
@@ -45,16 +46,5 @@ def kernel(name: str) -> Callable[..., Any] | None:
     ``BALLBOT_NUMBA=0``)."""
     if name not in NAMES:
         raise KeyError(f"no kernel {name!r}; there are {', '.join(NAMES)}")
-    if not requested():
-        return None
-    mod = _numba_module()
+    mod = compiled("model._numba")
     return None if mod is None else getattr(mod, name)
-
-
-@functools.cache
-def _numba_module() -> Any:
-    try:
-        from . import _numba
-    except ImportError:
-        return None
-    return _numba

@@ -79,9 +79,15 @@ class MouseArray:
     def counts(self, rng: np.random.Generator, d_omega: np.ndarray) -> np.ndarray:
         """Integer count increments (B, 2n), int64. No count is ever lost to rounding."""
         real = self.travel(d_omega) * self.cpi_true / INCH
-        if self.count_noise:
-            real = real + rng.normal(0.0, self.count_noise, real.shape)
+        noise = self.noise(rng, real.shape[0])
+        if noise is not None:
+            real = real + noise
         return self.quantize(real)
+
+    def noise(self, rng: np.random.Generator, batch: int) -> np.ndarray | None:
+        """The count noise of one reading of ``batch`` robots (B, 2n), or None (off)."""
+        return rng.normal(0.0, self.count_noise, (batch, self.n_axes)) if self.count_noise \
+            else None
 
     def quantize(self, real: np.ndarray) -> np.ndarray:
         """Integer increments of real-valued counts, the fractional remainder carried."""

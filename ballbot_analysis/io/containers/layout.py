@@ -13,13 +13,12 @@ variable-size sequences (one column of numpy arrays). Two decoders share the lea
 
 from __future__ import annotations
 
-import functools
 from dataclasses import dataclass
 from typing import Any, Literal
 
 import numpy as np
 
-from ...accelerate import requested
+from ...accelerate import compiled
 
 Serialization = Literal["cdr", "ros1"]
 
@@ -171,16 +170,7 @@ def _byte_layout(lv: list[Leaf], first: bytes, ser: Serialization
 def compiled_io() -> Any:
     """The compiled container helpers (:mod:`._numba_io`), or None: numba not installed,
     or switched off with ``BALLBOT_NUMBA=0`` (the same switch as the model's kernels)."""
-    return _numba_io_module() if requested() else None
-
-
-@functools.cache
-def _numba_io_module() -> Any:
-    try:
-        from . import _numba_io
-    except ImportError:
-        return None
-    return _numba_io
+    return compiled("io.containers._numba_io")
 
 
 def decode_bulk(lv: list[Leaf], ser: Serialization, buf: bytes | memoryview,
