@@ -11,11 +11,19 @@ resident memory after its imports):
 - baseline: rosbags ``AnyReader`` + ``deserialize`` per ``/imu`` message, fields
   appended to lists (the obvious loop).
 
+The second job (``ingest``) writes a robot's bag of the same size: a simulated simbot
+log through the project's ROS writers (IMU, mouse counts, torque, push, references and
+truth, 7 topics at 200 Hz) with the same camera images interleaved, and times
+``read_log(bag, "simbot")`` — the whole ingest onto the canonical table, hashing the
+file included — against the rosbags loop over the profile's topics, every mapped field
+appended to lists (no alignment: less work than ours).
+
 It prints both times, the ratio, and the project's peak memory against the size of the
 table it returns and against the file: bounded by the output plus a chunk, not by the
 file, is the goal. Formats: ROS 1 bag and rosbag2 MCAP (``--formats``).
 
     python benchmarks/big_logs.py [--gb 2.0] [--formats ros1,ros2-mcap]
+        [--jobs read_topic,ingest]
 """
 
 from __future__ import annotations
@@ -88,6 +96,53 @@ def write_bag(path: Path, kind: str, gb: float) -> tuple[int, int]:
     return n_imu, n_img
 
 
+def write_robot_bag(path: Path, kind: str, gb: float) -> tuple[int, int]:
+    """A robot's bag for ``ingest``: a simulated simbot station-keeping log written as the
+    project's writers do (IMU, mouse counts, torque, push, references, truth: 7 topics at
+    200 Hz, 1.4k messages a second) with 1-MB camera images at 15 Hz interleaved, about
+    ``gb`` GB; returns (control ticks, images)."""
+    from rosbags.typesys import Stores, get_typestore
+
+    from ballbot_analysis import sim
+    from ballbot_analysis.io.writers.ros import topic_messages
+
+    ros1 = kind == "ros1"
+    seconds = gb * 1e9 / (CAMERA_HZ * (IMAGE_BYTES + 100) + 200 * 900)
+    log = sim.simulate("station-keeping", "simbot", seed=1, duration=seconds)
+    store, topics, msgs = topic_messages(log, 1 if ros1 else 2)
+    T = get_typestore(Stores.ROS1_NOETIC if ros1 else Stores.ROS2_HUMBLE).types
+    Header, Time = T["std_msgs/msg/Header"], T["builtin_interfaces/msg/Time"]
+    img = T["sensor_msgs/msg/Image"](
+        header=Header(stamp=Time(sec=0, nanosec=0), frame_id="cam",
+                      **({"seq": 0} if ros1 else {})), height=500, width=2000,
+        encoding="mono8", is_bigendian=0, step=2000, data=np.zeros(IMAGE_BYTES, np.uint8))
+    ser = store.serialize_ros1 if ros1 else store.serialize_cdr
+    img_raw = bytes(ser(img, img.__msgtype__))
+    if ros1:
+        from rosbags.rosbag1 import Writer as W1
+
+        w = W1(path)
+        w.chunk_threshold = 4 * 1024 * 1024
+    else:
+        from rosbags.rosbag2 import StoragePlugin
+        from rosbags.rosbag2 import Writer as W2
+
+        w = W2(path, version=9, storage_plugin=StoragePlugin.MCAP)
+    n_img = 0
+    with w:
+        conns = {t: w.add_connection(t, m, typestore=store) for t, m in topics}
+        c_img = w.add_connection("/camera", img.__msgtype__, typestore=store)
+        next_img = None
+        for _stamp, log_ns, topic, msg in msgs:
+            c = conns[topic]
+            w.write(c, log_ns, bytes(ser(msg, c.msgtype)))
+            if next_img is None or log_ns >= next_img:
+                w.write(c_img, log_ns + 1, img_raw)
+                n_img += 1
+                next_img = log_ns + 10**9 // CAMERA_HZ
+    return len(log), n_img
+
+
 CHILD = r"""
 import json, resource, sys, time
 which, path = sys.argv[1], sys.argv[2]
@@ -100,6 +155,33 @@ t0 = time.perf_counter()
 if which == "project":
     df = read_topic(path, "/imu")
     n, out = len(df), int(df.memory_usage(deep=True).sum())
+elif which == "ingest":
+    from ballbot_analysis.io import read_log
+    df = read_log(path, "simbot")
+    n, out = len(df), int(df.memory_usage(deep=True).sum())
+elif which == "ingest-baseline":
+    # the obvious loop: every message of the profile's topics deserialised, each mapped
+    # field appended to a list (no alignment onto the control ticks: less work than ours)
+    from ballbot_analysis.profiles import load
+    import re
+    fields = {}
+    for m in load("simbot").source.map:
+        fields.setdefault(m.topic, []).append(m.field)
+    def get(msg, path):
+        for part in path.split("."):
+            name, _, idx = part.partition("[")
+            msg = getattr(msg, name)
+            if idx:
+                msg = msg[int(idx[:-1])]
+        return msg
+    cols = {(t, f): [] for t, fs in fields.items() for f in fs}
+    with AnyReader([Path(path)]) as r:
+        for conn, _t, raw in r.messages(connections=[c for c in r.connections
+                                                     if c.topic in fields]):
+            m = r.deserialize(raw, conn.msgtype)
+            for f in fields[conn.topic]:
+                cols[(conn.topic, f)].append(get(m, f))
+    n, out = len(cols[("/imu/data", "angular_velocity.x")]), 0
 else:
     cols = {k: [] for k in ("qx", "qy", "qz", "qw", "wx", "wy", "wz", "ax", "ay", "az",
                             "stamp")}
@@ -133,33 +215,52 @@ def size_of(path: Path) -> int:
         p.stat().st_size for p in path.rglob("*") if p.is_file())
 
 
+def report(kind: str, what: str, ours: dict[str, float], base: dict[str, float],
+           size: int) -> None:
+    print(f"  {what:<16}{ours['seconds']:6.2f} s, peak memory "
+          f"{ours['peak'] / 2**20:.0f} MiB = {ours['peak'] / ours['output']:.2f} x "
+          f"the output ({ours['output'] / 2**20:.0f} MiB), {ours['peak'] / size:.3f} x the file")
+    print(f"  {'rosbags loop':<16}{base['seconds']:6.2f} s, peak memory "
+          f"{base['peak'] / 2**20:.0f} MiB; ratio {base['seconds'] / ours['seconds']:.1f}x")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--gb", type=float, default=2.0)
     ap.add_argument("--formats", default="ros1,ros2-mcap")
+    ap.add_argument("--jobs", default="read_topic,ingest",
+                    help="read_topic (an IMU beside images), ingest (a robot's log beside "
+                         "images, read_log with its profile)")
     args = ap.parse_args()
+    jobs = args.jobs.split(",")
     with tempfile.TemporaryDirectory() as tmp:
         for kind in args.formats.split(","):
-            path = Path(tmp) / ("big.bag" if kind == "ros1" else "big_ros2")
-            t0 = time.perf_counter()
-            n_imu, n_img = write_bag(path, kind, args.gb)
-            size = size_of(path)
-            print(f"{kind}: wrote {size / 1e9:.2f} GB ({n_img} images, {n_imu} Imu "
-                  f"messages) in {time.perf_counter() - t0:.0f} s")
-            ours, base = measure("project", path), measure("baseline", path)
-            assert ours["n"] == base["n"] == n_imu, (ours, base, n_imu)
-            print(f"  read_topic /imu {ours['seconds']:6.2f} s, peak memory "
-                  f"{ours['peak'] / 2**20:.0f} MiB = {ours['peak'] / ours['output']:.2f} x "
-                  f"the output ({ours['output'] / 2**20:.0f} MiB), "
-                  f"{ours['peak'] / size:.3f} x the file")
-            print(f"  rosbags loop    {base['seconds']:6.2f} s, peak memory "
-                  f"{base['peak'] / 2**20:.0f} MiB; ratio {base['seconds'] / ours['seconds']:.1f}x")
-            if path.is_dir():
-                import shutil
+            for job in jobs:
+                path = Path(tmp) / ("big.bag" if kind == "ros1" else "big_ros2")
+                t0 = time.perf_counter()
+                if job == "read_topic":
+                    n, n_img = write_bag(path, kind, args.gb)
+                    what = "Imu messages"
+                else:
+                    n, n_img = write_robot_bag(path, kind, args.gb)
+                    what = "control ticks of 7 topics"
+                size = size_of(path)
+                print(f"{kind}, {job}: wrote {size / 1e9:.2f} GB ({n_img} images, {n} "
+                      f"{what}) in {time.perf_counter() - t0:.0f} s")
+                if job == "read_topic":
+                    ours, base = measure("project", path), measure("baseline", path)
+                    label = "read_topic /imu"
+                else:
+                    ours, base = measure("ingest", path), measure("ingest-baseline", path)
+                    label = "read_log simbot"
+                assert ours["n"] == base["n"] == n, (ours, base, n)
+                report(kind, label, ours, base, size)
+                if path.is_dir():
+                    import shutil
 
-                shutil.rmtree(path)
-            else:
-                path.unlink()
+                    shutil.rmtree(path)
+                else:
+                    path.unlink()
 
 
 if __name__ == "__main__":

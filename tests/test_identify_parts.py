@@ -428,3 +428,36 @@ def test_the_fast_predictor_is_the_models_rk4_step(path, monkeypatch):
             assert fast.shape == (K, N, 4)
             np.testing.assert_allclose(fast, ref, rtol=1e-12, atol=1e-12)
             assert np.ptp(fast[:, -1, 1]) > 0.01  # the windows moved: a real comparison
+
+
+def test_the_compiled_residuals_are_the_predictions_minus_the_measurements(monkeypatch):
+    """The fit's residuals of several variants per window, compiled in one pass (the
+    ``fast`` extra), equal the numpy path's (repeated windows through ``predict``) and a
+    direct computation from the model's general RK4, to 1e-12."""
+    from ballbot_analysis.identify.prediction import predict_reference, residuals
+    from ballbot_analysis.model import kernels
+
+    pytest.importorskip("numba")
+    rng = np.random.default_rng(1)
+    K, N, reps = 30, 25, 3
+    x0 = rng.normal(0, [1.0, 0.05, 1.0, 0.3], (K * reps, 4))
+    tq = rng.normal(0, 0.5, (K, N))
+    steps = rng.uniform(0.004, 0.006, (K, N))
+    meas = rng.normal(0, 0.05, (K, N + 1, 3))
+    sigma = np.array([1e-3, 2e-3, 5e-3])
+    one = np.array([0.08, 0.05, 1.2, 4.5])
+    per_variant = rng.uniform([0.07, 0.04, 1.0, 4.0, 0.0, 0.001],
+                              [0.09, 0.06, 1.3, 5.0, 0.02, 0.01], (K * reps, 6))
+    for p in (one, per_variant):
+        got = {}
+        for flag in ("1", "0"):
+            monkeypatch.setenv(kernels.ENV, flag)
+            assert (kernels.kernel("residuals") is not None) is (flag == "1")
+            got[flag] = residuals(p, 0.1, x0, tq, steps, meas, sigma, reps)
+        pred = predict_reference(p, 0.1, x0, np.repeat(tq, reps, 0), np.repeat(steps, reps, 0))
+        traj = np.concatenate([x0[:, None], pred], 1)[:, :, [0, 1, 3]].reshape(K, reps, N + 1, 3)
+        direct = ((traj - meas[:, None]) / sigma).reshape(K, reps, -1)
+        assert got["1"].shape == (K, reps, (N + 1) * 3)
+        assert np.abs(direct).max() > 10  # the windows moved away from the measurements
+        for r in got.values():
+            np.testing.assert_allclose(r, direct, rtol=1e-12, atol=1e-9)

@@ -5,6 +5,8 @@ constants."""
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from ..model import Lumped, accelerations_lumped, rk4_step
@@ -26,14 +28,7 @@ def predict(p: np.ndarray, r_w: float, x0: np.ndarray, torque: np.ndarray, dt: f
     installed (:mod:`ballbot_analysis.model.kernels`); :func:`predict_reference` is the
     same step through the model's general functions (the tests hold them to 1e-12).
     """
-    p = np.asarray(p, float)
-    cols = p.T if p.ndim == 2 else p
-    a, b, e = cols[0], cols[1], cols[3]
-    ag = cols[0] + cols[2]
-    friction = p.shape[-1] > 4
-    mu_v = cols[4] if friction else 0.0
-    mu_c = cols[5] if friction else 0.0
-    coulomb = friction and bool(np.any(np.asarray(mu_c) != 0))
+    a, b, ag, e, mu_v, mu_c, friction, coulomb = _constants(p)
     x0 = np.asarray(x0, float)
     K, N = torque.shape
     dt = np.asarray(dt, float)
@@ -41,13 +36,8 @@ def predict(p: np.ndarray, r_w: float, x0: np.ndarray, torque: np.ndarray, dt: f
         dt[:, :1] if dt.ndim == 2 else dt, (K, N))
     fast = compiled("predict")
     if fast is not None:
-        def per_window(v: np.ndarray | float) -> np.ndarray:
-            return np.ascontiguousarray(np.broadcast_to(np.asarray(v, float), (K,)))
-
-        return fast(*(per_window(v) for v in (a, b, ag, e, mu_v, mu_c)), friction, coulomb,
-                    float(smoothing), np.ascontiguousarray(x0, np.float64),
-                    np.ascontiguousarray(torque, np.float64),
-                    np.ascontiguousarray(steps, np.float64))
+        return fast(*_per_window((a, b, ag, e, mu_v, mu_c), K), friction, coulomb,
+                    float(smoothing), _c(x0), _c(torque), _c(steps))
 
     def acc(ph: np.ndarray, dth: np.ndarray, dph: np.ndarray, T: np.ndarray
             ) -> tuple[np.ndarray, np.ndarray]:
@@ -83,6 +73,55 @@ def predict(p: np.ndarray, r_w: float, x0: np.ndarray, torque: np.ndarray, dt: f
                     dph + h6 * (k1b + 2.0 * k2b + 2.0 * k3b + k4b))
         out[:, j, 0], out[:, j, 1], out[:, j, 2], out[:, j, 3] = th, ph, dth, dph
     return out
+
+
+def residuals(p: np.ndarray, r_w: float, x0: np.ndarray, torque: np.ndarray,
+              steps: np.ndarray, meas: np.ndarray, sigma: np.ndarray, reps: int,
+              smoothing: float = 1e-3) -> np.ndarray:
+    """Scaled residuals (K, reps, (N + 1) * 3) of ``reps`` variants of each of K windows.
+
+    Variant ``v`` of window ``k`` starts from ``x0[k * reps + v]`` (K * reps, 4) with
+    constants ``p`` (one set, or one per variant: (K * reps, n_p)) under the window's
+    torques and steps (K, N); its predicted (theta, phi, phi') at ticks 0..N minus the
+    window's measurements ``meas`` (K, N + 1, 3), divided by ``sigma`` (3,). Compiled in
+    one pass when numba is installed, else :func:`predict` and numpy (the same numbers
+    to rounding).
+    """
+    K, N = torque.shape
+    fast = compiled("residuals")
+    if fast is not None:
+        a, b, ag, e, mu_v, mu_c, friction, coulomb = _constants(p)
+        return fast(*_per_window((a, b, ag, e, mu_v, mu_c), K * reps), friction, coulomb,
+                    float(smoothing), _c(x0), _c(torque), _c(steps), _c(meas), _c(sigma),
+                    int(reps))
+    tq = np.repeat(torque, reps, axis=0)
+    dt = np.repeat(steps, reps, axis=0)
+    pred = predict(p, r_w, x0, tq, dt, smoothing)
+    traj = np.concatenate([np.asarray(x0, float).reshape(K * reps, 1, 4), pred],
+                          1)[:, :, [0, 1, 3]]
+    r = (traj.reshape(K, reps, N + 1, 3) - meas[:, None]) / sigma
+    return r.reshape(K, reps, -1)
+
+
+def _constants(p: np.ndarray) -> tuple[Any, Any, Any, Any, Any, Any, bool, bool]:
+    """``(alpha, beta, alpha + gamma, eps, mu_v, mu_c, friction, coulomb)`` of one set of
+    constants (n_p,) or one per window (K, n_p)."""
+    p = np.asarray(p, float)
+    cols = p.T if p.ndim == 2 else p
+    friction = p.shape[-1] > 4
+    mu_v = cols[4] if friction else 0.0
+    mu_c = cols[5] if friction else 0.0
+    coulomb = friction and bool(np.any(np.asarray(mu_c) != 0))
+    return cols[0], cols[1], cols[0] + cols[2], cols[3], mu_v, mu_c, friction, coulomb
+
+
+def _per_window(values: tuple[Any, ...], K: int) -> list[np.ndarray]:
+    """Each constant as a contiguous (K,) array (one compiled signature)."""
+    return [np.ascontiguousarray(np.broadcast_to(np.asarray(v, float), (K,))) for v in values]
+
+
+def _c(a: np.ndarray) -> np.ndarray:
+    return np.ascontiguousarray(a, np.float64)
 
 
 def predict_reference(p: np.ndarray, r_w: float, x0: np.ndarray, torque: np.ndarray,

@@ -33,7 +33,7 @@ from scipy.optimize import least_squares
 
 from ..errors import FitError, InputError, SimulationError
 from .data import PlaneData
-from .prediction import predict
+from .prediction import residuals
 
 N_LUMPED = 4
 STATE_FD = 1e-4   # central-difference step of the scaled states
@@ -161,12 +161,8 @@ class _Problem:
         ``p`` (K, reps, n_p) or (n_p,), ``x`` (K, reps, 4)."""
         K = self.K
         pp = p.reshape(K * reps, -1) if p.ndim == 3 else p
-        tq = np.repeat(self.st.torque, reps, axis=0)
-        dt = np.repeat(self.st.dt, reps, axis=0)
-        pred = predict(pp, self.r_w, x.reshape(K * reps, 4), tq, dt)
-        traj = np.concatenate([x.reshape(K * reps, 1, 4), pred], 1)[:, :, [0, 1, 3]]
-        r = (traj.reshape(K, reps, self.n + 1, 3) - self.meas[:, None]) / self.sigma
-        return r.reshape(K, reps, -1)
+        return residuals(pp, self.r_w, x.reshape(K * reps, 4), self.st.torque, self.st.dt,
+                         self.meas, self.sigma, reps)
 
     def residual(self, p: np.ndarray, x: np.ndarray) -> np.ndarray:
         """Residual (K, M) of the segments' predictions from states ``x`` (K, 4)."""

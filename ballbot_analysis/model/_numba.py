@@ -9,7 +9,7 @@ import numba
 import numpy as np
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, error_model="numpy")
 def derivatives(x: Any, alpha: Any, beta: Any, gamma: Any, eps: Any, r_w: Any,
                 mu_v: Any, mu_c: Any, inertia_z: Any, yaw_damping: Any,
                 smoothing: float, torque: Any, tau_z: Any, force: Any,
@@ -55,7 +55,7 @@ def derivatives(x: Any, alpha: Any, beta: Any, gamma: Any, eps: Any, r_w: Any,
         dx[13, i] = cy * vx - sy * vy
         dx[14, i] = sy * vx + cy * vy
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, error_model="numpy")
 def rk4(x0: Any, dt: float, n_sub: int, alpha: Any, beta: Any, gamma: Any, eps: Any,
         r_w: Any, mu_v: Any, mu_c: Any, inertia_z: Any, yaw_damping: Any,
         smoothing: float, torque: Any, tau_z: Any, force: Any, height: Any
@@ -93,7 +93,7 @@ def rk4(x0: Any, dt: float, n_sub: int, alpha: Any, beta: Any, gamma: Any, eps: 
 
 
 
-@numba.njit(cache=True, nogil=True, inline="always")
+@numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def _planar_acc(a: float, b: float, ag: float, e: float, mu_v: float, mu_c: float,
                 friction: bool, coulomb: bool, smoothing: float, ph: float, dth: float,
                 dph: float, T: float) -> tuple[float, float]:  # pragma: no cover - compiled
@@ -112,7 +112,31 @@ def _planar_acc(a: float, b: float, ag: float, e: float, mu_v: float, mu_c: floa
     return (m22 * r1 - m12 * r2) / det, (a * r2 - m12 * r1) / det
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def _rk4_tick(ak: float, bk: float, agk: float, ek: float, mv: float, mc: float,
+              friction: bool, coulomb: bool, smoothing: float, th: float, ph: float,
+              dth: float, dph: float, T: float, h: float
+              ) -> tuple[float, float, float, float]:  # pragma: no cover - compiled
+    # one tick of identify.prediction.predict, the same expressions in the same order
+    k1a, k1b = _planar_acc(ak, bk, agk, ek, mv, mc, friction, coulomb, smoothing,
+                           ph, dth, dph, T)
+    ph2, dth2, dph2 = ph + 0.5 * h * dph, dth + 0.5 * h * k1a, dph + 0.5 * h * k1b
+    k2a, k2b = _planar_acc(ak, bk, agk, ek, mv, mc, friction, coulomb, smoothing,
+                           ph2, dth2, dph2, T)
+    ph3, dth3, dph3 = ph + 0.5 * h * dph2, dth + 0.5 * h * k2a, dph + 0.5 * h * k2b
+    k3a, k3b = _planar_acc(ak, bk, agk, ek, mv, mc, friction, coulomb, smoothing,
+                           ph3, dth3, dph3, T)
+    ph4, dth4, dph4 = ph + h * dph3, dth + h * k3a, dph + h * k3b
+    k4a, k4b = _planar_acc(ak, bk, agk, ek, mv, mc, friction, coulomb, smoothing,
+                           ph4, dth4, dph4, T)
+    h6 = h / 6.0
+    return (th + h6 * (dth + 2.0 * dth2 + 2.0 * dth3 + dth4),
+            ph + h6 * (dph + 2.0 * dph2 + 2.0 * dph3 + dph4),
+            dth + h6 * (k1a + 2.0 * k2a + 2.0 * k3a + k4a),
+            dph + h6 * (k1b + 2.0 * k2b + 2.0 * k3b + k4b))
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
 def predict(a: Any, b: Any, ag: Any, e: Any, mu_v: Any, mu_c: Any, friction: bool,
             coulomb: bool, smoothing: float, x0: Any, torque: Any, steps: Any
             ) -> Any:  # pragma: no cover - compiled
@@ -124,23 +148,38 @@ def predict(a: Any, b: Any, ag: Any, e: Any, mu_v: Any, mu_c: Any, friction: boo
         ak, bk, agk, ek, mv, mc = a[k], b[k], ag[k], e[k], mu_v[k], mu_c[k]
         th, ph, dth, dph = x0[k, 0], x0[k, 1], x0[k, 2], x0[k, 3]
         for j in range(N):
-            h = steps[k, j]
-            T = torque[k, j]
-            k1a, k1b = _planar_acc(ak, bk, agk, ek, mv, mc, friction, coulomb, smoothing,
-                                   ph, dth, dph, T)
-            ph2, dth2, dph2 = ph + 0.5 * h * dph, dth + 0.5 * h * k1a, dph + 0.5 * h * k1b
-            k2a, k2b = _planar_acc(ak, bk, agk, ek, mv, mc, friction, coulomb, smoothing,
-                                   ph2, dth2, dph2, T)
-            ph3, dth3, dph3 = ph + 0.5 * h * dph2, dth + 0.5 * h * k2a, dph + 0.5 * h * k2b
-            k3a, k3b = _planar_acc(ak, bk, agk, ek, mv, mc, friction, coulomb, smoothing,
-                                   ph3, dth3, dph3, T)
-            ph4, dth4, dph4 = ph + h * dph3, dth + h * k3a, dph + h * k3b
-            k4a, k4b = _planar_acc(ak, bk, agk, ek, mv, mc, friction, coulomb, smoothing,
-                                   ph4, dth4, dph4, T)
-            h6 = h / 6.0
-            th = th + h6 * (dth + 2.0 * dth2 + 2.0 * dth3 + dth4)
-            ph = ph + h6 * (dph + 2.0 * dph2 + 2.0 * dph3 + dph4)
-            dth, dph = (dth + h6 * (k1a + 2.0 * k2a + 2.0 * k3a + k4a),
-                        dph + h6 * (k1b + 2.0 * k2b + 2.0 * k3b + k4b))
+            th, ph, dth, dph = _rk4_tick(ak, bk, agk, ek, mv, mc, friction, coulomb,
+                                         smoothing, th, ph, dth, dph, torque[k, j],
+                                         steps[k, j])
             out[k, j, 0], out[k, j, 1], out[k, j, 2], out[k, j, 3] = th, ph, dth, dph
+    return out
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def residuals(a: Any, b: Any, ag: Any, e: Any, mu_v: Any, mu_c: Any, friction: bool,
+              coulomb: bool, smoothing: float, x0: Any, torque: Any, steps: Any, meas: Any,
+              sigma: Any, reps: int) -> Any:  # pragma: no cover - compiled
+    """identify.prediction.residuals: ``reps`` variants of each of K windows, constants
+    and x0 per variant (K * reps, ...), torque and steps per window (K, N), measurements
+    (K, N + 1, 3) of (theta, phi, phi'); residuals (K, reps, (N + 1) * 3)."""
+    K, N = torque.shape
+    out = np.empty((K, reps, (N + 1) * 3))
+    s0, s1, s2 = sigma[0], sigma[1], sigma[2]
+    for k in range(K):
+        for v in range(reps):
+            w = k * reps + v
+            ak, bk, agk, ek, mv, mc = a[w], b[w], ag[w], e[w], mu_v[w], mu_c[w]
+            th, ph, dth, dph = x0[w, 0], x0[w, 1], x0[w, 2], x0[w, 3]
+            o = out[k, v]
+            o[0] = (th - meas[k, 0, 0]) / s0
+            o[1] = (ph - meas[k, 0, 1]) / s1
+            o[2] = (dph - meas[k, 0, 2]) / s2
+            for j in range(N):
+                th, ph, dth, dph = _rk4_tick(ak, bk, agk, ek, mv, mc, friction, coulomb,
+                                             smoothing, th, ph, dth, dph, torque[k, j],
+                                             steps[k, j])
+                q = 3 * (j + 1)
+                o[q] = (th - meas[k, j + 1, 0]) / s0
+                o[q + 1] = (ph - meas[k, j + 1, 1]) / s1
+                o[q + 2] = (dph - meas[k, j + 1, 2]) / s2
     return out

@@ -13,7 +13,9 @@ which the tests hold to 1e-12.
 
 - ``rk4``: the plant's RK4 over one control tick, both planes, yaw, the odometry
   integrals and the position, for a batch of robots;
-- ``predict``: the planar model's RK4 over short windows with the torque held per tick.
+- ``predict``: the planar model's RK4 over short windows with the torque held per tick;
+- ``residuals``: the same prediction, several variants of each window (the
+  finite-difference sensitivities), compared with the window's measurements.
 
 The compiled code is cached on disk (numba's cache, beside the package's files or in
 ``NUMBA_CACHE_DIR``), so only the first run on a machine pays the compilation (a few
@@ -34,7 +36,7 @@ from ..accelerate import ENV, compiled
 __all__ = ["ENV", "NAMES", "enabled", "kernel"]
 
 #: the kernels there are
-NAMES = ("rk4", "predict")
+NAMES = ("rk4", "predict", "residuals")
 
 def enabled() -> bool:
     """Whether the compiled paths are used: numba importable and not switched off."""

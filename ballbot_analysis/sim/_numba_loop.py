@@ -35,7 +35,7 @@ R_YAW, R_YAW_RATE, R_FORCE, R_HEIGHT, N_REF = 10, 11, 12, 14, 15
 D_TORQUE_MAX, D_LIMIT, D_PRESCALE, N_DRIVE = range(4)
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, error_model="numpy")
 def sense_control(k: int, dt: float, x: Any, ref: Any,
                   noise_lean: Any, noise_yaw: Any, noise_gyro: Any, noise_count: Any,
                   lean_bias: Any, gyro_bias: Any, r_w: Any,
@@ -173,7 +173,7 @@ def sense_control(k: int, dt: float, x: Any, ref: Any,
         height[i] = ref[R_HEIGHT]
 
 
-@numba.njit(cache=True, nogil=True, inline="always")
+@numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def _plane(kind: int, ctl: Any, K: Any, integral: Any, i: int, j: int, dt: float,
            theta: float, phi: float, dtheta: float, dphi: float, pe: float, vel: float,
            phi_plan: float, dphi_plan: float) -> float:  # pragma: no cover - compiled
