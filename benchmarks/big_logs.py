@@ -4,8 +4,8 @@ A real robot's bag is mostly camera images; the analysis wants the IMU. The scri
 writes (with rosbags' own writers, in a temporary folder, never in the repository) a
 bag of about ``--gb`` GB: ``/camera`` images of 1 MB at 15 Hz and ``/imu``
 (sensor_msgs/Imu) at 200 Hz, interleaved in time as a recorder writes them. Then, each
-in a fresh process (peak resident memory from ``getrusage``, minus the process's
-resident memory after its imports):
+in a fresh process (peak resident memory, reset after the imports through Linux's
+``/proc/self/clear_refs``, minus the resident memory then):
 
 - project: ``read_topic(bag, "/imu")``;
 - baseline: rosbags ``AnyReader`` + ``deserialize`` per ``/imu`` message, fields
@@ -150,7 +150,16 @@ import numpy as np
 from ballbot_analysis.io import read_topic
 from rosbags.highlevel import AnyReader
 from pathlib import Path
-base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+def status(key):
+    with open("/proc/self/status") as fh:
+        return next(int(l.split()[1]) * 1024 for l in fh if l.startswith(key + ":"))
+try:  # reset the peak to the current resident set (Linux), else the imports' peak hides it
+    with open("/proc/self/clear_refs", "w") as fh:
+        fh.write("5")
+    base, peak_of = status("VmRSS"), lambda: status("VmHWM")
+except OSError:
+    base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+    peak_of = lambda: resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
 t0 = time.perf_counter()
 if which == "project":
     df = read_topic(path, "/imu")
@@ -199,7 +208,7 @@ else:
             cols["stamp"].append(m.header.stamp.sec * 10**9 + m.header.stamp.nanosec)
     n, out = len(cols["qx"]), 0
 seconds = time.perf_counter() - t0
-peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+peak = peak_of()
 print(json.dumps({"n": n, "seconds": seconds, "peak": peak - base, "output": out}))
 """
 

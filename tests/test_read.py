@@ -404,3 +404,32 @@ def test_sqlite3_rows_read_from_the_pages_equal_sqlite3s(tmp_path, monkeypatch):
     wal = db3.with_name(db3.name + "-wal")
     wal.write_bytes(b"\0" * 32)  # a log with content: sqlite3 must apply it
     assert read_topic(bag, "/imu").equals(fast["/imu"]) and used == [("/imu", False)]
+
+
+def test_a_second_topic_of_an_open_bag_reuses_the_chunk_indexes(tmp_path, monkeypatch):
+    """Reading /imu then /joints from one open ROS 1 bag (an image-heavy one, so both
+    are read span by span, neighbouring records in one read) reads each chunk's index
+    records once, and both topics equal rosbags' values; past the cache's bound the
+    indexes are read again, with the same values."""
+    from ballbot_analysis.io.containers import bag1, formats
+    from ballbot_analysis.io.containers.read import read_container_topic
+
+    path = write_ros1(tmp_path / "cam.bag", n=400, image_bytes=50_000)
+    calls = {"n": 0}
+    real = bag1.chunk_index
+
+    def counting(*args, **kw):
+        calls["n"] += 1
+        return real(*args, **kw)
+
+    monkeypatch.setattr(bag1, "chunk_index", counting)
+    for limit, per_chunk in ((bag1.INDEX_CACHE_ENTRIES, 1), (0, 2)):
+        monkeypatch.setattr(bag1, "INDEX_CACHE_ENTRIES", limit)
+        calls["n"] = 0
+        src = formats.open_container(path)
+        n_chunks = len(src._idx.chunks)
+        assert n_chunks > 3
+        for topic in ("/imu", "/joints"):
+            df = read_container_topic(src, topic)
+            _compare_with_rosbags(df, *_rosbags_rows(path, topic))
+        assert calls["n"] == per_chunk * n_chunks

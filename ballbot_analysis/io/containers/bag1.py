@@ -167,36 +167,61 @@ class ChunkMessages:
 #: an uncompressed chunk is read whole only when the wanted records are at least this
 #: share of it; below, only their spans are read (a bag of camera images and an IMU)
 SPARSE_BELOW = 0.5
+#: at most this many index entries (12 bytes each) are kept per open bag, so a second
+#: topic's read does not read the chunks' index records again; beyond, they are re-read
+INDEX_CACHE_ENTRIES = 4_000_000
+#: wanted records closer than this (bytes) are read in one call, the unwanted records
+#: between them with them: reading 16 KiB more costs less than one more call
+SPAN_GAP = 16 * 1024
 
 
-def read_chunk(fh: BinaryIO, pos: int, conns: set[int], path: Path) -> ChunkMessages:
-    """The chunk at ``pos`` and the index-data records that follow it: decompressed
-    whole, or, uncompressed with the wanted records a small share of it, only the wanted
-    records' spans (each from its offset to the next record's)."""
+@dataclass(frozen=True)
+class ChunkIndex:
+    """A chunk's header and the index-data records after it (read once per chunk)."""
+
+    header: dict[str, bytes]
+    data_pos: int     # where the chunk's data starts in the file
+    size: int         # the chunk's data size in the file
+    parts: tuple[tuple[int, np.ndarray], ...]  # (connection id, its index entries)
+
+
+def chunk_index(fh: BinaryIO, pos: int) -> ChunkIndex:
+    """The chunk record at ``pos``: its header and index-data records (ValueError,
+    EOFError, KeyError, struct.error for a damaged one)."""
     fh.seek(pos)
+    h, dl = _record_header(fh)
+    if h.get("op") != bytes([OP_CHUNK]):
+        raise ValueError(f"no chunk record at byte {pos}")
+    data_pos = fh.tell()
+    if data_pos + dl > fh.seek(0, 2):  # the chunk's data runs past the file's end
+        raise EOFError
+    fh.seek(data_pos + dl)
+    parts = []
+    while True:
+        at = fh.tell()
+        try:
+            ih, idata, _ = _record(fh)
+        except EOFError:
+            break
+        if ih.get("op") != bytes([OP_INDEX]):
+            fh.seek(at)
+            break
+        c = _U32.unpack(ih["conn"])[0]
+        if len(idata) % _INDEX.itemsize:
+            raise ValueError("an index-data record has a partial entry")
+        parts.append((c, np.frombuffer(idata, _INDEX)))
+    return ChunkIndex(h, data_pos, dl, tuple(parts))
+
+
+def read_chunk(fh: BinaryIO, pos: int, conns: set[int], path: Path,
+               index: ChunkIndex | None = None) -> ChunkMessages:
+    """The chunk at ``pos`` and the index-data records that follow it (or its ``index``,
+    read before): decompressed whole, or, uncompressed with the wanted records a small
+    share of it, only the wanted records' spans (each from its offset to the next
+    record's)."""
     try:
-        h, dl = _record_header(fh)
-        if h.get("op") != bytes([OP_CHUNK]):
-            raise ValueError(f"no chunk record at byte {pos}")
-        data_pos = fh.tell()
-        if data_pos + dl > fh.seek(0, 2):  # the chunk's data runs past the file's end
-            raise EOFError
-        fh.seek(data_pos + dl)
-        parts = []
-        while True:
-            at = fh.tell()
-            try:
-                ih, idata, _ = _record(fh)
-            except EOFError:
-                break
-            if ih.get("op") != bytes([OP_INDEX]):
-                fh.seek(at)
-                break
-            c = _U32.unpack(ih["conn"])[0]
-            if len(idata) % _INDEX.itemsize:
-                raise ValueError("an index-data record has a partial entry")
-            entries = np.frombuffer(idata, _INDEX)
-            parts.append((c, entries))
+        ci = chunk_index(fh, pos) if index is None else index
+        h, data_pos, dl, parts = ci.header, ci.data_pos, ci.size, list(ci.parts)
         keep = [(c, e) for c, e in parts if c in conns]
         if not keep:
             return ChunkMessages(b"", np.zeros(0, int), np.zeros(0, np.int64),
@@ -240,7 +265,8 @@ def read_spans(fh: BinaryIO, base: int, size: int, wanted: np.ndarray,
                                                    np.ndarray] | None:
     """The records at offsets ``wanted`` of a ``size``-byte block at ``base`` in the
     file, each from its offset to the next of ``every`` record's offsets (or the block's
-    end), adjacent ones in one read, packed. Returns (the wanted offsets, sorted and
+    end), those less than :data:`SPAN_GAP` apart in one read (with what lies between),
+    packed. Returns (the wanted offsets, sorted and
     unique; the packed bytes; each one's offset in them; where its span ends in them),
     or None when the spans are not under :data:`SPARSE_BELOW` of the block (read it
     whole). ValueError for an offset past the block."""
@@ -254,11 +280,12 @@ def read_spans(fh: BinaryIO, base: int, size: int, wanted: np.ndarray,
     pieces, new_off, new_end = [], np.empty_like(w), np.empty_like(w)
     a_l, n_l = w.tolist(), nxt.tolist()
     pos = i = 0
-    while i < len(a_l):  # adjacent wanted records are read in one go
-        j = i
-        while j + 1 < len(a_l) and a_l[j + 1] <= n_l[j]:
+    while i < len(a_l):  # wanted records less than SPAN_GAP apart are read in one go
+        j, b = i, n_l[i]
+        while j + 1 < len(a_l) and a_l[j + 1] <= b + SPAN_GAP:
             j += 1
-        a, b = a_l[i], max(n_l[i:j + 1])
+            b = max(b, n_l[j])
+        a = a_l[i]
         fh.seek(base + a)
         buf = fh.read(b - a)
         if len(buf) < b - a:

@@ -26,6 +26,7 @@ import numpy as np
 
 from ...errors import FormatError, InputError
 from ..provenance.inputs import check_input, read_bytes
+from . import bag1
 from .bag1 import read_spans
 from .layout import Serialization, compiled_io
 
@@ -112,6 +113,9 @@ class Bag1Container(Container):
 
         super().__init__(path, "ros1", recover=recover)
         self._scanned: list[bag1.ChunkMessages] | None = None
+        # each chunk's header and index records, read once for every topic read after
+        self._chunk_indexes: dict[int, bag1.ChunkIndex | None] = {}
+        self._cached_entries = 0
         try:
             self._idx = bag1.read_index(path)
         except FormatError:
@@ -136,6 +140,22 @@ class Bag1Container(Container):
                                                  c.msgdef or None, "ros1msg")
             else:  # several connections on one topic
                 info_t.count = (info_t.count or 0) + c.count
+
+    def _chunk_index(self, fh: Any, pos: int) -> bag1.ChunkIndex | None:
+        """The chunk's index, read once (None if it could not be read: ``read_chunk``
+        then reads it again and reports the damage)."""
+        from . import bag1
+
+        if pos in self._chunk_indexes:
+            return self._chunk_indexes[pos]
+        try:
+            ci: bag1.ChunkIndex | None = bag1.chunk_index(fh, pos)
+        except (EOFError, ValueError, KeyError, OSError, struct.error):
+            ci = None
+        if ci is not None and self._cached_entries < bag1.INDEX_CACHE_ENTRIES:
+            self._cached_entries += sum(e.size for _, e in ci.parts)
+            self._chunk_indexes[pos] = ci
+        return ci
 
     def segments(self, topic: str) -> Iterator[Segment]:
         from . import bag1
@@ -162,7 +182,8 @@ class Bag1Container(Container):
             for pos, counts in self._idx.chunks:
                 if ids & set(counts):
                     try:
-                        s = seg(bag1.read_chunk(fh, pos, ids, self.path))
+                        s = seg(bag1.read_chunk(fh, pos, ids, self.path,
+                                                self._chunk_index(fh, pos)))
                     except FormatError as err:
                         lost: dict[str, int] = {}
                         for cid, n in counts.items():

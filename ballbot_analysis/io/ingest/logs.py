@@ -28,7 +28,7 @@ from ...schema import ORDER as CANONICAL_ORDER
 from ...schema import check_table, check_times, unit_of
 from ..containers.formats import BINARY_SUFFIX, magic_of, open_container, unknown_format
 from ..containers.read import read_container_topic
-from ..provenance.hashing import sha256_path
+from ..provenance.hashing import BackgroundHash
 from ..provenance.inputs import check_input
 
 INGEST_VERSION = "1"
@@ -494,6 +494,11 @@ def read_log(path: str | os.PathLike[str], profile: Profile | str, *,
     p = Path(path)
     check_input(p)
     prof = _profiles.load(profile)
+    with BackgroundHash(p) as digest:  # the file's hash, on another core while it is read
+        return _read_log(p, prof, recover, digest)
+
+
+def _read_log(p: Path, prof: Profile, recover: bool, digest: BackgroundHash) -> pd.DataFrame:
     kind = detect(p)
     if kind == "parquet":
         from ..writers.canonical import read_parquet
@@ -518,7 +523,7 @@ def read_log(path: str | os.PathLike[str], profile: Profile | str, *,
         sidecar = Path(f"{p}.meta.json")
         if prof.source.format != "text" and sidecar.exists():
             info["truth"] = read_sidecar(sidecar).get("truth")
-    df.attrs = {"source": str(p), "sha256": sha256_path(p), "robot": prof.name,
+    df.attrs = {"source": str(p), "sha256": digest.result(), "robot": prof.name,
                 "robot_version": prof.version, "format": kind, "ingest_version": INGEST_VERSION,
                 "package_version": __version__, **{k: v for k, v in info.items()
                                                    if v is not None}}
