@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import shutil
 import struct
 import subprocess
 import sys
@@ -264,12 +265,18 @@ def main() -> None:
                     label = "read_log simbot"
                 assert ours["n"] == base["n"] == n, (ours, base, n)
                 report(kind, label, ours, base, size)
-                if path.is_dir():
-                    import shutil
-
-                    shutil.rmtree(path)
-                else:
-                    path.unlink()
+                if job == "ingest":  # the fixed part: the same ingest of a 50-MB bag
+                    small = Path(tmp) / ("small.bag" if kind == "ros1" else "small_ros2")
+                    write_robot_bag(small, kind, 0.05)
+                    few = measure("ingest", small)
+                    grow = ours["peak"] - few["peak"]
+                    print(f"  a 50-MB bag's ingest peaks at {few['peak'] / 2**20:.0f} MiB "
+                          f"(modules loaded on first use, type stores); from it to this "
+                          f"bag the peak grows {grow / 2**20:.0f} MiB = "
+                          f"{grow / (ours['output'] - few['output']):.1f} x the output's "
+                          f"growth, {grow / (size - size_of(small)):.4f} x the file's")
+                    shutil.rmtree(small) if small.is_dir() else small.unlink()
+                shutil.rmtree(path) if path.is_dir() else path.unlink()
 
 
 if __name__ == "__main__":

@@ -12,6 +12,7 @@ body) complete the result.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
 import numpy as np
@@ -169,7 +170,9 @@ class PlanarIdentifier(Estimator):
         if command:  # start from the profile's constants in command units
             k_prior = self._command_scale_prior(per_plane["x"], p0)
             p0 = p0 / k_prior
-        for k, data in per_plane.items():
+        def one_plane(i: int, k: str) -> tuple[int, StartChoice, ShootingFit, Validation,
+                                                list[str]]:
+            data = per_plane[k]
             all_seg = segments(data, self.segment_s)
             keep = [np.arange(s.size) % self.holdout_every != 0 for s in all_seg.starts]
             train = segments(data, self.segment_s, keep)
@@ -178,16 +181,21 @@ class PlanarIdentifier(Estimator):
                 raise InputError(f"identification: plane {k}: only {train.count} training "
                                  f"segments of {self.segment_s} s{gaps}; a longer log is "
                                  "needed")
-            skipped[k] = all_seg.skipped
-            start, starts[k] = self._start(data, train, p0, prof.ball.radius, sigma)
-            fits[k] = fit(train, start, prof.ball.radius, sigma, friction=self.friction,
-                          bootstrap=self.bootstrap, seed=self.seed + len(fits),
-                          sensor_bias=self.sensor_bias)
+            start, choice = self._start(data, train, p0, prof.ball.radius, sigma)
+            f = fit(train, start, prof.ball.radius, sigma, friction=self.friction,
+                    bootstrap=self.bootstrap, seed=self.seed + i, sensor_bias=self.sensor_bias)
             held = segments(data, self.segment_s, [~m for m in keep])
-            val[k] = self._validate(held, fits[k].params, prof.ball.radius, sigma,
-                                    fits[k].bias)
-            warnings += self._excitation_warnings(k, fits[k])
-            warnings += self._residual_warnings(k, val[k])
+            v = self._validate(held, f.params, prof.ball.radius, sigma, f.bias)
+            return (all_seg.skipped, choice, f, v,
+                    self._excitation_warnings(k, f) + self._residual_warnings(k, v))
+
+        # the planes are independent fits: one thread each (the compiled kernels and
+        # numpy's large operations release the GIL), the same results as one after another
+        with ThreadPoolExecutor(max_workers=len(per_plane)) as pool:
+            done = list(pool.map(one_plane, range(len(per_plane)), list(per_plane)))
+        for k, (n_skipped, choice, f, v, w) in zip(per_plane, done, strict=True):
+            skipped[k], starts[k], fits[k], val[k] = n_skipped, choice, f, v
+            warnings += w
         planes = {k: PlaneFit(constant_estimates(names, f.params, f.boot, f.cov_naive),
                               f.n_segments, skipped[k], f.condition, starts[k],
                               self._bias_entries(f, per_plane[k]))
