@@ -21,7 +21,7 @@ import pandas as pd
 from ..errors import ConfigError, IdentificationWarning, InputError, SimulationError
 from ..estimator import Estimator, learned
 from ..limits import check_memory, finite_number
-from ..model import PlanarParams, body_from_lumped
+from ..model import PlanarParams, body_from_lumped, kernels
 from ..profiles import Profile, resolve_profile
 from ..results.base import Estimate
 from .data import PlaneData, plane_data
@@ -189,9 +189,11 @@ class PlanarIdentifier(Estimator):
             return (all_seg.skipped, choice, f, v,
                     self._excitation_warnings(k, f) + self._residual_warnings(k, v))
 
-        # the planes are independent fits: one thread each (the compiled kernels and
-        # numpy's large operations release the GIL), the same results as one after another
-        with ThreadPoolExecutor(max_workers=len(per_plane)) as pool:
+        # the planes are independent fits: with the compiled kernels (which release the
+        # GIL) one thread each, the same results as one after another; numpy's path is
+        # many small operations that hold the GIL, so threads would only slow it
+        with ThreadPoolExecutor(max_workers=len(per_plane) if kernels.enabled() else 1
+                                ) as pool:
             done = list(pool.map(one_plane, range(len(per_plane)), list(per_plane)))
         for k, (n_skipped, choice, f, v, w) in zip(per_plane, done, strict=True):
             skipped[k], starts[k], fits[k], val[k] = n_skipped, choice, f, v
