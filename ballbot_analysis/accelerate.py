@@ -1,9 +1,9 @@
 """The one switch of the compiled paths (the ``fast`` extra, numba).
 
-The simulator's plant and its sensing and control tick, the identifier's predictor and
-the sqlite3 and payload readers have compiled versions that are used when numba is
-installed, unless ``BALLBOT_NUMBA`` is ``0`` (or ``false``, ``no``, ``off``); every
-compiled path has a numpy or stdlib twin that gives the same results to rounding.
+The simulator's plant and its sensing and control tick, the identifier's prediction and
+the container readers' payload gather have compiled versions that are used when numba
+is installed, unless ``BALLBOT_NUMBA`` is ``0`` (or ``false``, ``no``, ``off``); every
+compiled path has a numpy twin that gives the same results to rounding.
 
 >>> import os
 >>> requested() == (os.environ.get(ENV, "1").strip().lower() not in OFF)

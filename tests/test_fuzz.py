@@ -280,34 +280,39 @@ def test_random_values_in_a_valid_pipeline_are_validated(tmp_path, key, value):
         assert str(p) in str(err)
 
 
-def test_the_compiled_sqlite_page_reader_survives_any_damaged_byte(tmp_path):
-    """The ``fast`` extra's page reader does not check array bounds the way numpy does:
-    every damaged byte of a db3 file (a cell pointer, a varint, a page type, a count)
-    must give a status, never a read outside the file; what it accepts stays in the
-    capacity and points inside the file."""
-    pytest.importorskip("numba")
-    from ballbot_analysis.io.containers import _numba_io as fast
-
-    bag = rosfiles.write_rosbag2(tmp_path / "r2", 120)
-    data = next(bag.glob("*.db3")).read_bytes()
-    page = int.from_bytes(data[16:18], "big")
+def test_the_sqlite_page_reader_survives_any_damaged_byte(tmp_path):
+    """The sqlite3 page reader reads a db3 file's own pages: every damaged byte (a cell
+    pointer, a varint, a page type, a count) must give a status, never an exception or a
+    read outside the file; what it accepts stays in the capacity and points inside the
+    file, and on the clean file it gives sqlite3's own rows."""
     import sqlite3
 
-    with sqlite3.connect(next(bag.glob("*.db3"))) as db:
+    from ballbot_analysis.io.containers import sqlite_pages as pages
+
+    bag = rosfiles.write_rosbag2(tmp_path / "r2", 120)
+    db3 = next(bag.glob("*.db3"))
+    data = db3.read_bytes()
+    page = int.from_bytes(data[16:18], "big")
+    with sqlite3.connect(db3) as db:
         (root,) = db.execute("SELECT rootpage FROM sqlite_master WHERE name = 'messages'"
                              ).fetchone()
+        rows = db.execute("SELECT id, topic_id, timestamp, length(data) FROM messages "
+                          "ORDER BY id").fetchall()
     clean = np.frombuffer(data, np.uint8)
-    status, n, *_ = fast.messages(clean, page, page, root, 400)
-    assert status == fast.OK and n == 360
+    status, n, rowid, tid, stamp, off, length = pages.messages(clean, page, page, root, 400)
+    assert status == pages.OK and n == len(rows) == 360
+    assert list(zip(rowid.tolist(), tid.tolist(), stamp.tolist(), length.tolist(),
+                    strict=True)) == [tuple(r) for r in rows]
+    assert pages.messages(clean, page, page, root, 359)[0] == pages.TOO_MANY
     rng = np.random.default_rng(7)
     accepted = 0
     for _ in range(3000):
         buf = clean.copy()
         for i in rng.integers(0, buf.size, int(rng.integers(1, 4))):
             buf[i] = rng.integers(0, 256)
-        status, n, _, _, _, off, length = fast.messages(buf, page, page, root, 400)
+        status, n, _, _, _, off, length = pages.messages(buf, page, page, root, 400)
         assert 0 <= n <= 400
-        if status == fast.OK:
+        if status == pages.OK:
             accepted += 1
             ok = off[:n] >= 0
             assert np.all(off[:n][ok] + length[:n][ok] <= buf.size)

@@ -370,40 +370,47 @@ def test_an_image_heavy_bag_reads_only_the_wanted_records(tmp_path, monkeypatch,
 
 
 def test_sqlite3_rows_read_from_the_pages_equal_sqlite3s(tmp_path, monkeypatch):
-    """The compiled reader of a db3 file's pages (the ``fast`` extra) gives the rows
-    sqlite3 gives, in the same order, for fixed and variable messages; a payload on
-    overflow pages (a large image), a write-ahead log beside the file, or the switch
-    off send the read through sqlite3, with the same result."""
+    """The reader of a db3 file's own pages gives the rows sqlite3 gives, in the same
+    order, for fixed and variable messages; a payload on overflow pages (a large image)
+    or a write-ahead log beside the file send the read through sqlite3, with the same
+    result; and it does not import numba."""
+    import subprocess
+    import sys
+
     from ballbot_analysis.io.containers import formats
 
-    pytest.importorskip("numba")
     bag = write_rosbag2(tmp_path / "db", n=400, image_bytes=8_000)
     db3 = next(bag.glob("*.db3"))
     used = []
-    real = formats.Db3Container._rows_compiled
+    real = formats.Db3Container._rows_from_pages
 
     def spy(self, topic):
         out = real(self, topic)
         used.append((topic, out is not None))
         return out
 
-    monkeypatch.setattr(formats.Db3Container, "_rows_compiled", spy)
-    fast = {t: read_topic(bag, t) for t in ("/imu", "/joints", "/camera")}
+    monkeypatch.setattr(formats.Db3Container, "_rows_from_pages", spy)
+    pages = {t: read_topic(bag, t) for t in ("/imu", "/joints", "/camera")}
     assert used == [("/imu", True), ("/joints", True), ("/camera", False)]  # overflow
-    monkeypatch.setenv("BALLBOT_NUMBA", "0")
-    used.clear()
-    slow = {t: read_topic(bag, t) for t in ("/imu", "/joints", "/camera")}
+    with monkeypatch.context() as m:  # every row through sqlite3
+        m.setattr(formats.Db3Container, "_scan_pages", lambda self: None)
+        used.clear()
+        slow = {t: read_topic(bag, t) for t in ("/imu", "/joints", "/camera")}
     assert [u for _, u in used] == [False, False, False]
-    for t in fast:
-        assert fast[t].drop(columns=["data"], errors="ignore").equals(
+    for t in pages:
+        assert pages[t].drop(columns=["data"], errors="ignore").equals(
             slow[t].drop(columns=["data"], errors="ignore")), t
-    assert len(fast["/imu"]) == 400 and fast["/imu"].attrs["decoder"] == "bulk"
-    np.testing.assert_array_equal(fast["/imu"]["orientation.x"], imu_values(400)[:, 0])
-    monkeypatch.setenv("BALLBOT_NUMBA", "1")
+    assert len(pages["/imu"]) == 400 and pages["/imu"].attrs["decoder"] == "bulk"
+    np.testing.assert_array_equal(pages["/imu"]["orientation.x"], imu_values(400)[:, 0])
+    code = ("import sys; from ballbot_analysis.io import read_topic; "
+            f"read_topic({str(bag)!r}, '/imu'); print('numba' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True)
+    assert out.stdout.strip() == "False"  # importing it would cost more than it saves
     used.clear()
     wal = db3.with_name(db3.name + "-wal")
     wal.write_bytes(b"\0" * 32)  # a log with content: sqlite3 must apply it
-    assert read_topic(bag, "/imu").equals(fast["/imu"]) and used == [("/imu", False)]
+    assert read_topic(bag, "/imu").equals(pages["/imu"]) and used == [("/imu", False)]
 
 
 def test_a_second_topic_of_an_open_bag_reuses_the_chunk_indexes(tmp_path, monkeypatch):

@@ -26,9 +26,9 @@ import numpy as np
 
 from ...errors import FormatError, InputError
 from ..provenance.inputs import check_input, read_bytes
-from . import bag1
+from . import bag1, sqlite_pages
 from .bag1 import read_spans
-from .layout import Serialization, compiled_io
+from .layout import Serialization
 
 
 @dataclass
@@ -471,7 +471,7 @@ class McapContainer(Container):
 
 
 # --------------------------------------------------------------------------- sqlite3
-BATCH = 20_000  # rows per segment from the compiled reader (bounds the gathered copy)
+BATCH = 20_000  # rows per segment from the page reader (bounds the gathered copy)
 
 
 class Db3Container(Container):
@@ -498,7 +498,7 @@ class Db3Container(Container):
                 defs[t] = (enc, text)
         try:
             self._scan = self._scan_pages()
-            if self._scan is not None:  # the compiled reader counted them
+            if self._scan is not None:  # the page reader counted them
                 ids, n = np.unique(self._scan[1], return_counts=True)
                 counts = dict(zip(ids.tolist(), n.tolist(), strict=True))
             else:
@@ -523,14 +523,12 @@ class Db3Container(Container):
             self._ids.setdefault(name, []).append(tid)
 
     def _scan_pages(self) -> tuple[np.ndarray, ...] | None:
-        """Every row of the messages table read from the file's pages by the compiled
-        reader (no Python object per row): (rowid, topic id, timestamp, blob offset,
-        blob length, the file's memory map), or None to read through sqlite3: no numba,
-        a write-ahead log beside the file, or anything the reader does not expect (it
-        then leaves the judging to sqlite3). Its count is checked against sqlite3's."""
-        fast = compiled_io()
-        if fast is None:
-            return None
+        """Every row of the messages table read from the file's pages
+        (:mod:`.sqlite_pages`, no Python object per row): (rowid, topic id, timestamp,
+        blob offset, blob length, the file's memory map), or None to read through
+        sqlite3: a write-ahead log beside the file, or anything the reader does not
+        expect (it then leaves the judging to sqlite3). Its count is checked against
+        sqlite3's."""
         wal = self.path.with_name(self.path.name + "-wal")
         if wal.exists() and wal.stat().st_size > 0:
             return None  # committed rows may still sit in the log
@@ -549,9 +547,9 @@ class Db3Container(Container):
             return None
         buf = np.memmap(self.path, np.uint8, mode="r", shape=(size - size % page,))
         # rowids are unique and at most max(rowid): room for every row
-        status, n, rowid, tid, stamp, off, length = fast.messages(
+        status, n, rowid, tid, stamp, off, length = sqlite_pages.messages(
             buf, page, page - head[20], root, max(rows, 0) + 1)
-        if status != fast.OK:
+        if status != sqlite_pages.OK:
             return None
         try:
             (count,) = self._db.execute("SELECT count(*) FROM messages").fetchone()
@@ -561,7 +559,7 @@ class Db3Container(Container):
             return None
         return rowid[:n], tid[:n], stamp[:n], off[:n], length[:n], buf
 
-    def _rows_compiled(self, topic: str) -> list[Segment] | None:
+    def _rows_from_pages(self, topic: str) -> list[Segment] | None:
         """The topic's rows from :meth:`_scan_pages`, ordered by timestamp and id, or None
         (no scan, or a wanted blob that continues on overflow pages)."""
         if self._scan is None:
@@ -577,7 +575,7 @@ class Db3Container(Container):
                         stamp[order[i:i + BATCH]]) for i in range(0, order.size, BATCH)]
 
     def segments(self, topic: str) -> Iterator[Segment]:
-        compiled = self._rows_compiled(topic)
+        compiled = self._rows_from_pages(topic)
         if compiled is not None:
             yield from compiled
             return

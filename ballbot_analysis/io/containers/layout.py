@@ -13,6 +13,7 @@ variable-size sequences (one column of numpy arrays). Two decoders share the lea
 
 from __future__ import annotations
 
+import sys
 from dataclasses import dataclass
 from typing import Any, Literal
 
@@ -203,10 +204,13 @@ def decode_bulk(lv: list[Leaf], ser: Serialization, buf: bytes | memoryview,
         region = bytes(view[s0:s0 + (n - 1) * stride + L]) + b"\x00" * (stride - L)
         records = np.frombuffer(region, np.uint8).reshape(n, stride)
         block = np.ascontiguousarray(records[:, :L]).reshape(-1)
-    elif (fast := compiled_io()) is not None:  # scattered payloads, copied compiled
+    elif "numba" in sys.modules and (fast := compiled_io()) is not None:
+        # scattered payloads, copied compiled (when numba is loaded already: importing
+        # it costs more than it saves here)
         block = fast.gather(data, np.ascontiguousarray(starts, np.int64), L)
-    else:  # copy the payloads next to each other (one slice per message)
-        block = np.frombuffer(b"".join([view[s:s + L] for s in starts.tolist()]), np.uint8)
+    else:  # scattered payloads: each an item of L bytes of a view at every byte
+        items = np.ndarray((data.size - L + 1,), np.dtype((np.void, L)), data, 0, (1,))
+        block = items[starts].view(np.uint8).reshape(-1)
     names = [f[0] for f in fields if not f[1] == "V0"]
     dtype = np.dtype({"names": names,
                       "formats": [f[1] for f in fields if f[1] != "V0"],
