@@ -97,11 +97,13 @@ def write_bag(path: Path, kind: str, gb: float) -> tuple[int, int]:
     return n_imu, n_img
 
 
-def write_robot_bag(path: Path, kind: str, gb: float) -> tuple[int, int]:
+def write_robot_bag(path: Path, kind: str, gb: float, image_bytes: int = IMAGE_BYTES
+                    ) -> tuple[int, int]:
     """A robot's bag for ``ingest``: a simulated simbot station-keeping log written as the
     project's writers do (IMU, mouse counts, torque, push, references, truth: 7 topics at
     200 Hz, 1.4k messages a second) with 1-MB camera images at 15 Hz interleaved, about
-    ``gb`` GB; returns (control ticks, images)."""
+    ``gb`` GB (with images of ``image_bytes``: the duration of ``gb`` GB of 1-MB
+    images); returns (control ticks, images)."""
     from rosbags.typesys import Stores, get_typestore
 
     from ballbot_analysis import sim
@@ -116,7 +118,7 @@ def write_robot_bag(path: Path, kind: str, gb: float) -> tuple[int, int]:
     img = T["sensor_msgs/msg/Image"](
         header=Header(stamp=Time(sec=0, nanosec=0), frame_id="cam",
                       **({"seq": 0} if ros1 else {})), height=500, width=2000,
-        encoding="mono8", is_bigendian=0, step=2000, data=np.zeros(IMAGE_BYTES, np.uint8))
+        encoding="mono8", is_bigendian=0, step=2000, data=np.zeros(image_bytes, np.uint8))
     ser = store.serialize_ros1 if ros1 else store.serialize_cdr
     img_raw = bytes(ser(img, img.__msgtype__))
     if ros1:
@@ -265,16 +267,16 @@ def main() -> None:
                     label = "read_log simbot"
                 assert ours["n"] == base["n"] == n, (ours, base, n)
                 report(kind, label, ours, base, size)
-                if job == "ingest":  # the fixed part: the same ingest of a 50-MB bag
+                if job == "ingest":  # the same log with 10-kB images: what the file adds
                     small = Path(tmp) / ("small.bag" if kind == "ros1" else "small_ros2")
-                    write_robot_bag(small, kind, 0.05)
+                    write_robot_bag(small, kind, args.gb, image_bytes=10_000)
                     few = measure("ingest", small)
+                    assert few["output"] == ours["output"]
                     grow = ours["peak"] - few["peak"]
-                    print(f"  a 50-MB bag's ingest peaks at {few['peak'] / 2**20:.0f} MiB "
-                          f"(modules loaded on first use, type stores); from it to this "
-                          f"bag the peak grows {grow / 2**20:.0f} MiB = "
-                          f"{grow / (ours['output'] - few['output']):.1f} x the output's "
-                          f"growth, {grow / (size - size_of(small)):.4f} x the file's")
+                    print(f"  the same log with 10-kB images ({size_of(small) / 1e6:.0f} MB) "
+                          f"peaks at {few['peak'] / 2**20:.0f} MiB: the "
+                          f"{(size - size_of(small)) / 1e9:.2f} GB more of file add "
+                          f"{grow / 2**20:.1f} MiB ({grow / size:.4f} x the file)")
                     shutil.rmtree(small) if small.is_dir() else small.unlink()
                 shutil.rmtree(path) if path.is_dir() else path.unlink()
 
