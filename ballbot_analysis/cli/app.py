@@ -89,11 +89,12 @@ def _register() -> None:
         run_cmd,
         sample_data_cmd,
         simulate_cmd,
+        validate_cmd,
     )
 
     for module in (profile_cmd, simulate_cmd, export_cmd, inspect_cmd, ingest_cmd,
                    calibrate_cmd, reconstruct_cmd, identify_cmd, report_cmd, run_cmd, demo_cmd,
-                   sample_data_cmd):
+                   sample_data_cmd, validate_cmd):
         module.register(app)
 
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from types import ModuleType
-from typing import Any, Literal, NamedTuple
+from typing import Any, Literal, NamedTuple, Protocol
 
 import numpy as np
 
@@ -97,6 +97,18 @@ def _pair(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 def _limit(cfg: LoopConfig, tau: np.ndarray) -> np.ndarray:
     tau = np.clip(tau, -cfg.torque_max, cfg.torque_max)
     return cfg.drive.limit(tau)
+
+
+class PlantStep(Protocol):
+    """Another plant for :func:`run`: ``reset`` takes the initial state (15, B) and
+    returns the plant's own; a call advances one control tick with the plane torques
+    (2, B), yaw torque (B,), the push in the yaw frame (2, B) and its height (B,) held,
+    and returns the new state (15, B) (``sim.plant``'s layout)."""
+
+    def reset(self, x: np.ndarray) -> np.ndarray: ...
+
+    def __call__(self, x: np.ndarray, plane_torque: np.ndarray, tau_z: np.ndarray,
+                 f_plane: np.ndarray, height: np.ndarray) -> np.ndarray: ...
 
 
 class _Tick(NamedTuple):
@@ -334,8 +346,12 @@ class _CompiledTick:
 def run(plant: PlantBatch, law: ControlLaw | None, inp: ScenarioInputs, cfg: LoopConfig,
         imu: ImuModel, odometry: MouseArray | EncoderArray, rng: np.random.Generator,
         record: tuple[str, ...] | None = None,
-        progress: Callable[[int, int], None] | None = None) -> Traces:
+        progress: Callable[[int, int], None] | None = None,
+        plant_step: PlantStep | None = None) -> Traces:
     """Simulate every robot of the batch over the scenario's tick grid.
+
+    ``plant_step`` replaces the planar plant by another one (a 3-D model: see
+    :class:`PlantStep`); the sensing, control and recording are the same.
 
     ``record`` names the signals to keep (``None``: all): ``lean``, ``yaw``, ``rates``,
     ``odometry``, ``tau``, ``tau_requested``, ``force``, ``x_ref``, ``lean_ref``,
@@ -345,6 +361,8 @@ def run(plant: PlantBatch, law: ControlLaw | None, inp: ScenarioInputs, cfg: Loo
     """
     B, n, dt = plant.size, inp.t.size, cfg.dt
     x = initial_state(inp, B, plant.r_w)
+    if plant_step is not None:
+        x = plant_step.reset(x)
     if law is not None:
         law.reset(B)
     tick: _CompiledTick | _NumpyTick | None = _compiled_tick(plant, law, inp, cfg, imu,
@@ -383,7 +401,9 @@ def run(plant: PlantBatch, law: ControlLaw | None, inp: ScenarioInputs, cfg: Loo
         if k == n - 1:
             break
         args = (s.plane_torque, s.tau[:, 2], s.f_plane, s.height)
-        if cfg.integrator == "rk4":
+        if plant_step is not None:
+            x_new = plant_step(x, *args)
+        elif cfg.integrator == "rk4":
             x_new = rk4(plant, x, dt, cfg.n_sub, *args)
         else:
             x_new = dop853(plant, x, dt, *args)

@@ -21,7 +21,7 @@ from ..schema import check_table
 from ..sensors import ImuModel, MouseArray, odometry_from_profile
 from . import scenarios as _scn
 from .cpi import run_cpi_series, run_yaw_turns
-from .engine import LoopConfig, Traces, run
+from .engine import LoopConfig, PlantStep, Traces, run
 from .log import canonical_frame
 from .plant import PlantBatch
 from .scenarios import SCENARIOS
@@ -94,7 +94,8 @@ def simulate(scenario: str, profile: Profile | str, seed: int = 0, duration: flo
              params: Mapping[str, float] | None = None,
              param_scale: Mapping[str, float] | None = None, cpi_true: Any = None,
              integrator: str = "rk4", substeps: int = 1, torque_scale: float | None = None,
-             progress: Callable[[int, int], None] | None = None, **options: Any) -> pd.DataFrame:
+             progress: Callable[[int, int], None] | None = None,
+             plant_step: PlantStep | None = None, **options: Any) -> pd.DataFrame:
     """Simulate one run of ``scenario`` and return its canonical log.
 
     Parameters
@@ -112,6 +113,8 @@ def simulate(scenario: str, profile: Profile | str, seed: int = 0, duration: flo
     integrator : ``rk4`` (default, ``substeps`` per tick) or ``dop853`` (adaptive reference).
     torque_scale : N·m per command unit, for PID gains given in command units
         (``controller.gain_unit = "command"``); default the profile's ``source.command_scale``.
+    plant_step : another plant to run the same loop on, one control tick at a time
+        (e.g. ``validation.MujocoPlant(profile).stepper(dt)``); default the planar model.
     options : scenario options (``pushes``, ``goal``, ``waypoints``, ``facing_sensor``, …).
 
     The log's ``attrs`` hold the truth: parameters, true CPI, pushes, and ``fall``
@@ -143,7 +146,8 @@ def simulate(scenario: str, profile: Profile | str, seed: int = 0, duration: flo
         cfg = _loop_config(prof, dt, integrator, substeps, inp.yaw_rate_ref is not None)
         plant = PlantBatch.from_params(plant_params, prof.body.inertia_z,
                                        prof.friction.yaw_viscous)
-        traces = run(plant, law, inp, cfg, imu, odometry, rng, progress=progress)
+        traces = run(plant, law, inp, cfg, imu, odometry, rng, progress=progress,
+                     plant_step=plant_step)
         meta, mode = inp.meta, inp.mode
     truth.update(meta)
     truth["fall"] = _fall_info(traces, 0)

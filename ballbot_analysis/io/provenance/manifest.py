@@ -19,7 +19,7 @@ from .hashing import sha256_path
 SCHEMA = "ballbot.manifest/1"
 DEPENDENCIES = ("numpy", "scipy", "pandas", "pyarrow", "scikit-learn", "matplotlib",
                 "rosbags", "mcap", "mcap-ros2-support", "mcap-ros1-support", "pydantic",
-                "pint", "typer", "numba")
+                "pint", "typer", "numba", "mujoco")
 
 
 def versions() -> dict[str, str | None]:
