@@ -30,7 +30,7 @@ if TYPE_CHECKING:
 def _mujoco() -> Any:
     try:
         import mujoco
-    except ImportError as err:  # pragma: no cover - the extra is installed in CI
+    except ImportError as err:
         raise ConfigError("model validation needs MuJoCo: pip install 'ballbot-analysis"
                           "[mujoco]' (or pip install mujoco)") from err
     return mujoco
