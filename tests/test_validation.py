@@ -115,7 +115,7 @@ def _explicit_planar(p: PlanarParams, x: np.ndarray, T: float, F: float, h: floa
     """theta'', phi'' written out from the Euler–Lagrange equations (M q'' + C + G = Q
     with the push's generalised force), independently of the package's model code."""
     a, b, g, e = p.lumped()
-    th, ph, dth, dph = x
+    _, ph, _, dph = x
     c, s = np.cos(ph), np.sin(ph)
     M = np.array([[a, a + b * c], [a + b * c, a + g + 2 * b * c]])
     rhs = np.array([T + p.r_w * F + b * s * dph**2,
