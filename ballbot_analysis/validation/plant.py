@@ -74,6 +74,15 @@ class MujocoPlant:
         self.r_w = self.params.r_w
         self._origin = np.zeros(2)
         self._omega = np.zeros(3)  # the integral of the ball's relative rate, body frame
+        # an omniwheel drive delivers the torque through its wheels: the ball torque of
+        # the least-norm wheel torques (the wheel geometry's projection; the identity
+        # when the wheels span every axis)
+        self._through: np.ndarray | None = None
+        if profile.drive.type == "omniwheel":
+            from ..motor import drive_from_profile
+
+            drive = drive_from_profile(profile)
+            self._through = np.asarray(drive.torque(drive.wheel_torques(np.eye(3)))).T
 
     def reset(self, lean: tuple[float, float] = (0.0, 0.0),
               rate: tuple[float, float] = (0.0, 0.0),
@@ -101,12 +110,15 @@ class MujocoPlant:
     def step(self, tau_body: np.ndarray, force: tuple[float, float] = (0.0, 0.0),
              height: float = 0.0, duration: float | None = None) -> None:
         """Advance ``duration`` (s; one MuJoCo step if None) with the drive torque
-        ``tau_body`` (3,) on the ball about the body's axes (its reaction on the body)
+        ``tau_body`` (3,) on the ball about the body's axes (its reaction on the body;
+        an omniwheel robot's through its wheel geometry)
         and a horizontal push ``force`` (N, world x, y) on the body ``height`` (m) up
         its axis, both held."""
         mj, m, d = self.mj, self.model, self.data
         n = 1 if duration is None else max(1, round(duration / self.timestep))
         tau_body = np.asarray(tau_body, float)
+        if self._through is not None:
+            tau_body = self._through @ tau_body
         f = np.array([force[0], force[1], 0.0])
         for _ in range(n):
             R = d.xmat[self.body].reshape(3, 3)
