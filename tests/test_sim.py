@@ -291,3 +291,32 @@ def test_the_compiled_loop_and_the_numpy_loop_agree(robot, controller, scenario,
     assert moved > (1.0 if scenario == "fall" else 1e-4)  # something happened
     if scenario == "fall":
         assert ref.fallen.all()
+
+
+def test_per_member_pid_gains_in_a_batch_are_each_members_own(simbot, monkeypatch):
+    """A batch with a PID gain set per member (how a tuner evaluates candidates) gives,
+    member by member, what a batch of that member alone gives, compiled or in numpy,
+    and the two paths agree."""
+    from ballbot_analysis.model import kernels
+
+    gains = [{"kp": 600.0, "kd": 40.0}, {"kp": 750.0}, {"kp": 900.0, "ki": 80.0,
+                                                         "kp_s": 0.08, "kd_s": 0.02}]
+    push = [{"t": 0.3, "duration": 0.3, "force": 12.0, "direction_deg": 20.0}]
+    flags = ("1", "0") if kernels.kernel("rk4") is not None else ("0",)
+    runs = {}
+    for flag in flags:
+        monkeypatch.setenv(kernels.ENV, flag)
+        runs[flag] = sim.simulate_batch("station-keeping", simbot, size=3, seed=4,
+                                        duration=1.5, gains=gains, pushes=push,
+                                        noise=False, cpi_true=simbot.odometry.cpi())
+        for i, g in enumerate(gains):
+            alone = sim.simulate_batch("station-keeping", simbot, size=1, seed=4,
+                                       duration=1.5, gains=[g], pushes=push, noise=False,
+                                       cpi_true=simbot.odometry.cpi())
+            np.testing.assert_allclose(runs[flag].signals["state"][i],
+                                       alone.signals["state"][0], rtol=1e-12, atol=1e-13)
+    lean = runs["0"].max_lean_deg()
+    assert np.ptp(lean) > 0.01  # the gains made a difference
+    if len(runs) == 2:
+        np.testing.assert_allclose(runs["1"].signals["state"], runs["0"].signals["state"],
+                                   rtol=1e-12, atol=1e-13)

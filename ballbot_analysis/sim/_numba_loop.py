@@ -29,8 +29,10 @@ OFF, PID, LQR, LQR_REDUCED = 0, 1, 2, 3
 R_XREF, R_VREF, R_AREF, R_JREF, R_DITHER = 0, 2, 4, 6, 8
 R_YAW, R_YAW_RATE, R_FORCE, R_HEIGHT, N_REF = 10, 11, 12, 14, 15
 # the controller's constants
-(C_KP, C_KI, C_KD, C_KPS, C_KDS, C_STATION, C_LB, C_RW, C_V, C_ALPHA, C_BETA, C_GAMMA,
- C_EPS, C_MUV, C_MUC, C_SMOOTH, C_KLEAN, C_YAW_KP, C_YAW_KD, C_YAW_ON, N_CTL) = range(21)
+(C_STATION, C_LB, C_RW, C_V, C_ALPHA, C_BETA, C_GAMMA, C_EPS, C_MUV, C_MUC, C_SMOOTH,
+ C_KLEAN, C_YAW_KP, C_YAW_KD, C_YAW_ON, N_CTL) = range(16)
+# the PID gains, per robot (a batch may tune them)
+G_KP, G_KI, G_KD, G_KPS, G_KDS, N_GAINS = range(6)
 # the drive's constants
 D_TORQUE_MAX, D_LIMIT, D_PRESCALE, N_DRIVE = range(4)
 
@@ -43,7 +45,7 @@ def sense_control(k: int, dt: float, x: Any, ref: Any,
                   slip: float, enc_k: float, enc_res: float,
                   prev_omega: Any, theta_est: Any, pos_est: Any, prev_lean: Any,
                   acc: Any, last: Any,
-                  ctl_kind: int, ctl: Any, K: Any, integral: Any,
+                  ctl_kind: int, ctl: Any, gains: Any, K: Any, integral: Any,
                   drive: Any, bound: Any, M: Any,
                   lean_m: Any, yaw_m: Any, rates_m: Any, raw: Any, tau: Any, tau_cmd: Any,
                   lean_ref: Any, true_rates: Any, plane_torque: Any, f_plane: Any,
@@ -131,10 +133,10 @@ def sense_control(k: int, dt: float, x: Any, ref: Any,
         # the controller, plane by plane (control.runtime.ControlLaw)
         t_plane = (0.0, 0.0)
         if ctl_kind != OFF:
-            t0 = _plane(ctl_kind, ctl, K, integral, i, 0, dt, theta_est[i, 0], lm0, v_th0,
-                        g1, pe0, vel0, pp0, dpp0)
-            t1 = _plane(ctl_kind, ctl, K, integral, i, 1, dt, theta_est[i, 1], lm1, v_th1,
-                        -g0, pe1, vel1, pp1, dpp1)
+            t0 = _plane(ctl_kind, ctl, gains, K, integral, i, 0, dt, theta_est[i, 0], lm0,
+                        v_th0, g1, pe0, vel0, pp0, dpp0)
+            t1 = _plane(ctl_kind, ctl, gains, K, integral, i, 1, dt, theta_est[i, 1], lm1,
+                        v_th1, -g0, pe1, vel1, pp1, dpp1)
             t_plane = (t0, t1)
         tp0 = t_plane[0] + ref[R_DITHER]
         tp1 = t_plane[1] + ref[R_DITHER + 1]
@@ -174,7 +176,8 @@ def sense_control(k: int, dt: float, x: Any, ref: Any,
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")
-def _plane(kind: int, ctl: Any, K: Any, integral: Any, i: int, j: int, dt: float,
+def _plane(kind: int, ctl: Any, gains: Any, K: Any, integral: Any, i: int, j: int,
+           dt: float,
            theta: float, phi: float, dtheta: float, dphi: float, pe: float, vel: float,
            phi_plan: float, dphi_plan: float) -> float:  # pragma: no cover - compiled
     rw = ctl[C_RW]
@@ -183,13 +186,13 @@ def _plane(kind: int, ctl: Any, K: Any, integral: Any, i: int, j: int, dt: float
         lb = ctl[C_LB]
         phi_d = phi_plan
         if sk != 0.0:
-            phi_d = phi_d + ctl[C_KPS] * pe + ctl[C_KDS] * (vel - rw * dtheta)
+            phi_d = phi_d + gains[i, G_KPS] * pe + gains[i, G_KDS] * (vel - rw * dtheta)
         x_d = lb * math.sin(phi_d)
         dx_d = lb * math.cos(phi_d) * dphi_plan
         e_com = x_d - lb * math.sin(phi)
         integral[i, j] = integral[i, j] + e_com * dt
-        u = (ctl[C_KP] * e_com + ctl[C_KI] * integral[i, j]
-             + ctl[C_KD] * (dx_d - lb * math.cos(phi) * dphi))
+        u = (gains[i, G_KP] * e_com + gains[i, G_KI] * integral[i, j]
+             + gains[i, G_KD] * (dx_d - lb * math.cos(phi) * dphi))
         return -u
     k0, k1, k2, k3 = K[0], K[1], K[2], K[3]
     if kind == LQR:

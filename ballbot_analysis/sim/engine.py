@@ -282,9 +282,10 @@ class _CompiledTick:
         if law is not None:
             p = law.params
             a_, b_, g_, e_ = p.lumped()
-            g = law.gains
-            ctl[[mod.C_KP, mod.C_KI, mod.C_KD, mod.C_KPS, mod.C_KDS]] = (
-                g.kp, g.ki, g.kd, g.kp_s, g.kd_s)
+            g = law.gains  # scalars, or (B, 1) per robot (simulate_batch's gains)
+            self.gains = np.ascontiguousarray(np.column_stack([
+                np.broadcast_to(np.ravel(v), (B,)) for v in (g.kp, g.ki, g.kd, g.kp_s,
+                                                             g.kd_s)]), f64)
             ctl[mod.C_STATION] = 1.0 if g.station_keeping else 0.0
             ctl[[mod.C_LB, mod.C_RW, mod.C_V]] = p.l_b, p.r_w, law.V
             ctl[[mod.C_ALPHA, mod.C_BETA, mod.C_GAMMA, mod.C_EPS]] = a_, b_, g_, e_
@@ -297,6 +298,7 @@ class _CompiledTick:
             self.integral = law.integral
         else:
             self.integral = np.zeros((B, 2))
+            self.gains = np.zeros((B, mod.N_GAINS))
         ctl[[mod.C_YAW_KP, mod.C_YAW_KD]] = cfg.yaw_kp, cfg.yaw_kd
         ctl[mod.C_YAW_ON] = 1.0 if yaw_on else 0.0
         self.ctl = ctl
@@ -336,7 +338,7 @@ class _CompiledTick:
             z[3] if n_gyro is None else n_gyro, z[m] if n_count is None else n_count,
             self.lean_bias, self.gyro_bias, self.r_w, *self.odo,
             self.prev_omega, self.theta_est, self.pos_est, self.prev_lean, self.acc,
-            self.last, self.ctl_kind, self.ctl, self.K, self.integral, self.drive,
+            self.last, self.ctl_kind, self.ctl, self.gains, self.K, self.integral, self.drive,
             self.bound, self.M, *out)
         if self.mouse:
             return out._replace(odometry=out.odometry.astype(np.int64))
