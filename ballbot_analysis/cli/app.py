@@ -89,12 +89,13 @@ def _register() -> None:
         run_cmd,
         sample_data_cmd,
         simulate_cmd,
+        tune_cmd,
         validate_cmd,
     )
 
     for module in (profile_cmd, simulate_cmd, export_cmd, inspect_cmd, ingest_cmd,
                    calibrate_cmd, reconstruct_cmd, identify_cmd, report_cmd, run_cmd, demo_cmd,
-                   sample_data_cmd, validate_cmd):
+                   sample_data_cmd, validate_cmd, tune_cmd):
         module.register(app)
 
 

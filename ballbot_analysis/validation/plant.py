@@ -78,10 +78,10 @@ class MujocoPlant:
         # the least-norm wheel torques (the wheel geometry's projection; the identity
         # when the wheels span every axis)
         self._through: np.ndarray | None = None
-        if profile.drive.type == "omniwheel":
-            from ..motor import drive_from_profile
+        from ..motor import OmniwheelDrive, drive_from_profile
 
-            drive = drive_from_profile(profile)
+        drive = drive_from_profile(profile)
+        if isinstance(drive, OmniwheelDrive):
             self._through = np.asarray(drive.torque(drive.wheel_torques(np.eye(3)))).T
 
     def reset(self, lean: tuple[float, float] = (0.0, 0.0),
