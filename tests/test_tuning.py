@@ -189,3 +189,29 @@ def test_a_logs_cost_needs_its_columns():
     log = sim.simulate("balancing", "simbot", seed=5, duration=1).drop(columns=["tau_x"])
     with pytest.raises(ConfigError, match="tau_x"):
         log_cost(log, CostConfig())
+
+
+def test_tuning_against_an_identified_plant(tmp_path):
+    """With --params the trials run on the identified body (here a heavier, longer one
+    than the profile's), so the costs differ from the profile plant's, and tuning.json
+    says which plant it was."""
+    from ballbot_analysis.cli import app
+    from ballbot_analysis.identify import PlanarIdentifier
+
+    prof = profiles.load("simbot")
+    log = sim.simulate("identification", prof, seed=3, duration=30,
+                       param_scale={"m_b": 1.3, "l_b": 1.2}, cpi_true=prof.odometry.cpi())
+    PlanarIdentifier(profile=prof, bootstrap=100).fit([log]).result_.save(
+        tmp_path / "params.json")
+    runner = CliRunner()
+    for name, extra in (("id", ["--params", str(tmp_path / "params.json")]), ("prof", [])):
+        res = runner.invoke(app, ["tune", "--robot", "simbot", "--trials", "3", "--out",
+                                  str(tmp_path / name), *extra])
+        assert res.exit_code == 0, res.output
+    a = json.loads((tmp_path / "id" / "tuning.json").read_text())
+    b = json.loads((tmp_path / "prof" / "tuning.json").read_text())
+    assert a["plant"] == "identified" and b["plant"] == "profile"
+    assert a["history"][0]["params"] == b["history"][0]["params"]  # the same first gains
+    assert a["history"][0]["cost"] != pytest.approx(b["history"][0]["cost"], rel=1e-3)
+    man = json.loads((tmp_path / "id" / "manifest.json").read_text())
+    assert any(str(i.get("path", "")).endswith("params.json") for i in man["inputs"])

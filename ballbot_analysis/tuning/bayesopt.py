@@ -158,12 +158,14 @@ class BayesOpt:
 
     # -- state
     def to_dict(self) -> dict[str, Any]:
+        """The state as JSON-ready data (:meth:`from_dict` reads it back)."""
         return {"names": list(self.names), "lower": self.lower.tolist(),
                 "upper": self.upper.tolist(), "seed": self.seed, "n_init": self.n_init,
                 "start": self.start, "history": self.history, "widened": self.widened}
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> BayesOpt:
+        """The optimiser of a :meth:`to_dict` state (ConfigError if malformed)."""
         try:
             opt = cls(tuple(d["names"]), np.asarray(d["lower"]), np.asarray(d["upper"]),
                       int(d["seed"]), int(d["n_init"]), list(d["history"]),

@@ -200,9 +200,11 @@ class Tuning:
     plant_params: PlanarParams | None = None
 
     def best(self) -> dict[str, Any]:
+        """The search's best evaluation (``params``, search ``cost``)."""
         return self.opt.best()
 
     def to_dict(self) -> dict[str, Any]:
+        """The ``ballbot.tuning/1`` JSON."""
         best = self.best()
         plant = self.plant_params
         return {"schema": SCHEMA, "robot": self.profile.name, "controller": self.controller,
