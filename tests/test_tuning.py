@@ -215,3 +215,41 @@ def test_tuning_against_an_identified_plant(tmp_path):
     assert a["history"][0]["cost"] != pytest.approx(b["history"][0]["cost"], rel=1e-3)
     man = json.loads((tmp_path / "id" / "manifest.json").read_text())
     assert any(str(i.get("path", "")).endswith("params.json") for i in man["inputs"])
+
+
+def test_the_gain_margin_is_where_the_loop_goes_unstable():
+    """Scaling the LQR's gain by the reported gain margin puts a closed-loop pole on the
+    unit circle (an independent check of the frequency sweep), and the profile's design
+    is stable with a positive phase margin."""
+    from ballbot_analysis.control.lqr import design_lqr
+    from ballbot_analysis.model import PlanarParams, discretize, linearize
+    from ballbot_analysis.tuning import loop_analysis
+
+    prof = profiles.load("simbot")
+    q = np.diag(prof.controller.lqr.q_matrix())
+    gains = dict(zip(("q_theta", "q_phi", "q_dtheta", "q_dphi"), q.tolist(), strict=True))
+    res = loop_analysis(prof, "lqr", gains)
+    assert res["stable"] and res["phase_margin_deg"] > 0
+    p = PlanarParams.from_profile(prof)
+    Ad, Bd = discretize(*linearize(p), 1 / prof.controller.rate)
+    K = np.asarray(design_lqr(p, np.diag(q), prof.controller.lqr.r).K).reshape(1, -1)
+    k = 10 ** (res["gain_margin_db"] / 20)
+    radius = [np.abs(np.linalg.eigvals(Ad - Bd @ (f * K))).max() for f in (k, 1.0)]
+    assert radius[0] == pytest.approx(1.0, abs=5e-3)
+    assert radius[1] < 1.0
+
+
+def test_with_pushes_the_station_keeping_is_tuned_and_scored():
+    """With pushes the station keeping's gains are tuned too, and a gain set without
+    station keeping (it drifts away after the push) costs more than the profile's."""
+    from dataclasses import replace
+
+    from ballbot_analysis.tuning import search_space
+
+    prof = profiles.load("simbot")
+    cfg = replace(CostConfig(), pushes=True, runs=2, duration=6.0)
+    names, base, _, _ = search_space(prof, "pid", cfg)
+    assert names == ("kp", "ki", "kd", "kp_s", "kd_s")
+    loose = {**base, "kp_s": base["kp_s"] / 30, "kd_s": base["kd_s"] / 30}
+    costs = evaluate(prof, "pid", [base, loose], cfg, seed=1)
+    assert costs[1] > 1.5 * costs[0]

@@ -168,8 +168,8 @@ def loop_analysis(profile: Profile, controller: str, gains: dict[str, float],
     wrapped = (np.rad2deg(ph) + 180.0) % 360.0 - 180.0
     flips = np.nonzero(np.abs(np.diff(np.sign(np.sin(np.deg2rad(wrapped))))) > 0)[0]
     at180 = [int(k) for k in flips if abs(abs(wrapped[k]) - 180.0) < 20.0]
-    if at180:
-        gm = float(min(-20.0 * np.log10(mag[k]) for k in at180))
+    if at180:  # the phase crossing nearest to instability
+        gm = float(min((-20.0 * np.log10(mag[k]) for k in at180), key=abs))
     at1 = np.nonzero(np.diff(np.sign(mag - 1.0)))[0]
     if at1.size:
         pm = float(min(180.0 + wrapped[k] if wrapped[k] < 0 else wrapped[k] - 180.0
