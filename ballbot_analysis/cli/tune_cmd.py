@@ -111,6 +111,9 @@ def _ask_tell(prof: Any, out: Path, controller: str, seed: int, cfg: Any, ask: b
             state = json.loads(state_path.read_text(encoding="utf-8"))
             opt = BayesOpt.from_dict(state["optimiser"])
             pending = state.get("pending")
+            if state.get("robot") != prof.name:
+                raise ConfigError(f"{state_path}: key 'robot': the state tunes "
+                                  f"{state.get('robot')!r}, not {prof.name!r}")
             if state.get("controller") != controller:
                 raise ConfigError(f"{state_path}: key 'controller': the state tunes "
                                   f"{state.get('controller')!r}, not {controller!r}")
