@@ -256,14 +256,18 @@ PROFILE_CASES = [("latin1.toml", "not UTF-8"), ("binary.toml", "not UTF-8"),
 
 
 @pytest.mark.parametrize("name,match", PROFILE_CASES, ids=[c[0] for c in PROFILE_CASES])
-@pytest.mark.parametrize("command", ["check", "show", "simulate", "ingest"])
+@pytest.mark.parametrize("command", ["check", "show", "simulate", "ingest", "tune",
+                                     "validate-model"])
 def test_bad_profiles_are_refused_on_load(bad, tmp_path, command, name, match):
     prof = bad[name]
     out = tmp_path / "o.parquet"
     args = {"check": ["profile", "check", str(prof)], "show": ["profile", "show", str(prof)],
             "simulate": ["simulate", "balancing", "--robot", str(prof), "--out", str(out)],
             "ingest": ["ingest", str(bad["sk.csv"]), "--robot", str(prof), "--out",
-                       str(tmp_path / "ing")]}[command]
+                       str(tmp_path / "ing")],
+            "tune": ["tune", "--robot", str(prof), "--trials", "2", "--out", str(out)],
+            "validate-model": ["validate-model", "--robot", str(prof), "--out",
+                               str(out)]}[command]
     _check_refused(args, match, out, [prof])
 
 
@@ -309,6 +313,15 @@ OPTION_CASES = [
       "--ref-distance", "nan"], "--ref-distance"),
     (["calibrate", "cpi", "{sk}", "--robot", "simbot", "--out", "{o}.json", "--method", "l2"],
      "--method"),
+    (["tune", "--robot", "simbot", "--out", "{o}", "--trials", "1"], "--trials"),
+    (["tune", "--robot", "simbot", "--out", "{o}", "--seed", "-3"], "--seed"),
+    (["tune", "--robot", "simbot", "--out", "{o}", "--controller", "mpc"], "--controller"),
+    (["tune", "--robot", "simbot", "--out", "{o}", "--cost", "{sk}"], "not a readable TOML"),
+    (["tune", "--robot", "simbot", "--out", "{o}", "--tell", "{sk}"], "run --ask first"),
+    (["validate-model", "--robot", "simbot", "--out", "{o}", "--duration-scale", "nan"],
+     "--duration-scale"),
+    (["validate-model", "--robot", "simbot", "--out", "{o}", "--controller", "x"],
+     "--controller"),
 ]
 
 

@@ -253,3 +253,22 @@ def test_with_pushes_the_station_keeping_is_tuned_and_scored():
     loose = {**base, "kp_s": base["kp_s"] / 30, "kd_s": base["kd_s"] / 30}
     costs = evaluate(prof, "pid", [base, loose], cfg, seed=1)
     assert costs[1] > 1.5 * costs[0]
+
+
+def test_telling_a_damaged_log_changes_nothing(tmp_path):
+    """A corrupt trial log is refused with its name and exit code 2; the optimiser's
+    state (the pending suggestion included) stays as it was."""
+    from ballbot_analysis.cli import app
+
+    runner = CliRunner()
+    out = tmp_path / "real"
+    assert runner.invoke(app, ["tune", "--robot", "simbot", "--ask", "--out",
+                               str(out)]).exit_code == 0
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    broken = tmp_path / "trial.mcap"
+    broken.write_bytes(b"\x89MCAP0\r\n" + bytes(range(256)) * 4)
+    res = runner.invoke(app, ["tune", "--robot", "simbot", "--tell", str(broken), "--out",
+                              str(out)])
+    assert res.exit_code == 2 and str(broken) in res.output
+    assert "Traceback" not in res.output
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before

@@ -20,9 +20,11 @@ def tune(robot: str = robot_option(),
          out: Path = typer.Option(..., "--out", help="Output folder (also the optimiser's "
                                   "state for --ask / --tell)."),
          controller: str = typer.Option("pid", "--controller", help="pid or lqr."),
-         trials: int = typer.Option(30, "--trials", help="Gain sets the optimiser tries "
-                                    "(each scored on the cost config's runs)."),
-         seed: int = typer.Option(0, "--seed", help="Seeds the optimiser and the trials."),
+         trials: int = typer.Option(30, "--trials", min=2, max=500,
+                                    help="Gain sets the optimiser tries (each scored on "
+                                    "the cost config's runs)."),
+         seed: int = typer.Option(0, "--seed", min=0,
+                                  help="Seeds the optimiser and the trials."),
          params: Path | None = typer.Option(None, "--params", help="params.json from "
                                             "ballbot identify: tune against that plant."),
          cost: Path | None = typer.Option(None, "--cost", help="TOML of the cost weights "

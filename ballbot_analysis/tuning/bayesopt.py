@@ -50,6 +50,8 @@ class BayesOpt:
                               "finite")
         if self.n_init <= 0:
             self.n_init = max(4, 2 * len(self.names))
+        if not isinstance(self.seed, int | np.integer) or self.seed < 0:
+            raise ConfigError(f"seed: expected an integer >= 0, found {self.seed!r}")
 
     # -- scaling
     def _to_unit(self, x: np.ndarray) -> np.ndarray:
