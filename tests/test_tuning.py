@@ -183,6 +183,10 @@ def test_ask_and_tell_tune_a_real_robot_from_its_logs(tmp_path):
     res = runner.invoke(app, ["tune", "--robot", "simbot", "--ask", "--tell", str(path),
                               "--out", str(out)])
     assert res.exit_code == 2 and "--ask" in res.output
+    for args, key in ((["--robot", "ball_rider"], "'robot'"),
+                      (["--robot", "simbot", "--controller", "lqr"], "'controller'")):
+        res = runner.invoke(app, ["tune", *args, "--ask", "--out", str(out)])
+        assert res.exit_code == 2 and key in res.output and "state.json" in res.output
 
 
 def test_a_logs_cost_needs_its_columns():

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import sys
 from pathlib import Path
 from typing import Any
@@ -101,26 +100,14 @@ def _simulated(prof: Any, out: Path, controller: str, trials: int, seed: int,
 
 def _ask_tell(prof: Any, out: Path, controller: str, seed: int, cfg: Any, ask: bool,
               logs: list[Path], overwrite: bool) -> None:
-    from dataclasses import asdict
-
     from ..io import read_log
     from ..io.writers.canonical import write_json
     from ..tuning import BayesOpt, log_cost, search_space
+    from ..tuning.report import load_state, state_dict
 
     state_path = out / "state.json"
     if state_path.exists():
-        try:
-            state = json.loads(state_path.read_text(encoding="utf-8"))
-            opt = BayesOpt.from_dict(state["optimiser"])
-            pending = state.get("pending")
-            if state.get("robot") != prof.name:
-                raise ConfigError(f"{state_path}: key 'robot': the state tunes "
-                                  f"{state.get('robot')!r}, not {prof.name!r}")
-            if state.get("controller") != controller:
-                raise ConfigError(f"{state_path}: key 'controller': the state tunes "
-                                  f"{state.get('controller')!r}, not {controller!r}")
-        except (OSError, json.JSONDecodeError, KeyError, TypeError) as err:
-            raise ConfigError(f"{state_path}: not a tuning state ({err})") from err
+        opt, pending = load_state(state_path, prof.name, controller)
     else:
         if logs:
             raise InputError(f"{state_path}: no tuning state yet: run --ask first")
@@ -139,10 +126,8 @@ def _ask_tell(prof: Any, out: Path, controller: str, seed: int, cfg: Any, ask: b
         else:
             pending = opt.ask()
             msg = "next gains: " + ", ".join(f"{k} = {v:.5g}" for k, v in pending.items())
-        state = {"schema": "ballbot.tuning-state/1", "robot": prof.name,
-                 "controller": controller, "cost": asdict(cfg),
-                 "optimiser": opt.to_dict(), "pending": pending}
-        write_json(stage.dir / "state.json", state)
+        write_json(stage.dir / "state.json",
+                   state_dict(prof.name, controller, cfg, opt, pending))
         files = ["state.json"]
         if pending is not None:
             write_json(stage.dir / "next.json", {"gains": pending,

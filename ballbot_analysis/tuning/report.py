@@ -11,6 +11,7 @@ import numpy as np
 
 if TYPE_CHECKING:
     from .bayesopt import BayesOpt
+    from .cost import CostConfig
     from .tuner import Tuning
 
 
@@ -78,7 +79,7 @@ def write_files(t: Tuning, out: Path, manifest: dict[str, Any],
     data = t.to_dict()
     files = ["tuning.json", "state.json", "tuning.html"]
     write_json(out / "tuning.json", data)
-    write_json(out / "state.json", state_dict(t))
+    write_json(out / "state.json", state_dict(t.profile.name, t.controller, t.cfg, t.opt))
     imgs = []
     for name, fig in (("cost_history", history_figure(t.opt)),
                       ("sensitivity", sensitivity_figure(t.opt))):
@@ -119,12 +120,39 @@ def _f(v: Any) -> str:
     return "–" if v is None else (f"{v:.4g}" if isinstance(v, float) else str(v))
 
 
-def state_dict(t: Tuning) -> dict[str, Any]:
-    """What ``--ask`` / ``--tell`` resume from: the optimiser, the controller, the cost."""
+STATE_SCHEMA = "ballbot.tuning-state/1"
+
+
+def state_dict(robot: str, controller: str, cfg: CostConfig, opt: BayesOpt,
+               pending: dict[str, float] | None = None) -> dict[str, Any]:
+    """What ``--ask`` / ``--tell`` resume from: the optimiser, the controller, the cost,
+    and the gains suggested and waiting for a trial."""
     from dataclasses import asdict
 
-    return {"schema": "ballbot.tuning-state/1", "robot": t.profile.name,
-            "controller": t.controller, "cost": asdict(t.cfg), "optimiser": t.opt.to_dict()}
+    return {"schema": STATE_SCHEMA, "robot": robot, "controller": controller,
+            "cost": asdict(cfg), "optimiser": opt.to_dict(), "pending": pending}
+
+
+def load_state(path: Path, robot: str, controller: str
+               ) -> tuple[BayesOpt, dict[str, float] | None]:
+    """The optimiser and the pending suggestion of a :func:`state_dict` file; an error
+    names the file and key when it is not one, or tunes another robot or controller."""
+    import json
+
+    from ..errors import ConfigError
+    from .bayesopt import BayesOpt
+
+    try:
+        state = json.loads(path.read_text(encoding="utf-8"))
+        opt = BayesOpt.from_dict(state["optimiser"])
+        pending = state.get("pending")
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError, KeyError, TypeError) as err:
+        raise ConfigError(f"{path}: not a tuning state ({err})") from err
+    for key, want in (("robot", robot), ("controller", controller)):
+        if state.get(key) != want:
+            raise ConfigError(f"{path}: key '{key}': the state tunes {state.get(key)!r}, "
+                              f"not {want!r}")
+    return opt, pending
 
 
 def tuned_profile_toml(t: Tuning) -> str:

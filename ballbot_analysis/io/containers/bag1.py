@@ -164,6 +164,8 @@ class ChunkMessages:
     end: np.ndarray | None = None  # where each record's span ends in data (sparse reads)
 
 
+#: what a damaged chunk record raises while it is parsed
+DAMAGE = (EOFError, ValueError, KeyError, OSError, struct.error)
 #: an uncompressed chunk is read whole only when the wanted records are at least this
 #: share of it; below, only their spans are read (a bag of camera images and an IMU)
 SPARSE_BELOW = 0.5
@@ -240,7 +242,7 @@ def read_chunk(fh: BinaryIO, pos: int, conns: set[int], path: Path,
         if len(raw) < dl:
             raise EOFError
         data = decompress(kind, raw)
-    except (EOFError, ValueError, KeyError, OSError, struct.error) as err:
+    except DAMAGE as err:
         raise FormatError(f"{path}: chunk at byte {pos} is damaged ({err or 'truncated'})"
                           ) from err
     return ChunkMessages(data, conn, time_ns, offset)

@@ -144,13 +144,11 @@ class Bag1Container(Container):
     def _chunk_index(self, fh: Any, pos: int) -> bag1.ChunkIndex | None:
         """The chunk's index, read once (None if it could not be read: ``read_chunk``
         then reads it again and reports the damage)."""
-        from . import bag1
-
         if pos in self._chunk_indexes:
             return self._chunk_indexes[pos]
         try:
             ci: bag1.ChunkIndex | None = bag1.chunk_index(fh, pos)
-        except (EOFError, ValueError, KeyError, OSError, struct.error):
+        except bag1.DAMAGE:
             ci = None
         if ci is not None and self._cached_entries < bag1.INDEX_CACHE_ENTRIES:
             self._cached_entries += sum(e.size for _, e in ci.parts)
