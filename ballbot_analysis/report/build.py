@@ -9,7 +9,6 @@ embedded), ``metrics.json`` and the PNGs, atomically.
 
 from __future__ import annotations
 
-import base64
 import html
 import math
 import operator
@@ -447,18 +446,9 @@ def write_report_files(rep: Report, out: Path, manifest: dict[str, Any] | None =
     :func:`write_report` publishes them together); the manifest is ``manifest`` or the
     report's own (none when both are None), its ``outputs`` the files written."""
     from ..io import write_json
-    from ..io.writers.figures import png_bytes
+    from ..io.writers.figures import embed_figures
 
-    names = []
-    imgs = []
-    for name, fig in rep.figures.items():
-        data = png_bytes(fig)
-        (out / f"{name}.png").write_bytes(data)
-        names.append(f"{name}.png")
-        imgs.append(f"<figure><img alt='{html.escape(name)}' "
-                    f"src='data:image/png;base64,{base64.b64encode(data).decode()}'>"
-                    f"<figcaption>{html.escape(CAPTIONS.get(name, name))}</figcaption>"
-                    "</figure>")
+    names, imgs = embed_figures(rep.figures, out, lambda name: CAPTIONS.get(name, name))
     sections = []
     for group, vals in rep.metrics.items():
         scalars = {k: v for k, v in vals.items() if not isinstance(v, dict | list)}

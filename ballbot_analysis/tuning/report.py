@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import base64
 import html
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -68,27 +67,31 @@ def sensitivity_figure(opt: BayesOpt) -> Any:
     return fig
 
 
+CAPTIONS = {
+    "cost_history": "The cost of every evaluation, the best so far, and the Gaussian "
+                    "process's mean and ± 2σ at the evaluated gains.",
+    "sensitivity": "The Gaussian process's cost along each gain through the best point "
+                   "(dotted), the other gains held; ticks: the gains evaluated.",
+}
+
+
 def write_files(t: Tuning, out: Path, manifest: dict[str, Any],
                 profile_out: str | None = None) -> list[str]:
     """The tuning's files into the existing folder ``out``."""
     import matplotlib.pyplot as plt
 
     from ..io import write_json
-    from ..io.writers.figures import png_bytes
+    from ..io.writers.figures import embed_figures
 
     data = t.to_dict()
     files = ["tuning.json", "state.json", "tuning.html"]
     write_json(out / "tuning.json", data)
     write_json(out / "state.json", state_dict(t.profile.name, t.controller, t.cfg, t.opt))
-    imgs = []
-    for name, fig in (("cost_history", history_figure(t.opt)),
-                      ("sensitivity", sensitivity_figure(t.opt))):
-        png = png_bytes(fig)
+    figs = {"cost_history": history_figure(t.opt), "sensitivity": sensitivity_figure(t.opt)}
+    pngs, imgs = embed_figures(figs, out, CAPTIONS.__getitem__)
+    for fig in figs.values():
         plt.close(fig)
-        (out / f"{name}.png").write_bytes(png)
-        files.append(f"{name}.png")
-        imgs.append(f"<figure><img alt='{name}' src='data:image/png;base64,"
-                    f"{base64.b64encode(png).decode()}'></figure>")
+    files += pngs
     if profile_out:
         (out / profile_out).write_text(tuned_profile_toml(t), encoding="utf-8")
         files.append(profile_out)

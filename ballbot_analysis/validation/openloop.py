@@ -11,7 +11,7 @@ nonlinear planar lean at every control tick and at the moments that lean crosses
 from __future__ import annotations
 
 import itertools
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -57,15 +57,6 @@ def scenarios(profile: Profile) -> dict[str, Scenario]:
                                   "at once (toward 45° between them): the planes' coupling",
                                   (small, small)),
     }
-
-
-@dataclass
-class Response:
-    """One model's plane-x lean (rad) at the control ticks, and at the crossings."""
-
-    t: np.ndarray
-    lean: np.ndarray
-    at_crossings: list[float] = field(default_factory=list)
 
 
 def _inputs(sc: Scenario, t: float) -> tuple[float, float, float]:

@@ -11,7 +11,6 @@ the MJCF when asked, and ``manifest.json``, all together.
 
 from __future__ import annotations
 
-import base64
 import html
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -217,22 +216,17 @@ def write_files(v: Validation, out: Path, export_mjcf: bool,
     import matplotlib.pyplot as plt
 
     from ..io import write_json
-    from ..io.writers.figures import png_bytes
+    from ..io.writers.figures import embed_figures
     from .mjcf import mjcf
 
     data = v.to_dict()
-    files = ["validation.json", "validation.html"]
     write_json(out / "validation.json", data)
-    imgs = []
-    for name, fig in v.figures().items():
-        png = png_bytes(fig)
+    figs = v.figures()
+    pngs, imgs = embed_figures(figs, out, lambda name: CAPTIONS[
+        "closed_loop" if name.startswith("closed_loop") else name])
+    for fig in figs.values():
         plt.close(fig)
-        (out / f"{name}.png").write_bytes(png)
-        files.append(f"{name}.png")
-        caption = CAPTIONS["closed_loop" if name.startswith("closed_loop") else name]
-        imgs.append(f"<figure><img alt='{name}' src='data:image/png;base64,"
-                    f"{base64.b64encode(png).decode()}'><figcaption>"
-                    f"{html.escape(caption)}</figcaption></figure>")
+    files = ["validation.json", "validation.html", *pngs]
     if export_mjcf:
         (out / f"{v.profile.name}.xml").write_text(mjcf(v.profile), encoding="utf-8")
         files.append(f"{v.profile.name}.xml")
