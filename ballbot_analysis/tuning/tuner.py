@@ -83,8 +83,9 @@ def _with_lqr(profile: Profile, q: dict[str, float]) -> Profile:
 
 def evaluate(profile: Profile, controller: str, sets: list[dict[str, float]],
              cfg: CostConfig, seed: int, plant: PlanarParams | None = None) -> np.ndarray:
-    """The mean trial cost of each gain set (one batch simulation for PID: every set's
-    trials together; one per set for LQR, whose gain is designed per set)."""
+    """The mean trial cost of each gain set: one batch simulation of its ``cfg.runs``
+    trials per set, every set with ``seed`` (the same noise for every set: their costs
+    differ by the gains)."""
     from .. import sim
     from ..sim.plant import DPX, DPY, POS, PX, PY
 
@@ -110,17 +111,14 @@ def evaluate(profile: Profile, controller: str, sets: list[dict[str, float]],
         return out
 
     runs = cfg.runs
-    if controller == "pid":
-        gains = [g for g in sets for _ in range(runs)]
-        res = sim.simulate_batch(scenario, profile, [plant] * len(gains), seed=seed,
-                                 duration=cfg.duration, controller="pid", gains=gains,
-                                 record=("state", "tau"), **opts)
-        return score(res, len(gains)).reshape(len(sets), runs).mean(1)
     costs = []
-    for q in sets:
-        res = sim.simulate_batch(scenario, _with_lqr(profile, q), [plant] * runs, seed=seed,
-                                 duration=cfg.duration, controller="lqr",
-                                 record=("state", "tau"), **opts)
+    for g in sets:  # one batch per set, all with the seed: every set sees the same noise
+        kw: dict[str, Any] = ({"gains": [g] * runs} if controller == "pid" else {})
+        prof = profile if controller == "pid" else _with_lqr(profile, g)
+        res = sim.simulate_batch(scenario, prof, [plant] * runs, seed=seed,
+                                 duration=cfg.duration,
+                                 controller="pid" if controller == "pid" else "lqr",
+                                 record=("state", "tau"), **kw, **opts)
         costs.append(score(res, runs).mean())
     return np.asarray(costs)
 
