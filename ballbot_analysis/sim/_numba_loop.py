@@ -34,7 +34,7 @@ R_YAW, R_YAW_RATE, R_FORCE, R_HEIGHT, N_REF = 10, 11, 12, 14, 15
 # the PID gains, per robot (a batch may tune them)
 G_KP, G_KI, G_KD, G_KPS, G_KDS, N_GAINS = range(6)
 # the drive's constants
-D_TORQUE_MAX, D_LIMIT, D_PRESCALE, N_DRIVE = range(4)
+D_TORQUE_MAX, D_LIMIT, N_DRIVE = range(3)
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
@@ -158,9 +158,8 @@ def sense_control(k: int, dt: float, x: Any, ref: Any,
                 v = -bound[j]
             tq[j] = v
         peak = 0.0
-        pre = drive[D_PRESCALE]
-        for q in range(n_drive):
-            f = pre * tq[0] * M[q, 0] + pre * tq[1] * M[q, 1] + pre * tq[2] * M[q, 2]
+        for q in range(n_drive):  # the stator forces or wheel torques of the torque
+            f = tq[0] * M[q, 0] + tq[1] * M[q, 1] + tq[2] * M[q, 2]
             peak = max(peak, abs(f))
         fm = drive[D_LIMIT]
         scale = fm / peak if peak > fm else 1.0

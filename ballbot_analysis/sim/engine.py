@@ -305,17 +305,18 @@ class _CompiledTick:
         drive_cfg = np.zeros(mod.N_DRIVE)
         drive_cfg[mod.D_TORQUE_MAX] = cfg.torque_max
         cfg.drive.limit(np.zeros((1, 3)))  # no limit configured: the same error as numpy
+        # the drive's own linear map from torque to what it limits (stator forces or
+        # wheel torques), one row per stator or wheel
         if isinstance(cfg.drive, StatorArray):
             d = cfg.drive
-            drive_cfg[mod.D_LIMIT], drive_cfg[mod.D_PRESCALE] = d._f_max(), 1.0
+            drive_cfg[mod.D_LIMIT] = d._f_max()
             self.bound = (d.axis_torque_max if d.method == "per_axis" else np.full(3, np.inf))
-            self.M = d.pinv
+            self.M = d.forces(np.eye(3)).T
         else:
             w = cfg.drive
             drive_cfg[mod.D_LIMIT] = w.wheel_torque_max
-            drive_cfg[mod.D_PRESCALE] = w.wheel_radius_m / w.ball_radius_m
             self.bound = np.full(3, np.inf)
-            self.M = np.linalg.pinv(w.geometry.T)
+            self.M = w.wheel_torques(np.eye(3)).T
         self.bound = np.ascontiguousarray(self.bound, f64)
         self.M = np.ascontiguousarray(self.M, f64)
         self.drive = drive_cfg
