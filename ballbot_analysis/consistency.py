@@ -94,7 +94,7 @@ def frame_consistency(log: pd.DataFrame, profile: Profile, calibration: Any = No
 
     # only while the controller balances: idle rows (lying on the floor, motors off) and
     # falls follow no control law
-    use = settled_mask(log, episodes(log) if eps is None else eps)
+    use = settled_mask(log, episodes(log, profile) if eps is None else eps)
     if use.sum() < 50:
         use = np.ones(len(log), bool)
     out["rows_used"] = int(use.sum())

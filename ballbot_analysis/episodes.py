@@ -1,38 +1,78 @@
-"""Balancing episodes: the stretches of a log in which the controller drives the motors,
+"""Balancing episodes: the stretches of a log in which the controller balances the robot,
 each split into its start-up transient, its settled part and its fall.
 
-Real logs hold more than balancing: an idle start with the motors off, the launch from
-a hand-held lean, the fall, a catch and a re-engagement. Steady-state metrics (lean RMS,
-spectrum, torque, displacement) mean something only over the settled parts.
+Real logs hold more than balancing: an idle start with the motors off (often with the
+firmware's abort flag already clear), the launch from a hand-held lean, the fall, a catch
+and a re-engagement, a robot that never ran, a person tilting the robot by hand with the
+motors off. Steady-state metrics (lean RMS, spectrum, torque, displacement) mean
+something only over the settled parts of real episodes.
 
-- **Engaged**: the canonical ``enabled`` column (1 while the balancing controller
-  drives the motors) where the log has it; otherwise inferred from the torque: engaged
-  while ``|tau|`` is above a small threshold, with pauses shorter than ``gap_s`` bridged.
-  A log with neither is one episode.
-- **Settled from**: the first time the tilt enters the settle band (each episode's own,
-  :func:`settle_band`, or ``settle_deg``) and stays in it for ``hold_s``.
-- **End** and why: the first tilt beyond ``fall_deg`` ("fall"; also when it is what
-  disengaged the motors, on the tick after the stretch), else the end of the
-  engaged stretch ("abort" when ``enabled`` went to 0, "motors off" when inferred from
-  the torque), else "end of log".
+- **Engaged**: the controller commands: ``|tau|`` (or the wheel commands ``u{i}``) above
+  ``command_floor`` of its limit and of its own 99th percentile, with pauses shorter than ``gap_s`` bridged (a torque
+  crossing zero) — and, where the log has it, the canonical ``enabled`` column is 1. A
+  flag alone is not engagement: firmwares clear their abort flag long before the motors
+  turn. A log with neither torque nor flag is one engagement ("whole log").
+- **Episodes** are the engagements that last ``min_episode`` or more (shorter ones are
+  catches that failed at once: counted, not analysed) and in which the lean moves (a
+  robot that never ran has no episodes). No episode: **no balancing found**.
+- **Fall**: the lean passing ``fall_lean`` (the tilt, or each plane's lean with
+  ``fall_test = "per-axis"``) from inside it and staying past it for ``fall_hold`` (or
+  until the motors stop). An episode that starts beyond the limit (a re-engagement at
+  27° of a firmware that tests each axis against 25°) is launching, not falling: only a
+  crossing after the lean was inside the limit counts.
+- **Settled from**: the launch trimmed: the first time the tilt enters the settle band
+  (each episode's own, :func:`settle_band`, or ``settle_deg``) and stays for ``hold_s``,
+  and the tilt's RMS over 2 s has come down to within 1.6 × its typical level over the
+  episode (a robot released by hand rings for seconds inside a wide band).
+- **End** and why: the fall ("fall"), else the end of the engagement ("abort" when
+  ``enabled`` went to 0, "motors off" when the torque stopped), else "end of log".
 - **Falling from**: for an episode that ends in a fall or an abort, the last time the
-  tilt left the band before the end; the settled part stops there.
+  tilt was at its typical settled level (its median) before the end; the settled part
+  stops there.
 """
 
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pandas as pd
 
 from .frames import tilt
 
+if TYPE_CHECKING:
+    from .profiles import Profile
+
 SETTLE_MIN_DEG, SETTLE_MAX_DEG = 0.25, 5.0
 HOLD_S = 1.0
 FALL_DEG = 25.0
 GAP_S = 0.25
+RMS_WINDOW_S = 2.0
+RMS_QUIET = 1.6
+MOVED_DEG = 0.1  # an episode whose tilt spans less than this never moved: nobody balanced
+
+
+@dataclass(frozen=True)
+class EpisodeRules:
+    """What tells the episodes apart (the profile's ``[safety]``)."""
+
+    fall_deg: float = FALL_DEG
+    fall_test: str = "combined"          # or "per-axis"
+    fall_hold_s: float = 0.2
+    min_episode_s: float = 3.0
+    command_floor: float = 0.01          # of the command's limit
+    command_limit: float | None = None   # None: from the log (1e-3 of its largest)
+
+    @classmethod
+    def from_profile(cls, profile: Profile, log: pd.DataFrame | None = None) -> EpisodeRules:
+        """The profile's rules; the torque's limit in the unit ``log`` carries it in."""
+        s = profile.safety
+        unit = "N*m" if log is None else str(log.attrs.get("torque_unit", "N*m"))
+        limit = (profile.source.command_limit or 1.0) if unit == "command" \
+            else profile.controller.torque_max
+        return cls(float(np.rad2deg(s.fall_lean)), s.fall_test, float(s.fall_hold),
+                   float(s.min_episode), float(s.command_floor), float(limit))
 
 
 @dataclass(frozen=True)
@@ -43,7 +83,7 @@ class Episode:
     end_reason: str                 # fall, abort, motors off, end of log
     settled_from_s: float | None    # None: never settled
     settled_to_s: float | None
-    engaged_from: str               # "enabled column", "torque", "whole log"
+    engaged_from: str               # "enabled column and torque", "torque", ...
     settle_band_deg: float
 
     @property
@@ -64,23 +104,53 @@ def _spans(on: np.ndarray) -> list[tuple[int, int]]:
                     strict=True))
 
 
-def engaged(log: pd.DataFrame, gap_s: float = GAP_S) -> tuple[np.ndarray, str]:
-    """Per tick whether the controller drives the motors, and where that came from."""
-    t = log["t"].to_numpy(float)
-    if "enabled" in log.columns:
-        return np.nan_to_num(log["enabled"].to_numpy(float)) > 0.5, "enabled column"
-    taus = [c for c in ("tau_x", "tau_y", "tau_z") if c in log.columns]
-    if not taus:
-        return np.ones(t.size, bool), "whole log"
-    mag = np.nanmax(np.abs(log[taus].to_numpy(float)), axis=1, initial=0.0)
-    scale = float(np.nanmax(mag, initial=0.0))
-    if scale == 0.0:
-        return np.ones(t.size, bool), "whole log"  # motors never driven: one episode
-    on = mag > 1e-3 * scale
-    for a, b in _spans(~on):  # bridge short pauses (a torque crossing zero)
+def _bridge(on: np.ndarray, t: np.ndarray, gap_s: float) -> np.ndarray:
+    """``on`` with its pauses of ``gap_s`` or less filled in (not at the ends)."""
+    on = on.copy()
+    for a, b in _spans(~on):
         if 0 < a and b < t.size and t[b] - t[a - 1] <= gap_s:
             on[a:b] = True
-    return on, "torque"
+    return on
+
+
+def _command(log: pd.DataFrame) -> tuple[np.ndarray | None, str]:
+    """The largest commanded torque component per tick (or wheel command), and its name."""
+    taus = [c for c in ("tau_x", "tau_y") if c in log.columns]  # the balancing torques
+    if not taus:
+        taus = [c for c in log.columns if str(c).startswith("u") and str(c)[1:].isdigit()]
+        if not taus:
+            return None, ""
+        name = "wheel commands"
+    else:
+        name = "torque"
+    v = np.abs(log[taus].to_numpy(float))
+    return np.nanmax(np.where(np.isfinite(v), v, 0.0), axis=1, initial=0.0), name
+
+
+def engaged(log: pd.DataFrame, gap_s: float = GAP_S, rules: EpisodeRules | None = None
+            ) -> tuple[np.ndarray, str]:
+    """Per tick whether the controller balances (commands the motors, with ``enabled``
+    where the log has it), and where that came from."""
+    rules = rules or EpisodeRules()
+    t = log["t"].to_numpy(float)
+    mag, name = _command(log)
+    flag = (np.nan_to_num(log["enabled"].to_numpy(float)) > 0.5
+            if "enabled" in log.columns else None)
+    if mag is None:
+        if flag is not None:
+            return flag, "enabled column"
+        return np.ones(t.size, bool), "whole log"
+    # commanding: above a floor of the command's own scale (its 99th percentile: a robot
+    # that balances well commands little) and of its limit (an idle firmware's constant
+    # 0.2 % offset is no command)
+    floor = rules.command_floor * float(np.percentile(mag, 99)) if mag.size else 0.0
+    if rules.command_limit is not None:
+        floor = min(floor, rules.command_floor * rules.command_limit)
+    on = mag > floor if floor > 0 else np.zeros(t.size, bool)
+    on = _bridge(on, t, gap_s)
+    if flag is not None:
+        return on & flag, f"enabled column and {name}"
+    return on, name
 
 
 def settle_band(tilt_deg: np.ndarray) -> float:
@@ -98,45 +168,139 @@ def settle_band(tilt_deg: np.ndarray) -> float:
     return float(np.clip(med + 4 * spread, SETTLE_MIN_DEG, SETTLE_MAX_DEG))
 
 
-def episodes(log: pd.DataFrame, settle_deg: float | None = None, hold_s: float = HOLD_S,
-             fall_deg: float = FALL_DEG, gap_s: float = GAP_S) -> list[Episode]:
-    """The log's balancing episodes, in time order (``settle_deg``: a fixed settle band
-    instead of each episode's own, see :func:`settle_band`)."""
+def rolling_rms(t: np.ndarray, v: np.ndarray, window_s: float = RMS_WINDOW_S) -> np.ndarray:
+    """RMS of ``v`` over the ticks within ±window/2 of each tick (on the actual time
+    stamps; NaN samples left out)."""
+    ok = np.isfinite(v)
+    c2 = np.r_[0.0, np.cumsum(np.where(ok, v, 0.0) ** 2)]
+    cn = np.r_[0, np.cumsum(ok)]
+    lo = np.searchsorted(t, t - window_s / 2)
+    hi = np.searchsorted(t, t + window_s / 2, side="right")
+    n = cn[hi] - cn[lo]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.sqrt((c2[hi] - c2[lo]) / n)
+
+
+def _beyond(lx: np.ndarray, ly: np.ndarray, tl: np.ndarray, rules: EpisodeRules) -> np.ndarray:
+    lim = np.deg2rad(rules.fall_deg)
+    if rules.fall_test == "per-axis":
+        return np.nan_to_num(np.maximum(np.abs(lx), np.abs(ly)), nan=0.0) > lim
+    return np.nan_to_num(tl, nan=0.0) > lim
+
+
+def _fall(t: np.ndarray, beyond: np.ndarray, a: int, b: int, rules: EpisodeRules
+          ) -> int | None:
+    """The first tick in [a, b] (one past the engagement included: the abort that a fall
+    triggers) at which the lean crosses the limit from inside and stays beyond it for the
+    hold or until the engagement ends."""
+    stop = min(b + 1, t.size)
+    inside = np.nonzero(~beyond[a:stop])[0]
+    if inside.size == 0:
+        return None
+    for s0, s1 in _spans(beyond[a + int(inside[0]):stop]):
+        i, j = a + int(inside[0]) + s0, a + int(inside[0]) + s1
+        if j >= b or t[j - 1] - t[i] >= rules.fall_hold_s:
+            return i
+    return None
+
+
+def _settled_from(t: np.ndarray, tl: np.ndarray, a: int, stop: int, band: float,
+                  hold_s: float) -> float | None:
+    inside = np.nan_to_num(tl[a:stop + 1], nan=np.inf) <= band
+    need = min(hold_s, 0.5 * (t[stop] - t[a]))
+    start = None
+    for s0, s1 in _spans(inside):
+        if t[a + s1 - 1] - t[a + s0] >= need:
+            start = a + s0
+            break
+    if start is None:
+        return None
+    seg_t, seg = t[a:stop + 1], tl[a:stop + 1]
+    r = rolling_rms(seg_t, seg, min(RMS_WINDOW_S, 0.25 * (seg_t[-1] - seg_t[0]) or 1.0))
+    level = float(np.nanmedian(r)) if np.isfinite(r).any() else 0.0
+    quiet = np.nonzero((r <= RMS_QUIET * level) & (np.arange(r.size) >= start - a))[0]
+    if quiet.size:
+        start = a + int(quiet[0])
+    return float(t[start])
+
+
+def episodes(log: pd.DataFrame, profile: Profile | None = None, *,
+             settle_deg: float | None = None, hold_s: float = HOLD_S,
+             fall_deg: float | None = None, gap_s: float = GAP_S,
+             rules: EpisodeRules | None = None) -> list[Episode]:
+    """The log's balancing episodes, in time order. ``profile`` gives the rules (its
+    ``[safety]`` and the torque's limit; else :class:`EpisodeRules`' defaults),
+    ``rules`` overrides them, ``fall_deg`` the fall limit; ``settle_deg`` is a fixed
+    settle band instead of each episode's own (:func:`settle_band`)."""
+    if rules is None:
+        rules = EpisodeRules.from_profile(profile, log) if profile is not None \
+            else EpisodeRules()
+    if fall_deg is not None:
+        rules = EpisodeRules(**{**asdict(rules), "fall_deg": float(fall_deg)})
+    return _episodes(log, rules, settle_deg, hold_s, gap_s)[0]
+
+
+def brief_engagements(log: pd.DataFrame, profile: Profile | None = None,
+                      rules: EpisodeRules | None = None) -> list[tuple[float, float]]:
+    """The engagements too short (or too still) to be episodes: (start, end) in s."""
+    if rules is None:
+        rules = EpisodeRules.from_profile(profile, log) if profile is not None \
+            else EpisodeRules()
+    return _episodes(log, rules, None, HOLD_S, GAP_S)[1]
+
+
+def _episodes(log: pd.DataFrame, rules: EpisodeRules, settle_deg: float | None,
+              hold_s: float, gap_s: float
+              ) -> tuple[list[Episode], list[tuple[float, float]]]:
     t = log["t"].to_numpy(float)
-    on, source = engaged(log, gap_s)
+    if t.size == 0:
+        return [], []
+    on, source = engaged(log, gap_s, rules)
     if {"lean_x", "lean_y"} <= set(log.columns):
-        tl = np.rad2deg(tilt(log["lean_x"].to_numpy(float), log["lean_y"].to_numpy(float)))
+        lx, ly = log["lean_x"].to_numpy(float), log["lean_y"].to_numpy(float)
+        tl = np.rad2deg(tilt(lx, ly))
+        has_lean = True
     else:
-        tl = np.zeros(t.size)
+        lx = ly = tl = np.zeros(t.size)
+        has_lean = False
+    beyond = _beyond(lx, ly, np.deg2rad(tl), rules)
+    # an episode shorter than min_episode is no episode, unless the log itself is short
+    min_s = min(rules.min_episode_s, 0.5 * float(t[-1] - t[0]))
     out: list[Episode] = []
+    brief: list[tuple[float, float]] = []
     for a, b in _spans(on):
-        # a fall may be what disengaged the motors (an abort at the fall threshold): look
-        # one tick past the engaged stretch too
-        fall = np.nonzero(tl[a:min(b + 1, t.size)] >= fall_deg)[0]
-        if fall.size:
-            stop, reason = min(a + int(fall[0]), b - 1), "fall"
+        fall = _fall(t, beyond, a, b, rules)
+        if fall is not None:
+            stop, reason = max(a, min(fall, b - 1)), "fall"
         elif b < t.size:
-            stop, reason = b - 1, "abort" if source == "enabled column" else "motors off"
+            stop = b - 1
+            reason = "abort" if source.startswith("enabled") else "motors off"
         else:
             stop, reason = b - 1, "end of log"
-        band = settle_band(tl[a:stop + 1]) if settle_deg is None else float(settle_deg)
-        inside = np.nan_to_num(tl[a:stop + 1], nan=np.inf) <= band
-        settled_from = settled_to = None
-        # an episode shorter than twice the hold needs only half its length in the band
-        need = min(hold_s, 0.5 * (t[stop] - t[a]))
-        for s0, s1 in _spans(inside):
-            if t[a + s1 - 1] - t[a + s0] >= need:
-                settled_from = float(t[a + s0])
-                break
+        seg = tl[a:stop + 1]
+        moved = has_lean and np.isfinite(seg).any() and \
+            float(np.nanmax(seg) - np.nanmin(seg)) >= MOVED_DEG
+        if t[b - 1] - t[a] < min_s or not moved:
+            brief.append((float(t[a]), float(t[b - 1])))
+            continue
+        band = settle_band(seg) if settle_deg is None else float(settle_deg)
+        settled_from = _settled_from(t, tl, a, stop, band, hold_s)
+        settled_to = None
         if settled_from is not None:
             if reason in ("fall", "abort"):
-                last_in = np.nonzero(inside)[0]
-                settled_to = float(t[a + int(last_in[-1])])
+                # the fall's onset: the last time the tilt was at its typical settled
+                # level (a firmware drives hard against the lean while it grows)
+                k0 = int(np.searchsorted(t, settled_from))
+                typical = float(np.nanmedian(tl[k0:stop + 1]))
+                inside = np.nonzero(np.nan_to_num(seg, nan=np.inf) <= min(band, typical))[0]
+                settled_to = float(t[a + int(inside[-1])]) if inside.size else None
             else:
                 settled_to = float(t[stop])
+            if settled_to is None or settled_to <= settled_from:
+                settled_from = settled_to = None
         out.append(Episode(len(out), float(t[a]), float(t[stop]), reason, settled_from,
                            settled_to, source, band))
-    return out
+    return out, brief
 
 
 def settled_stretches(log: pd.DataFrame, eps: list[Episode]) -> list[np.ndarray]:
@@ -152,3 +316,32 @@ def settled_mask(log: pd.DataFrame, eps: list[Episode]) -> np.ndarray:
     for part in settled_stretches(log, eps):
         mask |= part
     return mask
+
+
+def no_balancing_reason(log: pd.DataFrame, profile: Profile | None = None,
+                        rules: EpisodeRules | None = None) -> str:
+    """Why a log has no episode, in a sentence."""
+    if rules is None:
+        rules = EpisodeRules.from_profile(profile, log) if profile is not None \
+            else EpisodeRules()
+    on, source = engaged(log, GAP_S, rules)
+    if not on.any():
+        if source.startswith("enabled") and "enabled" in log.columns and not np.any(
+                np.nan_to_num(log["enabled"].to_numpy(float)) > 0.5):
+            return "the controller was never enabled (the enabled column is 0 throughout)"
+        mag, name = _command(log)
+        peak = 0.0 if mag is None else float(np.nanmax(mag, initial=0.0))
+        unit = str(log.attrs.get("torque_unit", "N*m"))
+        return (f"the controller never commanded: the {name} stays within {peak:.3g} "
+                f"{'command units' if unit == 'command' else unit}"
+                + (f", below {rules.command_floor:g} × its limit {rules.command_limit:g}"
+                   if rules.command_limit is not None and peak > 0 else ""))
+    brief = _episodes(log, rules, None, HOLD_S, GAP_S)[1]
+    if {"lean_x", "lean_y"} <= set(log.columns):
+        tl = np.rad2deg(tilt(log["lean_x"].to_numpy(float), log["lean_y"].to_numpy(float)))
+        if not np.isfinite(tl).any() or float(np.nanmax(tl) - np.nanmin(tl)) < MOVED_DEG:
+            return f"the lean never moved (its tilt spans less than {MOVED_DEG:g}°)"
+    longest = max((b - a for a, b in brief), default=0.0)
+    return (f"{len(brief)} engagement(s), the longest {longest:.2f} s: none lasted the "
+            f"{rules.min_episode_s:g} s of an episode (safety.min_episode) with the lean "
+            "moving")

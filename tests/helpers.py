@@ -72,6 +72,11 @@ def robot_session(seed: int = 0) -> tuple[pd.DataFrame, dict]:
         fall = sim.simulate("fall", prof, seed=seed + 10 + k, duration=3.0)
         tilt = np.rad2deg(np.hypot(fall["lean_x"], fall["lean_y"]))
         fall = fall[cols].assign(enabled=np.where(tilt > 25.0, 0.0, 1.0))
+        # a firmware drives against the fall, harder as it leans, until it aborts
+        on = fall["enabled"].to_numpy() > 0
+        lim, kp = prof.controller.torque_max, prof.controller.pid.kp
+        fall.loc[on, "tau_y"] = np.clip(kp * fall.loc[on, "lean_x"], -lim, lim)
+        fall.loc[on, "tau_x"] = np.clip(-kp * fall.loc[on, "lean_y"], -lim, lim)
         f0 = add(fall)
         truth["episodes"].append({"start_s": start, "fall_s": f0 + float(
             np.argmax(tilt >= 25.0)) * dt, "motors_off_s": f0})

@@ -31,12 +31,10 @@ def test_episodes_start_fall_and_settle_where_the_session_did(session, flag):
     assert len(eps) == 2
     for e, tr in zip(eps, truth["episodes"], strict=True):
         assert e.start_s == pytest.approx(tr["start_s"], abs=1.5 * dt)
-        if flag == "enabled":
-            assert e.end_reason == "fall"
-            assert e.end_s == pytest.approx(tr["fall_s"], abs=1.5 * dt)
-        else:  # the fall log's motors are off from its start: the episode ends there
-            assert e.end_reason == "motors off"
-            assert e.end_s == pytest.approx(tr["motors_off_s"], abs=1.5 * dt)
+        # the firmware drives against the fall until it aborts at 25°: from the flag or
+        # from the torque, the episode ends in that fall
+        assert e.end_reason == "fall"
+        assert e.end_s == pytest.approx(tr["fall_s"], abs=1.5 * dt)
         assert tr["start_s"] + 0.2 < e.settled_from_s < tr["start_s"] + 4.0  # after launch
         assert e.settled_to_s <= tr["motors_off_s"] + 0.3
         assert 0.25 <= e.settle_band_deg < 2.5  # its own band: well inside the launch

@@ -136,16 +136,15 @@ def test_balancing_metrics_against_truth(simbot):
     assert m["whole_log"]["lean_x_max_deg"] == pytest.approx(
         np.rad2deg(log["lean_x"].abs().max()))
     assert m["fall_time_s"] is None and m["balanced_duration_s"] == pytest.approx(10.0)
+    # the motors off throughout: nobody balanced, whatever the lean did
     fall = sim.simulate("fall", simbot, seed=0, initial_lean_deg=1.0)
-    rf = build_report(fall, simbot)
+    rf = build_report(fall, simbot, checks=["lean_x_rms_deg<=100"])
     mf = rf.metrics["balancing"]
-    assert mf["fall_time_s"] is not None and mf["fall_time_s"] < fall["t"].iloc[-1] + 1e-9
-    assert mf["lean_at_fall_deg"] >= 25.0  # the fall threshold (a real robot's abort)
-    # zero torque throughout: re-simulated with the motors off from the log's first
-    # lean, the same plant falls at the same time
-    assert rf.simulation_setup["controller"] == "off"
-    assert rf.simulated["balancing"]["fall_time_s"] == pytest.approx(mf["fall_time_s"],
-                                                                     abs=0.05)
+    assert mf["balancing_found"] is False and mf["episodes_count"] == 0
+    assert "never commanded" in mf["missing"]["episodes"]
+    assert mf["lean_x_rms_deg"] is None and rf.simulated is None
+    (check,) = rf.checks
+    assert not check.passed and check.not_evaluated and not rf.passed
 
 
 def test_resimulation_starts_from_the_logs_first_state(simbot):

@@ -50,7 +50,7 @@ def test_report_finds_the_episodes_and_settled_metrics(robot):
     rep = build_report(log, prof, "balancing", simulate=False)
     bal = rep.metrics["balancing"]
     assert [e["end_reason"] for e in bal["episodes"]] == ["fall", "fall"]
-    assert bal["engaged_from"] == "enabled column" and bal["torque_unit"] == "command"
+    assert bal["engaged_from"] == "enabled column and torque" and bal["torque_unit"] == "command"
     for e, tr in zip(bal["episodes"], made["truth"]["episodes"], strict=True):
         assert e["start_s"] == pytest.approx(tr["start_s"], abs=0.02)
         assert e["end_s"] == pytest.approx(tr["fall_s"], abs=0.02)

@@ -104,7 +104,8 @@ def report(log: Path = typer.Argument(...),
         files = write_report_files(rep, stage.dir)
     typer.echo(f"{rep.kind} report: wrote {', '.join(files)} in {out}")
     for c in rep.checks:
-        typer.echo(f"{'PASS' if c.passed else 'FAIL'} {c.check} (value {c.value})")
+        typer.echo(f"{c.status} {c.check} " + (f"({c.not_evaluated})" if c.not_evaluated
+                                                 else f"(value {c.value})"))
     if not rep.passed:
         raise typer.Exit(code=1)
 

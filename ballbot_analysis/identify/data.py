@@ -49,13 +49,16 @@ class PlaneData:
 JITTER_MAX = 3.0
 
 
-def engaged_ticks(log: pd.DataFrame) -> np.ndarray:
+def engaged_ticks(log: pd.DataFrame, profile: Profile | None = None) -> np.ndarray:
     """Ticks inside the log's balancing episodes (start to fall, abort or motors off)."""
     from ..episodes import episodes
 
     t = log["t"].to_numpy(float)
+    taus = [c for c in ("tau_x", "tau_y") if c in log.columns]
+    if taus and not np.any(np.nan_to_num(log[taus].to_numpy(float))):
+        return np.ones(t.size, bool)  # the motors never driven: the free dynamics
     mask = np.zeros(t.size, bool)
-    for e in episodes(log):
+    for e in episodes(log, profile):
         mask |= (t >= e.start_s) & (t <= e.end_s)
     return mask
 
@@ -83,7 +86,7 @@ def plane_data(log: pd.DataFrame, profile: Profile, calibration: Any = None,
     valid = finite & np.r_[finite[1:], False] & regular & np.r_[True, regular[:-1]]
     # and the controller driving the motors: idle rows (lying on the floor) and falls
     # are not the balancing dynamics the model describes
-    valid &= engaged_ticks(log)
+    valid &= engaged_ticks(log, profile)
     if not valid.any():
         raise InputError(f"{src}: no tick has all of {', '.join(need)} and the odometry "
                          "(all NaN, or no regular time step)")

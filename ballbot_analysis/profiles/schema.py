@@ -245,6 +245,27 @@ class Controller(Strict):
     yaw: YawGains = YawGains()
 
 
+class Safety(Strict):
+    """How the log's balancing episodes are told apart: what counts as a fall, as the
+    firmware's own abort rule states it, and how long an engagement must last."""
+
+    fall_lean: Angle = Field(default=0.436332312998582, gt=0, le=1.5707963267948966,
+                             description="the lean past which the robot has fallen")
+    fall_test: Literal["combined", "per-axis"] = Field(
+        default="combined", description="combined: the tilt (both planes together) is "
+        "tested; per-axis: each plane's lean on its own, as many firmwares do")
+    fall_hold: quantity("s") = Field(  # type: ignore[valid-type]
+        default=0.2, ge=0, le=10, description="how long the lean must stay past fall_lean "
+        "to be a fall (an engagement that ends first is a fall at once)")
+    min_episode: quantity("s") = Field(  # type: ignore[valid-type]
+        default=3.0, gt=0, le=600, description="engagements shorter than this are not "
+        "balancing episodes (a catch that fails at once, a twitch of the motors)")
+    command_floor: float = Field(
+        default=0.01, gt=0, lt=1, description="the controller commands while |torque| "
+        "exceeds this fraction of its limit (source.command_limit, or 1 for an "
+        "unscaled command, or controller.torque_max)")
+
+
 class SourceMap(Strict):
     """Where one canonical column comes from."""
 
@@ -305,6 +326,23 @@ class SourceMap(Strict):
         return self.align or ("sum" if unit_of(self.column) == "count" else "nearest")
 
 
+class SourceFile(Strict):
+    """Another text file of the same run (one logger's states, another's effort), joined
+    to the main file's rows on a column both have."""
+
+    suffix: str = Field(min_length=1, description="replaces the main file's suffix in its "
+                        "name, e.g. _effort.txt")
+    join: str = Field(min_length=1, description="the column whose values pair the rows "
+                      "(a tick counter)")
+    columns: list[str] | None = Field(default=None, min_length=1)
+    header: Literal["none", "first-line", "replace"] | None = None
+    extra_values: Literal["error", "ignore"] = "error"
+
+    @property
+    def header_mode(self) -> str:
+        return self.header or ("none" if self.columns else "first-line")
+
+
 class LogSource(Strict):
     """How the robot's logs map to canonical columns."""
 
@@ -317,14 +355,46 @@ class LogSource(Strict):
     command_scale: Torque | None = Field(
         default=None, description="N·m per unit of a torque logged as a normalised command "
         "(unit = \"command\" in the map); unknown if absent: identification estimates it")
+    command_limit: float | None = Field(
+        default=None, gt=0, description="the firmware's cap on a torque logged as a command "
+        "(e.g. 0.96), in command units: the saturation limit of the report")
     delimiter: Literal["whitespace", ",", ";", "tab"] = "whitespace"
     comment: str = "#"
+    columns: list[str] | None = Field(
+        default=None, min_length=1, description="the text file's column names, in order "
+        "(for a file without a header, or one whose header is wrong)")
+    header: Literal["none", "first-line", "replace"] | None = Field(
+        default=None, description="first-line: the first line names the columns; none: "
+        "every line is data (names from columns); replace: skip the first line and use "
+        "columns. Default: none with columns, first-line without")
+    extra_values: Literal["error", "ignore"] = Field(
+        default="error", description="a row with more values than names: an error, or "
+        "keep the first ones")
+    suffix: str | None = Field(default=None, description="the end of the main file's name "
+                               "that the names of the other files (files) replace; "
+                               "default: its extension")
+    files: list[SourceFile] = Field(default_factory=list, description="other text files "
+                                    "of the same run, joined to the main one on a column")
     definitions: dict[str, str] = Field(default_factory=dict,
                                         description="msgtype -> .msg text, for files without")
     map: list[SourceMap] = Field(default_factory=list)
 
+    @property
+    def header_mode(self) -> str:
+        return self.header or ("none" if self.columns else "first-line")
+
     @model_validator(mode="after")
     def _tick(self) -> LogSource:
+        if self.header_mode in ("none", "replace") and not self.columns:
+            raise ValueError(f"header: '{self.header_mode}' needs the column names "
+                             "(source.columns = [...])")
+        if self.columns and self.header_mode == "first-line":
+            raise ValueError("columns: names for the file's columns need header = \"none\" "
+                             "(a file without a header) or \"replace\" (skip a wrong one), "
+                             "found header = \"first-line\"")
+        if self.columns and len(set(self.columns)) < len(self.columns):
+            dup = sorted({c for c in self.columns if self.columns.count(c) > 1})
+            raise ValueError(f"columns: named twice: {', '.join(dup)}")
         if self.format == "ros" and self.map and not self.tick:
             raise ValueError("tick: expected the topic that defines the control tick")
         cols = [m.column for m in self.map]
@@ -351,6 +421,7 @@ class Profile(Strict):
     mouse_noise: MouseNoise = MouseNoise()
     controller: Controller
     source: LogSource = LogSource()
+    safety: Safety = Safety()
 
     model_config = ConfigDict(extra="forbid", frozen=True, populate_by_name=True,
                               allow_inf_nan=False)

@@ -64,9 +64,11 @@ def compute_metrics(log: pd.DataFrame, profile: Profile, kind: str,
     """The metrics of ``kind``; ``position`` is :func:`metrics.position` of the log when
     the caller has it already, ``eps`` the log's episodes likewise."""
     pos, why = position if position is not None else M.position(log, profile, calibration)
-    eps = episodes(log) if eps is None else eps
+    eps = episodes(log, profile) if eps is None else eps
     out = {"balancing": M.balancing(log, profile, pos, eps=eps)}
-    frames = frame_consistency(log, profile, calibration, position=pos, eps=eps)
+    frames: dict[str, Any] = {"checks": {}, "warnings": []}
+    if eps:  # the frames are checked on the control law: no balancing, nothing to check
+        frames = frame_consistency(log, profile, calibration, position=pos, eps=eps)
     out["balancing"]["frames"] = {k: v["result"] for k, v in frames["checks"].items()}
     if frames["warnings"]:
         out["balancing"]["missing"]["frames"] = "; ".join(frames["warnings"])
@@ -113,15 +115,20 @@ def parse_checks(checks: list[str]) -> list[tuple[str, str, float]]:
 
 def evaluate_checks(checks: list[str], metrics: dict[str, Any]) -> tuple[CheckOutcome, ...]:
     """Each ``NAME<=NUMBER`` / ``NAME>=NUMBER`` check against the flattened metrics: the
-    check, the metric's value, whether it passed."""
+    check, the metric's value, whether it passed. In a log without balancing (no
+    episode) no check is evaluated, and none passes."""
     values = flat(metrics)
+    idle = (metrics.get("balancing") or {}).get("balancing_found") is False
     out = []
     for expr in checks:
         name, op, limit = parse_check(expr)
         if name not in values:
-            raise ConfigError(f"option --check {expr!r}: no metric '{name}' in this report "
+            raise ConfigError(f"check {expr!r}: no metric '{name}' in this report "
                               f"(have: {', '.join(sorted(values))})")
         v = values[name]
+        if idle:
+            out.append(CheckOutcome(expr, v, False, "no balancing found in the log"))
+            continue
         ok = v is not None and bool(_OPS[op](v, limit))
         out.append(CheckOutcome(expr, v, ok))
     return tuple(out)
@@ -213,20 +220,15 @@ def _resimulate(log: pd.DataFrame, profile: Profile, kind: str,
     opts: dict[str, Any] = {}
     scenario = {"balancing": "balancing", "station-keeping": "station-keeping",
                 "trajectory": "trajectory"}[kind]
-    if {"tau_x", "tau_y"} <= set(log.columns) and not np.any(
-            np.nan_to_num(log[["tau_x", "tau_y"]].to_numpy(float))):
-        scenario = "fall"  # no torque at all: the motors were off
-        opts["motor_off"] = True
-        setup.update(controller="off", controller_from="log (zero torque)")
     opts["initial_state"] = _initial_state(log)
     setup["initial_state"] = opts["initial_state"]
-    if kind == "station-keeping" and scenario != "fall":
+    if kind == "station-keeping":
         opts["pushes"] = [{"t": p["t"] - float(log["t"].iloc[0]), "duration": p["duration_s"],
                            "force": p["mean_force_n"], "direction_deg": p["direction_deg"]}
                           for p in metrics["station_keeping"]["pushes"]
                           if p["mean_force_n"] is not None]
         setup["pushes_replayed"] = len(opts["pushes"])
-    if kind == "trajectory" and scenario != "fall":
+    if kind == "trajectory":
         goal = log[["x_ref", "y_ref"]].iloc[-1].to_numpy(float)
         moving = np.nonzero(np.hypot(log["x_ref"].to_numpy(), log["y_ref"].to_numpy())
                             > 1e-9)[0]
@@ -244,11 +246,14 @@ def _resimulate(log: pd.DataFrame, profile: Profile, kind: str,
     setup["noise"] = "the profile's IMU and odometry noise"
     settle = (eps[0].settled_from_s - eps[0].start_s
               if eps and eps[0].settled_from_s is not None else None)
+    settled_to = (eps[0].settled_to_s - eps[0].start_s
+                  if eps and eps[0].settled_to_s is not None else None)
     setup["fidelity"] = F.fidelity(log, out, settle,
-                                   same_torque_unit=not command or scale is not None)
+                                   same_torque_unit=not command or scale is not None,
+                                   settled_to_s=settled_to)
     fall = (out.attrs.get("truth") or {}).get("fall")
     log_falls = bool(eps) and eps[0].end_reason == "fall"
-    if fall and scenario != "fall" and (not log_falls or fall["time"] < 0.5 * duration):
+    if fall and (not log_falls or fall["time"] < 0.5 * duration):
         setup["fidelity"]["verdict"] = "poor"
         when = f"the log only at {duration:.2f} s" if log_falls else "while the log balances"
         setup["fall"] = (f"the simulation falls at {fall['time']:.2f} s, {when}: the "
@@ -298,16 +303,17 @@ def build_report(log: pd.DataFrame, profile: Profile, kind: str = "auto",
     :class:`~ballbot_analysis.identify.PlanarIdentifier`) or the profile's, the checks
     evaluated. ``source`` names the log in the report (default: its ``attrs["source"]``).
     """
-    kind = detect_kind(log, profile, params, calibration) if kind == "auto" else kind
-    if kind not in KINDS:
-        raise ConfigError(f"option --kind: expected auto or one of {', '.join(KINDS)}, "
-                          f"found {kind!r}")
+    if kind != "auto" and kind not in KINDS:
+        raise ConfigError(f"kind: expected auto or one of {', '.join(KINDS)}, found {kind!r}")
+    eps = episodes(log, profile)
+    if kind == "auto":  # nothing balanced: no pushes to find either
+        kind = detect_kind(log, profile, params, calibration) if eps else "balancing"
     position = M.position(log, profile, calibration)
-    eps = episodes(log)
     metrics = compute_metrics(log, profile, kind, calibration, params, position, eps)
     _file_times(metrics, log.attrs.get("time_offset_s"))
     sim_log, setup = (_resimulate(log, profile, kind, params, metrics, eps) if simulate
-                      else (None, None))
+                      and eps else (None, {"skipped": "no balancing found in the log"}
+                                    if simulate else None))
     sim_metrics = compute_metrics(sim_log, profile, kind) if sim_log is not None else None
     from .figures import report_figures
 
@@ -407,6 +413,13 @@ def headline(rep: Report) -> list[str]:
     numbers with units, the checks, and whether the comparison with the simulation is
     worth reading."""
     bal = rep.metrics.get("balancing", {})
+    if bal.get("balancing_found") is False:
+        why = bal.get("missing", {}).get("episodes", "no balancing found")
+        out = [why[0].upper() + why[1:] + "."]
+        if rep.checks:
+            out.append("Checks NOT EVALUATED (no balancing to check): "
+                       + ", ".join(c.check for c in rep.checks) + ".")
+        return out
     out = [f"{rep.kind} log, {bal.get('episodes_count', 0)} balancing episode(s) "
            f"({', '.join(e['end_reason'] for e in bal.get('episodes', [])) or 'none'}), "
            f"{bal.get('settled_duration_s', 0.0):.1f} s settled."]

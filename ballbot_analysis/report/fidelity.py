@@ -38,13 +38,17 @@ def _rms(v: np.ndarray) -> float:
 
 
 def fidelity(log: pd.DataFrame, sim: pd.DataFrame, settled_from_s: float | None = None,
-             same_torque_unit: bool = True) -> dict[str, Any]:
+             same_torque_unit: bool = True, settled_to_s: float | None = None
+             ) -> dict[str, Any]:
     """Compare the re-simulation ``sim`` (its ``t`` from 0) with the stretch of ``log``
-    it re-runs (``t`` from the same initial state); ``settled_from_s`` is when the log
-    settles, relative to the stretch's start (default: after the transient)."""
+    it re-runs (``t`` from the same initial state); ``settled_from_s`` and
+    ``settled_to_s`` bound the log's settled part, relative to the stretch's start
+    (default: after the transient, to the end; a fall's onset is not settled motion)."""
     t_log = log["t"].to_numpy(float) - float(log["t"].iloc[0])
     t_sim = sim["t"].to_numpy(float) - float(sim["t"].iloc[0])
     end = min(t_log[-1], t_sim[-1])
+    if settled_to_s is not None and settled_to_s > (settled_from_s or 0.0):
+        end = min(end, settled_to_s)
     settle = TRANSIENT_S if settled_from_s is None else max(0.0, settled_from_s)
     tr_end = min(TRANSIENT_S, end)
     out: dict[str, Any] = {"transient_s": tr_end, "settled_from_s": settle,

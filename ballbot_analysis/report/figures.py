@@ -28,7 +28,7 @@ def report_figures(log: pd.DataFrame, sim_log: pd.DataFrame | None, profile: Pro
     figs: dict[str, Any] = {}
     fig = Figure(figsize=(10, 5), layout="constrained")
     axes = fig.subplots(2, 1, sharex=True)
-    eps = episodes(log) if eps is None else eps
+    eps = episodes(log, profile) if eps is None else eps
     for ax in axes:  # settled parts shaded, ends of episodes marked with why
         for e in eps:
             if e.settled_from_s is not None and e.settled_to_s is not None:

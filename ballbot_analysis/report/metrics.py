@@ -116,31 +116,55 @@ def find_pushes(log: pd.DataFrame, profile: Profile, params: IdentificationResul
     return [], "none", "; ".join(why)
 
 
+def torque_limit(log: pd.DataFrame, profile: Profile) -> float:
+    """The torque's limit in the log's unit: the profile's ``controller.torque_max``
+    (N·m), or for a torque logged as a command ``source.command_limit`` (1 when the
+    profile does not state it)."""
+    if str(log.attrs.get("torque_unit", "N*m")) == "command":
+        return float(profile.source.command_limit or 1.0)
+    return float(profile.controller.torque_max)
+
+
 def balancing(log: pd.DataFrame, profile: Profile, pos: pd.DataFrame | None,
-              fall_deg: float = 25.0, eps: list[Any] | None = None) -> dict[str, Any]:
+              fall_deg: float | None = None, eps: list[Any] | None = None) -> dict[str, Any]:
     """Balancing metrics over the settled parts of the log's episodes (see
     :mod:`.episodes`): the idle start, the launch transient and the falls are left out;
     the episodes themselves, with why each ended, are listed (``eps``: the log's
     :func:`~ballbot_analysis.episodes.episodes`, when the caller has them)."""
-    from ..episodes import episodes, settled_mask, settled_stretches
+    from ..episodes import (EpisodeRules, brief_engagements, episodes, no_balancing_reason,
+                            settled_mask, settled_stretches)
 
     m: dict[str, Any] = {}
     missing: dict[str, str] = {}
+    rules = EpisodeRules.from_profile(profile, log)
     if eps is None:
-        eps = episodes(log, fall_deg=fall_deg)
-    mask = settled_mask(log, eps)
-    if mask.sum() < 8:
-        mask = np.ones(len(log), bool)
-        missing["settled"] = ("no episode settled (the tilt never stayed within the settle "
-                              "band): the metrics are over the whole log")
+        eps = episodes(log, profile, fall_deg=fall_deg)
+    m["balancing_found"] = bool(eps)
+    t_ticks = log["t"].to_numpy(float)
+    if not eps:
+        mask = np.zeros(len(log), bool)
+        missing["episodes"] = "no balancing found: " + no_balancing_reason(log, profile, rules)
+    else:
+        mask = settled_mask(log, eps)
+        if mask.sum() < 8:
+            mask = np.zeros(len(log), bool)
+            for e in eps:
+                mask |= (t_ticks >= e.start_s) & (t_ticks <= e.end_s)
+            missing["settled"] = ("no episode settled (the tilt never stayed within the "
+                                  "settle band): the metrics are over the whole episodes")
     m["episodes"] = [e.to_dict() for e in eps]
     m["episodes_count"] = len(eps)
+    m["brief_engagements"] = len(brief_engagements(log, profile, rules))
     m["falls"] = sum(e.end_reason == "fall" for e in eps)
     m["aborts"] = sum(e.end_reason == "abort" for e in eps)
     m["settled_duration_s"] = float(sum(e.settled_s for e in eps))
     m["engaged_from"] = eps[0].engaged_from if eps else "none"
     t_all = log["t"].to_numpy(float)
     t = t_all[mask]
+    # each tick stands for its own interval (jittery loops): durations sum those
+    tick_s = np.r_[np.diff(t_all), np.median(np.diff(t_all))] if t_all.size > 1 \
+        else np.zeros(t_all.size)
+    some = bool(mask.any())
     if {"lean_x", "lean_y"} <= set(log.columns):
         # what the whole file gives, launch and falls included, for comparison
         m["whole_log"] = {f"{c}_{k}_deg": float(_deg(f(log[c].to_numpy(float))))
@@ -149,13 +173,16 @@ def balancing(log: pd.DataFrame, profile: Profile, pos: pd.DataFrame | None,
                            ("rms", lambda v: np.sqrt(np.nanmean(v**2))))}
         lx = log["lean_x"].to_numpy(float)[mask]
         ly = log["lean_y"].to_numpy(float)[mask]
-        m["lean_max_deg"] = float(_deg(max(np.nanmax(np.abs(lx)), np.nanmax(np.abs(ly)))))
-        m["lean_x_max_deg"], m["lean_y_max_deg"] = (float(_deg(np.nanmax(np.abs(v))))
-                                                    for v in (lx, ly))
-        m["lean_x_rms_deg"], m["lean_y_rms_deg"] = (float(_deg(np.sqrt(np.nanmean(v**2))))
-                                                    for v in (lx, ly))
-        tl = tilt(lx, ly)
-        m["tilt_max_deg"] = float(_deg(np.nanmax(tl)))
+        for k in ("lean_max_deg", "lean_x_max_deg", "lean_y_max_deg", "lean_x_rms_deg",
+                  "lean_y_rms_deg", "tilt_max_deg"):
+            m[k] = None
+        if some:
+            m["lean_max_deg"] = float(_deg(max(np.nanmax(np.abs(lx)), np.nanmax(np.abs(ly)))))
+            m["lean_x_max_deg"], m["lean_y_max_deg"] = (float(_deg(np.nanmax(np.abs(v))))
+                                                        for v in (lx, ly))
+            m["lean_x_rms_deg"], m["lean_y_rms_deg"] = (
+                float(_deg(np.sqrt(np.nanmean(v**2)))) for v in (lx, ly))
+            m["tilt_max_deg"] = float(_deg(np.nanmax(tilt(lx, ly))))
         tl_all = tilt(log["lean_x"].to_numpy(float), log["lean_y"].to_numpy(float))
         first_fall = next((e for e in eps if e.end_reason == "fall"), None)
         m["fall_time_s"] = first_fall.end_s if first_fall else None
@@ -169,17 +196,27 @@ def balancing(log: pd.DataFrame, profile: Profile, pos: pd.DataFrame | None,
     else:
         missing["lean"] = "no lean_x / lean_y in the log"
     if {"tau_x", "tau_y"} <= set(log.columns):
-        lim = profile.controller.torque_max
-        m["torque_unit"] = str(log.attrs.get("torque_unit", "N*m"))  # "command": normalised
-        if m["torque_unit"] == "command":
-            lim = float("inf")  # the limit is in N·m; the log's torque is not
+        unit = str(log.attrs.get("torque_unit", "N*m"))  # "command": normalised
+        m["torque_unit"] = unit
+        suffix = "command" if unit == "command" else "nm"
+        lim = torque_limit(log, profile)
+        m["torque_limit"] = lim
+        engaged_mask = np.zeros(len(log), bool)
+        for e in eps:
+            engaged_mask |= (t_all >= e.start_s) & (t_all <= e.end_s)
         for ax in ("x", "y"):
-            v = np.abs(log[f"tau_{ax}"].to_numpy(float))[mask]
-            m[f"torque_{ax}_max_nm"] = float(np.nanmax(v))
-            m[f"torque_{ax}_saturated_s"] = float(np.sum(v >= 0.99 * lim)
-                                                  * np.median(np.diff(t_all)))
+            v = np.abs(log[f"tau_{ax}"].to_numpy(float))
+            m[f"torque_{ax}_max_{suffix}"] = float(np.nanmax(v[mask])) if some else None
+            # at the limit: over the settled parts, and over the whole episodes (launches
+            # and the falls' onsets are where a controller saturates)
+            at = v >= 0.99 * lim
+            m[f"torque_{ax}_saturated_s"] = float(np.sum(tick_s[at & mask])) if some else None
+            m[f"torque_{ax}_saturated_episodes_s"] = float(np.sum(tick_s[at & engaged_mask]))
     else:
         missing["torque"] = "the log has no commanded torque (tau_x, tau_y)"
+    if not some:
+        m["missing"] = missing
+        return m
     # per settled stretch: between episodes the robot lies, is carried and re-placed,
     # so drift, patch and displacement are each stretch's own (totals: worst / sum)
     stretches = [st for st in settled_stretches(log, eps) if st.sum() >= 2] or [mask]

@@ -33,20 +33,36 @@ MANIFEST = "manifest.json"
 
 @dataclass(frozen=True)
 class CheckOutcome:
-    """One ``--check NAME<=LIMIT``: the metric's value and whether it passed."""
+    """One ``--check NAME<=LIMIT``: the metric's value and whether it passed;
+    ``not_evaluated`` says why it could not be (no balancing found in the log): such a
+    check never passes."""
 
     check: str
     value: Any
     passed: bool
+    not_evaluated: str | None = None
+
+    def __post_init__(self) -> None:
+        if self.not_evaluated is not None and self.passed:
+            raise ValueError(f"check {self.check!r}: a check that was not evaluated cannot "
+                             "pass")
+
+    @property
+    def status(self) -> str:
+        """PASS, FAIL or NOT EVALUATED."""
+        return "NOT EVALUATED" if self.not_evaluated else "PASS" if self.passed else "FAIL"
 
     def to_dict(self) -> dict[str, Any]:
-        """``{"check", "value", "passed"}``."""
-        return {"check": self.check, "value": self.value, "passed": self.passed}
+        """``{"check", "value", "passed"}``, and ``not_evaluated`` (why) when it was not."""
+        return {"check": self.check, "value": self.value, "passed": self.passed,
+                **({"not_evaluated": self.not_evaluated} if self.not_evaluated else {})}
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> CheckOutcome:
         """From the JSON entry."""
-        return cls(str(d["check"]), d.get("value"), bool(d["passed"]))
+        why = d.get("not_evaluated")
+        return cls(str(d["check"]), d.get("value"), bool(d["passed"]),
+                   None if why is None else str(why))
 
 
 def _scalar(v: Any) -> bool:
