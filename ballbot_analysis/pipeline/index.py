@@ -253,18 +253,46 @@ def trend_figures(s: dict[str, Any]) -> list[tuple[str, bytes]]:
         x, xlabel = _axis(ident)
         for j, n in enumerate(CONSTANTS):
             ax = fig.add_subplot(2, 2, j + 1)
+            values: list[float] = []
             for r, robot in enumerate(sorted({t["robot"] for t in ident})):
                 sel = [i for i, t in enumerate(ident) if t["robot"] == robot]
-                e = [ident[i]["metrics"]["constants"][n] for i in sel]
-                v = [c["value"] for c in e]
-                ax.errorbar([x[i] for i in sel], v, fmt="o", capsize=3, label=robot, color=f"C{r}",
-                            yerr=[[c["value"] - c["ci95"][0] for c in e],
-                                  [c["ci95"][1] - c["value"] for c in e]])
+                xs, v, lo, hi = interval_points([x[i] for i in sel], [
+                    ident[i]["metrics"]["constants"].get(n) for i in sel])
+                values += v
+                # an interval as a line from its ends: real fits give intervals that are
+                # huge, one-sided or that exclude their own value (marked x)
+                ax.vlines(xs, lo, hi, color=f"C{r}", lw=1.2)
+                ax.plot(xs, v, "o", color=f"C{r}", label=robot)
+                off = [k for k in range(len(v)) if not lo[k] <= v[k] <= hi[k]]
+                if off:
+                    ax.plot([xs[k] for k in off], [v[k] for k in off], "x", color="red",
+                            ms=9, label=f"{robot}: value outside its interval")
+            if values:  # the values set the scale, a huge interval runs off it
+                top, bottom = max(values), min(values)
+                pad = max(top - bottom, 0.05 * max(abs(top), abs(bottom)), 1e-12)
+                ax.set_ylim(bottom - pad, top + pad)
             ax.set_title(f"{n} (95 % interval)", fontsize=9)
             _labels(ax, ident, x, xlabel)
         fig.axes[0].legend(fontsize=7)
         fig.tight_layout()
         out.append(("identified constants per log", png_bytes(fig)))
+    return out
+
+
+def interval_points(xs: list[Any], entries: list[Any]
+                    ) -> tuple[list[Any], list[float], list[float], list[float]]:
+    """The finite (x, value, interval low, high) of identified constants' entries
+    (``{"value", "ci95"}``; a missing or non-finite interval is the value alone)."""
+    out: tuple[list[Any], list[float], list[float], list[float]] = ([], [], [], [])
+    for x, e in zip(xs, entries, strict=True):
+        v = (e or {}).get("value")
+        if not isinstance(v, int | float) or not math.isfinite(v):
+            continue
+        ci = (e or {}).get("ci95") or [v, v]
+        lo, hi = (float(c) if isinstance(c, int | float) and math.isfinite(c) else float(v)
+                  for c in ci[:2])
+        for lst, val in zip(out, (x, float(v), min(lo, hi), max(lo, hi)), strict=True):
+            lst.append(val)
     return out
 
 

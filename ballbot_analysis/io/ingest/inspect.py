@@ -70,7 +70,7 @@ def inspect_log(path: str | os.PathLike[str], profile: Profile | str | None = No
             out["lost"] = src.lost
         fields = {t["topic"]: set(t.get("fields", [])) for t in topics}
     elif out["format"] == "text":
-        table, lost = _read_text_table(p, prof or _profiles.load("simbot"), recover)
+        table, lost, _ = _read_text_table(p, prof or _profiles.load("simbot"), recover)
         if lost is not None:
             out["lost"] = lost
         out["rows"] = len(table)
@@ -92,7 +92,7 @@ def inspect_log(path: str | os.PathLike[str], profile: Profile | str | None = No
             have = fields.get(m.topic if out["format"] == "ros" else None)
             if have is None:
                 status = "missing topic"
-            elif m.transform != "none":
+            elif m.transform.startswith("quat"):
                 status = "ok" if {f"{m.field}.{c}" for c in "xyzw"} <= have else "missing field"
             else:
                 status = "ok" if m.field in have else "missing field"

@@ -30,6 +30,7 @@ from ..containers.formats import BINARY_SUFFIX, magic_of, open_container, unknow
 from ..containers.read import read_container_topic
 from ..provenance.hashing import BackgroundHash
 from ..provenance.inputs import check_input
+from .text_layout import join_files, read_table
 
 INGEST_VERSION = "1"
 
@@ -345,39 +346,33 @@ def _check_text_file(path: Path, recover: bool) -> dict[str, Any] | None:
 
 
 def _read_text_table(path: Path, profile: Profile, recover: bool = False
-                     ) -> tuple[pd.DataFrame, dict[str, Any] | None]:
+                     ) -> tuple[pd.DataFrame, dict[str, Any] | None, list[dict[str, Any]]]:
+    """The text file's table (joined with the run's other files the profile names), what
+    ``recover`` dropped, and the other files read."""
     lost = _check_text_file(path, recover)
     s = profile.source
+    where = f"robot profile {_profiles.source_of(profile)}"
     if s.format == "text":
-        delim, comment = s.delimiter, s.comment
-    else:  # a canonical table: tell the delimiter from the header line
-        with open(path, encoding="utf-8", errors="replace") as fh:
-            head = fh.readline()
-        delim = "," if "," in head else "tab" if "\t" in head else "whitespace"
-        comment = "#"
-    sep = {"whitespace": r"\s+", ",": ",", ";": ";", "tab": "\t"}[delim]
-    try:
-        table = pd.read_csv(path, sep=sep, comment=comment,
-                            engine="python" if sep == r"\s+" else "c")
-    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError,
-            ValueError) as err:
-        raise FormatError(f"{path}: not a readable text log ({err})") from err
-    if lost is not None:
-        table = table.iloc[:-1]
-    if table.empty:
-        raise InputError(f"{path}: the text log has a header but no rows")
-    short = table.isna().all(axis=1).to_numpy() if table.shape[1] else np.zeros(0, bool)
-    if short.any():
-        raise InputError(f"{path}: row {int(np.argmax(short))} is empty (every cell missing)")
-    return table, lost
+        table = read_table(path, s.delimiter, s.comment, s.header_mode, s.columns,
+                           s.extra_values, where, drop_last=lost is not None)
+        table, others = join_files(path, table, s, where)
+        return table, lost, others
+    # a canonical table: tell the delimiter from the header line
+    with open(path, encoding="utf-8", errors="replace") as fh:
+        head = fh.readline()
+    delim = "," if "," in head else "tab" if "\t" in head else "whitespace"
+    return (read_table(path, delim, "#", "first-line", None, "error", where,
+                       drop_last=lost is not None), lost, [])
 
 
 def _read_text(path: Path, profile: Profile, recover: bool = False
                ) -> tuple[pd.DataFrame, dict[str, Any]]:
     s = profile.source
-    table, lost = _read_text_table(path, profile, recover)
+    table, lost, others = _read_text_table(path, profile, recover)
     where_prof = f"robot profile {_profiles.source_of(profile)}"
     info: dict[str, Any] = {"warnings": [], "gaps": [], "skipped": [], "clock": "text"}
+    if others:
+        info["joined_files"] = others
     if lost is not None:
         info["lost"] = lost
         info["warnings"].append(f"{path}: {lost['reason']}")

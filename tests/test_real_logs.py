@@ -1,0 +1,229 @@
+"""What the tool decides about a real robot's log: its episodes (an idle start with the
+abort flag already clear, a launch that rings, a fall the firmware aborts per axis, a
+re-engagement beyond the combined limit), logs with no balancing at all (a dead robot,
+a person tilting it with the motors off), the text layouts of real loggers, and a
+pipeline index of failed fits. The logs are made segment by segment (``rob_logs``):
+the truth is their construction, computed here with numpy from the raw columns."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import rob_logs
+from typer.testing import CliRunner
+
+from ballbot_analysis import profiles
+from ballbot_analysis.cli import app
+from ballbot_analysis.episodes import episodes
+from ballbot_analysis.errors import InputError
+from ballbot_analysis.io import read_log
+from ballbot_analysis.report import build_report
+
+pytestmark = pytest.mark.filterwarnings("ignore:.*derived from the angles")
+
+
+def _session(seed: int = 0) -> rob_logs.Session:
+    """Idle 1.5 s (abort 0, motors off), launched and balancing 20 s, a fall of the roll
+    axis aborted at 25°, caught and re-engaged at a combined 26° (each axis under 25°),
+    balancing 15 s to the end of the log."""
+    s = rob_logs.Session(seed)
+    s.idle(1.5)
+    s.balance(20.0, launch_deg=9.0, ring_s=4.0, rms_deg=0.8)
+    s.fall(axis=0)
+    s.caught(0.5, to_deg=(-19.0, 17.0))
+    s.balance(15.0, ring_s=3.0, rms_deg=1.2, start_deg=(-19.0, 17.0))
+    s.end_settled()
+    return s
+
+
+@pytest.fixture(scope="module")
+def made(tmp_path_factory):
+    d = tmp_path_factory.mktemp("rob")
+    s = _session()
+    raw = s.frame()
+    path = rob_logs.write(raw, d / "main_control_3.txt")
+    prof = profiles.load(rob_logs.profile(d / "robot.toml"))
+    return s.truth, raw, path, prof, d
+
+
+def _rms(raw, col, a, b):
+    t = raw["t_now"].to_numpy()
+    v = raw[col].to_numpy()[(t >= a) & (t <= b)]
+    return float(np.sqrt(np.mean(v**2)))
+
+
+def test_episodes_start_with_the_motors_and_a_reengagement_is_not_a_fall(made):
+    truth, raw, path, prof, _ = made
+    log = read_log(path, prof)
+    off = log.attrs["time_offset_s"]
+    eps = episodes(log, prof)
+    assert len(eps) == 2, eps
+    dt = 1 / 86.9 * 1.2
+    for e, tr in zip(eps, truth["episodes"], strict=True):
+        # not from the first row, where abort is already 0: from the first command
+        assert e.start_s + off == pytest.approx(tr["start_s"], abs=3 * dt)
+        assert e.end_s + off == pytest.approx(tr["end_s"], abs=2 * dt)
+    assert [e.end_reason for e in eps] == ["fall", "end of log"]
+    # the re-engagement at 26° combined: the per-axis rule of the firmware, not a fall
+    assert eps[1].end_s - eps[1].start_s > 14.0
+
+
+def test_settled_metrics_leave_out_the_launch_and_the_falls_onset(made):
+    truth, raw, path, prof, _ = made
+    log = read_log(path, prof)
+    off = log.attrs["time_offset_s"]
+    rep = build_report(log, prof, "balancing", simulate=False)
+    bal = rep.metrics["balancing"]
+    assert bal["balancing_found"] and bal["episodes_count"] == 2 and bal["falls"] == 1
+    for e, (a, b) in zip(bal["episodes"], truth["settled"], strict=True):
+        # the ringing is left out (it lasts ring_s from the release), the onset too
+        assert a - 1.0 <= e["settled_from_s"] + off <= a + 2.5
+        assert b - 1.5 <= e["settled_to_s"] + off <= b + 0.1
+    # the settled RMS against the raw columns over the known settled stretches
+    t = raw["t_now"].to_numpy()
+    keep = np.zeros(t.size, bool)
+    for a, b in truth["settled"]:
+        keep |= (t >= a) & (t <= b)
+    want_x = float(np.sqrt(np.mean(raw["theta_y"].to_numpy()[keep] ** 2)))
+    assert bal["lean_x_rms_deg"] == pytest.approx(want_x, rel=0.12)
+    # the launch (9° on theta_x) and the fall would have counted
+    e0 = truth["episodes"][0]
+    t_ep = (t >= e0["start_s"]) & (t <= e0["end_s"])
+    assert bal["lean_y_max_deg"] < 0.6 * np.abs(raw["theta_x"].to_numpy()[t_ep]).max()
+    # time at the duty cap (0.96, source.command_limit): the fall's saturation
+    assert bal["torque_y_saturated_episodes_s"] > 0.05
+    assert "torque_x_max_command" in bal and not any(k.endswith("_nm") for k in bal)
+
+
+def test_a_combined_rule_would_end_the_reengagement_only_after_a_real_crossing(made):
+    """With the combined rule the second episode starts beyond 25° combined: still not a
+    fall on its first tick (the lean has to come inside first)."""
+    truth, raw, path, _, d = made
+    prof = profiles.load(rob_logs.profile(d / "combined.toml", fall_test="combined"))
+    eps = episodes(read_log(path, prof), prof)
+    assert len(eps) == 2 and eps[1].end_reason == "end of log"
+
+
+def _no_balancing(tmp_path, build, name):
+    s = rob_logs.Session(3)
+    build(s)
+    path = rob_logs.write(s.frame(), tmp_path / f"{name}.txt")
+    prof = rob_logs.profile(tmp_path / "robot.toml")
+    res = CliRunner().invoke(app, ["report", str(path), "--robot", str(prof), "--out",
+                                   str(tmp_path / name), "--check", "lean_x_rms_deg<=2"])
+    metrics = json.loads((tmp_path / name / "metrics.json").read_text())
+    return res, metrics
+
+
+@pytest.mark.parametrize("name,build,why", [
+    ("dead", lambda s: s.idle(30.0, command=0.002), "the lean never moved"),
+    ("hand", lambda s: (s.idle(2.0), s.hand_tilt(20.0)), "never commanded"),
+])
+def test_no_balancing_found_and_no_check_passes(tmp_path, name, build, why):
+    res, m = _no_balancing(tmp_path, build, name)
+    assert res.exit_code == 1, res.output
+    assert "NOT EVALUATED lean_x_rms_deg<=2" in res.output
+    bal = m["metrics"]["balancing"]
+    assert bal["balancing_found"] is False and bal["episodes_count"] == 0
+    assert why in bal["missing"]["episodes"]
+    assert bal["lean_x_rms_deg"] is None and m["passed"] is False
+    assert m["checks"][0]["not_evaluated"] and m["simulation"] is None
+    assert "frames" not in bal["missing"]  # no frame advice from a robot that never ran
+    page = (tmp_path / name / "report.html").read_text()
+    assert "No balancing found: " in page and why in page
+
+
+def test_a_brief_catch_is_not_an_episode(tmp_path):
+    s = rob_logs.Session(5)
+    s.idle(1.0)
+    s.balance(12.0, ring_s=2.0)
+    s.fall(axis=1)
+    s.caught(0.4, to_deg=(10.0, -12.0))
+    s.balance(0.8, start_deg=(10.0, -12.0), ring_s=0.8)  # a catch that fails at once
+    s.fall(axis=1)
+    path = rob_logs.write(s.frame(), tmp_path / "run.txt")
+    prof = profiles.load(rob_logs.profile(tmp_path / "robot.toml"))
+    log = read_log(path, prof)
+    bal = build_report(log, prof, "balancing", simulate=False).metrics["balancing"]
+    assert bal["episodes_count"] == 1 and bal["brief_engagements"] == 1
+
+
+# ------------------------------------------------------------------- text layouts
+def test_a_headerless_log_is_refused_until_the_profile_names_its_columns(made, tmp_path):
+    truth, raw, _, _, _ = made
+    path = rob_logs.write(raw, tmp_path / "noheader.txt", header=False)
+    plain = rob_logs.profile(tmp_path / "plain.toml")
+    with pytest.raises(InputError, match=r"line 1 is numbers .*source.columns"):
+        read_log(path, plain)
+    names = rob_logs.profile(tmp_path / "named.toml",
+                             source_extra=f"columns = {json.dumps(rob_logs.COLUMNS)}")
+    log = read_log(path, names)
+    assert len(log) == len(raw)
+    np.testing.assert_allclose(np.rad2deg(log["lean_x"]), raw["theta_y"], atol=1e-9)
+    # a header with the wrong names, replaced
+    wrong = rob_logs.write(raw, tmp_path / "wrong.txt",
+                           columns=[f"c{i}" for i in range(len(rob_logs.COLUMNS))])
+    replace = rob_logs.profile(tmp_path / "replace.toml", source_extra=(
+        f"header = \"replace\"\ncolumns = {json.dumps(rob_logs.COLUMNS)}"))
+    np.testing.assert_allclose(read_log(wrong, replace)["lean_x"], log["lean_x"])
+    with pytest.raises(InputError, match=r"line 1 is not numbers .*header = \"replace\""):
+        read_log(wrong, names)
+
+
+def test_rows_of_the_wrong_length_name_their_line(made, tmp_path):
+    truth, raw, path, prof, _ = made
+    lines = path.read_text().splitlines()
+    lines[40] += " 7.0 8.0"
+    longer = tmp_path / "longer.txt"
+    longer.write_text("\n".join(lines) + "\n")
+    with pytest.raises(InputError, match=r"line 41 has 23 values, expected 21.*extra_values"):
+        read_log(longer, prof)
+    keep = profiles.load(rob_logs.profile(tmp_path / "keep.toml",
+                                          source_extra='extra_values = "ignore"'))
+    assert len(read_log(longer, keep)) == len(raw)
+    lines[40] = " ".join(lines[40].split()[:10])
+    shorter = tmp_path / "shorter.txt"
+    shorter.write_text("\n".join(lines) + "\n")
+    with pytest.raises(InputError, match=r"line 41 has 10 values, expected 21"):
+        read_log(shorter, keep)
+
+
+def test_files_of_one_run_are_joined_on_their_tick(made, tmp_path):
+    truth, raw, _, _, _ = made
+    states = ["i", "t_now", "theta_x", "theta_y", "theta_z", "abort"]
+    effort = ["i", "Tx", "Ty", "Tz"]
+    for name, cols in (("run_states.txt", states), ("run_effort.txt", effort)):
+        rows = raw[cols] if name.endswith("states.txt") else raw[cols].iloc[::-1]
+        (tmp_path / name).write_text(" ".join(cols) + "\n" + "\n".join(
+            " ".join(repr(float(v)) for v in r) for r in rows.to_numpy()) + "\n")
+    prof = profiles.load(rob_logs.profile(tmp_path / "two.toml", source_extra=(
+        'suffix = "_states.txt"\n\n[[source.files]]\nsuffix = "_effort.txt"\njoin = "i"')))
+    log = read_log(tmp_path / "run_states.txt", prof)
+    np.testing.assert_allclose(log["tau_y"], -raw["Tx"])  # joined row by row, any order
+    assert log.attrs["joined_files"][0]["path"].endswith("run_effort.txt")
+    lines = (tmp_path / "run_effort.txt").read_text().splitlines()
+    (tmp_path / "run_effort.txt").write_text("\n".join(lines[:-5]) + "\n")
+    with pytest.raises(InputError, match=r"rows disagree on 'i': 5 rows of the first"):
+        read_log(tmp_path / "run_states.txt", prof)
+
+
+# ------------------------------------------------------------------- pipeline index
+def test_index_renders_failed_and_huge_interval_fits():
+    from ballbot_analysis.pipeline.index import interval_points, trend_figures
+
+    def ident(i, consts):
+        return {"stage": "identify", "robot": "r", "status": "check-failed", "unit": f"l{i}",
+                "metrics": {"constants": consts}}
+
+    bad = {"alpha": {"value": 0.768, "ci95": [0.0002, 0.27]},      # excludes its value
+           "beta": {"value": 1.0, "ci95": [-1e95, 1e95]},          # huge
+           "gamma": {"value": 2.0, "ci95": None},                   # none
+           "eps": {"value": float("nan"), "ci95": [0.0, 1.0]}}      # no value
+    good = {n: {"value": 1.0, "ci95": [0.9, 1.1]} for n in ("alpha", "beta", "gamma", "eps")}
+    figs = trend_figures({"tasks": [ident(0, bad), ident(1, good)]})
+    assert [name for name, _ in figs] == ["identified constants per log"]
+    assert figs[0][1][:8] == b"\x89PNG\r\n\x1a\n"
+    xs, v, lo, hi = interval_points([0, 1], [bad["alpha"], bad["eps"]])
+    assert xs == [0] and v == [0.768] and (lo, hi) == ([0.0002], [0.27])
