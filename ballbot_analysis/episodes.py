@@ -8,10 +8,11 @@ motors off. Steady-state metrics (lean RMS, spectrum, torque, displacement) mean
 something only over the settled parts of real episodes.
 
 - **Engaged**: the controller commands: ``|tau|`` (or the wheel commands ``u{i}``) above
-  ``command_floor`` of its limit and of its own 99th percentile, with pauses shorter than ``gap_s`` bridged (a torque
-  crossing zero) — and, where the log has it, the canonical ``enabled`` column is 1. A
-  flag alone is not engagement: firmwares clear their abort flag long before the motors
-  turn. A log with neither torque nor flag is one engagement ("whole log").
+  ``command_floor`` of its limit and of its own 99th percentile, with pauses shorter
+  than ``gap_s`` bridged (a torque crossing zero) — and, where the log has it, the
+  canonical ``enabled`` column is 1. A flag alone is not engagement: firmwares clear
+  their abort flag long before the motors turn. A log with neither torque nor flag is
+  one engagement ("whole log").
 - **Episodes** are the engagements that last ``min_episode`` or more (shorter ones are
   catches that failed at once: counted, not analysed) and in which the lean moves (a
   robot that never ran has no episodes). No episode: **no balancing found**.

@@ -105,7 +105,7 @@ class Session:
         abort = np.abs(lean).max(axis=0) > ABORT_DEG
         tx = np.where(abort, 0.0, -CAP * np.sign(lean[1]))
         ty = np.where(abort, 0.0, -CAP * np.sign(lean[0]))
-        onset, tt = self._pending
+        onset, _tt = self._pending
         self.truth["settled"].append((onset, float(t[0])))
         self.truth["falls"].append(float(t[int(np.argmax(abort))]))
         self.truth["episodes"][-1]["end_s"] = float(t[int(np.argmax(abort))])

@@ -55,7 +55,7 @@ def _rms(raw, col, a, b):
 
 
 def test_episodes_start_with_the_motors_and_a_reengagement_is_not_a_fall(made):
-    truth, raw, path, prof, _ = made
+    truth, _raw, path, prof, _ = made
     log = read_log(path, prof)
     off = log.attrs["time_offset_s"]
     eps = episodes(log, prof)
@@ -100,7 +100,7 @@ def test_settled_metrics_leave_out_the_launch_and_the_falls_onset(made):
 def test_a_combined_rule_would_end_the_reengagement_only_after_a_real_crossing(made):
     """With the combined rule the second episode starts beyond 25° combined: still not a
     fall on its first tick (the lean has to come inside first)."""
-    truth, raw, path, _, d = made
+    _truth, _raw, path, _, d = made
     prof = profiles.load(rob_logs.profile(d / "combined.toml", fall_test="combined"))
     eps = episodes(read_log(path, prof), prof)
     assert len(eps) == 2 and eps[1].end_reason == "end of log"
@@ -152,7 +152,7 @@ def test_a_brief_catch_is_not_an_episode(tmp_path):
 
 # ------------------------------------------------------------------- text layouts
 def test_a_headerless_log_is_refused_until_the_profile_names_its_columns(made, tmp_path):
-    truth, raw, _, _, _ = made
+    _truth, raw, _, _, _ = made
     path = rob_logs.write(raw, tmp_path / "noheader.txt", header=False)
     plain = rob_logs.profile(tmp_path / "plain.toml")
     with pytest.raises(InputError, match=r"line 1 is numbers .*source.columns"):
@@ -173,7 +173,7 @@ def test_a_headerless_log_is_refused_until_the_profile_names_its_columns(made, t
 
 
 def test_rows_of_the_wrong_length_name_their_line(made, tmp_path):
-    truth, raw, path, prof, _ = made
+    _truth, raw, path, prof, _ = made
     lines = path.read_text().splitlines()
     lines[40] += " 7.0 8.0"
     longer = tmp_path / "longer.txt"
@@ -191,7 +191,7 @@ def test_rows_of_the_wrong_length_name_their_line(made, tmp_path):
 
 
 def test_files_of_one_run_are_joined_on_their_tick(made, tmp_path):
-    truth, raw, _, _, _ = made
+    _truth, raw, _, _, _ = made
     states = ["i", "t_now", "theta_x", "theta_y", "theta_z", "abort"]
     effort = ["i", "Tx", "Ty", "Tz"]
     for name, cols in (("run_states.txt", states), ("run_effort.txt", effort)):

@@ -311,9 +311,12 @@ def build_report(log: pd.DataFrame, profile: Profile, kind: str = "auto",
     position = M.position(log, profile, calibration)
     metrics = compute_metrics(log, profile, kind, calibration, params, position, eps)
     _file_times(metrics, log.attrs.get("time_offset_s"))
-    sim_log, setup = (_resimulate(log, profile, kind, params, metrics, eps) if simulate
-                      and eps else (None, {"skipped": "no balancing found in the log"}
-                                    if simulate else None))
+    sim_log: pd.DataFrame | None = None
+    setup: dict[str, Any] | None = None
+    if simulate and eps:
+        sim_log, setup = _resimulate(log, profile, kind, params, metrics, eps)
+    elif simulate:
+        setup = {"skipped": "no balancing found in the log"}
     sim_metrics = compute_metrics(sim_log, profile, kind) if sim_log is not None else None
     from .figures import report_figures
 

@@ -131,8 +131,14 @@ def balancing(log: pd.DataFrame, profile: Profile, pos: pd.DataFrame | None,
     :mod:`.episodes`): the idle start, the launch transient and the falls are left out;
     the episodes themselves, with why each ended, are listed (``eps``: the log's
     :func:`~ballbot_analysis.episodes.episodes`, when the caller has them)."""
-    from ..episodes import (EpisodeRules, brief_engagements, episodes, no_balancing_reason,
-                            settled_mask, settled_stretches)
+    from ..episodes import (
+        EpisodeRules,
+        brief_engagements,
+        episodes,
+        no_balancing_reason,
+        settled_mask,
+        settled_stretches,
+    )
 
     m: dict[str, Any] = {}
     missing: dict[str, str] = {}
