@@ -94,6 +94,10 @@ COLUMNS: dict[str, ColumnSpec] = {c.name: c for c in (
     _c("mode", "category", "what the robot was doing (balancing, station_keeping, ...)",
        dtype="category"),
     _c("enabled", "1", "1 while the balancing controller drives the motors, 0 otherwise"),
+    *(_c(f"{k}_{ax}", "1", f"the PID's {name} gain of plane {ax} as the firmware ran it, in "
+         "the profile's controller.gain_unit (a log whose firmware tunes itself changes it)")
+      for ax in "xy" for k, name in (("kp", "proportional"), ("ki", "integral"),
+                                     ("kd", "derivative"))),
 )}
 
 #: Indexed families: (regular expression, readable name, unit, dtype, description).

@@ -227,3 +227,67 @@ def test_index_renders_failed_and_huge_interval_fits():
     assert figs[0][1][:8] == b"\x89PNG\r\n\x1a\n"
     xs, v, lo, hi = interval_points([0, 1], [bad["alpha"], bad["eps"]])
     assert xs == [0] and v == [0.768] and (lo, hi) == ([0.0002], [0.27])
+
+
+# ------------------------------------------------------------- gains, rate, wheels
+GAIN_MAP = "".join(f'''
+[[source.map]]
+column = "{k}_{ax}"
+field = "{k}_{fx}"
+''' for ax, fx in (("x", "y"), ("y", "x")) for k in ("kp", "ki", "kd"))
+
+
+def test_gains_that_change_split_the_report_into_stretches(tmp_path):
+    s = rob_logs.Session(7)
+    s.idle(1.0)
+    s.balance(8.0, ring_s=2.0, rms_deg=0.5)
+    s.set_gains(8.7, 0.1, 0.02)
+    s.balance(6.0, ring_s=0.1, rms_deg=1.5, start_deg=(0.5, 0.5))
+    s.end_settled()
+    raw = s.frame()
+    path = rob_logs.write(raw, tmp_path / "autotune.txt")
+    prof = profiles.load(rob_logs.profile(tmp_path / "robot.toml", map_extra=GAIN_MAP))
+    log = read_log(path, prof)
+    rep = build_report(log, prof, "balancing", simulate=False)
+    bal = rep.metrics["balancing"]
+    assert bal["gains_from"] == "log" and bal["gain_changes"] == 1
+    first, second = bal["gain_stretches"]
+    assert (first["kp_x"], second["kp_x"], second["kd_y"]) == (8.5, 8.7, 0.02)
+    t = raw["t_now"].to_numpy()
+    change = float(t[np.argmax(raw["kp_x"].to_numpy() == 8.7)])
+    assert second["start_s"] + log.attrs["time_offset_s"] == pytest.approx(change)
+    assert second["lean_x_rms_deg"] > 2 * first["lean_x_rms_deg"]  # 1.5° against 0.5°
+    assert "gains" in rep.figures
+
+
+def test_the_measured_loop_rate_is_checked_and_used(made, tmp_path):
+    truth, raw, path, _, _ = made
+    text = rob_logs.profile(tmp_path / "fast.toml").read_text().replace(
+        'rate = "87 Hz"\ntorque_max', 'rate = "100 Hz"\ntorque_max')
+    (tmp_path / "fast.toml").write_text(text)
+    with pytest.warns(Warning, match=r"ticks at 86.\d+ Hz .* controller.rate is 100 Hz \(-13 %\)"):
+        log = read_log(path, tmp_path / "fast.toml")
+    assert log.attrs["measured_rate_hz"] == pytest.approx(86.9, rel=0.01)
+
+
+def test_body_torques_from_the_wheel_commands_alone(made, tmp_path):
+    truth, raw, path, prof, _ = made
+    text = rob_logs.profile(tmp_path / "wheels.toml").read_text()
+    text = text.split("[[source.map]]\ncolumn = \"tau_x\"")[0] + "".join(
+        f'[[source.map]]\ncolumn = "u{i}"\nfield = "u{i + 1}"\n\n' for i in range(3)) + \
+        '[[source.map]]\ncolumn = "enabled"\nfield = "abort"\ntransform = "not"\n'
+    (tmp_path / "wheels.toml").write_text(text)
+    wheels = profiles.load(tmp_path / "wheels.toml")
+    log = read_log(path, wheels)
+    assert log.attrs["torque_unit"] == "command" and "wheel commands" in log.attrs["torque_from"]
+    # against the drive geometry written out: G rows c_i x d_i, tau = G^T u
+    a = np.deg2rad([90.0, 210.0, 330.0])
+    z = np.deg2rad(45.0)
+    c = np.c_[np.sin(z) * np.cos(a), np.sin(z) * np.sin(a), np.full(3, np.cos(z))]
+    d = np.c_[-np.sin(a), np.cos(a), np.zeros(3)]
+    u = raw[["u1", "u2", "u3"]].to_numpy()
+    np.testing.assert_allclose(log[["tau_x", "tau_y", "tau_z"]].to_numpy(),
+                               u @ np.cross(c, d), atol=1e-12)
+    eps = episodes(log, wheels)  # engagement from these torques: the same episodes
+    assert [round(e.start_s, 2) for e in eps] == [
+        round(e.start_s, 2) for e in episodes(read_log(path, prof), prof)]

@@ -83,7 +83,7 @@ def show(name_or_path: str = typer.Argument(..., metavar="NAME|PATH"),
                    + (f"{scale:g} N·m per unit" if scale is not None else "scale unknown: "
                       "ballbot identify estimates it")
                    + ("); the PID gains are in command units and were multiplied by the scale"
-                      if prof.controller.gain_unit == "command" else
+                      if prof.controller.command_gains else
                       "); the gains and poles above take the profile's PID gains as N·m — if "
                       "they are the firmware's command gains, set controller.gain_unit = "
                       "\"command\""))

@@ -37,7 +37,7 @@ class CascadeGains:
         profile's ``source.command_scale``); without a scale that is an error."""
         c = profile.controller
         k = 1.0
-        if c.gain_unit == "command":
+        if c.command_gains:
             scale = torque_scale if torque_scale is not None else profile.source.command_scale
             if scale is None:
                 raise ConfigError(
@@ -46,6 +46,8 @@ class CascadeGains:
                     "source.command_scale in the profile, or identify it (ballbot identify) "
                     "and pass the parameters")
             k = float(scale)
+        if c.gain_unit.endswith("/rad"):  # per radian of lean: per metre of l_b sin(lean)
+            k /= profile.body.com_distance
         return cls(k * c.pid.kp, k * c.pid.ki, k * c.pid.kd, c.station.kp, c.station.kd,
                    station_keeping)
 

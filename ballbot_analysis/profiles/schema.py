@@ -232,10 +232,17 @@ class Controller(Strict):
     type: Literal["pid", "lqr", "lqr_reduced"]
     rate: Frequency = Field(default=200.0, ge=RATE_MIN, le=RATE_MAX)
     torque_max: Torque = Field(gt=0, description="limit per component of the commanded torque")
-    gain_unit: Literal["N*m", "command"] = Field(
-        default="N*m", description="what the PID gains produce: N·m, or the firmware's "
+    gain_unit: Literal["N*m", "command", "N*m/rad", "command/rad"] = Field(
+        default="N*m", description="what the PID gains produce, per metre of the centre of "
+        "mass's offset (N*m, command) or per radian of lean as most firmwares write them "
+        "(N*m/rad, command/rad; divided by body.com_distance): N·m, or the firmware's "
         "normalised torque command (then multiplied by the torque scale N·m per unit, "
         "source.command_scale or the identified one, for analysis and simulation)")
+
+    @property
+    def command_gains(self) -> bool:
+        """The PID gains produce a normalised command, not N·m."""
+        return self.gain_unit.startswith("command")
     pid: PidGains = PidGains()
     station: StationGains = StationGains()
     lqr: LqrWeights = LqrWeights(q=[10.0, 100.0, 1.0, 1000.0], r=1.0)
@@ -432,7 +439,7 @@ class Profile(Strict):
             raise ValueError("odometry: wheel encoders need omniwheels, but drive.type is "
                              f"'{self.drive.type}'; use odometry.type = \"mouse\" or an "
                              "omniwheel drive")
-        if self.controller.gain_unit == "command" and not any(
+        if self.controller.command_gains and not any(
                 m.unit == "command" for m in self.source.map):
             raise ValueError("controller.gain_unit: 'command' gains need a torque logged as a "
                              "command (a [[source.map]] with unit = \"command\"), found none")

@@ -24,6 +24,7 @@ from ..consistency import frame_consistency
 from ..control.runtime import Kind
 from ..episodes import Episode, episodes
 from ..errors import BallbotWarning, ConfigError
+from ..gains import gains_at
 from ..profiles import Profile
 from . import fidelity as F
 from . import metrics as M
@@ -181,13 +182,30 @@ def _resimulate(log: pd.DataFrame, profile: Profile, kind: str,
         window.attrs = dict(log.attrs)
         log = window
     duration = float(log["t"].iloc[-1] - log["t"].iloc[0])
+    rate = log.attrs.get("measured_rate_hz")
+    rate_from = "profile"
+    if isinstance(rate, float) and math.isfinite(rate) and 1.0 <= rate <= 20_000.0 and abs(
+            rate - profile.controller.rate) > 0.05 * profile.controller.rate:
+        # the firmware's loop runs slower than the profile asks: simulate the loop it ran
+        profile = profile.model_copy(update={"controller": profile.controller.model_copy(
+            update={"rate": rate})})
+        rate_from = "log (measured)"
+    logged_gains = gains_at(log, float(log["t"].iloc[0]))
+    if logged_gains and {"kp_x", "ki_x", "kd_x"} <= set(logged_gains):
+        # the gains the firmware ran at the episode's start, not the profile's
+        pid = profile.controller.pid.model_copy(update={
+            k: logged_gains[f"{k}_x"] for k in ("kp", "ki", "kd")})
+        profile = profile.model_copy(update={"controller": profile.controller.model_copy(
+            update={"pid": pid})})
     logged = str(log.attrs.get("controller", ""))
     controller = logged if logged in CONTROLLERS else profile.controller.type
     setup: dict[str, Any] = {
         "plant": "identified" if params is not None else "profile",
         "controller": controller,
         "controller_from": "log" if logged in CONTROLLERS else "profile",
-        "gains_from": "profile", "duration_s": duration,
+        "gains_from": "log (at the episode's start)" if logged_gains else "profile",
+        "duration_s": duration,
+        "rate_hz": float(profile.controller.rate), "rate_from": rate_from,
         "start_s": float(log["t"].iloc[0])}
     if params is not None and not params.trustworthy:
         setup["plant_warning"] = ("the identified constants failed their verdict ("
@@ -202,8 +220,8 @@ def _resimulate(log: pd.DataFrame, profile: Profile, kind: str,
     if unstable:
         setup["skipped"] = unstable
         return None, setup
-    if profile.controller.gain_unit == "command" and controller == "pid":
-        setup["gains_from"] = ("profile, in command units × " + (
+    if profile.controller.command_gains and controller == "pid":
+        setup["gains_from"] = (setup["gains_from"] + ", in command units × " + (
             f"the identified scale {scale:.4g} N·m per unit" if scale is not None else
             f"the profile's scale {profile.source.command_scale:g} N·m per unit"))
     if command:
@@ -377,6 +395,8 @@ CAPTIONS = {
     "lean": "Lean per plane, log and re-simulation; shaded: the settled parts of the balancing "
             "episodes (the metrics' range), dotted: where each episode ended.",
     "lean_spectrum": "Welch spectrum of the lean, log and re-simulation.",
+    "gains": "The controller's gains as the log records them; shaded, the stretches of "
+             "constant gains (the table gives each one's settled lean).",
     "torque": "Commanded torque per axis, with the profile's limit when in N·m.",
     "position": "Reconstructed ball path.",
     "displacement": "Distance from the start, log and re-simulation.",
@@ -474,6 +494,9 @@ def write_report_files(rep: Report, out: Path, manifest: dict[str, Any] | None =
             sections.append("<h3>episodes</h3>" + _rows_table(vals["episodes"]))
         if vals.get("pushes"):
             sections.append("<h3>pushes</h3>" + _rows_table(vals["pushes"]))
+        if vals.get("gain_stretches"):
+            sections.append("<h3>stretches of constant gains (from the log)</h3>"
+                            + _rows_table(vals["gain_stretches"]))
         if vals.get("missing"):
             sections.append("<p class='missing'>not computed: " + "; ".join(
                 f"{html.escape(k)} ({html.escape(v)})" for k, v in vals["missing"].items())

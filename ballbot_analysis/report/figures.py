@@ -7,6 +7,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from ..gains import gain_columns, gain_stretches
 from ..identify.momentum import estimate_force
 from ..identify.result import IdentificationResult
 from ..profiles import Profile
@@ -51,6 +52,25 @@ def report_figures(log: pd.DataFrame, sim_log: pd.DataFrame | None, profile: Pro
     axes[-1].set_xlabel(f"t [s] (file time = t + {off:.6g} s)" if isinstance(off, float)
                         and off != 0.0 else "t [s]")
     figs["lean"] = fig
+    stretches = gain_stretches(log)
+    if len(stretches) > 1:  # the gains changed: which lean went with which gains
+        fig = Figure(figsize=(10, 5), layout="constrained")
+        axes = fig.subplots(2, 1, sharex=True)
+        for i, g in enumerate(stretches):
+            for ax in axes:
+                ax.axvspan(g["start_s"], g["end_s"], color="tab:purple" if i % 2 else "0.5",
+                           alpha=0.10, lw=0)
+        tl = np.rad2deg(np.hypot(log["lean_x"], log["lean_y"])) if {
+            "lean_x", "lean_y"} <= set(log.columns) else None
+        if tl is not None:
+            axes[0].plot(log["t"], tl, lw=0.6, color="0.3")
+        axes[0].set(ylabel="tilt [°]", title="stretches of constant gains (shaded), "
+                    f"{len(stretches) - 1} changes", )
+        for c in gain_columns(log):
+            axes[1].step(log["t"], log[c], where="post", lw=0.9, label=c)
+        axes[1].set(ylabel=f"gain ({profile.controller.gain_unit})", xlabel="t [s]")
+        axes[1].legend(fontsize=7, ncol=3)
+        figs["gains"] = fig
     t = log["t"].to_numpy(float)
     if {"lean_x", "lean_y"} <= set(log.columns) and t.size > 64:
         fig = Figure(figsize=(7, 4), layout="constrained")

@@ -14,6 +14,7 @@ import pandas as pd
 from scipy.signal import welch
 
 from ..frames import tilt
+from ..gains import gain_stretches
 from ..identify.momentum import estimate_force
 from ..identify.result import IdentificationResult
 from ..profiles import Profile
@@ -247,6 +248,20 @@ def balancing(log: pd.DataFrame, profile: Profile, pos: pd.DataFrame | None,
             for c in ("lean_x", "lean_y"):
                 r[f"{c}_rms_deg"] = float(_deg(np.sqrt(np.nanmean(
                     log[c].to_numpy(float)[st] ** 2))))
+    stretches_g = gain_stretches(log)
+    if stretches_g:
+        # a firmware that changes its gains runs a controller per stretch of constant
+        # gains: each stretch's settled lean, so the gains can be compared
+        m["gains_from"] = "log"
+        m["gain_changes"] = len(stretches_g) - 1
+        for g in stretches_g:
+            part = mask & (t_all >= g["start_s"]) & (t_all <= g["end_s"])
+            g["settled_s"] = float(np.sum(tick_s[part]))
+            for c in ("lean_x", "lean_y"):
+                if c in log.columns:
+                    g[f"{c}_rms_deg"] = (float(_deg(np.sqrt(np.nanmean(
+                        log[c].to_numpy(float)[part] ** 2)))) if part.sum() >= 2 else None)
+        m["gain_stretches"] = stretches_g
     settled_eps = [e for e in m["episodes"] if e["settled_from_s"] is not None
                    and e["settled_to_s"] is not None]
     if len(settled_eps) == len(rows):

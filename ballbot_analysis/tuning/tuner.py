@@ -46,7 +46,7 @@ def search_space(profile: Profile, controller: str, cfg: CostConfig
     """(names, the profile's values, lower and upper bounds) of what is tuned."""
     c = profile.controller
     if controller == "pid":
-        if c.gain_unit == "command":
+        if c.command_gains:
             raise ConfigError(f"{profile.name}: controller.gain_unit = 'command': tune gains "
                               "in N·m (set the profile's gains in N·m first)")
         base = {"kp": c.pid.kp, "ki": c.pid.ki, "kd": c.pid.kd}

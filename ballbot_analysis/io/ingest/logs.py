@@ -523,6 +523,8 @@ def _read_log(p: Path, prof: Profile, recover: bool, digest: BackgroundHash) -> 
                 "package_version": __version__, **{k: v for k, v in info.items()
                                                    if v is not None}}
     command = [m.column for m in prof.source.map if m.unit == "command"]
+    if kind != "parquet" and torques_from_wheel_commands(df, prof):
+        command = ["tau_x"]
     if command and kind != "parquet" and (kind == "ros" or prof.source.format == "text"):
         df.attrs["torque_unit"] = "N*m" if prof.source.command_scale is not None else "command"
         df.attrs["torque_command_scale"] = prof.source.command_scale
@@ -530,6 +532,28 @@ def _read_log(p: Path, prof: Profile, recover: bool, digest: BackgroundHash) -> 
     df = with_derived_rates(df)
     _warn(df.attrs)
     return df
+
+
+def torques_from_wheel_commands(df: pd.DataFrame, profile: Profile) -> bool:
+    """A log of an omniwheel robot that holds the wheel commands ``u{i}`` but no body
+    torque gets ``tau_x, tau_y, tau_z`` from them through the drive's geometry, in the
+    same (command) units: ``tau = Gᵀ u``, row i of G the moment ``c_i × d_i`` of wheel
+    i's drive direction at its contact. In place; True when it did."""
+    from ...motor.stators import drive_from_profile
+
+    if "tau_x" in df.columns or "tau_y" in df.columns or profile.drive.type != "omniwheel":
+        return False
+    n = len(profile.drive.azimuths)
+    cols = [f"u{i}" for i in range(n)]
+    if not set(cols) <= set(df.columns):
+        return False
+    geometry = drive_from_profile(profile).geometry  # type: ignore[union-attr]
+    tau = df[cols].to_numpy(float) @ geometry
+    scale = profile.source.command_scale
+    for j, c in enumerate(("tau_x", "tau_y", "tau_z")):
+        df[c] = tau[:, j] * (scale if scale is not None else 1.0)
+    df.attrs["torque_from"] = f"wheel commands (u0..u{n - 1}) through the drive geometry"
+    return True
 
 
 def with_derived_rates(df: pd.DataFrame) -> pd.DataFrame:
@@ -564,6 +588,17 @@ LEAN_MAX_RAD = np.pi          # a lean beyond ±180° is not an angle in radians
 RATE_WARN_RAD_S = 35.0        # 2000 °/s, the full scale of common gyros
 
 
+RATE_TOLERANCE = 0.05  # the log's tick rate may differ this much from the profile's
+
+
+def measured_rate(t: np.ndarray) -> float:
+    """The loop's rate from its time stamps: one over the median step (jitter and gaps
+    do not move it)."""
+    dt = np.diff(t[np.isfinite(t)])
+    dt = dt[dt > 0]
+    return float(1.0 / np.median(dt)) if dt.size else float("nan")
+
+
 def plausible(df: pd.DataFrame, where: Path, profile: Profile | None = None) -> None:
     """Physically impossible values are errors (they mean a wrong unit or mapping), merely
     unlikely ones warnings in ``attrs["warnings"]``."""
@@ -584,6 +619,16 @@ def plausible(df: pd.DataFrame, where: Path, profile: Profile | None = None) -> 
                     f"{where}: column '{c}' reaches {np.nanmax(v):.4g} rad/s "
                     f"({np.rad2deg(np.nanmax(v)):.4g} °/s), beyond a gyro's usual full scale; "
                     "is the source in deg/s? (unit = \"deg/s\" in the profile's source.map)")
+    if profile is not None and len(df) > 10 and df.attrs.get("format") != "parquet":
+        rate = measured_rate(df["t"].to_numpy(float))
+        df.attrs["measured_rate_hz"] = rate
+        want = profile.controller.rate
+        if abs(rate - want) > RATE_TOLERANCE * want:
+            df.attrs.setdefault("warnings", []).append(
+                f"{where}: the log ticks at {rate:.4g} Hz (median step), the profile's "
+                f"controller.rate is {want:g} Hz ({100 * (rate / want - 1):+.0f} %); the "
+                "re-simulation runs at the log's rate — set controller.rate if the "
+                "firmware's loop is slower than it asks for")
     if profile is not None and df.attrs.get("torque_unit", "N*m") == "N*m":
         lim = profile.controller.torque_max
         for c in ("tau_x", "tau_y", "tau_z"):
