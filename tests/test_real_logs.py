@@ -261,7 +261,7 @@ def test_gains_that_change_split_the_report_into_stretches(tmp_path):
 
 
 def test_the_measured_loop_rate_is_checked_and_used(made, tmp_path):
-    truth, raw, path, _, _ = made
+    _truth, _raw, path, _, _ = made
     text = rob_logs.profile(tmp_path / "fast.toml").read_text().replace(
         'rate = "87 Hz"\ntorque_max', 'rate = "100 Hz"\ntorque_max')
     (tmp_path / "fast.toml").write_text(text)
@@ -271,7 +271,7 @@ def test_the_measured_loop_rate_is_checked_and_used(made, tmp_path):
 
 
 def test_body_torques_from_the_wheel_commands_alone(made, tmp_path):
-    truth, raw, path, prof, _ = made
+    _truth, raw, path, prof, _ = made
     text = rob_logs.profile(tmp_path / "wheels.toml").read_text()
     text = text.split("[[source.map]]\ncolumn = \"tau_x\"")[0] + "".join(
         f'[[source.map]]\ncolumn = "u{i}"\nfield = "u{i + 1}"\n\n' for i in range(3)) + \
