@@ -108,7 +108,15 @@ def test_third_party_text_log_by_profile_only(tmp_path):
         np.testing.assert_allclose(df[f"wheel{i}"], truth[f"wheel{i}"], atol=1e-12)
         np.testing.assert_allclose(df[f"u{i}"], truth[f"u{i}"], atol=1e-12)
     assert df["enabled"].iloc[-1] == 0 and df["enabled"].iloc[0] == 1  # not abort
-    assert "tau_x" not in df.columns  # no torque in this robot's log: not invented
+    # no body torque in this robot's log: the wheel commands through the drive geometry
+    # (G written out: row i is c_i x d_i, contact c_i and drive direction d_i of wheel i)
+    a = np.deg2rad([0.0, 120.0, 240.0])
+    z = np.deg2rad(45.0)
+    c = np.c_[np.sin(z) * np.cos(a), np.sin(z) * np.sin(a), np.full(3, np.cos(z))]
+    d = np.c_[-np.sin(a), np.cos(a), np.zeros(3)]
+    u = np.column_stack([truth[f"u{i}"] for i in range(3)])
+    np.testing.assert_allclose(df[["tau_x", "tau_y", "tau_z"]], u @ np.cross(c, d), atol=1e-12)
+    assert df.attrs["torque_unit"] == "command" and "wheel commands" in df.attrs["torque_from"]
     shipped = read_log(ROOT / "tests" / "data" / "omniwheel_example_log.txt", EXAMPLE)
     assert len(shipped) == 201 and shipped.attrs["robot"] == "omniwheel_text_example"
 

@@ -181,7 +181,9 @@ def test_third_party_log_without_torque_or_mouse(tmp_path):
     log = read_log(tmp_path / "run.txt", prof)
     rep = build_report(log, prof, simulate=False)
     m = rep.metrics["balancing"]
-    assert "torque" in m["missing"] and "lean_max_deg" in m
+    # no yaw: no position; the torque from the wheel commands, in their unit
+    assert "position" in m["missing"] and "lean_max_deg" in m
+    assert m["torque_unit"] == "command" and "torque_x_max_command" in m
     write_report(rep, tmp_path / "r")
     assert "not computed" in (tmp_path / "r" / "report.html").read_text()
 
