@@ -79,13 +79,28 @@ def _verdict(name: str, fit: dict[str, Any]) -> tuple[str, str | None]:
     return "consistent", None
 
 
+def _acceleration(pos: pd.DataFrame) -> np.ndarray:
+    """The ball's acceleration in the body's heading frame, from a reconstructed path."""
+    from .signals import smooth_derivative
+
+    t = pos["t"].to_numpy(float)
+    acc = []
+    for c in ("x", "y"):
+        v, _ = smooth_derivative(t, pos[c].to_numpy(float), 0.2)
+        acc.append(smooth_derivative(t, v, 0.2)[0])
+    h = pos["heading"].to_numpy(float)
+    ax, ay = acc
+    return np.column_stack([np.cos(h) * ax + np.sin(h) * ay, -np.sin(h) * ax + np.cos(h) * ay])
+
+
 def frame_consistency(log: pd.DataFrame, profile: Profile, calibration: Any = None,
                       position: pd.DataFrame | None = None, eps: list[Any] | None = None
                       ) -> dict[str, Any]:
-    """The checks that the log allows (torque vs lean, ball acceleration vs lean), each
-    with its fitted angles and agreement, and warnings naming the likely fix.
-    ``position`` and ``eps``: the log's reconstructed trajectory and episodes, when the
-    caller has them."""
+    """The checks that the log allows (torque vs lean, ball acceleration vs lean, yaw vs
+    odometry), each with its fitted angles and agreement, and warnings naming the fix.
+    Before a fix is suggested it is applied and every check run again: a fix that the
+    next check contradicts is never suggested (see :func:`advice`). ``position`` and
+    ``eps``: the log's reconstructed trajectory and episodes, when the caller has them."""
     out: dict[str, Any] = {"checks": {}, "warnings": []}
     if not {"t", "lean_x", "lean_y"} <= set(log.columns) or len(log) < 50:
         out["missing"] = "needs t, lean_x and lean_y (and 50 ticks)"
@@ -104,35 +119,213 @@ def frame_consistency(log: pd.DataFrame, profile: Profile, calibration: Any = No
         pairs["torque"] = np.column_stack([log["tau_y"], -log["tau_x"]]).astype(float)
     try:
         from .reconstruct import trajectory
-        from .signals import smooth_derivative
 
         pos = position if position is not None else trajectory(log, profile, calibration)
-        t = pos["t"].to_numpy(float)
-        acc = []
-        for c in ("x", "y"):
-            v, _ = smooth_derivative(t, pos[c].to_numpy(float), 0.2)
-            acc.append(smooth_derivative(t, v, 0.2)[0])
-        h = pos["heading"].to_numpy(float)
-        ax, ay = acc
-        pairs["ball acceleration"] = np.column_stack([np.cos(h) * ax + np.sin(h) * ay,
-                                                      -np.sin(h) * ax + np.cos(h) * ay])
+        pairs["ball acceleration"] = _acceleration(pos)
     except Exception as err:  # no odometry, or it cannot be reconstructed
         out["missing_odometry"] = str(err)[:200]
+    found: dict[str, str | None] = {}
     for name, v in pairs.items():
         fit = fit_rotation(lean[use], v[use])
         state, warning = _verdict(name, fit)
         out["checks"][name] = {**fit, "result": state}
-        if warning:
-            out["warnings"].append(warning)
+        found[name] = warning
     if "missing_odometry" not in out and "yaw" in log.columns:
         try:
-            out["checks"]["yaw"] = yaw_check(log, profile)
+            out["checks"]["yaw"] = yaw_check(log, profile, use)
         except Exception as err:  # odometry columns the reconstruction could read, but
             out["missing_yaw"] = str(err)[:200]  # not this way: say so, do not fail
-        else:
-            if out["checks"]["yaw"].get("warning"):
-                out["warnings"].append(out["checks"]["yaw"]["warning"])
+    out["warnings"] = advice(log, profile, calibration, use, lean, pairs, out["checks"],
+                             found)
     return out
+
+
+def _informative(checks: dict[str, Any]) -> list[str]:
+    return [n for n in ("torque", "ball acceleration") if n in checks
+            and checks[n]["result"] != "cannot tell"]
+
+
+def _consistent_under(lean: np.ndarray, pairs: dict[str, np.ndarray], names: list[str],
+                      use: np.ndarray) -> tuple[bool, float]:
+    """Whether every check of ``names`` is consistent for these signals, and the worst
+    agreement among them."""
+    worst = 1.0
+    for n in names:
+        fit = fit_rotation(lean[use], pairs[n][use])
+        if _verdict(n, fit)[0] != "consistent":
+            return False, 0.0
+        worst = min(worst, fit["rotation_agreement"])
+    return True, worst
+
+
+# (columns, signs) of the fixed (lean_x, lean_y), one per text below
+LEAN_FIXES = (((0, 1), (1, -1)), ((0, 1), (-1, 1)), ((1, 0), (1, 1)), ((1, 0), (-1, -1)))
+LEAN_FIX_TEXT = ("lean_y has its sign flipped", "lean_x has its sign flipped",
+                 "lean_x and lean_y are swapped", "lean_x and lean_y are swapped and both "
+                 "flipped")
+
+
+def advice(log: pd.DataFrame, profile: Profile, calibration: Any, use: np.ndarray,
+           lean: np.ndarray, pairs: dict[str, np.ndarray], checks: dict[str, Any],
+           found: dict[str, str | None]) -> list[str]:
+    """One consistent story for the failed checks. A fix of the lean (the IMU's mounting,
+    swapped or flipped lean axes) changes every check, so it is suggested only when it
+    makes both the torque and the ball-acceleration checks consistent; when only one of
+    them can tell, the lean is one suspect among two. A check that fails alone points at
+    its own signal: the torque's mapping (swapped or flipped tau_x / tau_y), or the
+    odometry (for omniwheels: the wheels' order, signs or azimuths, each candidate
+    reconstructed and checked). A failure no single candidate explains is said so."""
+    bad = [n for n in ("torque", "ball acceleration") if n in checks
+           and checks[n]["result"] in ("rotated", "mirrored")]
+    out: list[str] = []
+    yaw = checks.get("yaw") or {}
+    if not bad:
+        if yaw.get("warning"):
+            out.append(yaw["warning"])
+        return out
+    told = _informative(checks)
+    # the lean's own fixes: the IMU turned about z (by each failed check's angle), or a
+    # reflection of the lean axes
+    lean_fixes: list[tuple[str, np.ndarray]] = []
+    for n in bad:
+        a = checks[n]["rotation_deg"] if checks[n]["result"] == "rotated" else None
+        if a is not None:
+            r = np.deg2rad(a)
+            rot = np.array([[np.cos(r), -np.sin(r)], [np.sin(r), np.cos(r)]])
+            lean_fixes.append((f"is the IMU mounted turned about z? set [imu] mounting = "
+                               f"[\"{a:.0f} deg\", \"0 deg\", \"0 deg\"]", lean @ rot.T))
+    for ((i, j), (si, sj)), text in zip(LEAN_FIXES, LEAN_FIX_TEXT, strict=True):
+        lean_fixes.append((f"{text} in the profile's source.map (fix the field or set "
+                           "sign = -1)", np.column_stack([si * lean[:, i], sj * lean[:, j]])))
+    good_lean = [(text, _consistent_under(fixed, pairs, told, use)) for text, fixed in
+                 lean_fixes]
+    good_lean = [(text, ok) for text, ok in good_lean if ok[0]]
+    if len(told) >= 2 and good_lean:
+        text = good_lean[0][0]  # the torque's angle first: the more precise of the two
+        return [f"{_describe(n, checks[n])}: {text}" for n in bad]
+    for n in bad:
+        fix = (_torque_fix(profile, lean, pairs, use) if n == "torque"
+               else _odometry_fix(log, profile, calibration, lean, use, checks))
+        lean_text = [text for text, fixed in lean_fixes
+                     if _consistent_under(fixed, pairs, [n], use)[0]]
+        if len(told) < 2 and fix and lean_text:
+            out.append(f"{_describe(n, checks[n])}; from this log alone it cannot tell "
+                       f"which is wrong: the lean ({lean_text[0]}) or the {n}'s own "
+                       f"mapping ({fix})")
+        elif fix:
+            suspect = ("the torque's mapping" if n == "torque" else
+                       "the odometry (the wheels' order, signs or azimuths)")
+            out.append(f"{_describe(n, checks[n])} while the "
+                       f"{'ball acceleration' if n == 'torque' else 'torque'} agrees with "
+                       f"the lean: the suspect is {suspect}, not the IMU: {fix}")
+        else:
+            other = "ball acceleration" if n == "torque" else "torque"
+            out.append(f"{_describe(n, checks[n])}: cannot tell why — no change of the "
+                       + ("torque's mapping" if n == "torque" else
+                          "wheels' order, signs or azimuths" if profile.drive.type ==
+                          "omniwheel" else "odometry") + " makes them agree"
+                       + (f", and the {other} agrees with the lean" if other in told else "")
+                       + (": check the odometry's scale and geometry (wheel radius, "
+                          "encoder resolution, zenith angle)" if n != "torque" else ""))
+    if yaw.get("warning"):
+        out.append(yaw["warning"])
+    return out
+
+
+def _describe(name: str, check: dict[str, Any]) -> str:
+    if check["result"] == "mirrored":
+        return (f"the lean and the {name} are mirrored (reflection at "
+                f"{check['reflection_deg']:.0f}°, agreement {check['reflection_agreement']:.2f})")
+    return (f"the lean and the {name} disagree by a rotation of about "
+            f"{check['rotation_deg']:.0f}° (agreement {check['rotation_agreement']:.2f})")
+
+
+def _field(profile: Profile, column: str) -> tuple[str, int]:
+    m = next((m for m in profile.source.map if m.column == column), None)
+    return (m.field, m.sign) if m is not None else (column, 1)
+
+
+def _torque_fix(profile: Profile, lean: np.ndarray, pairs: dict[str, np.ndarray],
+                use: np.ndarray) -> str | None:
+    """The swap and signs of tau_x / tau_y that make the torque follow the lean."""
+    tau = {"tau_x": -pairs["torque"][:, 1], "tau_y": pairs["torque"][:, 0]}
+    best: tuple[float, str] | None = None
+    for a, b in (("tau_x", "tau_y"), ("tau_y", "tau_x")):
+        for sa in (1, -1):
+            for sb in (1, -1):
+                if (a, sa, sb) == ("tau_x", 1, 1):
+                    continue
+                nx, ny = sa * tau[a], sb * tau[b]
+                ok, agree = _consistent_under(lean, {"torque": np.column_stack([ny, -nx])},
+                                              ["torque"], use)
+                if ok and (best is None or agree > best[0]):
+                    (fa, ga), (fb, gb) = _field(profile, a), _field(profile, b)
+                    best = (agree, f"in the profile's source.map, map tau_x from {fa!r} with "
+                                   f"sign = {sa * ga} and tau_y from {fb!r} with sign = "
+                                   f"{sb * gb}")
+    return None if best is None else best[1]
+
+
+def _odometry_fix(log: pd.DataFrame, profile: Profile, calibration: Any, lean: np.ndarray,
+                  use: np.ndarray, checks: dict[str, Any]) -> str | None:
+    """For omniwheels: the wheels' order, signs or azimuths under which the ball
+    accelerates toward the lean (and the yaw check, where it can tell, does not fail),
+    each candidate reconstructed; None when no candidate does, or for mouse odometry."""
+    import itertools
+
+    from .reconstruct import trajectory
+
+    drive = profile.drive
+    if drive.type != "omniwheel" or profile.odometry.type != "encoders":
+        return None
+    n = len(drive.azimuths)
+    cols = [f"wheel{i}" for i in range(n)]
+    if not set(cols) <= set(log.columns):
+        return None
+    base = log[cols].to_numpy(float)
+    rot = checks["ball acceleration"]["rotation_deg"]
+    variants: list[tuple[tuple[int, ...], tuple[int, ...], float]] = [
+        (perm, signs, 0.0) for perm in itertools.permutations(range(n))
+        for signs in itertools.product((1, -1), repeat=n)][1:]
+    variants += [(tuple(range(n)), (1,) * n, d) for d in (rot, -rot)]
+    best: tuple[float, str] | None = None
+    for perm, signs, delta in variants:
+        trial = log.copy()
+        trial[cols] = base[:, list(perm)] * np.asarray(signs, float)
+        prof = profile
+        if delta:
+            prof = profile.model_copy(update={"drive": drive.model_copy(update={
+                "azimuths": [a + np.deg2rad(delta) for a in drive.azimuths]})})
+        try:
+            acc = _acceleration(trajectory(trial, prof, calibration))
+        except Exception:
+            continue
+        ok, agree = _consistent_under(lean, {"ball acceleration": acc}, ["ball acceleration"],
+                                      use)
+        if not ok:
+            continue
+        if "yaw" in checks and checks["yaw"].get("result") != "cannot tell" and trial.get(
+                "yaw") is not None:
+            y = yaw_check(trial, prof, use)
+            if y["result"] in ("mirrored", "scaled"):
+                continue
+        if best is None or agree > best[0] + 0.02:  # the simplest of equal fixes first
+            parts = []
+            if perm != tuple(range(n)):
+                parts.append("map " + ", ".join(
+                    f"wheel{i} from {_field(profile, f'wheel{perm[i]}')[0]!r}"
+                    for i in range(n)))
+            if any(s < 0 for s in signs):
+                new_signs = [s * g for s, g in zip(signs, drive.signs or [1] * n,
+                                                   strict=True)]
+                parts.append(f"set drive.signs = {new_signs}")
+            if delta:
+                parts.append("set drive.azimuths = [" + ", ".join(
+                    f'"{(np.rad2deg(a) + delta) % 360:.0f} deg"' for a in drive.azimuths)
+                    + "]")
+            best = (agree, "; ".join(parts) + " (tried on this log: the ball then "
+                    f"accelerates toward the lean, agreement {agree:.2f})")
+    return None if best is None else best[1]
 
 
 YAW_WINDOW_S = 0.25   # rotations summed per window: the tick-level ones are noise
@@ -140,10 +333,12 @@ YAW_TURN_MIN = 0.5    # rad turned in all before the check can tell
 YAW_AGREEMENT_MIN = 0.7
 
 
-def yaw_check(log: pd.DataFrame, profile: Profile) -> dict[str, Any]:
+def yaw_check(log: pd.DataFrame, profile: Profile, use: np.ndarray | None = None
+              ) -> dict[str, Any]:
     """Where the robot turns, the ball does not spin on the floor: the odometry's ball
     rotation about the body's z, relative to the body, is minus the turn of the yaw.
-    Both summed over windows of 0.25 s; the slope of one on the other should be 1."""
+    Both summed over windows of 0.25 s (of the ticks ``use``, default all: a robot
+    carried by hand turns without rolling); the slope of one on the other should be 1."""
     from .reconstruct import relative_rotation_increments
 
     d = relative_rotation_increments(log, profile)[:, 2]
@@ -152,6 +347,8 @@ def yaw_check(log: pd.DataFrame, profile: Profile) -> dict[str, Any]:
     t = log["t"].to_numpy(float)
     win = np.floor((t - t[0]) / YAW_WINDOW_S).astype(int)
     ok = np.isfinite(d) & np.isfinite(dy)
+    if use is not None:
+        ok &= use
     D = np.bincount(win[ok], d[ok])
     Y = np.bincount(win[ok], dy[ok])
     turned = float(np.sum(np.abs(Y)))
@@ -165,15 +362,22 @@ def yaw_check(log: pd.DataFrame, profile: Profile) -> dict[str, Any]:
     out.update(slope=slope, agreement=abs(r))
     if abs(r) < YAW_AGREEMENT_MIN:
         out["result"] = "cannot tell"
+        out["why"] = (f"the yaw turned {np.rad2deg(turned):.0f}° in all, but the odometry's "
+                      f"ball rotation about z does not follow it (agreement {abs(r):.2f}): "
+                      "the odometry's geometry (wheel azimuths, zenith, signs) is off, or "
+                      "the ball slips")
         return out
     if 0.8 <= slope <= 1.25:
         out["result"] = "consistent"
-    elif -1.25 <= slope <= -0.8:
+    elif slope < -0.3:
         out["result"] = "mirrored"
+        size = "" if -1.25 <= slope <= -0.8 else (
+            f", and {abs(slope):.2f}× its size: the odometry's yaw-sensing geometry (CPI, "
+            "the wheels' zenith angle) is off too")
         out["warning"] = (f"the odometry turns the ball about z against the IMU's yaw "
                           f"(slope {slope:.2f}, agreement {abs(r):.2f}): the yaw has its sign "
                           "flipped (sign = -1 on its source.map entry), or the odometry's "
-                          "yaw-sensing axes (mouse y_axis, wheel signs) are reversed")
+                          f"yaw-sensing axes (mouse y_axis, wheel signs) are reversed{size}")
     else:
         out["result"] = "scaled"
         out["warning"] = (f"the odometry's ball rotation about z is {slope:.2f}× the IMU's "

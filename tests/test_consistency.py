@@ -111,3 +111,77 @@ def test_the_yaw_check_catches_a_flipped_or_scaled_yaw():
         assert any("about z" in w for w in r["warnings"])
     still = sim.simulate("balancing", prof, seed=1, duration=8.0)
     assert frame_consistency(still, prof)["checks"]["yaw"]["result"] == "cannot tell"
+
+
+@pytest.fixture(scope="module")
+def omni():
+    prof = profiles.load("ball_rider")
+    return prof, sim.simulate("station-keeping", prof, seed=1, duration=12.0, pushes=PUSHES)
+
+
+def _apply_torque_fix(log, warning):
+    """The fix the warning names, applied to the log's columns as the profile would."""
+    import re
+
+    m = re.search(r"map tau_x from '(\w+)' with sign = (-?1) and tau_y from '(\w+)' with "
+                  r"sign = (-?1)", warning)
+    assert m, warning
+    return log.assign(tau_x=int(m.group(2)) * log[m.group(1)],
+                      tau_y=int(m.group(4)) * log[m.group(3)])
+
+
+@pytest.mark.parametrize("broken", [
+    lambda d: d.assign(tau_x=d["tau_y"], tau_y=-d["tau_x"]),   # swapped: a 90° rotation
+    lambda d: d.assign(tau_x=-d["tau_x"]),                     # one sign: a reflection
+])
+def test_a_wrong_torque_mapping_is_blamed_on_the_torque_not_the_imu(omni, broken):
+    """The torque check fails alone while the ball accelerates toward the lean: the lean
+    is right, so the advice is the torque's mapping, and that fix makes every check
+    agree."""
+    prof, log = omni
+    bad = broken(log)
+    bad.attrs = dict(log.attrs)
+    r = frame_consistency(bad, prof)
+    assert r["checks"]["ball acceleration"]["result"] == "consistent"
+    (w,) = r["warnings"]
+    assert "suspect is the torque's mapping, not the IMU" in w and "mounting" not in w
+    fixed = _apply_torque_fix(bad, w)
+    fixed.attrs = dict(log.attrs)
+    assert frame_consistency(fixed, prof)["warnings"] == []
+
+
+@pytest.mark.parametrize("perm,signs", [((1, 2, 0), (1, 1, 1)), ((1, 0, 2), (1, 1, 1)),
+                                        ((0, 1, 2), (-1, -1, -1))])
+def test_wheels_in_another_order_or_reversed_are_named(omni, perm, signs):
+    import re
+
+    prof, log = omni
+    bad = log.assign(**{f"wheel{i}": signs[i] * log[f"wheel{perm[i]}"] for i in range(3)})
+    bad.attrs = dict(log.attrs)
+    r = frame_consistency(bad, prof)
+    assert r["checks"]["torque"]["result"] == "consistent"
+    (w,) = r["warnings"]
+    assert "suspect is the odometry" in w and "mounting" not in w, w
+    # the named fix, applied, makes the ball accelerate toward the lean again
+    order = re.findall(r"wheel(\d) from 'wheel(\d)'", w)
+    fixed = bad.assign(**{f"wheel{a}": bad[f"wheel{b}"] for a, b in order})
+    s = re.search(r"drive.signs = \[(.*?)\]", w)
+    if s:
+        for i, v in enumerate(int(x) for x in s.group(1).split(",")):
+            fixed[f"wheel{i}"] = v * fixed[f"wheel{i}"]
+    fixed.attrs = dict(log.attrs)
+    again = frame_consistency(fixed, prof)
+    assert again["checks"]["ball acceleration"]["result"] == "consistent", (w, again)
+    assert np.allclose(fixed[[f"wheel{i}" for i in range(3)]],
+                       log[[f"wheel{i}" for i in range(3)]])
+
+
+def test_one_informative_check_names_both_suspects(omni):
+    """Without odometry the torque check cannot tell a turned IMU from a torque mapped
+    the wrong way round: both are named, neither is asserted."""
+    prof, log = omni
+    bad = log.drop(columns=["wheel0", "wheel1", "wheel2"]).assign(
+        tau_x=log["tau_y"], tau_y=-log["tau_x"])
+    bad.attrs = dict(log.attrs)
+    (w,) = frame_consistency(bad, prof)["warnings"]
+    assert "cannot tell which is wrong" in w and "mounting" in w and "map tau_x" in w
