@@ -291,3 +291,24 @@ def test_body_torques_from_the_wheel_commands_alone(made, tmp_path):
     eps = episodes(log, wheels)  # engagement from these torques: the same episodes
     assert [round(e.start_s, 2) for e in eps] == [
         round(e.start_s, 2) for e in episodes(read_log(path, prof), prof)]
+
+
+def test_each_stretch_of_gains_is_re_simulated_with_its_own(tmp_path):
+    """A log whose gains change (here: the derivative gain turned negative half-way,
+    as the firmware's auto-tuner did): each stretch re-simulated with its own gains; the
+    model balances with the first and falls with the second."""
+    from ballbot_analysis import sim
+
+    simbot = profiles.load("simbot")
+    log = sim.simulate("balancing", simbot, seed=3, duration=12.0)
+    pid = simbot.controller.pid
+    half = log["t"].to_numpy() >= 6.0
+    log = log.assign(kp_x=pid.kp, ki_x=pid.ki, kd_x=np.where(half, -pid.kd, pid.kd),
+                     kp_y=pid.kp, ki_y=pid.ki, kd_y=np.where(half, -pid.kd, pid.kd))
+    rep = build_report(log, simbot, "balancing")
+    rows = rep.simulation_setup["gain_stretches"]
+    assert [r["kd"] for r in rows] == [pid.kd, -pid.kd]
+    assert rows[0]["sim_falls"] is False and rows[1]["sim_falls"] is True
+    assert rows[0]["sim_lean_x_rms_deg"] < 5 * rows[0]["log_lean_x_rms_deg"]
+    assert rep.simulation_setup["gains_from"].startswith("log")
+    assert rep.metrics["balancing"]["gain_changes"] == 1

@@ -24,7 +24,7 @@ from ..consistency import frame_consistency
 from ..control.runtime import Kind
 from ..episodes import Episode, episodes
 from ..errors import BallbotWarning, ConfigError
-from ..gains import gains_at
+from ..gains import gain_stretches, gains_at
 from ..profiles import Profile
 from . import fidelity as F
 from . import metrics as M
@@ -256,6 +256,8 @@ def _resimulate(log: pd.DataFrame, profile: Profile, kind: str,
                        params=phys, controller=cast(Kind, controller), torque_scale=scale,
                        **opts)
     out.attrs["t0_log_s"] = float(log["t"].iloc[0])
+    if controller == "pid" and len(gain_stretches(log)) > 1:
+        setup["gain_stretches"] = _resimulate_stretches(log, profile, phys, scale, eps[0])
     if command and scale is not None:  # compare torques in the log's unit
         for c in ("tau_x", "tau_y", "tau_z"):
             if c in out:
@@ -278,6 +280,52 @@ def _resimulate(log: pd.DataFrame, profile: Profile, kind: str,
                          "profile's controller or plant is not what the log shows; do not "
                          "read the comparison")
     return out, setup
+
+
+STRETCH_MIN_S = 1.0    # shorter stretches of constant gains are not re-simulated
+STRETCHES_MAX = 100
+
+
+def _resimulate_stretches(log: pd.DataFrame, profile: Profile, phys: dict[str, Any] | None,
+                          scale: float | None, episode: Episode) -> list[dict[str, Any]]:
+    """Each stretch of constant gains of the episode's settled part re-simulated with its
+    own gains, from the log's state at its start, for its length: the simulated lean RMS
+    beside the log's, and whether the model falls with those gains."""
+    from .. import sim
+
+    if episode.settled_from_s is None or episode.settled_to_s is None:
+        return []
+    out: list[dict[str, Any]] = []
+    for g in gain_stretches(log):
+        a, b = max(g["start_s"], episode.settled_from_s), min(g["end_s"], episode.settled_to_s)
+        if b - a < STRETCH_MIN_S or len(out) >= STRETCHES_MAX or not {
+                "kp_x", "ki_x", "kd_x"} <= set(g):
+            continue
+        t = log["t"].to_numpy(float)
+        part = log[(t >= a) & (t <= b)].reset_index(drop=True)
+        pid = profile.controller.pid.model_copy(update={
+            k: g[f"{k}_x"] for k in ("kp", "ki", "kd")})
+        prof = profile.model_copy(update={"controller": profile.controller.model_copy(
+            update={"pid": pid})})
+        row: dict[str, Any] = {"start_s": a, "end_s": b,
+                               **{k: g[f"{k}_x"] for k in ("kp", "ki", "kd")}}
+        try:
+            run = sim.simulate("balancing", prof, seed=0, duration=b - a, noise=True,
+                               params=phys, controller="pid", torque_scale=scale,
+                               initial_state=_initial_state(part))
+        except ConfigError as err:
+            row["skipped"] = str(err)
+            out.append(row)
+            continue
+        fall = (run.attrs.get("truth") or {}).get("fall")
+        row["sim_falls"] = bool(fall)
+        for c in ("lean_x", "lean_y"):
+            row[f"log_{c}_rms_deg"] = float(np.rad2deg(np.sqrt(np.nanmean(
+                part[c].to_numpy(float) ** 2))))
+            row[f"sim_{c}_rms_deg"] = float(np.rad2deg(np.sqrt(np.nanmean(
+                run[c].to_numpy(float) ** 2))))
+        out.append(row)
+    return out
 
 
 def _file_times(metrics: dict[str, Any], offset: Any) -> None:
@@ -518,9 +566,13 @@ def write_report_files(rep: Report, out: Path, manifest: dict[str, Any] | None =
             + (("<h2>re-simulation</h2><table>" + "".join(
                 f"<tr><th>{html.escape(str(k).replace('_', ' '))}</th>"
                 f"<td>{html.escape(_setup_value(v))}</td></tr>"
-                for k, v in rep.simulation_setup.items() if k != "fidelity") + "</table>")
+                for k, v in rep.simulation_setup.items()
+                if k not in ("fidelity", "gain_stretches")) + "</table>")
                if rep.simulation_setup else "")
             + _fidelity_table((rep.simulation_setup or {}).get("fidelity"))
+            + (("<h3>each stretch of constant gains re-simulated with its own gains</h3>"
+                + _rows_table((rep.simulation_setup or {})["gain_stretches"]))
+               if (rep.simulation_setup or {}).get("gain_stretches") else "")
             + "".join(sections) + "".join(imgs) + "</body></html>")
     (out / "report.html").write_text(page, encoding="utf-8")
     write_json(out / "metrics.json", rep.to_dict())
