@@ -445,7 +445,8 @@ CAPTIONS = {
     "lean_spectrum": "Welch spectrum of the lean, log and re-simulation.",
     "gains": "The controller's gains as the log records them; shaded, the stretches of "
              "constant gains (the table gives each one's settled lean).",
-    "torque": "Commanded torque per axis, with the profile's limit when in N·m.",
+    "torque": "Commanded torque per axis, dashed: its limit (the profile's torque_max, or "
+              "for a command the source.command_limit).",
     "position": "Reconstructed ball path.",
     "displacement": "Distance from the start, log and re-simulation.",
     "push_force": "Push force (sensor or momentum-balance estimate), detected pushes shaded.",

@@ -91,10 +91,9 @@ def report_figures(log: pd.DataFrame, sim_log: pd.DataFrame | None, profile: Pro
         ax.plot(log["t"], log["tau_x"], lw=0.6, label="tau_x")
         ax.plot(log["t"], log["tau_y"], lw=0.6, label="tau_y")
         unit = "command" if log.attrs.get("torque_unit") == "command" else "N m"
-        if unit == "N m":  # the profile's limit is in N·m
-            lim = profile.controller.torque_max
-            ax.axhline(lim, color="0.5", ls="--", lw=0.6)
-            ax.axhline(-lim, color="0.5", ls="--", lw=0.6)
+        lim = M.torque_limit(log, profile)  # torque_max, or the command's cap
+        ax.axhline(lim, color="0.5", ls="--", lw=0.6)
+        ax.axhline(-lim, color="0.5", ls="--", lw=0.6)
         ax.set(xlabel="t [s]", ylabel=f"torque [{unit}]")
         ax.legend(fontsize=8)
         figs["torque"] = fig
