@@ -126,14 +126,18 @@ class Session:
         onset, t = self._pending
         self.truth["settled"].append((onset, float(t[-1])))
 
-    def hand_tilt(self, seconds: float, amplitude_deg: float = 31.0) -> None:
-        """Motors off, a person tilting the robot back and forth by hand."""
+    def hand_tilt(self, seconds: float, amplitude_deg: float = 31.0,
+                  commands: bool = False) -> None:
+        """Motors off, a person tilting the robot back and forth by hand; ``commands``:
+        the firmware logs the commands its PID computes all the same."""
         t = self._times(seconds)
         rel = t - t[0]
         thx = amplitude_deg * np.sin(2 * np.pi * 0.3 * rel)
         thy = 0.4 * amplitude_deg * np.sin(2 * np.pi * 0.17 * rel)
+        abort = np.abs(np.c_[thx, thy]).max(axis=1) > ABORT_DEG
         z = np.zeros(t.size)
-        self._add(t, thx, thy, z, z, (np.abs(np.c_[thx, thy]).max(axis=1) > ABORT_DEG))
+        tx, ty = self._duty(thx, thy) if commands else (z, z)
+        self._add(t, thx, thy, np.where(abort, 0.0, tx), np.where(abort, 0.0, ty), abort)
 
     def set_gains(self, kp: float, ki: float, kd: float) -> None:
         self.gains = (kp, ki, kd)

@@ -120,13 +120,19 @@ def _no_balancing(tmp_path, build, name):
 @pytest.mark.parametrize("name,build,why", [
     ("dead", lambda s: s.idle(30.0, command=0.002), "the lean never moved"),
     ("hand", lambda s: (s.idle(2.0), s.hand_tilt(20.0)), "never commanded"),
+    ("hand_pid", lambda s: (s.idle(2.0), s.hand_tilt(30.0, amplitude_deg=20.0,
+                                                      commands=True)),
+     "in none did the tilt settle"),
 ])
 def test_no_balancing_found_and_no_check_passes(tmp_path, name, build, why):
     res, m = _no_balancing(tmp_path, build, name)
     assert res.exit_code == 1, res.output
     assert "NOT EVALUATED lean_x_rms_deg<=2" in res.output
     bal = m["metrics"]["balancing"]
-    assert bal["balancing_found"] is False and bal["episodes_count"] == 0
+    assert bal["balancing_found"] is False
+    # an engagement may be listed (the PID ran while a person moved the robot), never
+    # one that settled
+    assert all(e["settled_s"] == 0 for e in bal["episodes"]) and bal["settled_duration_s"] == 0
     assert why in bal["missing"]["episodes"]
     assert bal["lean_x_rms_deg"] is None and m["passed"] is False
     assert m["checks"][0]["not_evaluated"] and m["simulation"] is None
@@ -312,3 +318,16 @@ def test_each_stretch_of_gains_is_re_simulated_with_its_own(tmp_path):
     assert rows[0]["sim_lean_x_rms_deg"] < 5 * rows[0]["log_lean_x_rms_deg"]
     assert rep.simulation_setup["gains_from"].startswith("log")
     assert rep.metrics["balancing"]["gain_changes"] == 1
+
+
+def test_identification_of_a_robot_that_never_ran_says_so(tmp_path):
+    from ballbot_analysis.identify import PlanarIdentifier
+
+    s = rob_logs.Session(9)
+    s.idle(20.0, command=0.001)
+    path = rob_logs.write(s.frame(), tmp_path / "dead.txt")
+    wheels = "".join(f'\n[[source.map]]\ncolumn = "wheel{i}"\nfield = "psi_{i + 1}"\n'
+                     for i in range(3))
+    prof = profiles.load(rob_logs.profile(tmp_path / "robot.toml", map_extra=wheels))
+    with pytest.raises(InputError, match="no balancing episode to identify from"):
+        PlanarIdentifier(profile=prof).fit([read_log(path, prof)])

@@ -86,7 +86,13 @@ def plane_data(log: pd.DataFrame, profile: Profile, calibration: Any = None,
     valid = finite & np.r_[finite[1:], False] & regular & np.r_[True, regular[:-1]]
     # and the controller driving the motors: idle rows (lying on the floor) and falls
     # are not the balancing dynamics the model describes
-    valid &= engaged_ticks(log, profile)
+    engaged = engaged_ticks(log, profile)
+    if not engaged.any():
+        from ..episodes import no_balancing_reason
+
+        raise InputError(f"{src}: no balancing episode to identify from (no balancing found: "
+                         f"{no_balancing_reason(log, profile)})")
+    valid &= engaged
     if not valid.any():
         raise InputError(f"{src}: no tick has all of {', '.join(need)} and the odometry "
                          "(all NaN, or no regular time step)")

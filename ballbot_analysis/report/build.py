@@ -379,7 +379,8 @@ def build_report(log: pd.DataFrame, profile: Profile, kind: str = "auto",
     _file_times(metrics, log.attrs.get("time_offset_s"))
     sim_log: pd.DataFrame | None = None
     setup: dict[str, Any] | None = None
-    if simulate and eps:
+    found = bool(metrics["balancing"].get("balancing_found", bool(eps)))
+    if simulate and found:
         sim_log, setup = _resimulate(log, profile, kind, params, metrics, eps)
     elif simulate:
         setup = {"skipped": "no balancing found in the log"}

@@ -147,18 +147,17 @@ def balancing(log: pd.DataFrame, profile: Profile, pos: pd.DataFrame | None,
     if eps is None:
         eps = episodes(log, profile, fall_deg=fall_deg)
     m["balancing_found"] = bool(eps)
-    t_ticks = log["t"].to_numpy(float)
     if not eps:
         mask = np.zeros(len(log), bool)
         missing["episodes"] = "no balancing found: " + no_balancing_reason(log, profile, rules)
     else:
         mask = settled_mask(log, eps)
-        if mask.sum() < 8:
-            mask = np.zeros(len(log), bool)
-            for e in eps:
-                mask |= (t_ticks >= e.start_s) & (t_ticks <= e.end_s)
-            missing["settled"] = ("no episode settled (the tilt never stayed within the "
-                                  "settle band): the metrics are over the whole episodes")
+        if mask.sum() < 8:  # engaged, but the lean never settled: nobody balanced
+            m["balancing_found"] = False
+            missing["episodes"] = (
+                f"no balancing found: {len(eps)} engagement(s), and in none did the tilt "
+                "settle (stay within its band for a second): a robot that never caught its "
+                "lean, or one moved by hand while its controller ran")
     m["episodes"] = [e.to_dict() for e in eps]
     m["episodes_count"] = len(eps)
     m["brief_engagements"] = len(brief_engagements(log, profile, rules))
