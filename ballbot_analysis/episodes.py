@@ -26,7 +26,9 @@ something only over the settled parts of real episodes.
   and the tilt's RMS over 2 s has come down to within 1.6 × its typical level over the
   episode (a robot released by hand rings for seconds inside a wide band).
 - **End** and why: the fall ("fall"), else the end of the engagement ("abort" when
-  ``enabled`` went to 0, "motors off" when the torque stopped), else "end of log".
+  ``enabled`` went to 0, "motors off" when the torque stopped), else "end of log". When
+  the controller goes on commanding after a fall (no abort flag), the lean's return
+  inside the limit starts a new episode: a disturbance does not end the analysis.
 - **Falling from**: for an episode that ends in a fall or an abort, the last time the
   tilt was at its typical settled level (its median) before the end; the settled part
   stops there.
@@ -269,10 +271,18 @@ def _episodes(log: pd.DataFrame, rules: EpisodeRules, settle_deg: float | None,
     min_s = min(rules.min_episode_s, 0.5 * float(t[-1] - t[0]))
     out: list[Episode] = []
     brief: list[tuple[float, float]] = []
-    for a, b in _spans(on):
+    todo = _spans(on)
+    while todo:
+        a, b = todo.pop(0)
         fall = _fall(t, beyond, a, b, rules)
         if fall is not None:
             stop, reason = max(a, min(fall, b - 1)), "fall"
+            # the controller went on commanding (no abort flag): once the lean is back
+            # inside the limit, what follows is an episode of its own (a catch, or a
+            # robot that recovered from a disturbance)
+            back = np.nonzero(~beyond[stop + 1:b])[0]
+            if back.size:
+                todo.insert(0, (stop + 1 + int(back[0]), b))
         elif b < t.size:
             stop = b - 1
             reason = "abort" if source.startswith("enabled") else "motors off"
@@ -281,8 +291,8 @@ def _episodes(log: pd.DataFrame, rules: EpisodeRules, settle_deg: float | None,
         seg = tl[a:stop + 1]
         moved = has_lean and np.isfinite(seg).any() and \
             float(np.nanmax(seg) - np.nanmin(seg)) >= MOVED_DEG
-        if t[b - 1] - t[a] < min_s or not moved:
-            brief.append((float(t[a]), float(t[b - 1])))
+        if t[stop] - t[a] < min_s or not moved:
+            brief.append((float(t[a]), float(t[stop])))
             continue
         band = settle_band(seg) if settle_deg is None else float(settle_deg)
         settled_from = _settled_from(t, tl, a, stop, band, hold_s)

@@ -139,6 +139,17 @@ class Session:
         tx, ty = self._duty(thx, thy) if commands else (z, z)
         self._add(t, thx, thy, np.where(abort, 0.0, tx), np.where(abort, 0.0, ty), abort)
 
+    def disturbance(self, seconds: float = 0.3, peak_deg: float = 28.0) -> None:
+        """A knock mid-run: one axis swings to ``peak_deg`` and back within ``seconds``,
+        the controller saturated against it (a firmware without an abort flag)."""
+        t = self._times(seconds)
+        rel = (t - t[0]) / (t[-1] - t[0])
+        thx = self.lean[0] + peak_deg * np.sin(np.pi * rel) ** 0.3
+        thy = np.full(t.size, self.lean[1])
+        z = np.zeros(t.size)
+        self.truth.setdefault("disturbances", []).append((float(t[0]), float(t[-1])))
+        self._add(t, thx, thy, z - CAP * np.sign(thy[0] or 1.0), -CAP * np.sign(thx), z)
+
     def set_gains(self, kp: float, ki: float, kd: float) -> None:
         self.gains = (kp, ki, kd)
 
@@ -237,16 +248,19 @@ field = "Tx"
 unit = "command"
 sign = -1
 
-[[source.map]]
+{enabled}
+{map_extra}
+'''
+
+ENABLED = '''[[source.map]]
 column = "enabled"
 field = "abort"
 transform = "not"
-{map_extra}
 '''
 
 
 def profile(path: Path, fall_test: str = "per-axis", source_extra: str = "",
-            map_extra: str = "") -> Path:
+            map_extra: str = "", enabled: bool = True) -> Path:
     path.write_text(PROFILE.format(fall_test=fall_test, source_extra=source_extra,
-                                   map_extra=map_extra))
+                                   map_extra=map_extra, enabled=ENABLED if enabled else ""))
     return path

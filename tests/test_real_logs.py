@@ -331,3 +331,27 @@ def test_identification_of_a_robot_that_never_ran_says_so(tmp_path):
     prof = profiles.load(rob_logs.profile(tmp_path / "robot.toml", map_extra=wheels))
     with pytest.raises(InputError, match="no balancing episode to identify from"):
         PlanarIdentifier(profile=prof).fit([read_log(path, prof)])
+
+
+@pytest.mark.parametrize("seconds,peak,count", [(0.3, 28.0, 1), (0.7, 35.0, 2)])
+def test_a_knock_mid_run_does_not_end_the_analysis(tmp_path, seconds, peak, count):
+    """Engagement from the torque alone (no abort flag mapped): a brief knock past the
+    limit is no fall (it does not stay past it for safety.fall_hold); a longer one is,
+    and the balancing after it is an episode of its own. Either way it is counted."""
+    s = rob_logs.Session(11)
+    s.idle(1.0)
+    s.balance(10.0, ring_s=2.0)
+    s.disturbance(seconds, peak_deg=peak)
+    s.balance(40.0, ring_s=1.5, start_deg=(3.0, 1.0))
+    s.end_settled()
+    raw = s.frame()
+    path = rob_logs.write(raw, tmp_path / "knock.txt")
+    prof = profiles.load(rob_logs.profile(tmp_path / "robot.toml", enabled=False))
+    log = read_log(path, prof)
+    bal = build_report(log, prof, "balancing", simulate=False).metrics["balancing"]
+    assert bal["engaged_from"] == "torque"
+    assert bal["episodes_count"] == count
+    assert bal["episodes"][0]["end_reason"] == ("fall" if count == 2 else "end of log")
+    total = s.truth["episodes"][-1]["end_s"] - s.truth["episodes"][0]["start_s"]
+    assert bal["balanced_duration_s"] > total - 1.0
+    assert bal["settled_duration_s"] > 40.0
