@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import re
 import tomllib
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
@@ -96,6 +97,10 @@ def format_validation_error(source: str, err: ValidationError,
         else:
             msg = e["msg"].removeprefix("Value error, ")
             what = f"{msg} (found {e['input']!r})" if "found" not in msg else msg
+            # a check of the whole profile names its key first ("controller.x: ...")
+            head, sep, rest = what.partition(": ")
+            if key == "(top level)" and sep and re.fullmatch(r"[a-z_]+(\.[a-z_]+)*", head):
+                key, what = head, rest
         lines.append(f"  key '{key}': {what}")
     return "\n".join(lines)
 

@@ -440,7 +440,9 @@ class Profile(Strict):
                              f"'{self.drive.type}'; use odometry.type = \"mouse\" or an "
                              "omniwheel drive")
         if self.controller.command_gains and not any(
-                m.unit == "command" for m in self.source.map):
-            raise ValueError("controller.gain_unit: 'command' gains need a torque logged as a "
-                             "command (a [[source.map]] with unit = \"command\"), found none")
+                m.unit == "command" or (m.column[:1] == "u" and m.column[1:].isdigit())
+                for m in self.source.map):
+            raise ValueError(f"controller.gain_unit: {self.controller.gain_unit!r} gains need a "
+                             "torque logged as a command (a [[source.map]] with unit = "
+                             "\"command\", or the wheel commands u0, u1, ...), found none")
         return self
