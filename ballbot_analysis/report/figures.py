@@ -54,22 +54,27 @@ def report_figures(log: pd.DataFrame, sim_log: pd.DataFrame | None, profile: Pro
     figs["lean"] = fig
     stretches = gain_stretches(log)
     if len(stretches) > 1:  # the gains changed: which lean went with which gains
-        fig = Figure(figsize=(10, 5), layout="constrained")
-        axes = fig.subplots(2, 1, sharex=True)
+        kinds = [k for k in ("kp", "ki", "kd") if any(c.startswith(k) for c in
+                                                      gain_columns(log))]
+        fig = Figure(figsize=(10, 2.0 + 1.6 * len(kinds)), layout="constrained")
+        axes = fig.subplots(1 + len(kinds), 1, sharex=True)
         for i, g in enumerate(stretches):
             for ax in axes:
                 ax.axvspan(g["start_s"], g["end_s"], color="tab:purple" if i % 2 else "0.5",
                            alpha=0.10, lw=0)
-        tl = np.rad2deg(np.hypot(log["lean_x"], log["lean_y"])) if {
-            "lean_x", "lean_y"} <= set(log.columns) else None
-        if tl is not None:
-            axes[0].plot(log["t"], tl, lw=0.6, color="0.3")
+        if {"lean_x", "lean_y"} <= set(log.columns):
+            axes[0].plot(log["t"], np.rad2deg(np.hypot(log["lean_x"], log["lean_y"])),
+                         lw=0.6, color="0.3")
         axes[0].set(ylabel="tilt [°]", title="stretches of constant gains (shaded), "
-                    f"{len(stretches) - 1} changes", )
-        for c in gain_columns(log):
-            axes[1].step(log["t"], log[c], where="post", lw=0.9, label=c)
-        axes[1].set(ylabel=f"gain ({profile.controller.gain_unit})", xlabel="t [s]")
-        axes[1].legend(fontsize=7, ncol=3)
+                    f"{len(stretches) - 1} changes")
+        for ax, k in zip(axes[1:], kinds, strict=True):
+            for c in (f"{k}_x", f"{k}_y"):
+                if c in log.columns:
+                    ax.step(log["t"], log[c], where="post", lw=0.9, label=c,
+                            ls="-" if c.endswith("x") else "--")
+            ax.set(ylabel=f"{k} ({profile.controller.gain_unit})")
+            ax.legend(fontsize=7, loc="upper right")
+        axes[-1].set(xlabel="t [s]")
         figs["gains"] = fig
     t = log["t"].to_numpy(float)
     if {"lean_x", "lean_y"} <= set(log.columns) and t.size > 64:
