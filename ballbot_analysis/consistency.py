@@ -109,9 +109,18 @@ def frame_consistency(log: pd.DataFrame, profile: Profile, calibration: Any = No
 
     # only while the controller balances: idle rows (lying on the floor, motors off) and
     # falls follow no control law
-    use = settled_mask(log, episodes(log, profile) if eps is None else eps)
-    if use.sum() < 50:
-        use = np.ones(len(log), bool)
+    eps = episodes(log, profile) if eps is None else eps
+    if not eps:  # a robot that never ran, or moved by hand: no control law to check
+        from .episodes import no_balancing_reason
+
+        out["missing"] = f"no balancing found: {no_balancing_reason(log, profile)}"
+        return out
+    use = settled_mask(log, eps)
+    if use.sum() < 50:  # short settled parts: the whole episodes
+        t_all = log["t"].to_numpy(float)
+        use = np.zeros(len(log), bool)
+        for e in eps:
+            use |= (t_all >= e.start_s) & (t_all <= e.end_s)
     out["rows_used"] = int(use.sum())
     lean = log[["lean_x", "lean_y"]].to_numpy(float)
     pairs: dict[str, np.ndarray] = {}

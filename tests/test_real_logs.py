@@ -355,3 +355,17 @@ def test_a_knock_mid_run_does_not_end_the_analysis(tmp_path, seconds, peak, coun
     total = s.truth["episodes"][-1]["end_s"] - s.truth["episodes"][0]["start_s"]
     assert bal["balanced_duration_s"] > total - 1.0
     assert bal["settled_duration_s"] > 40.0
+
+
+def test_inspect_maps_the_flag_names_the_rate_and_checks_no_dead_robot(made, tmp_path):
+    _, _, path, prof, _ = made
+    res = CliRunner().invoke(app, ["inspect", str(path), "--robot", profiles.source_of(prof)])
+    assert res.exit_code == 0, res.output
+    assert "ok enabled        <- abort" in res.output  # a 'not' flag is a plain column
+    assert "loop rate: 86." in res.output and "controller.rate 87 Hz" in res.output
+    s = rob_logs.Session(4)
+    s.idle(20.0)
+    dead = rob_logs.write(s.frame(), tmp_path / "dead.txt")
+    res = CliRunner().invoke(app, ["inspect", str(dead), "--robot", profiles.source_of(prof)])
+    assert "cannot check: no balancing found" in res.output and "warning: the lean" not in \
+        res.output

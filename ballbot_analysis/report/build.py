@@ -216,7 +216,8 @@ def _resimulate(log: pd.DataFrame, profile: Profile, kind: str,
     command = log.attrs.get("torque_unit") == "command"
     scale_entry = params.physical.torque_scale if command and params is not None else None
     scale = scale_entry.value if scale_entry is not None else None
-    unstable = _unstable_controller(profile, controller, scale)
+    unstable = _unstable_controller(profile, controller, scale,
+                                    "the log's" if logged_gains else "the profile's")
     if unstable:
         setup["skipped"] = unstable
         return None, setup
@@ -340,8 +341,8 @@ def _file_times(metrics: dict[str, Any], offset: Any) -> None:
         e["end_file_s"] = e["end_s"] + offset
 
 
-def _unstable_controller(profile: Profile, controller: str, torque_scale: float | None = None
-                         ) -> str | None:
+def _unstable_controller(profile: Profile, controller: str, torque_scale: float | None = None,
+                         whose: str = "the profile's") -> str | None:
     """Why the profile's controller would not balance its own model, or None."""
     from ..control import CascadeGains, is_stable
     from ..model import PlanarParams
@@ -355,7 +356,7 @@ def _unstable_controller(profile: Profile, controller: str, torque_scale: float 
         return str(err)
     if is_stable(PlanarParams.from_profile(profile), gains, dt=1.0 / c.rate):
         return None
-    return ("the profile's PID gains do not stabilise its own planar model at "
+    return (f"{whose} PID gains do not stabilise the profile's planar model at "
             f"{c.rate:g} Hz (ballbot profile show lists the poles): a re-simulation would "
             "only fall; check the gains' units, or the torque's scale")
 

@@ -113,7 +113,11 @@ def _frames(p: Path, prof: Profile, recover: bool) -> dict[str, Any]:
         log = read_log(p, prof, recover=recover)
     except BallbotError as err:
         return {"missing": f"the log does not ingest with this profile: {err}"}
-    return frame_consistency(log, prof)
+    out = frame_consistency(log, prof)
+    if isinstance(log.attrs.get("measured_rate_hz"), float):
+        out["measured_rate_hz"] = log.attrs["measured_rate_hz"]
+        out["profile_rate_hz"] = float(prof.controller.rate)
+    return out
 
 
 def format_inspection(info: dict[str, Any]) -> str:
@@ -149,6 +153,10 @@ def format_inspection(info: dict[str, Any]) -> str:
             lines.append(f"    {mark}{c['column']:<14} <- {c['from']}"
                          + ("" if c["status"] == "ok" else f"  ({c['status']})"))
     fr = info.get("frames")
+    if fr is not None and fr.get("measured_rate_hz"):
+        rate, want = fr["measured_rate_hz"], fr["profile_rate_hz"]
+        lines.append(f"  loop rate: {rate:.4g} Hz (median step); the profile's controller.rate "
+                     f"{want:g} Hz ({100 * (rate / want - 1):+.0f} %)")
     if fr is not None:
         lines.append("  frame consistency (lean against torque and odometry):")
         if fr.get("missing"):
@@ -157,7 +165,8 @@ def format_inspection(info: dict[str, Any]) -> str:
             if name == "yaw":
                 lines.append(f"    {name:<18} {c['result']:<12} " + (
                     f"odometry/yaw turn slope {c['slope']:+.2f} (agreement "
-                    f"{c['agreement']:.2f})" if c["slope"] is not None else c.get("why", "")))
+                    f"{c['agreement']:.2f})" if c["slope"] is not None else "")
+                    + (f"  {c['why']}" if c.get("why") else ""))
                 continue
             lines.append(f"    {name:<18} {c['result']:<12} rotation {c['rotation_deg']:+6.0f}° "
                          f"(agreement {c['rotation_agreement']:.2f}), reflection "
