@@ -369,3 +369,18 @@ def test_inspect_maps_the_flag_names_the_rate_and_checks_no_dead_robot(made, tmp
     res = CliRunner().invoke(app, ["inspect", str(dead), "--robot", profiles.source_of(prof)])
     assert "cannot check: no balancing found" in res.output and "warning: the lean" not in \
         res.output
+
+
+def test_a_flag_logged_as_true_false_reads_as_one_zero(made, tmp_path):
+    _, _, path, prof, _ = made
+    lines = path.read_text().splitlines()
+    j = rob_logs.COLUMNS.index("abort")
+    out = [lines[0]]
+    for line in lines[1:]:
+        cells = line.split()
+        cells[j] = "True" if float(cells[j]) else "False"
+        out.append(" ".join(cells))
+    text = tmp_path / "bools.txt"
+    text.write_text("\n".join(out) + "\n")
+    np.testing.assert_array_equal(read_log(text, prof)["enabled"],
+                                  read_log(path, prof)["enabled"])

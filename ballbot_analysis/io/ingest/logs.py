@@ -417,8 +417,14 @@ def _read_text(path: Path, profile: Profile, recover: bool = False
 
 
 def numeric_column(table: pd.DataFrame, name: str, path: Path) -> np.ndarray:
-    """A text column as float; a cell that is not a number is an error naming its row."""
+    """A text column as float (``True`` / ``False`` as 1 / 0); a cell that is not a number
+    is an error naming its row."""
     col = table[name]
+    if col.dtype == object:  # a flag logged by Python as True / False
+        low = col.astype(str).str.strip().str.lower()
+        flags = low.isin(("true", "false"))
+        if flags.any():
+            col = col.where(~flags, (low == "true").astype(float))
     raw = pd.to_numeric(col, errors="coerce").to_numpy(float)
     bad = np.isnan(raw) & col.notna().to_numpy()
     if bad.any():
