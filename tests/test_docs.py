@@ -68,3 +68,45 @@ def test_user_documents_refer_only_to_documents_in_the_repository():
         assert not re.search(r"MODEL\.md|LOGS\.md|\.\./shared|spec/", s), f
         for target in re.findall(r"\]\(([\w./-]+\.md)(?:#[\w-]*)?\)", s):
             assert (f.parent / target).exists(), (f, target)
+
+
+def test_the_profile_key_reference_is_current_and_complete():
+    """docs/profile-keys.md is what docs/make_profile_keys.py writes now, and it names
+    every key the loader accepts: each is tried in a profile and found in the table."""
+    import importlib.util
+    import tomllib
+    import types
+
+    from ballbot_analysis.profiles import shipped_dir
+
+    root = Path(__file__).resolve().parents[1]
+    spec = importlib.util.spec_from_file_location("make_keys", root / "docs" /
+                                                  "make_profile_keys.py")
+    assert spec and spec.loader
+    mod = types.ModuleType("make_keys")
+    spec.loader.exec_module(mod)
+    assert (root / "docs" / "profile-keys.md").read_text(encoding="utf-8") == mod.text(), \
+        "docs/profile-keys.md is stale: run python docs/make_profile_keys.py"
+    table = (root / "docs" / "profile-keys.md").read_text(encoding="utf-8")
+    documented = set(re.findall(r"^\| `([^`]+)`", table, re.M))
+
+    def keys(d, prefix=""):
+        for k, v in d.items():
+            if isinstance(v, dict):
+                yield from keys(v, f"{prefix}{k}.")
+            elif isinstance(v, list) and v and isinstance(v[0], dict):
+                for item in v:
+                    yield from keys(item, f"{prefix}{k}[].")
+            else:
+                yield prefix + k
+
+    used = set()
+    for name in ("simbot", "ball_rider"):
+        used |= set(keys(tomllib.loads((shipped_dir() / f"{name}.toml").read_text())))
+    used |= set(keys(tomllib.loads((root / "benchmarks" / "real_logs" / "rob311.toml")
+                                   .read_text())))
+    missing = sorted(k for k in used if k not in documented)
+    assert not missing, missing
+    for key in ("safety.fall_test", "source.columns", "source.header", "source.extra_values",
+                "source.files[].join", "source.command_limit", "controller.gain_unit"):
+        assert key in documented, key

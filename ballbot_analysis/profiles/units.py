@@ -71,9 +71,16 @@ def to_si(value: Any, unit: str, *, require_unit: bool = False) -> float:
         ) from err
 
 
+class SIUnit(str):
+    """The SI unit a profile value is stored in (metadata of :func:`quantity` types)."""
+
+    __slots__ = ()
+
+
 def quantity(unit: str) -> Any:
     """An annotated float type for pydantic that accepts numbers and unit strings."""
-    return Annotated[float, BeforeValidator(lambda v: to_si(v, unit, require_unit=True))]
+    return Annotated[float, BeforeValidator(lambda v: to_si(v, unit, require_unit=True)),
+                     SIUnit(unit)]
 
 
 Mass = quantity("kg")
