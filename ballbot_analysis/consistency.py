@@ -79,15 +79,20 @@ def _verdict(name: str, fit: dict[str, Any]) -> tuple[str, str | None]:
     return "consistent", None
 
 
-def _acceleration(pos: pd.DataFrame) -> np.ndarray:
-    """The ball's acceleration in the body's heading frame, from a reconstructed path."""
-    from .signals import smooth_derivative
+def _acceleration(pos: pd.DataFrame, op: tuple[np.ndarray, np.ndarray] | None = None
+                  ) -> np.ndarray:
+    """The ball's acceleration in the body's heading frame, from a reconstructed path
+    (``op``: the differentiator's :func:`~ballbot_analysis.signals.derivative_weights`
+    on these time stamps, when the caller has it for several paths)."""
+    from .signals import apply_weights, derivative_weights
 
     t = pos["t"].to_numpy(float)
+    if op is None or op[0].shape[0] != t.size:
+        op = derivative_weights(t, 0.2)[:2]
     acc = []
     for c in ("x", "y"):
-        v, _ = smooth_derivative(t, pos[c].to_numpy(float), 0.2)
-        acc.append(smooth_derivative(t, v, 0.2)[0])
+        v = apply_weights(*op, pos[c].to_numpy(float))
+        acc.append(apply_weights(*op, v))
     h = pos["heading"].to_numpy(float)
     ax, ay = acc
     return np.column_stack([np.cos(h) * ax + np.sin(h) * ay, -np.sin(h) * ax + np.cos(h) * ay])
@@ -298,6 +303,9 @@ def _odometry_fix(log: pd.DataFrame, profile: Profile, calibration: Any, lean: n
         for signs in itertools.product((1, -1), repeat=n)][1:]
     variants += [(tuple(range(n)), (1,) * n, d) for d in (rot, -rot)]
     best: tuple[float, str] | None = None
+    from .signals import derivative_weights
+
+    op = derivative_weights(log["t"].to_numpy(float), 0.2)[:2]  # every path's time stamps
     for perm, signs, delta in variants:
         trial = log.copy()
         trial[cols] = base[:, list(perm)] * np.asarray(signs, float)
@@ -306,7 +314,7 @@ def _odometry_fix(log: pd.DataFrame, profile: Profile, calibration: Any, lean: n
             prof = profile.model_copy(update={"drive": drive.model_copy(update={
                 "azimuths": [a + np.deg2rad(delta) for a in drive.azimuths]})})
         try:
-            acc = _acceleration(trajectory(trial, prof, calibration))
+            acc = _acceleration(trajectory(trial, prof, calibration), op)
         except Exception:
             continue
         ok, agree = _consistent_under(lean, {"ball acceleration": acc}, ["ball acceleration"],

@@ -20,6 +20,43 @@ from .frames import body_rates
 DEFAULT_WINDOW_S = 0.05
 
 
+def derivative_weights(t: np.ndarray, window_s: float = DEFAULT_WINDOW_S
+                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The local quadratic fit's slope as a weighted sum of neighbours, for the time
+    stamps ``t``: ``(idx, weights, noise gain)``, each row one sample's window, so that
+    the derivative of any signal on these stamps is ``sum(weights * v[idx], axis=1)``
+    (:func:`apply_weights`). Rows whose fit is singular have NaN weights."""
+    t = np.asarray(t, float)
+    n = t.size
+    step = float(np.median(np.diff(t)))
+    k = max(2, round(window_s / 2 / step))
+    k = min(k, (n - 1) // 2)
+    offsets = np.arange(-k, k + 1)
+    # near the ends the window slides inward (a one-sided fit) instead of shrinking
+    i = np.arange(n)
+    shift = np.clip(k - i, 0, None) - np.clip(i + k - (n - 1), 0, None)
+    idx = i[:, None] + shift[:, None] + offsets[None, :]
+    tau = t[idx] - t[:, None]
+    # least squares y = a + b tau + c tau^2 per row: the slope row of (X'X)^-1 X'
+    X = np.stack([np.ones_like(tau), tau, tau**2], axis=-1)
+    XtX = np.einsum("nki,nkj->nij", X, X)
+    good = np.abs(np.linalg.det(XtX)) > 0
+    weights = np.full(tau.shape, np.nan)
+    gain = np.full(n, np.nan)
+    inv = np.linalg.inv(XtX[good])
+    weights[good] = np.einsum("nj,nkj->nk", inv[:, 1, :], X[good])
+    gain[good] = np.sqrt(inv[:, 1, 1])  # std of the slope per unit noise of v
+    return idx, weights, gain
+
+
+def apply_weights(idx: np.ndarray, weights: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """The derivative of ``v`` with :func:`derivative_weights`' operator (NaN where a
+    sample of the window is)."""
+    y = np.asarray(v, float)[idx]
+    return np.where(np.isfinite(y).all(axis=1), np.sum(weights * np.nan_to_num(y), axis=1),
+                    np.nan)
+
+
 def smooth_derivative(t: np.ndarray, v: np.ndarray, window_s: float = DEFAULT_WINDOW_S
                       ) -> tuple[np.ndarray, np.ndarray]:
     """``(dv/dt, noise gain)`` per sample, from a local quadratic fit over ``window_s``.
@@ -29,33 +66,10 @@ def smooth_derivative(t: np.ndarray, v: np.ndarray, window_s: float = DEFAULT_WI
     noise gain is in 1/s (multiply by the noise of ``v``).
     """
     t = np.asarray(t, float)
-    v = np.asarray(v, float)
-    n = t.size
-    if n < 3:
-        return np.full(n, np.nan), np.full(n, np.nan)
-    step = float(np.median(np.diff(t)))
-    k = max(2, round(window_s / 2 / step))
-    k = min(k, (n - 1) // 2)
-    out = np.full(n, np.nan)
-    gain = np.full(n, np.nan)
-    offsets = np.arange(-k, k + 1)
-    # near the ends the window slides inward (a one-sided fit) instead of shrinking
-    i = np.arange(n)
-    shift = np.clip(k - i, 0, None) - np.clip(i + k - (n - 1), 0, None)
-    idx = i[:, None] + shift[:, None] + offsets[None, :]
-    tau = t[idx] - t[:, None]
-    y = v[idx]
-    ok = np.isfinite(y).all(axis=1)
-    # least squares y = a + b tau + c tau^2 per row: normal equations, 3x3 per sample
-    X = np.stack([np.ones_like(tau), tau, tau**2], axis=-1)
-    XtX = np.einsum("nki,nkj->nij", X, X)
-    Xty = np.einsum("nki,nk->ni", X, np.where(np.isfinite(y), y, 0.0))
-    good = ok & (np.abs(np.linalg.det(XtX)) > 0)
-    sol = np.linalg.solve(XtX[good], Xty[good][..., None])[..., 0]
-    out[good] = sol[:, 1]
-    inv = np.linalg.inv(XtX[good])
-    gain[good] = np.sqrt(inv[:, 1, 1])  # std of the slope per unit noise of v
-    return out, gain
+    if t.size < 3:
+        return np.full(t.size, np.nan), np.full(t.size, np.nan)
+    idx, weights, gain = derivative_weights(t, window_s)
+    return apply_weights(idx, weights, v), gain
 
 
 def rates_from_angles(log: pd.DataFrame, window_s: float = DEFAULT_WINDOW_S
