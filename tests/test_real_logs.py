@@ -384,3 +384,17 @@ def test_a_flag_logged_as_true_false_reads_as_one_zero(made, tmp_path):
     text.write_text("\n".join(out) + "\n")
     np.testing.assert_array_equal(read_log(text, prof)["enabled"],
                                   read_log(path, prof)["enabled"])
+
+
+def test_pushes_are_sought_only_while_settled_and_not_from_a_command_of_unknown_scale(made):
+    """A launch and a fall's onset are no pushes; and a duty command of unknown scale is
+    no torque in N·m, so the ball's momentum balance is not used."""
+    from ballbot_analysis.report.metrics import find_pushes
+
+    _, _, path, prof, _ = made
+    log = read_log(path, prof)
+    eps = episodes(log, prof)
+    pushes, source, _ = find_pushes(log, prof, eps=eps)
+    assert source == "body momentum balance"
+    for p in pushes:
+        assert any(e.settled_from_s <= p["t"] <= e.settled_to_s for e in eps), p

@@ -39,7 +39,8 @@ _OPS = {"<=": operator.le, ">=": operator.ge, "<": operator.lt, ">": operator.gt
 
 
 def detect_kind(log: pd.DataFrame, profile: Profile | None = None,
-                params: IdentificationResult | None = None, calibration: Any = None) -> str:
+                params: IdentificationResult | None = None, calibration: Any = None,
+                eps: list[Episode] | None = None) -> str:
     """Pushes on the force sensor, a moving reference, the controller mode, or (with
     a profile) pushes found from the momentum balance; balancing otherwise."""
     if M.detect_pushes(log):
@@ -53,7 +54,7 @@ def detect_kind(log: pd.DataFrame, profile: Profile | None = None,
             return "station-keeping"
         if mode in ("trajectory", "balancing"):
             return mode
-    if profile is not None and M.find_pushes(log, profile, params, calibration)[0]:
+    if profile is not None and M.find_pushes(log, profile, params, calibration, eps)[0]:
         return "station-keeping"
     return "balancing"
 
@@ -79,7 +80,8 @@ def compute_metrics(log: pd.DataFrame, profile: Profile, kind: str,
     if why:
         out["balancing"]["missing"]["position"] = why
     if kind == "station-keeping":
-        out["station_keeping"] = M.station_keeping(log, pos, profile, params, calibration)
+        out["station_keeping"] = M.station_keeping(log, pos, profile, params, calibration,
+                                                   eps=eps)
     if kind == "trajectory":
         out["trajectory"] = M.trajectory_metrics(log, pos)
     return out
@@ -374,7 +376,7 @@ def build_report(log: pd.DataFrame, profile: Profile, kind: str = "auto",
         raise ConfigError(f"kind: expected auto or one of {', '.join(KINDS)}, found {kind!r}")
     eps = episodes(log, profile)
     if kind == "auto":  # nothing balanced: no pushes to find either
-        kind = detect_kind(log, profile, params, calibration) if eps else "balancing"
+        kind = detect_kind(log, profile, params, calibration, eps) if eps else "balancing"
     position = M.position(log, profile, calibration)
     metrics = compute_metrics(log, profile, kind, calibration, params, position, eps)
     _file_times(metrics, log.attrs.get("time_offset_s"))

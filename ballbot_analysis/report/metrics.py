@@ -92,7 +92,8 @@ def detect_pushes(log: pd.DataFrame, threshold_n: float = 1.0,
 
 
 def find_pushes(log: pd.DataFrame, profile: Profile, params: IdentificationResult | None = None,
-                calibration: Any = None) -> tuple[list[dict[str, Any]], str, str | None]:
+                calibration: Any = None, eps: list[Any] | None = None
+                ) -> tuple[list[dict[str, Any]], str, str | None]:
     """Pushes, how they were found and, if they were not, why: the force sensor when
     it is logged, else the ball's momentum balance (torque, lean, gyro and odometry),
     else the body's (lean, gyro and odometry: the position / lean signature of a push
@@ -102,13 +103,28 @@ def find_pushes(log: pd.DataFrame, profile: Profile, params: IdentificationResul
 
     if {"force_x", "force_y"} <= set(log.columns) and np.any(np.isfinite(log["force_x"])):
         return detect_pushes(log), "force sensor", None
+    from ..episodes import episodes, settled_mask
+
     why = []
-    for equation in ("ball", "body"):
+    # a launch and a fall's onset are no pushes: only the settled parts are searched
+    eps = episodes(log, profile) if eps is None else eps
+    settled = settled_mask(log, eps)
+    if not settled.any():
+        return [], "none", "no settled balancing to find pushes in"
+    equations = ["ball", "body"]
+    scale_known = log.attrs.get("torque_unit", "N*m") != "command" or (
+        params is not None and params.physical.torque_scale is not None)
+    if not scale_known:  # a command of unknown scale is no torque in N·m
+        equations = ["body"]
+        why.append("ball momentum balance: the torque is a command of unknown scale")
+    for equation in equations:
         try:
             est = estimate_force(log, profile, params, calibration, equation=equation)
         except BallbotError as err:
             why.append(f"{equation} momentum balance: {err}")
             continue
+        if len(est) == len(settled):
+            est.loc[~settled, ["force_x", "force_y"]] = np.nan
         fx, fy = est["force_x"].to_numpy(), est["force_y"].to_numpy()
         noise = max(1.4826 * float(np.nanmedian(np.abs(v - np.nanmedian(v)))) for v in (fx, fy))
         pushes = pushes_from_force(est["t"].to_numpy(), fx, fy, max(1.5, 5 * noise), 0.2,
@@ -272,8 +288,9 @@ def balancing(log: pd.DataFrame, profile: Profile, pos: pd.DataFrame | None,
 
 def station_keeping(log: pd.DataFrame, pos: pd.DataFrame | None, profile: Profile,
                     params: IdentificationResult | None = None, calibration: Any = None,
-                    tolerance_m: float = 0.05, window_s: float = 15.0) -> dict[str, Any]:
-    pushes, source, why = find_pushes(log, profile, params, calibration)
+                    tolerance_m: float = 0.05, window_s: float = 15.0,
+                    eps: list[Any] | None = None) -> dict[str, Any]:
+    pushes, source, why = find_pushes(log, profile, params, calibration, eps)
     out: dict[str, Any] = {"pushes_detected": len(pushes), "pushes": pushes,
                            "push_source": source, "missing": {}}
     if why:
