@@ -391,10 +391,13 @@ def test_pushes_are_sought_only_while_settled_and_not_from_a_command_of_unknown_
     no torque in N·m, so the ball's momentum balance is not used."""
     from ballbot_analysis.report.metrics import find_pushes
 
-    _, _, path, prof, _ = made
+    _, _, path, _, d = made
+    wheels = "".join(f'\n[[source.map]]\ncolumn = "wheel{i}"\nfield = "psi_{i + 1}"\n'
+                     for i in range(3))
+    prof = profiles.load(rob_logs.profile(d / "wheels.toml", map_extra=wheels))
     log = read_log(path, prof)
     eps = episodes(log, prof)
-    pushes, source, _ = find_pushes(log, prof, eps=eps)
-    assert source == "body momentum balance"
+    pushes, source, why = find_pushes(log, prof, eps=eps)
+    assert source == "body momentum balance", why
     for p in pushes:
         assert any(e.settled_from_s <= p["t"] <= e.settled_to_s for e in eps), p
