@@ -401,3 +401,18 @@ def test_pushes_are_sought_only_while_settled_and_not_from_a_command_of_unknown_
     assert source == "body momentum balance", why
     for p in pushes:
         assert any(e.settled_from_s <= p["t"] <= e.settled_to_s for e in eps), p
+
+
+def test_a_spreadsheet_csv_with_a_bom_and_quoted_names_reads(made, tmp_path):
+    """What a spreadsheet or pandas writes: a byte-order mark, quoted names, CRLF."""
+    _, raw, path, _, d = made
+    csv_path = tmp_path / "run.csv"
+    head = ",".join(f'"{c}"' for c in rob_logs.COLUMNS)
+    body = "\r\n".join(",".join(repr(float(v)) for v in r) for r in raw.to_numpy(float))
+    csv_path.write_bytes(("\ufeff" + head + "\r\n" + body + "\r\n").encode("utf-8"))
+    text = rob_logs.profile(d / "csv.toml").read_text().replace(
+        'format = "text"', 'format = "text"\ndelimiter = ","')
+    (tmp_path / "csv.toml").write_text(text)
+    log = read_log(csv_path, tmp_path / "csv.toml")
+    np.testing.assert_allclose(log["lean_x"], read_log(path, profiles.load(d / "csv.toml")
+                                                       )["lean_x"])

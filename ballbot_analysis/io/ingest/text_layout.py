@@ -8,7 +8,9 @@ and a row of the wrong length is an error naming its line.
 
 from __future__ import annotations
 
+import csv
 import hashlib
+import io
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -33,7 +35,7 @@ def _is_number(token: str) -> bool:
 def _lines(path: Path, comment: str, drop_last: bool) -> list[tuple[int, str]]:
     """(line number from 1, text) of the lines that hold something, comments removed."""
     try:
-        text = path.read_text(encoding="utf-8")
+        text = path.read_text(encoding="utf-8-sig")  # a spreadsheet's byte-order mark
     except UnicodeDecodeError as err:
         raise FormatError(f"{path}: not a readable text log (not UTF-8 text: {err})") from err
     rows = text.splitlines()
@@ -49,9 +51,13 @@ def _lines(path: Path, comment: str, drop_last: bool) -> list[tuple[int, str]]:
 
 
 def _split(line: str, delimiter: str) -> list[str]:
+    """One line's values; a delimited line may quote its values ("t_now","Tx")."""
     if delimiter == "whitespace":
         return line.split()
-    return [c.strip() for c in line.split(SEPARATORS[delimiter])]
+    sep = SEPARATORS[delimiter]
+    if '"' not in line:
+        return [c.strip() for c in line.split(sep)]
+    return [c.strip() for c in next(csv.reader([line], delimiter=sep))]
 
 
 def _unique(names: list[str]) -> list[str]:
@@ -96,12 +102,18 @@ def read_table(path: Path, delimiter: str, comment: str, header: str,
     if not body:
         raise InputError(f"{path}: the text log has a header but no rows")
     n = len(names)
-    cells: list[list[str]] = []
+    text: list[str] = []
+    sep_char = SEPARATORS.get(delimiter)
     for no, line in body:
+        if sep_char is not None and '"' not in line and line.count(sep_char) == n - 1:
+            text.append(line)  # the common case, counted without splitting
+            continue
         row = _split(line, delimiter)
         if len(row) != n:
             if len(row) > n and extra_values == "ignore":
-                row = row[:n]
+                line = SEPARATORS.get(delimiter, " ").join(
+                    f'"{c}"' if '"' not in c and (SEPARATORS.get(delimiter, " ") in c)
+                    else c for c in row[:n])
             else:
                 named = "source.columns" if header != "first-line" else "the header line"
                 hint = (f"; set source.extra_values = \"ignore\" in {where} to keep the "
@@ -111,14 +123,16 @@ def read_table(path: Path, delimiter: str, comment: str, header: str,
                             f"\"replace\" in {where} to skip it")
                 raise InputError(f"{path}: line {no} has {len(row)} values, expected {n} "
                                  f"(the names of {named}){hint}")
-        cells.append(row)
-    raw = np.array(cells, dtype=object)
-    table = {}
-    for j, name in enumerate(names):
-        col = pd.Series(raw[:, j], dtype=object).replace("", np.nan)
-        num = pd.to_numeric(col, errors="coerce")
-        table[name] = num if not (num.isna() & col.notna()).any() else col
-    frame = pd.DataFrame(table)
+        text.append(line)
+    # every row checked: pandas' C parser reads the values (numbers where a column is all
+    # numbers, text otherwise, an empty cell NaN)
+    sep = r"\s+" if delimiter == "whitespace" else SEPARATORS[delimiter]
+    try:
+        frame = pd.read_csv(io.StringIO("\n".join(text)), sep=sep, header=None,
+                            names=list(range(n)), engine="c", skip_blank_lines=False)
+    except (pd.errors.ParserError, ValueError) as err:
+        raise FormatError(f"{path}: not a readable text log ({err})") from err
+    frame.columns = names
     empty = frame.isna().all(axis=1).to_numpy()
     if empty.any():
         raise InputError(f"{path}: line {body[int(np.argmax(empty))][0]} is empty (every cell "
