@@ -78,6 +78,7 @@ def identify(logs: list[Path] = typer.Argument(...),
     intervals, well-conditioned, identified, a physical body, ε/β consistent); a fit
     that fails it exits with code 1 and writes nothing unless --write-failed."""
     from ..identify import PlanarIdentifier
+    from ..identify.result import EPS_BETA_STD_MAX, logs_truth
     from ..io.writers.figures import write_png
 
     if out.suffix != ".json":
@@ -108,8 +109,14 @@ def identify(logs: list[Path] = typer.Argument(...),
             _write_profile(prof, res, stage.path(write_profile))
         res.save(stage.path(out))
         write_png(res.plot(), stage.path(png), dpi=90)
+    truth = logs_truth(dfs)
+    against = res.against_truth(truth) if truth is not None else {}
     for n, e in res.combined.items():
-        typer.echo(f"{n:<6} {e.value:.6g} ± {e.std:.3g}  95% {_interval(e, '.6g')}")
+        cmp = against.get(n)
+        beside = "" if cmp is None else (
+            f"  truth {cmp['truth']:.6g}: error {100 * (cmp['relative_error'] or 0):+.2f} %"
+            + (f" ({cmp['z']:+.1f} std)" if cmp["z"] is not None else ""))
+        typer.echo(f"{n:<6} {e.value:.6g} ± {e.std:.3g}  95% {_interval(e, '.6g')}{beside}")
     for plane, v in res.planes.items():
         for b in v.sensor_bias:
             typer.echo(f"plane {plane} {Path(b.source).name}: lean offset "
@@ -120,8 +127,12 @@ def identify(logs: list[Path] = typer.Argument(...),
         typer.echo(f"torque scale {ts.value:.5g} ± {ts.std:.3g} N·m per command unit "
                    f"(95% {_interval(ts, '.5g')}; from the ball and the profile's body mass)")
     c = res.checks
-    typer.echo(f"eps/beta {c.eps_over_beta:.4g} vs g/r_w {c.g_over_r_w:.4g} "
-               f"({'consistent' if c.consistent else 'NOT consistent'})")
+    tight = c.eps_over_beta_std < EPS_BETA_STD_MAX * abs(c.eps_over_beta)
+    typer.echo(f"eps/beta {c.eps_over_beta:.4g} ± {c.eps_over_beta_std:.3g} vs g/r_w "
+               f"{c.g_over_r_w:.4g} (" + ("consistent" if c.consistent and tight else
+                                           "NOT consistent" if not c.consistent else
+                                           f"cannot tell: the interval is wider than "
+                                           f"±{EPS_BETA_STD_MAX:.0%}") + ")")
     if write_profile is not None:
         typer.echo(f"wrote {write_profile}")
     typer.echo(f"wrote {out} and {png}")

@@ -292,6 +292,22 @@ class Verdict:
                          for c in d.get("checks", [])))
 
 
+def logs_truth(logs: Any) -> dict[str, float] | None:
+    """The lumped constants every log carries as its truth (synthetic logs, in N·m units),
+    when they all carry the same; None otherwise (real logs, different bodies, a torque
+    logged as a command of unknown scale)."""
+    truths = []
+    for log in logs:
+        attrs = getattr(log, "attrs", {}) or {}
+        lumped = (attrs.get("truth") or {}).get("lumped")
+        if lumped is None or attrs.get("torque_unit", "N*m") == "command":
+            return None
+        truths.append({n: float(lumped[n]) for n in NAMES if n in lumped})
+    if not truths or any(t != truths[0] for t in truths):
+        return None
+    return truths[0]
+
+
 def verdict(planes: dict[str, PlaneFit], physical: Body, checks: EpsBetaCheck) -> Verdict:
     """Whether an identification can be trusted, check by check.
 
@@ -378,6 +394,18 @@ class IdentificationResult(Result):
     def lumped(self) -> np.ndarray:
         """The combined ``(alpha, beta, gamma, eps)`` estimates."""
         return np.array([self.combined[n].value for n in NAMES])
+
+    def against_truth(self, truth: dict[str, float]) -> dict[str, dict[str, float | None]]:
+        """Each combined constant beside a known truth (synthetic logs): the truth, the
+        relative error and the error in standard deviations (None without a std)."""
+        out: dict[str, dict[str, float | None]] = {}
+        for n in NAMES:
+            if n not in truth:
+                continue
+            e, true = self.combined[n], float(truth[n])
+            out[n] = {"truth": true, "relative_error": e.value / true - 1 if true else None,
+                      "z": (e.value - true) / e.std if e.std else None}
+        return out
 
     def to_dict(self) -> dict[str, Any]:
         """The result as ``ballbot.params/1`` JSON data."""

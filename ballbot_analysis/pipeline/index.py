@@ -148,6 +148,28 @@ def logs_view(s: dict[str, Any]) -> list[dict[str, Any]]:
     return list(rows.values())
 
 
+def _num(v: Any, fmt: str) -> str:
+    return format(v, fmt) if isinstance(v, int | float) and math.isfinite(v) else "-"
+
+
+def constant_cell(e: dict[str, Any] | None, error: float | None = None,
+                  z: float | None = None) -> str:
+    """An identified constant's table cell: value ± std [95 % interval], and, when the
+    logs carry the truth, the error and its z-score (red beyond 3 std). Missing or
+    non-finite parts show as -, never as an error."""
+    e = e or {}
+    v = e.get("value")
+    ci = e.get("ci95") or [None, None]
+    text = (f"{_num(v, '.5g')} ± {_num(e.get('std'), '.2g')} "
+            f"[{_num(ci[0], '.5g')}, {_num(ci[1], '.5g')}]")
+    if isinstance(error, int | float) and math.isfinite(error):
+        far = isinstance(z, int | float) and math.isfinite(z) and abs(z) > 3
+        text += (f"<br><span class='{'fail' if far else 'truth'}'>truth: "
+                 f"{100 * error:+.2f} % ({_num(z, '+.1f')} std)</span>")
+    key = v if isinstance(v, int | float) and math.isfinite(v) else ""
+    return f"<td data-v='{key!r}'>{text}</td>"
+
+
 def _report_link(t: dict[str, Any]) -> str | None:
     return f"{t['unit']}/report.html" if "report.html" in t["outputs"] else None
 
@@ -172,10 +194,11 @@ def page(s: dict[str, Any]) -> str:
     ident_rows = []
     for t in ident:
         c = t["metrics"]["constants"]
+        err = t["metrics"].get("relative_error") or [None] * len(CONSTANTS)
+        z = t["metrics"].get("error_over_std") or [None] * len(CONSTANTS)
         ident_rows.append([_cell(t["unit"]), _cell(", ".join(t["logs"])), _status(t),
-                           *(f"<td data-v='{c[n]['value']!r}'>{c[n]['value']:.5g} ± "
-                             f"{c[n]['std']:.2g} [{c[n]['ci95'][0]:.5g}, "
-                             f"{c[n]['ci95'][1]:.5g}]</td>" for n in CONSTANTS)])
+                           *(constant_cell(c.get(n), err[j], z[j])
+                             for j, n in enumerate(CONSTANTS))])
     cals = [t for t in s["tasks"] if t["stage"].startswith("calibrate")]
     cal_rows = [[_cell(t["unit"]), _status(t), _cell(", ".join(
         f"{v:.1f}" for v in t["metrics"].get("cpi_effective", [])))] for t in cals]
@@ -191,7 +214,8 @@ def page(s: dict[str, Any]) -> str:
         "<style>body{font-family:sans-serif;margin:1em 2em}table{border-collapse:collapse;"
         "font-size:90%}td,th{padding:2px 8px;border-bottom:1px solid #ddd;text-align:left}"
         "th{cursor:pointer;background:#f4f6f8}.failed,.skipped{color:#b00}"
-        ".check-failed{color:#b60}.passed{color:#070}img{max-width:100%}</style></head><body>",
+        ".check-failed{color:#b60}.passed{color:#070}.fail{color:#b00}.truth{color:#555}"
+        "img{max-width:100%}</style></head><body>",
         f"<h1>pipeline {html.escape(s['pipeline'])}: "
         f"<span class='{s['status']}'>{html.escape(s['status'])}</span></h1>",
         f"<p>{c['tasks']} tasks: {c['passed']} passed, {c['check-failed']} with a failed "
@@ -202,7 +226,8 @@ def page(s: dict[str, Any]) -> str:
         f"<h2>failures</h2><ul>{fails}</ul>" if fails else "",
         f"<h2>failed checks</h2><ul>{cf}</ul>" if cf else "",
         "<h2>logs</h2>", _table(head, body),
-        ("<h2>identified constants</h2><p>value ± standard deviation [95 % interval]</p>"
+        ("<h2>identified constants</h2><p>value ± standard deviation [95 % interval]; where "
+         "the logs carry the truth, the error and its z-score</p>"
          + _table(["task", "logs", "status", *CONSTANTS], ident_rows)) if ident_rows else "",
         ("<h2>calibrations</h2>" + _table(["task", "status", "effective CPI per sensor"],
                                           cal_rows)) if cal_rows else "",

@@ -210,9 +210,9 @@ def _reconstruct(task: Task, root: Path) -> Outcome:
 
 
 def _identify(task: Task, root: Path) -> Outcome:
-    import numpy as np
 
     from ..identify import PlanarIdentifier
+    from ..identify.result import logs_truth
     from ..io.provenance.manifest import input_entry
     from ..io.writers.figures import write_png
 
@@ -229,13 +229,11 @@ def _identify(task: Task, root: Path) -> Outcome:
     ts = res.physical.torque_scale
     if ts is not None:
         metrics["torque_scale"] = ts.to_dict()
-    truth = [df.attrs.get("truth", {}).get("lumped") for df in dfs]
-    if all(t is not None for t in truth) and len({str(t) for t in truth}) == 1:
-        true = np.array([truth[0][n] for n in CONSTANTS], float)
-        est = np.array([res.combined[n].value for n in CONSTANTS])
-        std = np.array([res.combined[n].std for n in CONSTANTS], float)
-        metrics["relative_error"] = (est / true - 1).tolist()
-        metrics["error_over_std"] = ((est - true) / std).tolist()
+    truth = logs_truth(dfs)
+    if truth is not None and set(CONSTANTS) <= set(truth):
+        cmp = res.against_truth(truth)
+        metrics["relative_error"] = [cmp[n]["relative_error"] for n in CONSTANTS]
+        metrics["error_over_std"] = [cmp[n]["z"] for n in CONSTANTS]
     verdict = {"check": "identification verdict", "value": "trustworthy" if res.trustworthy
                else "; ".join(res.verdict.reasons), "passed": bool(res.trustworthy)}
 

@@ -25,6 +25,7 @@ from ..control.runtime import Kind
 from ..episodes import Episode, episodes
 from ..errors import BallbotWarning, ConfigError
 from ..gains import gain_stretches, gains_at
+from ..identify.result import logs_truth
 from ..profiles import Profile
 from . import fidelity as F
 from . import metrics as M
@@ -238,6 +239,12 @@ def _resimulate(log: pd.DataFrame, profile: Profile, kind: str,
     if params is not None:
         phys = params.physical.values()
         setup["body"] = phys
+        truth = logs_truth([log])
+        if truth is not None:  # a synthetic log: how far the identified constants are off
+            setup["constants_against_truth"] = {
+                n: {"error_pct": None if c["relative_error"] is None else
+                    100 * c["relative_error"], "z": c["z"]}
+                for n, c in params.against_truth(truth).items()}
     opts: dict[str, Any] = {}
     scenario = {"balancing": "balancing", "station-keeping": "station-keeping",
                 "trajectory": "trajectory"}[kind]

@@ -1,0 +1,86 @@
+"""The identified constants beside the truth a synthetic log carries: in the library, on
+the command line, in a report's re-simulation set-up and in the pipeline's index. The
+errors are checked against the log's own truth and the printed numbers."""
+
+from __future__ import annotations
+
+import json
+import re
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from ballbot_analysis import profiles, sim
+from ballbot_analysis.cli import app
+from ballbot_analysis.identify import PlanarIdentifier
+from ballbot_analysis.identify.result import logs_truth
+from ballbot_analysis.io import write_log
+from ballbot_analysis.pipeline.index import constant_cell
+
+NAMES = ("alpha", "beta", "gamma", "eps")
+
+
+@pytest.fixture(scope="module")
+def fitted():
+    simbot = profiles.load("simbot")
+    log = sim.simulate("identification", simbot, seed=2, duration=12.0,
+                       cpi_true=simbot.odometry.cpi(), param_scale={"m_b": 1.1})
+    res = PlanarIdentifier(profile=simbot, bootstrap=100).fit([log]).result_
+    return simbot, log, res
+
+
+def test_against_truth_is_the_error_and_its_z_score(fitted):
+    _, log, res = fitted
+    truth = logs_truth([log])
+    assert truth == {n: pytest.approx(log.attrs["truth"]["lumped"][n]) for n in NAMES}
+    cmp = res.against_truth(truth)
+    for n in NAMES:
+        e = res.combined[n]
+        assert cmp[n]["relative_error"] == pytest.approx(e.value / truth[n] - 1)
+        assert cmp[n]["z"] == pytest.approx((e.value - truth[n]) / e.std)
+    # logs of different bodies, or a torque of unknown scale: no single truth
+    other = log.copy()
+    other.attrs = {**log.attrs, "truth": {"lumped": {n: 1.0 for n in NAMES}}}
+    assert logs_truth([log, other]) is None
+    command = log.copy()
+    command.attrs = {**log.attrs, "torque_unit": "command"}
+    assert logs_truth([command]) is None and logs_truth([]) is None
+
+
+def test_identify_prints_the_error_beside_each_constant(fitted, tmp_path):
+    _, log, _ = fitted
+    path = write_log(log, tmp_path / "id.parquet", "parquet")
+    res = CliRunner().invoke(app, ["identify", str(path), "--robot", "simbot", "--out",
+                                   str(tmp_path / "p.json"), "--bootstrap", "100",
+                                   "--write-failed"])
+    assert res.exit_code in (0, 1), res.output
+    params = json.loads((tmp_path / "p.json").read_text())
+    truth = log.attrs["truth"]["lumped"]
+    for n in NAMES:
+        m = re.search(rf"^{n}\s.*truth (\S+): error ([+-]\d+\.\d+) %", res.output, re.M)
+        assert m, res.output
+        want = 100 * (params["combined"][n]["value"] / truth[n] - 1)
+        assert float(m.group(2)) == pytest.approx(want, abs=0.006)
+    assert re.search(r"eps/beta \S+ ± \S+ vs g/r_w", res.output)
+
+
+def test_a_report_with_parameters_compares_them_with_the_logs_truth(fitted):
+    from ballbot_analysis.report import build_report
+
+    simbot, _, res = fitted
+    bal = sim.simulate("balancing", simbot, seed=4, duration=6.0, param_scale={"m_b": 1.1})
+    rep = build_report(bal, simbot, "balancing", params=res)
+    cmp = rep.simulation_setup["constants_against_truth"]
+    for n in NAMES:
+        want = 100 * (res.combined[n].value / bal.attrs["truth"]["lumped"][n] - 1)
+        assert cmp[n]["error_pct"] == pytest.approx(want)
+
+
+def test_an_index_cell_of_a_real_fit_never_breaks():
+    assert "- ± - [-, -]" in constant_cell({"value": None, "ci95": None})
+    cell = constant_cell({"value": 2.0, "std": 1e95, "ci95": [float("-inf"), 3.0]}, 0.05, 4.0)
+    assert "[-, 3]" in cell and "truth: +5.00 % (+4.0 std)" in cell and "fail" in cell
+    ok = constant_cell({"value": 1.0, "std": 0.1, "ci95": [0.8, 1.2]}, -0.01, -0.5)
+    assert "class='truth'" in ok and np.isfinite(float(re.search(r"data-v='(.*?)'",
+                                                                  ok).group(1)))
