@@ -84,3 +84,21 @@ def test_an_index_cell_of_a_real_fit_never_breaks():
     ok = constant_cell({"value": 1.0, "std": 0.1, "ci95": [0.8, 1.2]}, -0.01, -0.5)
     assert "class='truth'" in ok and np.isfinite(float(re.search(r"data-v='(.*?)'",
                                                                   ok).group(1)))
+
+
+def test_advice_fits_the_robot_and_a_vague_constant_is_not_identified():
+    """The residual advice names this robot's odometry (no CPI calibration for wheel
+    encoders) and, for a duty command, a voltage drive; a constant whose std exceeds its
+    value is 'not identified', never a percentage like 5.4e95 %."""
+    from types import SimpleNamespace
+
+    ident = PlanarIdentifier()
+    val = SimpleNamespace(residual_over_noise={"lean": 2000.0, "gyro": 1.0})
+    (w,) = ident._residual_warnings("x", val, profiles.load("ball_rider"), command=True)
+    assert "CPI" not in w and "wheel geometry" in w and "voltage drive" in w
+    (w,) = ident._residual_warnings("x", val, profiles.load("simbot"))
+    assert "pass the CPI calibration" in w and "voltage" not in w
+    fit = SimpleNamespace(condition=1.0, params=np.array([1.0, 1.0, 1.0, 1.0]),
+                          cov=np.diag([1e-6, 1e-6, 1e-6, (5.4e93) ** 2]))
+    (w,) = ident._excitation_warnings("y", fit)
+    assert "eps is not identified" in w and "e+" not in w and "%" not in w.split("(")[0]

@@ -187,7 +187,8 @@ class PlanarIdentifier(Estimator):
             held = segments(data, self.segment_s, [~m for m in keep])
             v = self._validate(held, f.params, prof.ball.radius, sigma, f.bias)
             return (all_seg.skipped, choice, f, v,
-                    self._excitation_warnings(k, f) + self._residual_warnings(k, v))
+                    self._excitation_warnings(k, f) + self._residual_warnings(
+                        k, v, prof, bool(command)))
 
         # the planes are independent fits: with the compiled kernels (which release the
         # GIL) one thread each, the same results as one after another; numpy's path is
@@ -222,6 +223,14 @@ class PlanarIdentifier(Estimator):
                 f"command unit; the scale, {scale.value:.4g} ± {scale.std:.2g} N·m per "
                 "unit, follows from the ball and the profile's body mass (assumed, not "
                 "identified)")
+            lo, hi = scale.ci95 if scale.ci95 is not None else (np.nan, np.nan)
+            if not (abs(scale.std or np.inf) < 0.5 * abs(scale.value) and lo <= scale.value <= hi):
+                warnings.append(
+                    "the torque scale is not identifiable from this log (its interval "
+                    f"[{lo:.3g}, {hi:.3g}] N·m per unit): it rests on the body's and the "
+                    "ball's masses, so weigh the body (body.mass) and measure the ball "
+                    "(ball.mass, ball.radius, ball.inertia); if the motors' torque per "
+                    "command unit is known, declare it as source.command_scale")
         k_val = scale.value if scale else 1.0
         warnings += self._plausibility_warnings(np.asarray(value) * k_val, p0_si, prof)
         if gains:
@@ -310,19 +319,27 @@ class PlanarIdentifier(Estimator):
                        "I_w): check those, and the torque scale")
         return out
 
-    def _residual_warnings(self, plane: str, val: Validation) -> list[str]:
+    def _residual_warnings(self, plane: str, val: Validation, prof: Profile,
+                           command: bool = False) -> list[str]:
         """Held-out lean or gyro residuals clearly above the assumed sensor noise: the
-        model does not explain the log."""
+        model does not explain the log; the likely causes are those of this robot."""
         ratio = val.residual_over_noise
         high = {k: v for k, v in ratio.items() if k in ("lean", "gyro")
                 and v > self.residual_warn}
         if not high:
             return []
         worst = ", ".join(f"{k} {v:.2f}x" for k, v in high.items())
+        causes = ["uncalibrated odometry (pass the CPI calibration)"
+                  if prof.odometry.type == "mouse" else
+                  "a wrong wheel geometry or encoder resolution (drive.zenith, "
+                  "drive.wheel_radius, odometry.ticks_per_rev)"]
+        if command:
+            causes.append("a duty command whose torque falls with the wheels' speed "
+                          "(a voltage drive), an actuation delay or saturation")
+        causes += ["unmodelled friction (fit it)", "noise levels that the profile understates"]
         return [f"plane {plane}: held-out residuals exceed the assumed noise ({worst}): "
-                "the model does not explain this log fully; likely causes are uncalibrated "
-                "odometry (pass the CPI calibration), unmodelled friction (fit it), or noise "
-                "levels that the profile understates"]
+                "the model does not explain this log fully; likely causes: "
+                + "; ".join(causes)]
 
     def _excitation_warnings(self, plane: str, f: ShootingFit) -> list[str]:
         """The log does not excite the constants: they are nearly collinear (condition
@@ -336,8 +353,10 @@ class PlanarIdentifier(Estimator):
         rel = np.sqrt(np.diag(f.cov))[:4] / np.abs(f.params[:4])
         if np.max(rel) > self.rel_std_warn:
             worst = NAMES[int(np.argmax(rel))]
-            out.append(f"plane {plane}: {worst} is known only to {np.max(rel):.1%} (warning "
-                       f"above {self.rel_std_warn:.0%}): the log does not excite the "
+            how = (f"is known only to ±{np.max(rel):.1%}" if np.max(rel) <= 1.0 else
+                   "is not identified (its standard deviation exceeds its value)")
+            out.append(f"plane {plane}: {worst} {how} (warning above "
+                       f"{self.rel_std_warn:.0%}): the log does not excite the "
                        "constants well, or the model does not fit it (see the residual "
                        "warning if any); use an excitation log or more of them")
         return out
