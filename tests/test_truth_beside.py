@@ -102,3 +102,17 @@ def test_advice_fits_the_robot_and_a_vague_constant_is_not_identified():
                           cov=np.diag([1e-6, 1e-6, 1e-6, (5.4e93) ** 2]))
     (w,) = ident._excitation_warnings("y", fit)
     assert "eps is not identified" in w and "e+" not in w and "%" not in w.split("(")[0]
+
+
+def test_identify_says_where_it_is_off_a_terminal(fitted, tmp_path):
+    """Off a terminal, a time-stamped line per stage on stderr (a bar on a terminal)."""
+    _, log, _ = fitted
+    path = write_log(log, tmp_path / "id.parquet", "parquet")
+    res = CliRunner().invoke(app, ["identify", str(path), "--robot", "simbot", "--out",
+                                   str(tmp_path / "p.json"), "--bootstrap", "60",
+                                   "--write-failed"])
+    lines = [ln for ln in res.output.splitlines() if " identify [" in ln]
+    # a start and two ends per plane, and the combination
+    assert len(lines) == 7 and lines[-1].endswith("planes combined, verdict made"), res.output
+    assert all(re.match(r"\d{4}-\d\d-\d\dT\d\d:\d\d:\d\dZ identify \[\d/5, ", ln)
+               for ln in lines)

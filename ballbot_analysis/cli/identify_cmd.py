@@ -24,6 +24,7 @@ from .options import (
     recover_option,
     robot_option,
 )
+from .progress import stage_progress
 
 
 def _write_profile(prof: profiles.Profile, result: IdentificationResult, path: Path) -> None:
@@ -92,9 +93,10 @@ def identify(logs: list[Path] = typer.Argument(...),
                         overwrite=overwrite) as stage:
         cal = load_calibrations(calibration, prof)
         dfs = [read_log(p, prof, recover=recover) for p in logs]
-        res = PlanarIdentifier(profile=prof, friction=friction, segment_s=segment,
-                               bootstrap=bootstrap, seed=seed, sensor_bias=sensor_bias
-                               ).fit(dfs, calibration=cal).result_
+        with stage_progress("identify") as say:
+            res = PlanarIdentifier(profile=prof, friction=friction, segment_s=segment,
+                                   bootstrap=bootstrap, seed=seed, sensor_bias=sensor_bias
+                                   ).fit(dfs, calibration=cal, progress=say).result_
         if not res.trustworthy and not write_failed:
             raise FitError("the identification is not trustworthy, nothing was written "
                            "(--write-failed writes it anyway):\n  "

@@ -2,9 +2,6 @@
 
 from __future__ import annotations
 
-import sys
-from collections.abc import Callable, Iterator
-from contextlib import contextmanager
 from enum import StrEnum
 from pathlib import Path
 from typing import get_args
@@ -18,31 +15,13 @@ from ..io.provenance.atomic import staged_outputs
 from ..io.writers.canonical import sidecar_path
 from ..sim import SCENARIOS, simulate
 from .options import input_paths, overwrite_option, parse_pairs, parse_push, robot_option
+from .progress import progress_bar
 
 Scenario = StrEnum("Scenario", {s.replace("-", "_"): s for s in SCENARIOS})  # type: ignore[misc]
 LogFormat = StrEnum("LogFormat", {f.replace("-", "_"): f for f in FORMATS})  # type: ignore[misc]
 ControllerKind = StrEnum("ControllerKind", {k: k for k in get_args(Kind)})  # type: ignore[misc]
 
 _BY_SUFFIX = {".csv": "csv", ".parquet": "parquet", ".mcap": "mcap", ".bag": "ros1"}
-
-
-@contextmanager
-def progress_bar(label: str) -> Iterator[Callable[[int, int], None] | None]:
-    """A rich progress bar on stderr when it is a terminal; silent otherwise."""
-    if not sys.stderr.isatty():
-        yield None
-        return
-    from rich.console import Console
-    from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
-
-    with Progress(TextColumn(label), BarColumn(), TextColumn("{task.percentage:>3.0f}%"),
-                  TimeRemainingColumn(), console=Console(stderr=True), transient=True) as bar:
-        task = bar.add_task(label, total=1)
-
-        def update(done: int, total: int) -> None:
-            bar.update(task, completed=done, total=total)
-
-        yield update
 
 
 def infer_format(out: Path, fmt: str | None) -> str:

@@ -11,7 +11,7 @@ body) complete the result.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
@@ -114,9 +114,13 @@ class PlanarIdentifier(Estimator):
         self.bootstrap = bootstrap
         self.seed = seed
 
-    def fit(self, logs: Sequence[pd.DataFrame], calibration: Any = None) -> PlanarIdentifier:
+    def fit(self, logs: Sequence[pd.DataFrame], calibration: Any = None,
+            progress: Callable[[int, int, str], None] | None = None) -> PlanarIdentifier:
         """Fit the constants to ``logs`` (canonical logs); ``calibration``: CPI / yaw
-        calibrations (objects or JSON paths) of mouse odometry."""
+        calibrations (objects or JSON paths) of mouse odometry; ``progress(done, total,
+        what)`` is told each stage (a plane's fit with its bootstrap, its validation, the
+        combination), from the planes' threads."""
+        say = progress or (lambda done, total, what: None)
         prof = resolve_profile(self.profile, logs)
         if not logs:
             raise InputError("identification: expected at least one log, found none")
@@ -181,15 +185,23 @@ class PlanarIdentifier(Estimator):
                 raise InputError(f"identification: plane {k}: only {train.count} training "
                                  f"segments of {self.segment_s} s{gaps}; a longer log is "
                                  "needed")
+            say(len(stage), total, f"plane {k}: fitting {train.count} segments, then "
+                f"{self.bootstrap} bootstrap replicates")
             start, choice = self._start(data, train, p0, prof.ball.radius, sigma)
             f = fit(train, start, prof.ball.radius, sigma, friction=self.friction,
                     bootstrap=self.bootstrap, seed=self.seed + i, sensor_bias=self.sensor_bias)
+            stage.append(k)
+            say(len(stage), total, f"plane {k}: fitted; validating on held-out segments")
             held = segments(data, self.segment_s, [~m for m in keep])
             v = self._validate(held, f.params, prof.ball.radius, sigma, f.bias)
+            stage.append(k)
+            say(len(stage), total, f"plane {k}: validated")
             return (all_seg.skipped, choice, f, v,
                     self._excitation_warnings(k, f) + self._residual_warnings(
                         k, v, prof, bool(command)))
 
+        stage: list[str] = []  # stages done, appended from the planes' threads
+        total = 2 * len(per_plane) + 1
         # the planes are independent fits: with the compiled kernels (which release the
         # GIL) one thread each, the same results as one after another; numpy's path is
         # many small operations that hold the GIL, so threads would only slow it
@@ -239,6 +251,7 @@ class PlanarIdentifier(Estimator):
         checks = self._checks(prof, self.params_, np.asarray(boot))
         self.result_ = IdentificationResult(planes, combined, physical, checks, val,
                                             verdict(planes, physical, checks), warnings)
+        say(total, total, "planes combined, verdict made")
         self._warn(warnings, IdentificationWarning)
         return self
 
