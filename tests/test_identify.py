@@ -276,3 +276,35 @@ def test_ingest_keeps_a_command_torque_or_scales_it(tmp_path):
     df = read_log(tmp_path / "run.txt", profiles.load(prof))
     assert df.attrs["torque_unit"] == "N*m"
     np.testing.assert_allclose(df["tau_x"], 12 * u, atol=1e-12)
+
+
+def test_a_fit_whose_held_out_prediction_fails_is_not_trusted():
+    """The real duty-command logs: the constants sat at their start with held-out lean
+    residuals hundreds of times the noise and NRMSE over 10. Such a fit is never
+    trustworthy, whatever its intervals say; a noise-level residual passes."""
+    from ballbot_analysis.identify.result import (
+        NRMSE_MAX,
+        RESIDUAL_MAX,
+        Body,
+        ConstantEstimate,
+        EpsBetaCheck,
+        PlaneFit,
+        StartChoice,
+        Validation,
+        verdict,
+    )
+    from ballbot_analysis.results import Estimate
+
+    plane = PlaneFit({n: ConstantEstimate(1.0, 0.05, (0.9, 1.1)) for n in
+                      ("alpha", "beta", "gamma", "eps")}, 40, 0, 400.0,
+                     StartChoice({}, "profile", None, 1.0, (2.0,) * 4))
+    body = Body(Estimate(40.0), Estimate(0.7), Estimate(12.0), {})
+    checks = EpsBetaCheck(96.0, 1.0, 96.8, 96.0 / 96.8 - 1, True)
+    good = Validation(12, 0.46, 0.002, {"lean": 0.97, "gyro": 1.01, "wheel": 0.25})
+    assert verdict({"x": plane}, body, checks, {"x": good}).trustworthy
+    for bad in (Validation(33, 11.7, 0.5, {"lean": 562.0, "gyro": 129.0}),
+                Validation(33, 0.4, 0.01, {"lean": RESIDUAL_MAX * 1.01, "gyro": 1.0}),
+                Validation(33, NRMSE_MAX * 1.01, 0.01, {"lean": 1.0, "gyro": 1.0})):
+        v = verdict({"x": plane}, body, checks, {"x": bad})
+        (why,) = v.reasons
+        assert "held-out prediction explains the data" in why and "at most 3x" in why

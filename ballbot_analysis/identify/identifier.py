@@ -250,7 +250,7 @@ class PlanarIdentifier(Estimator):
         physical = self._physical(prof, self.params_ * k_val, np.asarray(boot) * k_boot, scale)
         checks = self._checks(prof, self.params_, np.asarray(boot))
         self.result_ = IdentificationResult(planes, combined, physical, checks, val,
-                                            verdict(planes, physical, checks), warnings)
+                                            verdict(planes, physical, checks, val), warnings)
         say(total, total, "planes combined, verdict made")
         self._warn(warnings, IdentificationWarning)
         return self

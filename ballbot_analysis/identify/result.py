@@ -31,6 +31,8 @@ BODY_NAMES = ("m_b", "l_b", "I_b")
 CONDITION_MAX = 1e8       # the reduced curvature's condition number
 RELATIVE_STD_MAX = 0.5    # a constant known to worse than ±50 % is not identified
 EPS_BETA_STD_MAX = 0.1    # the ε/β test needs an interval tighter than ±10 % to pass
+NRMSE_MAX = 1.0           # a held-out lean prediction worse than none explains nothing
+RESIDUAL_MAX = 3.0        # held-out lean / gyro residuals at most 3x the assumed noise
 
 
 def _opt(v: Any) -> float | None:
@@ -308,7 +310,8 @@ def logs_truth(logs: Any) -> dict[str, float] | None:
     return truths[0]
 
 
-def verdict(planes: dict[str, PlaneFit], physical: Body, checks: EpsBetaCheck) -> Verdict:
+def verdict(planes: dict[str, PlaneFit], physical: Body, checks: EpsBetaCheck,
+            validation: dict[str, Validation] | None = None) -> Verdict:
     """Whether an identification can be trusted, check by check.
 
     Per plane: the fit moved from its start (a plane whose values equal the starting
@@ -341,6 +344,18 @@ def verdict(planes: dict[str, PlaneFit], physical: Body, checks: EpsBetaCheck) -
                  if e.std is None or not abs(e.std) < RELATIVE_STD_MAX * abs(e.value)]
         check(f"plane {k}: constants identified", not vague,
               f"{', '.join(vague)} known to worse than ±{RELATIVE_STD_MAX:.0%}")
+        v = (validation or {}).get(k)
+        if v is not None and v.segments > 0:
+            res = {n: r for n, r in v.residual_over_noise.items() if n in ("lean", "gyro")}
+            worst = max(res.values(), default=0.0)
+            nrmse = v.nrmse_lean if v.nrmse_lean is not None else float("inf")
+            check(f"plane {k}: the held-out prediction explains the data",
+                  nrmse <= NRMSE_MAX and worst <= RESIDUAL_MAX,
+                  f"on {v.segments} held-out segments the lean's NRMSE is {nrmse:.3g} (at "
+                  f"most {NRMSE_MAX:g}) and the residuals are "
+                  + ", ".join(f"{n} {r:.3g}x" for n, r in res.items())
+                  + f" the assumed noise (at most {RESIDUAL_MAX:g}x): the model does not "
+                  "explain this log")
     body = physical.values()
     bad = [n for n, v in body.items() if not (np.isfinite(v) and v > 0)]
     check("physically valid body", not bad,
@@ -427,7 +442,8 @@ class IdentificationResult(Result):
                    body, checks,
                    {k: Validation.from_dict(v) for k, v in d.get("validation", {}).items()},
                    Verdict.from_dict(d["verdict"]) if d.get("verdict")
-                   else verdict(planes, body, checks),
+                   else verdict(planes, body, checks, {
+                       k: Validation.from_dict(v) for k, v in d.get("validation", {}).items()}),
                    [str(w) for w in d.get("warnings", [])], d.get("inputs"), d.get("manifest"))
 
     def plot(self, ax: Any = None) -> Any:
