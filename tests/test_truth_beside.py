@@ -116,3 +116,34 @@ def test_identify_says_where_it_is_off_a_terminal(fitted, tmp_path):
     assert len(lines) == 7 and lines[-1].endswith("planes combined, verdict made"), res.output
     assert all(re.match(r"\d{4}-\d\d-\d\dT\d\d:\d\d:\d\dZ identify \[\d/5, ", ln)
                for ln in lines)
+
+
+@pytest.mark.slow
+def test_a_quiet_log_says_how_many_seconds_its_constants_need():
+    """The warning's seconds follow from the log's own information (std ~ 1/sqrt(time)
+    of the same excitation); a log of that length, simulated anew, brings the worst
+    constant near the target: not far below it (the estimate is a lower bound) and
+    within a few times it."""
+    simbot = profiles.load("simbot")
+    short = sim.simulate("balancing", simbot, seed=5, duration=6.0)
+    res = PlanarIdentifier(profile=simbot, bootstrap=200).fit([short]).result_
+    w = next(w for w in res.warnings if w.startswith("plane x") and "needs at least" in w)
+    need = float(re.search(r"needs at least about (\S+) s", w).group(1))
+    assert need > 20
+    long = sim.simulate("balancing", simbot, seed=6, duration=need / 0.8)  # 4/5 fitted
+    pl = PlanarIdentifier(profile=simbot, bootstrap=200).fit([long]).result_.planes["x"]
+    worst = max(pl[n].std / abs(pl[n].value) for n in NAMES)
+    assert 0.5 * 0.05 < worst < 3 * 0.05, worst
+
+
+def test_identification_names_a_loop_rate_other_than_the_profiles(fitted):
+    simbot, log, _ = fitted
+    slow = log.copy()
+    slow.attrs = {**log.attrs, "measured_rate_hz": 171.3, "source": "slow.txt"}
+    res = PlanarIdentifier(profile=simbot, bootstrap=60).fit([slow]).result_
+    assert any("slow.txt ticks at 171.3 Hz" in w and "set controller.rate" in w
+               for w in res.warnings), res.warnings
+    same = log.copy()
+    same.attrs = {**log.attrs, "measured_rate_hz": 199.0}
+    res = PlanarIdentifier(profile=simbot, bootstrap=60).fit([same]).result_
+    assert not any("controller.rate" in w for w in res.warnings)

@@ -247,6 +247,16 @@ class PlanarIdentifier(Estimator):
         warnings += self._plausibility_warnings(np.asarray(value) * k_val, p0_si, prof)
         if gains:
             warnings.append(self._derived_rates_warning(per_plane, lean_sigma))
+        for log in logs:
+            rate = log.attrs.get("measured_rate_hz")
+            want = prof.controller.rate
+            if isinstance(rate, float) and np.isfinite(rate) and abs(rate - want) > 0.05 * want:
+                warnings.append(
+                    f"{log.attrs.get('source', 'a log')} ticks at {rate:.4g} Hz, the "
+                    f"profile's controller.rate is {want:g} Hz: the fit holds each torque "
+                    "over its own logged interval, but a re-simulation, the controller's "
+                    "analysis and the tuning at the profile's rate would not be this loop; "
+                    "set controller.rate")
         physical = self._physical(prof, self.params_ * k_val, np.asarray(boot) * k_boot, scale)
         checks = self._checks(prof, self.params_, np.asarray(boot))
         self.result_ = IdentificationResult(planes, combined, physical, checks, val,
@@ -368,10 +378,18 @@ class PlanarIdentifier(Estimator):
             worst = NAMES[int(np.argmax(rel))]
             how = (f"is known only to ±{np.max(rel):.1%}" if np.max(rel) <= 1.0 else
                    "is not identified (its standard deviation exceeds its value)")
+            # the information grows with the data: std ~ 1 / sqrt(seconds) of the same
+            # excitation, so the seconds this log's excitation needs follow from its own
+            used_s = f.n_segments * self.segment_s
+            need_s = used_s * (float(np.max(rel)) / self.rel_std_warn) ** 2
+            more = (f"; at this log's excitation it needs at least about {need_s:.3g} s "
+                    f"of fitted segments (this log gives {used_s:.3g} s) to reach ±"
+                    f"{self.rel_std_warn:.0%} (a lower bound: a short log's bootstrap is "
+                    "optimistic)" if np.isfinite(need_s) else "")
             out.append(f"plane {plane}: {worst} {how} (warning above "
                        f"{self.rel_std_warn:.0%}): the log does not excite the "
                        "constants well, or the model does not fit it (see the residual "
-                       "warning if any); use an excitation log or more of them")
+                       f"warning if any); use an excitation log or more of them{more}")
         return out
 
     @staticmethod
