@@ -385,7 +385,7 @@ class PlanarIdentifier(Estimator):
             more = (f"; at this log's excitation it needs at least about {need_s:.3g} s "
                     f"of fitted segments (this log gives {used_s:.3g} s) to reach ±"
                     f"{self.rel_std_warn:.0%} (a lower bound: a short log's bootstrap is "
-                    "optimistic)" if np.isfinite(need_s) else "")
+                    "optimistic)" if np.isfinite(need_s) and np.max(rel) <= 1.0 else "")
             out.append(f"plane {plane}: {worst} {how} (warning above "
                        f"{self.rel_std_warn:.0%}): the log does not excite the "
                        "constants well, or the model does not fit it (see the residual "
