@@ -48,12 +48,17 @@ def test_against_truth_is_the_error_and_its_z_score(fitted):
     assert logs_truth([command]) is None and logs_truth([]) is None
 
 
+def _identify_cli(log, tmp_path, bootstrap):
+    """``ballbot identify`` on ``log`` written to Parquet, a failed fit written too."""
+    path = write_log(log, tmp_path / "id.parquet", "parquet")
+    return CliRunner().invoke(app, ["identify", str(path), "--robot", "simbot", "--out",
+                                    str(tmp_path / "p.json"), "--bootstrap", str(bootstrap),
+                                    "--write-failed"])
+
+
 def test_identify_prints_the_error_beside_each_constant(fitted, tmp_path):
     _, log, _ = fitted
-    path = write_log(log, tmp_path / "id.parquet", "parquet")
-    res = CliRunner().invoke(app, ["identify", str(path), "--robot", "simbot", "--out",
-                                   str(tmp_path / "p.json"), "--bootstrap", "100",
-                                   "--write-failed"])
+    res = _identify_cli(log, tmp_path, 100)
     assert res.exit_code in (0, 1), res.output
     params = json.loads((tmp_path / "p.json").read_text())
     truth = log.attrs["truth"]["lumped"]
@@ -107,10 +112,7 @@ def test_advice_fits_the_robot_and_a_vague_constant_is_not_identified():
 def test_identify_says_where_it_is_off_a_terminal(fitted, tmp_path):
     """Off a terminal, a time-stamped line per stage on stderr (a bar on a terminal)."""
     _, log, _ = fitted
-    path = write_log(log, tmp_path / "id.parquet", "parquet")
-    res = CliRunner().invoke(app, ["identify", str(path), "--robot", "simbot", "--out",
-                                   str(tmp_path / "p.json"), "--bootstrap", "60",
-                                   "--write-failed"])
+    res = _identify_cli(log, tmp_path, 60)
     lines = [ln for ln in res.output.splitlines() if " identify [" in ln]
     # a start and two ends per plane, and the combination
     assert len(lines) == 7 and lines[-1].endswith("planes combined, verdict made"), res.output
