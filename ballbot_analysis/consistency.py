@@ -110,7 +110,7 @@ def frame_consistency(log: pd.DataFrame, profile: Profile, calibration: Any = No
     if not {"t", "lean_x", "lean_y"} <= set(log.columns) or len(log) < 50:
         out["missing"] = "needs t, lean_x and lean_y (and 50 ticks)"
         return out
-    from .episodes import episodes, settled_mask
+    from .episodes import episode_mask, episodes, settled_mask
 
     # only while the controller balances: idle rows (lying on the floor, motors off) and
     # falls follow no control law
@@ -122,10 +122,7 @@ def frame_consistency(log: pd.DataFrame, profile: Profile, calibration: Any = No
         return out
     use = settled_mask(log, eps)
     if use.sum() < 50:  # short settled parts: the whole episodes
-        t_all = log["t"].to_numpy(float)
-        use = np.zeros(len(log), bool)
-        for e in eps:
-            use |= (t_all >= e.start_s) & (t_all <= e.end_s)
+        use = episode_mask(log, eps)
     out["rows_used"] = int(use.sum())
     lean = log[["lean_x", "lean_y"]].to_numpy(float)
     pairs: dict[str, np.ndarray] = {}

@@ -321,6 +321,15 @@ def settled_stretches(log: pd.DataFrame, eps: list[Episode]) -> list[np.ndarray]
             if e.settled_from_s is not None and e.settled_to_s is not None]
 
 
+def episode_mask(log: pd.DataFrame, eps: list[Episode]) -> np.ndarray:
+    """Ticks inside ``eps`` (from each episode's start to its end)."""
+    t = log["t"].to_numpy(float)
+    mask = np.zeros(t.size, bool)
+    for e in eps:
+        mask |= (t >= e.start_s) & (t <= e.end_s)
+    return mask
+
+
 def settled_mask(log: pd.DataFrame, eps: list[Episode]) -> np.ndarray:
     """Ticks inside the settled parts of ``eps``."""
     mask = np.zeros(len(log), bool)

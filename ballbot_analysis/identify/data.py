@@ -51,16 +51,12 @@ JITTER_MAX = 3.0
 
 def engaged_ticks(log: pd.DataFrame, profile: Profile | None = None) -> np.ndarray:
     """Ticks inside the log's balancing episodes (start to fall, abort or motors off)."""
-    from ..episodes import episodes
+    from ..episodes import episode_mask, episodes
 
-    t = log["t"].to_numpy(float)
     taus = [c for c in ("tau_x", "tau_y") if c in log.columns]
     if taus and not np.any(np.nan_to_num(log[taus].to_numpy(float))):
-        return np.ones(t.size, bool)  # the motors never driven: the free dynamics
-    mask = np.zeros(t.size, bool)
-    for e in episodes(log, profile):
-        mask |= (t >= e.start_s) & (t <= e.end_s)
-    return mask
+        return np.ones(len(log), bool)  # the motors never driven: the free dynamics
+    return episode_mask(log, episodes(log, profile))
 
 
 def plane_data(log: pd.DataFrame, profile: Profile, calibration: Any = None,

@@ -190,16 +190,13 @@ def _resimulate(log: pd.DataFrame, profile: Profile, kind: str,
     if isinstance(rate, float) and math.isfinite(rate) and 1.0 <= rate <= 20_000.0 and abs(
             rate - profile.controller.rate) > 0.05 * profile.controller.rate:
         # the firmware's loop runs slower than the profile asks: simulate the loop it ran
-        profile = profile.model_copy(update={"controller": profile.controller.model_copy(
-            update={"rate": rate})})
+        profile = _with_controller(profile, rate=rate)
         rate_from = "log (measured)"
     logged_gains = gains_at(log, float(log["t"].iloc[0]))
     if logged_gains and {"kp_x", "ki_x", "kd_x"} <= set(logged_gains):
         # the gains the firmware ran at the episode's start, not the profile's
-        pid = profile.controller.pid.model_copy(update={
-            k: logged_gains[f"{k}_x"] for k in ("kp", "ki", "kd")})
-        profile = profile.model_copy(update={"controller": profile.controller.model_copy(
-            update={"pid": pid})})
+        profile = _with_controller(profile, pid={k: logged_gains[f"{k}_x"]
+                                                 for k in ("kp", "ki", "kd")})
     logged = str(log.attrs.get("controller", ""))
     controller = logged if logged in CONTROLLERS else profile.controller.type
     setup: dict[str, Any] = {
@@ -292,6 +289,19 @@ def _resimulate(log: pd.DataFrame, profile: Profile, kind: str,
     return out, setup
 
 
+def _with_controller(profile: Profile, rate: float | None = None,
+                     pid: dict[str, float] | None = None) -> Profile:
+    """The profile with the loop rate or the PID gains the log ran (a new profile; the
+    given one is not changed)."""
+    c = profile.controller
+    update: dict[str, Any] = {}
+    if rate is not None:
+        update["rate"] = rate
+    if pid is not None:
+        update["pid"] = c.pid.model_copy(update=pid)
+    return profile.model_copy(update={"controller": c.model_copy(update=update)})
+
+
 STRETCH_MIN_S = 1.0    # shorter stretches of constant gains are not re-simulated
 STRETCHES_MAX = 100
 
@@ -313,10 +323,7 @@ def _resimulate_stretches(log: pd.DataFrame, profile: Profile, phys: dict[str, A
             continue
         t = log["t"].to_numpy(float)
         part = log[(t >= a) & (t <= b)].reset_index(drop=True)
-        pid = profile.controller.pid.model_copy(update={
-            k: g[f"{k}_x"] for k in ("kp", "ki", "kd")})
-        prof = profile.model_copy(update={"controller": profile.controller.model_copy(
-            update={"pid": pid})})
+        prof = _with_controller(profile, pid={k: g[f"{k}_x"] for k in ("kp", "ki", "kd")})
         row: dict[str, Any] = {"start_s": a, "end_s": b,
                                **{k: g[f"{k}_x"] for k in ("kp", "ki", "kd")}}
         try:

@@ -151,6 +151,7 @@ def balancing(log: pd.DataFrame, profile: Profile, pos: pd.DataFrame | None,
     from ..episodes import (
         EpisodeRules,
         brief_engagements,
+        episode_mask,
         episodes,
         no_balancing_reason,
         settled_mask,
@@ -223,9 +224,7 @@ def balancing(log: pd.DataFrame, profile: Profile, pos: pd.DataFrame | None,
         suffix = "command" if unit == "command" else "nm"
         lim = torque_limit(log, profile)
         m["torque_limit"] = lim
-        engaged_mask = np.zeros(len(log), bool)
-        for e in eps:
-            engaged_mask |= (t_all >= e.start_s) & (t_all <= e.end_s)
+        engaged_mask = episode_mask(log, eps)
         for ax in ("x", "y"):
             v = np.abs(log[f"tau_{ax}"].to_numpy(float))
             m[f"torque_{ax}_max_{suffix}"] = float(np.nanmax(v[mask])) if some else None
