@@ -58,25 +58,14 @@ def fit_rotation(u: np.ndarray, v: np.ndarray) -> dict[str, Any]:
             "reflection_agreement": float(np.hypot(cr, sr) / norm)}
 
 
-def _verdict(name: str, fit: dict[str, Any]) -> tuple[str, str | None]:
+def _verdict(name: str, fit: dict[str, Any]) -> str:
+    """consistent, rotated, mirrored or cannot tell (the fix is :func:`advice`'s)."""
     rot, ref = fit["rotation_agreement"], fit["reflection_agreement"]
     if max(rot, ref) < AGREEMENT_MIN[name]:
-        return "cannot tell", None
+        return "cannot tell"
     if ref > 1.2 * rot:
-        a = fit["reflection_deg"]
-        fix = min(((0.0, "lean_y has its sign flipped"), (180.0, "lean_x has its sign "
-                   "flipped"), (90.0, "lean_x and lean_y are swapped"), (-90.0, "lean_x and "
-                   "lean_y are swapped and both flipped")),
-                  key=lambda f: abs((a - f[0] + 180) % 360 - 180))[1]
-        return "mirrored", (f"the lean and the {name} are mirrored (reflection at {a:.0f}°, "
-                            f"agreement {ref:.2f}): {fix} in the profile's source.map "
-                            "(fix the field or set sign = -1)")
-    a = fit["rotation_deg"]
-    if abs(a) > ANGLE_WARN_DEG:
-        return "rotated", (f"the lean and the {name} disagree by a rotation of about {a:.0f}° "
-                           f"(agreement {rot:.2f}): is the IMU mounted turned about z? set "
-                           f"[imu] mounting = [\"{a:.0f} deg\", \"0 deg\", \"0 deg\"]")
-    return "consistent", None
+        return "mirrored"
+    return "rotated" if abs(fit["rotation_deg"]) > ANGLE_WARN_DEG else "consistent"
 
 
 def _acceleration(pos: pd.DataFrame, op: tuple[np.ndarray, np.ndarray] | None = None
@@ -135,19 +124,15 @@ def frame_consistency(log: pd.DataFrame, profile: Profile, calibration: Any = No
         pairs["ball acceleration"] = _acceleration(pos)
     except Exception as err:  # no odometry, or it cannot be reconstructed
         out["missing_odometry"] = str(err)[:200]
-    found: dict[str, str | None] = {}
     for name, v in pairs.items():
         fit = fit_rotation(lean[use], v[use])
-        state, warning = _verdict(name, fit)
-        out["checks"][name] = {**fit, "result": state}
-        found[name] = warning
+        out["checks"][name] = {**fit, "result": _verdict(name, fit)}
     if "missing_odometry" not in out and "yaw" in log.columns:
         try:
             out["checks"]["yaw"] = yaw_check(log, profile, use)
         except Exception as err:  # odometry columns the reconstruction could read, but
             out["missing_yaw"] = str(err)[:200]  # not this way: say so, do not fail
-    out["warnings"] = advice(log, profile, calibration, use, lean, pairs, out["checks"],
-                             found)
+    out["warnings"] = advice(log, profile, calibration, use, lean, pairs, out["checks"])
     return out
 
 
@@ -163,7 +148,7 @@ def _consistent_under(lean: np.ndarray, pairs: dict[str, np.ndarray], names: lis
     worst = 1.0
     for n in names:
         fit = fit_rotation(lean[use], pairs[n][use])
-        if _verdict(n, fit)[0] != "consistent":
+        if _verdict(n, fit) != "consistent":
             return False, 0.0
         worst = min(worst, fit["rotation_agreement"])
     return True, worst
@@ -177,8 +162,8 @@ LEAN_FIX_TEXT = ("lean_y has its sign flipped", "lean_x has its sign flipped",
 
 
 def advice(log: pd.DataFrame, profile: Profile, calibration: Any, use: np.ndarray,
-           lean: np.ndarray, pairs: dict[str, np.ndarray], checks: dict[str, Any],
-           found: dict[str, str | None]) -> list[str]:
+           lean: np.ndarray, pairs: dict[str, np.ndarray], checks: dict[str, Any]
+           ) -> list[str]:
     """One consistent story for the failed checks. A fix of the lean (the IMU's mounting,
     swapped or flipped lean axes) changes every check, so it is suggested only when it
     makes both the torque and the ball-acceleration checks consistent; when only one of
