@@ -65,7 +65,7 @@ class EpisodeRules:
     fall_hold_s: float = 0.2
     min_episode_s: float = 3.0
     command_floor: float = 0.01          # of the command's limit
-    command_limit: float | None = None   # None: from the log (1e-3 of its largest)
+    command_limit: float | None = None   # None: the floor is the log's own scale only
 
     @classmethod
     def from_profile(cls, profile: Profile, log: pd.DataFrame | None = None) -> EpisodeRules:
@@ -235,9 +235,7 @@ def episodes(log: pd.DataFrame, profile: Profile | None = None, *,
     ``[safety]`` and the torque's limit; else :class:`EpisodeRules`' defaults),
     ``rules`` overrides them, ``fall_deg`` the fall limit; ``settle_deg`` is a fixed
     settle band instead of each episode's own (:func:`settle_band`)."""
-    if rules is None:
-        rules = EpisodeRules.from_profile(profile, log) if profile is not None \
-            else EpisodeRules()
+    rules = _rules(log, profile, rules)
     if fall_deg is not None:
         rules = EpisodeRules(**{**asdict(rules), "fall_deg": float(fall_deg)})
     return _episodes(log, rules, settle_deg, hold_s, gap_s)[0]
@@ -246,10 +244,15 @@ def episodes(log: pd.DataFrame, profile: Profile | None = None, *,
 def brief_engagements(log: pd.DataFrame, profile: Profile | None = None,
                       rules: EpisodeRules | None = None) -> list[tuple[float, float]]:
     """The engagements too short (or too still) to be episodes: (start, end) in s."""
-    if rules is None:
-        rules = EpisodeRules.from_profile(profile, log) if profile is not None \
-            else EpisodeRules()
-    return _episodes(log, rules, None, HOLD_S, GAP_S)[1]
+    return _episodes(log, _rules(log, profile, rules), None, HOLD_S, GAP_S)[1]
+
+
+def _rules(log: pd.DataFrame, profile: Profile | None, rules: EpisodeRules | None
+           ) -> EpisodeRules:
+    """``rules`` when given, else the profile's, else the defaults."""
+    if rules is not None:
+        return rules
+    return EpisodeRules.from_profile(profile, log) if profile is not None else EpisodeRules()
 
 
 def _episodes(log: pd.DataFrame, rules: EpisodeRules, settle_deg: float | None,
@@ -261,12 +264,13 @@ def _episodes(log: pd.DataFrame, rules: EpisodeRules, settle_deg: float | None,
     on, source = engaged(log, gap_s, rules)
     if {"lean_x", "lean_y"} <= set(log.columns):
         lx, ly = log["lean_x"].to_numpy(float), log["lean_y"].to_numpy(float)
-        tl = np.rad2deg(tilt(lx, ly))
         has_lean = True
     else:
-        lx = ly = tl = np.zeros(t.size)
+        lx = ly = np.zeros(t.size)
         has_lean = False
-    beyond = _beyond(lx, ly, np.deg2rad(tl), rules)
+    tilt_rad = tilt(lx, ly)
+    tl = np.rad2deg(tilt_rad)
+    beyond = _beyond(lx, ly, tilt_rad, rules)
     # an episode shorter than min_episode is no episode, unless the log itself is short
     min_s = min(rules.min_episode_s, 0.5 * float(t[-1] - t[0]))
     out: list[Episode] = []
@@ -341,9 +345,7 @@ def settled_mask(log: pd.DataFrame, eps: list[Episode]) -> np.ndarray:
 def no_balancing_reason(log: pd.DataFrame, profile: Profile | None = None,
                         rules: EpisodeRules | None = None) -> str:
     """Why a log has no episode, in a sentence."""
-    if rules is None:
-        rules = EpisodeRules.from_profile(profile, log) if profile is not None \
-            else EpisodeRules()
+    rules = _rules(log, profile, rules)
     on, source = engaged(log, GAP_S, rules)
     if not on.any():
         if source.startswith("enabled") and "enabled" in log.columns and not np.any(

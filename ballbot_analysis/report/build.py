@@ -263,8 +263,10 @@ def _resimulate(log: pd.DataFrame, profile: Profile, kind: str,
                        params=phys, controller=cast(Kind, controller), torque_scale=scale,
                        **opts)
     out.attrs["t0_log_s"] = float(log["t"].iloc[0])
-    if controller == "pid" and len(gain_stretches(log)) > 1:
-        setup["gain_stretches"] = _resimulate_stretches(log, profile, phys, scale, eps[0])
+    stretches = gain_stretches(log)
+    if controller == "pid" and len(stretches) > 1:
+        setup["gain_stretches"] = _resimulate_stretches(log, stretches, profile, phys, scale,
+                                                        eps[0])
     if command and scale is not None:  # compare torques in the log's unit
         for c in ("tau_x", "tau_y", "tau_z"):
             if c in out:
@@ -306,26 +308,27 @@ STRETCH_MIN_S = 1.0    # shorter stretches of constant gains are not re-simulate
 STRETCHES_MAX = 100
 
 
-def _resimulate_stretches(log: pd.DataFrame, profile: Profile, phys: dict[str, Any] | None,
-                          scale: float | None, episode: Episode) -> list[dict[str, Any]]:
-    """Each stretch of constant gains of the episode's settled part re-simulated with its
-    own gains, from the log's state at its start, for its length: the simulated lean RMS
-    beside the log's, and whether the model falls with those gains."""
+def _resimulate_stretches(log: pd.DataFrame, stretches: list[dict[str, Any]],
+                          profile: Profile, phys: dict[str, Any] | None, scale: float | None,
+                          episode: Episode) -> list[dict[str, Any]]:
+    """Each of the log's ``stretches`` of constant gains inside the episode's settled part
+    re-simulated with its own gains, from the log's state at its start, for its length:
+    the simulated lean RMS beside the log's, and whether the model falls with them."""
     from .. import sim
 
     if episode.settled_from_s is None or episode.settled_to_s is None:
         return []
+    t = log["t"].to_numpy(float)
     out: list[dict[str, Any]] = []
-    for g in gain_stretches(log):
+    for g in stretches:
         a, b = max(g["start_s"], episode.settled_from_s), min(g["end_s"], episode.settled_to_s)
         if b - a < STRETCH_MIN_S or len(out) >= STRETCHES_MAX or not {
                 "kp_x", "ki_x", "kd_x"} <= set(g):
             continue
-        t = log["t"].to_numpy(float)
         part = log[(t >= a) & (t <= b)].reset_index(drop=True)
-        prof = _with_controller(profile, pid={k: g[f"{k}_x"] for k in ("kp", "ki", "kd")})
-        row: dict[str, Any] = {"start_s": a, "end_s": b,
-                               **{k: g[f"{k}_x"] for k in ("kp", "ki", "kd")}}
+        pid = {k: g[f"{k}_x"] for k in ("kp", "ki", "kd")}
+        prof = _with_controller(profile, pid=pid)
+        row: dict[str, Any] = {"start_s": a, "end_s": b, **pid}
         try:
             run = sim.simulate("balancing", prof, seed=0, duration=b - a, noise=True,
                                params=phys, controller="pid", torque_scale=scale,

@@ -162,7 +162,7 @@ def balancing(log: pd.DataFrame, profile: Profile, pos: pd.DataFrame | None,
     missing: dict[str, str] = {}
     rules = EpisodeRules.from_profile(profile, log)
     if eps is None:
-        eps = episodes(log, profile, fall_deg=fall_deg)
+        eps = episodes(log, rules=rules, fall_deg=fall_deg)
     m["balancing_found"] = bool(eps)
     if not eps:
         mask = np.zeros(len(log), bool)

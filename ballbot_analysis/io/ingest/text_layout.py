@@ -9,7 +9,6 @@ and a row of the wrong length is an error naming its line.
 from __future__ import annotations
 
 import csv
-import hashlib
 import io
 from collections.abc import Sequence
 from pathlib import Path
@@ -20,6 +19,7 @@ import pandas as pd
 
 from ...errors import ConfigError, FormatError, InputError
 from ...profiles.schema import LogSource, SourceFile
+from ..provenance.hashing import sha256_path
 
 SEPARATORS = {",": ",", ";": ";", "tab": "\t"}
 
@@ -188,5 +188,5 @@ def join_files(path: Path, table: pd.DataFrame, source: LogSource, where: str
                              f"too; rename them ({key}.columns)")
         table = table.merge(extra, on=f.join, how="left", sort=False)
         read.append({"path": str(other),
-                     "sha256": hashlib.sha256(other.read_bytes()).hexdigest()})
+                     "sha256": sha256_path(other)})
     return table, read
