@@ -483,8 +483,8 @@ def test_impossible_values_are_named(semantic, tmp_path):
 @pytest.mark.slow
 def test_no_third_party_warning_reaches_the_terminal(tmp_path):
     """With every warning switched on, stderr holds only the project's own lines: a log
-    with gaps and a lean axis that is all NaN (numpy warns "All-NaN slice" on it, as the
-    library call shows) through reconstruct, report, identify."""
+    with gaps and a lean axis that is all NaN (numpy warns "All-NaN slice" on such
+    columns unless the code guards them) through reconstruct, report, identify."""
     import subprocess
     import sys
 
@@ -497,7 +497,10 @@ def test_no_third_party_warning_reaches_the_terminal(tmp_path):
     from ballbot_analysis import profiles
     from ballbot_analysis.report import build_report
 
-    with pytest.warns(RuntimeWarning, match="All-NaN"):  # what the CLI must not show
+    import warnings
+
+    with warnings.catch_warnings():  # the library itself leaks no numpy warning
+        warnings.simplefilter("error", RuntimeWarning)
         build_report(log, profiles.load("simbot"), simulate=False)
     nan_lean = write_log(log, tmp_path / "nan_lean.parquet", "parquet")
     env = {**os.environ, "PYTHONWARNINGS": "always", "MPLBACKEND": "Agg"}

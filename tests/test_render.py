@@ -116,7 +116,12 @@ def test_the_index_renders_offline_and_sorts(index):
     import json
 
     s = json.loads((index / "summary.json").read_text())
-    lean = {t["logs"][0]: t["metrics"]["lean_max_deg"] for t in s["tasks"]}
-    assert order("#sort=lean_max_deg") == sorted(lean, key=lean.get)
-    assert order("#sort=-lean_max_deg") == sorted(lean, key=lean.get, reverse=True)
+    lean = {t["logs"][0]: t["metrics"].get("lean_max_deg") for t in s["tasks"]}
+    # the fall log (its controller never commands) has no settled lean: it sorts last
+    missing = [k for k, v in lean.items() if v is None]
+    assert missing == ["fall_simbot.parquet"], lean
+    known = {k: v for k, v in lean.items() if v is not None}
+    assert order("#sort=lean_max_deg") == sorted(known, key=known.get) + missing
+    assert order("#sort=-lean_max_deg") == sorted(known, key=known.get,
+                                                  reverse=True) + missing
     assert order("#sort=log") == sorted(lean)

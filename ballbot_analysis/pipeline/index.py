@@ -98,9 +98,12 @@ document.querySelectorAll('table.sortable th').forEach(function (th, i) {
   th.addEventListener('click', function () {
     var body = th.closest('table').tBodies[0], up = th.dataset.up !== '1';
     var rows = Array.from(body.rows);
-    function key(r) { var c = r.cells[i]; return c.dataset.v !== undefined
-      ? parseFloat(c.dataset.v) : c.textContent.toLowerCase(); }
+    function key(r) { var c = r.cells[i]; if (c.dataset.v !== undefined) {
+      return parseFloat(c.dataset.v); }
+      var s = c.textContent.toLowerCase(); return s === '' ? null : s; }
+    // an empty cell (a metric the log does not have) sorts last either way
     rows.sort(function (a, b) { var x = key(a), y = key(b);
+      if (x === null || y === null) { return (x === null) - (y === null); }
       return (x < y ? -1 : x > y ? 1 : 0) * (up ? 1 : -1); });
     rows.forEach(function (r) { body.appendChild(r); });
     th.parentNode.querySelectorAll('th').forEach(function (h) { h.dataset.up = ''; });

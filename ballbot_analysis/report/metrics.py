@@ -190,10 +190,13 @@ def balancing(log: pd.DataFrame, profile: Profile, pos: pd.DataFrame | None,
     some = bool(mask.any())
     if {"lean_x", "lean_y"} <= set(log.columns):
         # what the whole file gives, launch and falls included, for comparison
-        m["whole_log"] = {f"{c}_{k}_deg": float(_deg(f(log[c].to_numpy(float))))
-                          for c in ("lean_x", "lean_y") for k, f in
-                          (("max", lambda v: np.nanmax(np.abs(v))),
-                           ("rms", lambda v: np.sqrt(np.nanmean(v**2))))}
+        def whole(v: np.ndarray, k: str) -> float | None:
+            v = v[np.isfinite(v)]
+            if not v.size:
+                return None
+            return float(_deg(np.abs(v).max() if k == "max" else np.sqrt(np.mean(v**2))))
+        m["whole_log"] = {f"{c}_{k}_deg": whole(log[c].to_numpy(float), k)
+                          for c in ("lean_x", "lean_y") for k in ("max", "rms")}
         lx = log["lean_x"].to_numpy(float)[mask]
         ly = log["lean_y"].to_numpy(float)[mask]
         for k in ("lean_max_deg", "lean_x_max_deg", "lean_y_max_deg", "lean_x_rms_deg",
