@@ -494,10 +494,10 @@ def test_no_third_party_warning_reaches_the_terminal(tmp_path):
     log.loc[300:340, ["lean_x", "mouse0_x", "mouse1_x"]] = np.nan
     path = write_log(log, tmp_path / "gappy.parquet", "parquet")
     log["lean_y"] = np.nan
+    import warnings
+
     from ballbot_analysis import profiles
     from ballbot_analysis.report import build_report
-
-    import warnings
 
     with warnings.catch_warnings():  # the library itself leaks no numpy warning
         warnings.simplefilter("error", RuntimeWarning)
