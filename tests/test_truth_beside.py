@@ -105,7 +105,7 @@ def test_advice_fits_the_robot_and_a_vague_constant_is_not_identified():
     assert "pass the CPI calibration" in w and "voltage" not in w
     fit = SimpleNamespace(condition=1.0, params=np.array([1.0, 1.0, 1.0, 1.0]), n_segments=20,
                           cov=np.diag([1e-6, 1e-6, 1e-6, (5.4e93) ** 2]))
-    (w,) = ident._excitation_warnings("y", fit)
+    (w,) = ident._excitation_warnings("y", fit, 0.5)
     assert "eps is not identified" in w and "e+" not in w and "%" not in w.split("(")[0]
 
 

@@ -44,6 +44,14 @@ from .shooting import ShootingFit, fit, fixed_constant_residuals, profiled_cost,
 
 BOOTSTRAP_MAX = 100_000
 SEGMENT_MAX_S = 10.0
+# automatic segment length: this many unstable time constants of the starting model
+# (shorter segments leave the segment states to the noise the controller feeds back, a
+# bias of several std on synthetic logs; longer ones let the unstable mode amplify model
+# error), within these bounds and at least SEGMENTS_MIN segments per plane
+SEGMENT_TAUS = 4.0
+SEGMENT_AUTO_MIN_S = 0.2
+SEGMENT_AUTO_MAX_S = 2.0
+SEGMENTS_MIN = 12
 
 
 # the lean's motion over its noise above which fits without a gyro held (tests)
@@ -96,7 +104,7 @@ class PlanarIdentifier(Estimator):
     cov_ = learned("their bootstrap covariance")
     fits_ = learned("the per-plane shooting fits")
 
-    def __init__(self, profile: Profile | str | None = None, segment_s: float = 0.5,
+    def __init__(self, profile: Profile | str | None = None, segment_s: float | None = None,
                  holdout_every: int = 5, sigma: Sequence[float] | None = None,
                  condition_warn: float = 1e4, rel_std_warn: float = 0.05,
                  residual_warn: float = 1.1,
@@ -125,21 +133,26 @@ class PlanarIdentifier(Estimator):
         if not logs:
             raise InputError("identification: expected at least one log, found none")
         lean_sigma = max(prof.imu.lean_noise, np.deg2rad(0.01))
-        # rates derived from the angles (no gyro) are as noisy as the lean times the
-        # differentiator's gain: weight them so
+        # rates derived from the angles (no gyro) are a smoothed function of the lean, not
+        # a measurement: fitted as one they bias the constants (their noise is the lean's,
+        # spread over the neighbouring ticks and fed back by the controller), so their
+        # channel is left out (an infinite noise level) and the lean carries the fit
         gains = [d.get("noise_gain_per_s_median") or 0.0 for log in logs
                  for d in (log.attrs.get("derived") or {}).values()]
-        gyro_sigma = max(prof.imu.gyro_noise, np.deg2rad(0.01), lean_sigma * max(gains or [0]))
+        gyro_sigma = np.inf if gains else max(prof.imu.gyro_noise, np.deg2rad(0.01))
         sigma = np.asarray(self.sigma, float) if self.sigma is not None else np.array([
             1.5e-4, lean_sigma, gyro_sigma])
-        if sigma.shape != (3,) or not np.all(np.isfinite(sigma) & (sigma > 0)):
+        if sigma.shape != (3,) or not (np.all(np.isfinite(sigma[:2])) and np.all(sigma > 0)):
             raise ConfigError("sigma: expected three positive noise levels (wheel angle rad, "
                               f"lean rad, lean rate rad/s), found {sigma.tolist()}")
         if not 50 <= self.bootstrap <= BOOTSTRAP_MAX:
             raise ConfigError(f"bootstrap (option --bootstrap): expected 50 to "
                               f"{BOOTSTRAP_MAX} replicates, found {self.bootstrap}")
-        seg_s = finite_number(self.segment_s, "segment_s (option --segment, seconds)",
-                              positive=True)
+        if self.segment_s is not None:
+            seg_s = finite_number(self.segment_s, "segment_s (option --segment, seconds)",
+                                  positive=True)
+        else:
+            seg_s = SEGMENT_AUTO_MIN_S
         if seg_s > SEGMENT_MAX_S:
             raise ConfigError(f"segment_s (option --segment): expected at most {SEGMENT_MAX_S} "
                               f"s (the model drifts over longer open-loop segments), found "
@@ -174,16 +187,19 @@ class PlanarIdentifier(Estimator):
         if command:  # start from the profile's constants in command units
             k_prior = self._command_scale_prior(per_plane["x"], p0)
             p0 = p0 / k_prior
+        if self.segment_s is None:
+            seg_s = self._auto_segment(p0, per_plane)
+
         def one_plane(i: int, k: str) -> tuple[int, StartChoice, ShootingFit, Validation,
                                                 list[str]]:
             data = per_plane[k]
-            all_seg = segments(data, self.segment_s)
+            all_seg = segments(data, seg_s)
             keep = [np.arange(s.size) % self.holdout_every != 0 for s in all_seg.starts]
-            train = segments(data, self.segment_s, keep)
+            train = segments(data, seg_s, keep)
             if train.count < 8:
                 gaps = (f" ({all_seg.skipped} more contain gaps)" if all_seg.skipped else "")
                 raise InputError(f"identification: plane {k}: only {train.count} training "
-                                 f"segments of {self.segment_s} s{gaps}; a longer log is "
+                                 f"segments of {seg_s:.3g} s{gaps}; a longer log is "
                                  "needed")
             say(len(stage), total, f"plane {k}: fitting {train.count} segments, then "
                 f"{self.bootstrap} bootstrap replicates")
@@ -192,12 +208,12 @@ class PlanarIdentifier(Estimator):
                     bootstrap=self.bootstrap, seed=self.seed + i, sensor_bias=self.sensor_bias)
             stage.append(k)
             say(len(stage), total, f"plane {k}: fitted; validating on held-out segments")
-            held = segments(data, self.segment_s, [~m for m in keep])
+            held = segments(data, seg_s, [~m for m in keep])
             v = self._validate(held, f.params, prof.ball.radius, sigma, f.bias)
             stage.append(k)
             say(len(stage), total, f"plane {k}: validated")
             return (all_seg.skipped, choice, f, v,
-                    self._excitation_warnings(k, f) + self._residual_warnings(
+                    self._excitation_warnings(k, f, seg_s) + self._residual_warnings(
                         k, v, prof, bool(command)))
 
         stage: list[str] = []  # stages done, appended from the planes' threads
@@ -211,9 +227,9 @@ class PlanarIdentifier(Estimator):
         for k, (n_skipped, choice, f, v, w) in zip(per_plane, done, strict=True):
             skipped[k], starts[k], fits[k], val[k] = n_skipped, choice, f, v
             warnings += w
-        planes = {k: PlaneFit(constant_estimates(names, f.params, f.boot, f.cov_naive),
+        planes = {k: PlaneFit(constant_estimates(names, f.params, f.boot, f.cov_naive, f.dof),
                               f.n_segments, skipped[k], f.condition, starts[k],
-                              self._bias_entries(f, per_plane[k]))
+                              self._bias_entries(f, per_plane[k]), seg_s)
                   for k, f in fits.items()}
         # combined: inverse-covariance weighted mean of the two planes (independent data);
         # its replicates are the same mean of the planes' independent replicates
@@ -224,7 +240,8 @@ class PlanarIdentifier(Estimator):
         boot = sum(f.boot @ m.T for m, f in zip(mats, fits.values(), strict=True))
         naive = np.linalg.pinv(sum(np.linalg.pinv(f.cov_naive) for f in fits.values()))
         cov = np.cov(np.asarray(boot).T)
-        combined = constant_estimates(names, np.asarray(value), np.asarray(boot), naive)
+        combined = constant_estimates(names, np.asarray(value), np.asarray(boot), naive,
+                                      sum(f.dof for f in fits.values()))
         self.fits_, self.params_, self.cov_ = fits, np.asarray(value), cov
         scale, k_boot = None, np.ones((np.asarray(boot).shape[0], 1))
         if command:
@@ -264,6 +281,19 @@ class PlanarIdentifier(Estimator):
         say(total, total, "planes combined, verdict made")
         self._warn(warnings, IdentificationWarning)
         return self
+
+    @staticmethod
+    def _auto_segment(p0: np.ndarray, per_plane: dict[str, list[PlaneData]]) -> float:
+        """SEGMENT_TAUS unstable time constants of the starting constants (the upright
+        model's unstable pole, sqrt(alpha eps / det M)), within the bounds, and short
+        enough that the shorter plane gives SEGMENTS_MIN segments."""
+        a, b, g, e = (float(v) for v in p0[:4])
+        det = a * (a + g + 2 * b) - (a + b) ** 2
+        tau = np.sqrt(det / (a * e)) if a * e > 0 and det > 0 else 0.25
+        seg = float(np.clip(SEGMENT_TAUS * tau, SEGMENT_AUTO_MIN_S, SEGMENT_AUTO_MAX_S))
+        usable = min(sum(float(np.sum(d.usable())) * d.dt for d in data)
+                     for data in per_plane.values())
+        return max(SEGMENT_AUTO_MIN_S, min(seg, usable / SEGMENTS_MIN))
 
     @staticmethod
     def _derived_rates_warning(per_plane: dict[str, list[PlaneData]], lean_sigma: float
@@ -364,7 +394,8 @@ class PlanarIdentifier(Estimator):
                 "the model does not explain this log fully; likely causes: "
                 + "; ".join(causes)]
 
-    def _excitation_warnings(self, plane: str, f: ShootingFit) -> list[str]:
+    def _excitation_warnings(self, plane: str, f: ShootingFit, segment_s: float
+                             ) -> list[str]:
         """The log does not excite the constants: they are nearly collinear (condition
         number of the column-normalised reduced Jacobian), or simply poorly determined
         (relative standard deviation)."""
@@ -380,7 +411,7 @@ class PlanarIdentifier(Estimator):
                    "is not identified (its standard deviation exceeds its value)")
             # the information grows with the data: std ~ 1 / sqrt(seconds) of the same
             # excitation, so the seconds this log's excitation needs follow from its own
-            used_s = f.n_segments * self.segment_s
+            used_s = f.n_segments * segment_s
             need_s = used_s * (float(np.max(rel)) / self.rel_std_warn) ** 2
             more = (f"; at this log's excitation it needs at least about {need_s:.3g} s "
                     f"of fitted segments (this log gives {used_s:.3g} s) to reach ±"

@@ -58,13 +58,34 @@ class ConstantEstimate(Estimate):
 
 
 def constant_estimates(names: tuple[str, ...], value: np.ndarray, boot: np.ndarray,
-                       cov_jacobian: np.ndarray) -> dict[str, ConstantEstimate]:
-    """Per name: value, bootstrap std, percentile 95 % interval and the Jacobian std."""
-    lo, hi = np.percentile(boot, [2.5, 97.5], axis=0)
+                       cov_jacobian: np.ndarray, dof: float | None = None
+                       ) -> dict[str, ConstantEstimate]:
+    """Per name: value, bootstrap std, 95 % interval and the Jacobian std.
+
+    The interval is the value plus the replicates' 2.5 and 97.5 % deviations from it,
+    widened by Student's t over the normal quantile at ``dof`` degrees of freedom (the
+    segments less the fitted constants: a few segments' bootstrap is too narrow), and it
+    always holds the value (a skewed bootstrap cannot put the estimate outside its own
+    interval)."""
+    value = np.asarray(value, float)
+    dev_lo, dev_hi = np.percentile(boot - value, [2.5, 97.5], axis=0)
+    widen = student_widening(dof)
+    lo = value + widen * np.minimum(dev_lo, 0.0)
+    hi = value + widen * np.maximum(dev_hi, 0.0)
     sd = np.std(boot, axis=0, ddof=1)
     return {n: ConstantEstimate(float(value[i]), float(sd[i]), (float(lo[i]), float(hi[i])),
                                 float(np.sqrt(cov_jacobian[i, i])))
             for i, n in enumerate(names)}
+
+
+def student_widening(dof: float | None) -> float:
+    """Student's 97.5 % quantile over the normal one at ``dof`` degrees of freedom (1
+    without them)."""
+    if dof is None or not np.isfinite(dof):
+        return 1.0
+    from scipy.stats import norm, t
+
+    return float(t.ppf(0.975, max(dof, 1.0)) / norm.ppf(0.975))
 
 
 @dataclass(frozen=True)
@@ -125,6 +146,7 @@ class PlaneFit:
     condition: float
     start: StartChoice
     sensor_bias: tuple[SensorBias, ...] = ()
+    segment_s: float | None = None
 
     def __getitem__(self, name: str) -> ConstantEstimate:
         return self.constants[name]
@@ -132,7 +154,7 @@ class PlaneFit:
     def to_dict(self) -> dict[str, Any]:
         """The JSON entry: the constants by name, then the fit's facts."""
         return {**{n: e.to_dict() for n, e in self.constants.items()},
-                "segments": self.segments,
+                "segments": self.segments, "segment_s": self.segment_s,
                 "segments_with_gaps_skipped": self.segments_with_gaps_skipped,
                 "condition": self.condition, "start": self.start.to_dict(),
                 "sensor_bias": [b.to_dict() for b in self.sensor_bias]}
@@ -144,7 +166,8 @@ class PlaneFit:
                     for n in (*NAMES, *(f for f in FRICTION_NAMES if f in d))},
                    int(d.get("segments", 0)), int(d.get("segments_with_gaps_skipped", 0)),
                    float(d.get("condition", 0.0)), StartChoice.from_dict(d.get("start", {})),
-                   tuple(SensorBias.from_dict(b) for b in d.get("sensor_bias", [])))
+                   tuple(SensorBias.from_dict(b) for b in d.get("sensor_bias", [])),
+                   _opt(d.get("segment_s")))
 
 
 @dataclass(frozen=True)

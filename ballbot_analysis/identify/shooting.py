@@ -119,14 +119,19 @@ class _Problem:
                  sensor_bias: bool = False, bias: np.ndarray | None = None) -> None:
         self.st = _Stack.of(seg)
         self.n_logs = len(seg.data)
-        self.n_b = 2 * self.n_logs if sensor_bias else 0
+        # which biases are fitted: the lean offset, and the gyro bias only when the rate
+        # channel is fitted (a rate derived from the angles has no bias of its own)
+        self.bias_cols = [c for c in (0, 1) if sensor_bias and np.isfinite(sigma[c + 1])]
+        self.n_b = len(self.bias_cols) * self.n_logs
         self.K = seg.count
         self.n = seg.n
         self.r_w = r_w
         self.sigma = np.asarray(sigma, float)
         self.p0 = np.asarray(p0, float)[:N_LUMPED]
         self.n_p = N_LUMPED + (2 if friction else 0)
-        self.scale_x = np.array([sigma[0] * 10, sigma[1] * 10, 0.05, sigma[2] * 10])
+        # the lean rate's scale stays finite when its channel is not fitted (sigma inf)
+        self.scale_x = np.array([sigma[0] * 10, sigma[1] * 10, 0.05,
+                                 min(sigma[2], 10 * sigma[1]) * 10])
         self.sqrt_w = np.sqrt(weights) if weights is not None else np.ones(self.K)
         self.x = self.st.x_meas.copy()   # warm start of the inner solve
         self.set_bias(np.zeros((self.n_logs, 2)) if bias is None else np.asarray(bias, float))
@@ -142,11 +147,23 @@ class _Problem:
         """Exact Jacobian (K, M, n_b) of the residual w.r.t. the scaled biases."""
         M = (self.n + 1) * 3
         J = np.zeros((self.K, M, self.n_b))
-        if self.n_b:
-            k = np.arange(self.K)
-            J[k, 1::3, 2 * self.st.log] = BIAS_SCALE[0] / self.sigma[1]
-            J[k, 2::3, 2 * self.st.log + 1] = BIAS_SCALE[1] / self.sigma[2]
+        k = np.arange(self.K)
+        nc = len(self.bias_cols)
+        for j, c in enumerate(self.bias_cols):
+            J[k, 1 + c::3, nc * self.st.log + j] = BIAS_SCALE[c] / self.sigma[1 + c]
         return J
+
+    def bias_of(self, zb: np.ndarray) -> np.ndarray:
+        """(logs, 2) biases from the scaled fitted ones (zero where not fitted)."""
+        out = np.zeros((self.n_logs, 2))
+        out[:, self.bias_cols] = np.asarray(zb, float).reshape(self.n_logs, -1) \
+            * BIAS_SCALE[self.bias_cols]
+        return out
+
+    def z_of(self, bias: np.ndarray) -> np.ndarray:
+        """The scaled fitted biases of (logs, 2) ``bias``."""
+        return (np.asarray(bias, float)[:, self.bias_cols] / BIAS_SCALE[self.bias_cols]
+                ).reshape(-1)
 
     def params(self, z: np.ndarray) -> np.ndarray:
         """Constants from the fit variables: log-scaled lumped, scaled friction."""
@@ -236,6 +253,8 @@ class ShootingFit:
     bias: np.ndarray         # (logs, 2) lean offset rad, gyro bias rad/s (zero: not fitted)
     bias_std: np.ndarray     # (logs, 2)
 
+    dof: float = np.inf      # segments less the fitted constants and biases
+
     def ci95(self) -> np.ndarray:
         """Percentile 95 % intervals (n_p, 2) from the bootstrap replicates."""
         return np.percentile(self.boot, [2.5, 97.5], axis=0).T
@@ -257,12 +276,12 @@ def fit(seg: Segments, p0: np.ndarray, r_w: float, sigma: np.ndarray,
     if friction and np.asarray(p0).size > N_LUMPED:
         z0[N_LUMPED:n_p] = np.asarray(p0, float)[N_LUMPED:n_p] / FRICTION_SCALE
     if n_b:
-        z0[n_p:] = (prob.bias / BIAS_SCALE).reshape(-1)
+        z0[n_p:] = prob.z_of(prob.bias)
     cache: dict[str, Any] = {}
 
     def f(z: np.ndarray) -> np.ndarray:
         if n_b:
-            prob.set_bias(z[n_p:].reshape(-1, 2) * BIAS_SCALE)
+            prob.set_bias(prob.bias_of(z[n_p:]))
         try:
             x, r, Js = prob.solve_states(prob.params(z[:n_p]), prob.x)
         except _Diverged:
@@ -296,16 +315,22 @@ def fit(seg: Segments, p0: np.ndarray, r_w: float, sigma: np.ndarray,
     A = _gram(J, J)
     u = _gram(J, r[..., None])[..., 0]
     s2 = float(np.sum(r**2)) / max(1, r.size - n_z - 4 * prob.K)
+    # a bootstrap over K units that fits n_z values spreads by about sqrt((K - n_z) / K)
+    # too little (the degrees of freedom the fit uses up): its deviations, and the
+    # sandwich, are widened so
+    dof = float(max(prob.K - n_z, 1))
     cov_z_naive, cov_z_sand = _jacobian_covariances(A, u, s2)
+    cov_z_sand = cov_z_sand * (prob.K - 1) / dof   # the sandwich has K / (K - 1) already
     d = _dp_dz(prob, z[:n_p])
     sandwich = cov_z_sand[:n_p, :n_p] * np.outer(d, d)
-    bias_std = np.sqrt(np.diag(cov_z_sand)[n_p:]).reshape(-1, 2) * BIAS_SCALE
+    bias_std = prob.bias_of(np.sqrt(np.diag(cov_z_sand)[n_p:]))
     if bootstrap > 0:
-        boot_z = _one_step_bootstrap(A, u, z, bootstrap, seed)
+        boot_z = z + (_one_step_bootstrap(A, u, z, bootstrap, seed, prob.st.log) - z) * np.sqrt(
+            prob.K / dof)
         boot = prob.params(boot_z[:, :n_p])
         cov = np.cov(boot.T).reshape(n_p, n_p)
         if n_b:
-            bias_std = np.std(boot_z[:, n_p:], axis=0, ddof=1).reshape(-1, 2) * BIAS_SCALE
+            bias_std = prob.bias_of(np.std(boot_z[:, n_p:], axis=0, ddof=1))
     else:
         boot, cov = np.zeros((0, n_p)), sandwich
     # condition of the constants with the states and biases projected out
@@ -318,7 +343,7 @@ def fit(seg: Segments, p0: np.ndarray, r_w: float, sigma: np.ndarray,
                        cov_z_naive[:n_p, :n_p] * np.outer(d, d), boot,
                        0.5 * float(np.sum(r**2)), r.size, prob.K,
                        float(np.sqrt(ev[-1] / max(ev[0], 1e-300))), int(sol.nfev), (A, u, z),
-                       prob.bias.copy(), bias_std)
+                       prob.bias.copy(), bias_std, dof)
 
 
 def profiled_cost(seg: Segments, p: np.ndarray, r_w: float, sigma: np.ndarray) -> float:
@@ -348,13 +373,19 @@ def _jacobian_covariances(A: np.ndarray, u: np.ndarray, s2: float
     return s2 * bread, bread @ (u.T @ u) @ bread * (K / max(K - 1, 1))
 
 
-def _one_step_bootstrap(A: np.ndarray, u: np.ndarray, z: np.ndarray, B: int, seed: int
-                        ) -> np.ndarray:
-    """Replicates of ``z``: segments drawn with replacement, one Newton step on their
-    re-weighted reduced normal equations from the estimate."""
+def _one_step_bootstrap(A: np.ndarray, u: np.ndarray, z: np.ndarray, B: int, seed: int,
+                        log: np.ndarray | None = None) -> np.ndarray:
+    """Replicates of ``z``: segments drawn with replacement within each log (``log``,
+    the segments' log index: every replicate keeps each log's count, so a log's own
+    sensor biases stay determined), one Newton step on their re-weighted reduced normal
+    equations from the estimate."""
     K = A.shape[0]
     rng = np.random.default_rng(seed)
-    W = rng.multinomial(K, np.full(K, 1.0 / K), size=B).astype(float)
+    log = np.zeros(K, int) if log is None else np.asarray(log)
+    W = np.zeros((B, K))
+    for i in np.unique(log):
+        idx = np.flatnonzero(log == i)
+        W[:, idx] = rng.multinomial(idx.size, np.full(idx.size, 1.0 / idx.size), size=B)
     H = (W @ A.reshape(K, -1)).reshape(B, *A.shape[1:])
     g = W @ u
     return z - np.linalg.solve(H, g[..., None])[..., 0]
