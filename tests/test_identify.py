@@ -197,7 +197,9 @@ def test_verdict_checks_fail_where_the_fit_cannot_be_trusted():
     assert ok.trustworthy and not ok.reasons and len(ok.checks) == 10
     cases = {
         "moved from its start": ({"x": plane(start=1.0)}, body(), eps_beta()),
-        "inside their 95 % intervals": ({"x": plane(ci=(1.2, 1.4))}, body(), eps_beta()),
+        # a relative change of 6e-6 passes a fixed 1e-6 tolerance, but is 1e-4 of a std
+        "from its start": ({"x": plane(start=1.0 + 6e-6)}, body(), eps_beta()),
+        "centres on the estimate": ({"x": plane(ci=(0.99, 1.4))}, body(), eps_beta()),
         "well-conditioned": ({"x": plane(cond=1e12)}, body(), eps_beta()),
         "constants identified": ({"x": plane(std=0.9)}, body(), eps_beta()),
         "physically valid body": ({"x": plane()}, body(I_b=-3.0), eps_beta()),

@@ -56,8 +56,10 @@ def identify(logs: list[Path] = typer.Argument(...),
              calibration: list[Path] | None = calibration_option(),
              friction: bool = typer.Option(False, "--friction",
                                            help="Also fit viscous and Coulomb friction."),
-             segment: float = typer.Option(0.5, "--segment", min=0.05,
-                                           help="Shooting segment length, s."),
+             segment: float | None = typer.Option(
+                 None, "--segment", min=0.05,
+                 help="Shooting segment length, s (default: four unstable time "
+                      "constants of the profile's model)."),
              bootstrap: int = typer.Option(2000, "--bootstrap", min=50,
                                            help="Bootstrap replicates over segments."),
              seed: int = typer.Option(0, "--seed", help="Bootstrap seed."),
@@ -75,8 +77,9 @@ def identify(logs: list[Path] = typer.Argument(...),
     Multiple shooting per plane, bootstrap-over-segments intervals, ε/β check, held-out
     validation.
 
-    The result carries a verdict (moved from its start, estimates inside their own
-    intervals, well-conditioned, identified, a physical body, ε/β consistent); a fit
+    The result carries a verdict (moved from its start by more than 0.01 std, a
+    bootstrap centred on the estimate, well-conditioned, identified, the held-out
+    prediction explaining the data, a physical body, ε/β consistent); a fit
     that fails it exits with code 1 and writes nothing unless --write-failed."""
     from ..identify import PlanarIdentifier
     from ..identify.result import EPS_BETA_STD_MAX, logs_truth

@@ -276,11 +276,35 @@ class PlanarIdentifier(Estimator):
                     "set controller.rate")
         physical = self._physical(prof, self.params_ * k_val, np.asarray(boot) * k_boot, scale)
         checks = self._checks(prof, self.params_, np.asarray(boot))
+        odometry = self._odometry_checks(logs, prof, calibration)
+        warnings += [f"{src}: the odometry does not fit the CPIs used: the sensors agree "
+                     f"only with {why}; pass a CPI calibration of these "
+                     "sensors (ballbot calibrate cpi)" for src, why in odometry.items() if why]
         self.result_ = IdentificationResult(planes, combined, physical, checks, val,
-                                            verdict(planes, physical, checks, val), warnings)
+                                            verdict(planes, physical, checks, val, odometry),
+                                            warnings)
         say(total, total, "planes combined, verdict made")
         self._warn(warnings, IdentificationWarning)
         return self
+
+    @staticmethod
+    def _odometry_checks(logs: Sequence[pd.DataFrame], prof: Profile, calibration: Any
+                         ) -> dict[str, str]:
+        """Per log of a mouse robot: the axes whose CPIs (the calibration's, else the
+        profile's) its own odometry contradicts, with the factor it asks for ("" when
+        they fit); logs whose motion cannot tell are left out."""
+        if prof.odometry.type != "mouse":
+            return {}
+        from ..calibration.consistency import odometry_consistency
+        from ..results.calibration import effective_cpi
+
+        cpi = effective_cpi(prof, calibration)
+        out = {}
+        for i, log in enumerate(logs):
+            c = odometry_consistency(log, prof, cpi)
+            if c is not None and c.determined:
+                out[str(log.attrs.get("source", f"log {i + 1}"))] = c.describe()
+        return out
 
     @staticmethod
     def _auto_segment(p0: np.ndarray, per_plane: dict[str, list[PlaneData]]) -> float:

@@ -33,6 +33,8 @@ RELATIVE_STD_MAX = 0.5    # a constant known to worse than ±50 % is not identif
 EPS_BETA_STD_MAX = 0.1    # the ε/β test needs an interval tighter than ±10 % to pass
 NRMSE_MAX = 1.0           # a held-out lean prediction worse than none explains nothing
 RESIDUAL_MAX = 3.0        # held-out lean / gyro residuals at most 3x the assumed noise
+MOVED_MIN_STD = 0.01      # a fit moved from its start: by more than this many std
+LOPSIDED_MAX = 4.0        # an interval's longer side at most this many times the shorter
 
 
 def _opt(v: Any) -> float | None:
@@ -333,15 +335,31 @@ def logs_truth(logs: Any) -> dict[str, float] | None:
     return truths[0]
 
 
+def _lopsided(e: ConstantEstimate) -> bool:
+    """The interval is missing, or one side is over LOPSIDED_MAX times the other."""
+    if e.ci95 is None:
+        return True
+    lo, hi = e.value - e.ci95[0], e.ci95[1] - e.value
+    short, long = sorted((lo, hi))
+    return not (np.isfinite(long) and long <= LOPSIDED_MAX * short)
+
+
 def verdict(planes: dict[str, PlaneFit], physical: Body, checks: EpsBetaCheck,
-            validation: dict[str, Validation] | None = None) -> Verdict:
+            validation: dict[str, Validation] | None = None,
+            odometry: dict[str, str] | None = None) -> Verdict:
     """Whether an identification can be trusted, check by check.
 
-    Per plane: the fit moved from its start (a plane whose values equal the starting
-    guess did not fit); every estimate lies inside its own 95 % interval; the curvature
-    is well conditioned; every constant is known to better than ±50 %. Combined: a
-    physically valid body (m_b, l_b, I_b > 0) and ε/β consistent with g/r_w by a test a
-    huge interval cannot pass (the interval must also be tighter than ±10 %)."""
+    Per plane: the fit moved from its start by more than MOVED_MIN_STD of a standard
+    deviation in some constant (noise alone moves a converged fit by about one; a fit
+    that stays put did not fit, whatever a fixed tolerance says); the bootstrap centres
+    on the estimate (an interval whose one side is more than LOPSIDED_MAX times the
+    other: the replicates disagree with the fit); the curvature is well conditioned;
+    every constant is known to better than ±50 %; the held-out prediction explains the
+    data. Combined: a physically valid body (m_b, l_b, I_b > 0) and ε/β consistent with
+    g/r_w by a test a huge interval cannot pass (the interval must also be tighter than
+    ±10 %). ``odometry``: per log of a mouse robot whose motion pins its sensors'
+    relative scales, the axes whose CPIs do not fit it ("" when all fit); a mismatched
+    CPI set biases every constant, so it fails the verdict."""
     items: list[VerdictCheck] = []
 
     def check(name: str, ok: bool, why: str) -> None:
@@ -349,16 +367,22 @@ def verdict(planes: dict[str, PlaneFit], physical: Body, checks: EpsBetaCheck,
 
     for k, pl in planes.items():
         vals = np.array([pl[n].value for n in NAMES])
-        start = np.asarray(pl.start.values or vals * 0, float)
-        moved = float(np.max(np.abs(vals / np.where(start == 0, 1, start) - 1))) \
-            if start.any() else 1.0
-        check(f"plane {k}: moved from its start", moved > 1e-6,
-              f"the estimate equals the starting guess (changed by {moved:.1e}): the fit did "
-              "not move")
-        outside = [n for n in NAMES if pl[n].ci95 is None or not pl[n].contains(pl[n].value)]
-        check(f"plane {k}: estimates inside their 95 % intervals", not outside,
-              f"{', '.join(outside)} outside their own interval (the bootstrap replicates "
-              "disagree with the fit)")
+        stds = np.array([pl[n].std if pl[n].std else np.nan for n in NAMES])
+        start = np.asarray(pl.start.values or vals * np.nan, float)
+        with np.errstate(all="ignore"):
+            moved_std = np.abs(vals - start) / stds
+        moved = float(np.nanmax(moved_std)) if np.isfinite(moved_std).any() else np.inf
+        rel = float(np.nanmax(np.abs(vals / start - 1))) if np.isfinite(start).all() \
+            and np.all(start != 0) else np.nan
+        check(f"plane {k}: moved from its start", moved > MOVED_MIN_STD,
+              f"the estimate is {moved:.2g} std from the starting guess at most (changed by "
+              f"{rel:.1e}; noise alone moves a fit about 1 std): the fit did not move, so "
+              "its values are the start's, not the log's")
+        lopsided = [n for n in NAMES if _lopsided(pl[n])]
+        check(f"plane {k}: the bootstrap centres on the estimate", not lopsided,
+              f"{', '.join(lopsided)}: the interval's one side is over {LOPSIDED_MAX:g}x the "
+              "other (the bootstrap replicates disagree with the fit: a constant the log "
+              "barely determines, or a fit that did not converge)")
         cond = pl.condition
         check(f"plane {k}: well-conditioned curvature", np.isfinite(cond) and cond < CONDITION_MAX,
               f"condition number {cond:.3g} (at most {CONDITION_MAX:.0e}): the data do not "
@@ -379,6 +403,13 @@ def verdict(planes: dict[str, PlaneFit], physical: Body, checks: EpsBetaCheck,
                   + ", ".join(f"{n} {r:.3g}x" for n, r in res.items())
                   + f" the assumed noise (at most {RESIDUAL_MAX:g}x): the model does not "
                   "explain this log")
+    if odometry:
+        off = {src: why for src, why in odometry.items() if why}
+        check("the odometry's CPIs fit the logs", not off,
+              "; ".join(f"{src}: the sensors agree only with {why}"
+                        for src, why in off.items())
+              + ": a calibration made from other sensors, or none for uncalibrated ones "
+              "(the wheel angle is then scaled wrong and biases every constant)")
     body = physical.values()
     bad = [n for n, v in body.items() if not (np.isfinite(v) and v > 0)]
     check("physically valid body", not bad,

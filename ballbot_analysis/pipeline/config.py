@@ -67,7 +67,7 @@ class IdentifyStep(_UsesCalibration):
     stage: Literal["identify"]
     per: Literal["log", "group"] = "log"
     friction: bool = False
-    segment: float = Field(default=0.5, ge=0.05, le=60)
+    segment: float | None = Field(default=None, ge=0.05, le=60)
     bootstrap: int = Field(default=2000, ge=50, le=100_000)
     seed: int = Field(default=0, ge=0)
     sensor_bias: bool = True
