@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from ballbot_analysis import sim
+from ballbot_analysis import profiles, sim
 from ballbot_analysis.calibration import (
     Calibration,
     CpiCalibrator,
@@ -215,3 +215,48 @@ def test_learned_attributes_before_fit_say_so():
         CpiCalibrator().nonsense  # noqa: B018
     with pytest.raises(NotFittedError, match="YawCalibrator is not fitted: call fit"):
         YawCalibrator().check_fitted()
+
+
+def test_a_cpi_set_that_does_not_fit_the_log_is_caught_by_its_own_odometry():
+    """Three mouse sensors over-determine the ball's rotation: CPIs off by known factors
+    are named, with the factors the log asks for (truth: true CPI over the CPI used,
+    normalised within the rolling axes); the right CPIs pass; encoders are not checked."""
+    from ballbot_analysis.calibration.consistency import odometry_consistency
+
+    simbot = profiles.load("simbot")
+    log = sim.simulate("identification", simbot, seed=5, duration=20.0)
+    true = np.array(log.attrs["truth"]["cpi_true"])
+    right = odometry_consistency(log, simbot, true)
+    assert right is not None and right.determined and right.mismatched == ()
+    rolling = [0, 2, 4]   # the x axes see the rolling; the y axes only the yaw
+    np.testing.assert_allclose(np.array(right.correction)[rolling], 1.0, atol=2e-3)
+    factors = np.array([0.997, 1.0, 1.035, 1.0, 0.979, 1.0])
+    used = true * factors
+    off = odometry_consistency(log, simbot, used)
+    want = (true / used)[rolling]
+    want = want / np.exp(np.mean(np.log(want)))
+    np.testing.assert_allclose(np.array(off.correction)[rolling], want, atol=2e-3)
+    assert set(off.mismatched) == {"mouse1_x", "mouse2_x"}
+    assert "mouse1_x's CPI -" in off.describe() and "mouse2_x's CPI +" in off.describe()
+    rider = profiles.load("ball_rider")
+    assert odometry_consistency(sim.simulate("identification", rider, seed=5, duration=5.0),
+                                rider, np.ones(6)) is None
+
+
+def test_identification_with_cpis_from_other_sensors_is_not_trustworthy():
+    """The profile's CPIs describe other sensors than the log's (a calibration made from
+    another sensor set): the verdict fails on the odometry and says which axes."""
+    from ballbot_analysis.identify import PlanarIdentifier
+
+    simbot = profiles.load("simbot")
+    other = simbot.odometry.cpi() * np.array([0.997, 1.0, 1.035, 1.0, 0.979, 1.0])
+    log = sim.simulate("identification", simbot, seed=6, duration=20.0, cpi_true=other)
+    with pytest.warns(UserWarning, match="odometry does not fit the CPIs used"):
+        res = PlanarIdentifier(profile=simbot, bootstrap=200).fit([log]).result_
+    assert not res.trustworthy
+    (why,) = [c.why for c in res.verdict.checks if "odometry" in c.check]
+    assert "mouse1_x" in why and "mouse2_x" in why
+    same = sim.simulate("identification", simbot, seed=6, duration=20.0,
+                        cpi_true=simbot.odometry.cpi())
+    ok = PlanarIdentifier(profile=simbot, bootstrap=200).fit([same]).result_
+    assert [c.passed for c in ok.verdict.checks if "odometry" in c.check] == [True]

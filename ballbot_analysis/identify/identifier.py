@@ -326,15 +326,16 @@ class PlanarIdentifier(Estimator):
         much the lean moves above its noise (the fit then rests on the lean alone)."""
         snr = min(float(np.nanstd(np.concatenate([d.phi[d.usable()] for d in data])))
                   for data in per_plane.values()) / lean_sigma
-        head = (f"lean rates derived from the angles (the log has no gyro): the fit rests "
-                f"on the lean, which moves {snr:.1f}× its noise ({np.rad2deg(lean_sigma):.3g}° "
-                "from the profile) in the weaker plane; ")
+        head = (f"lean rates derived from the angles (the log has no gyro): they are not "
+                "fitted as a measurement, so the fit rests on the lean alone, which moves "
+                f"{snr:.1f}× its noise ({np.rad2deg(lean_sigma):.3g}° from the profile) in "
+                "the weaker plane; ")
         if snr >= SNR_NO_GYRO:
-            return head + ("on synthetic logs moving as much the constants came within 2 % "
-                           "of the truth")
-        return head + (f"below {SNR_NO_GYRO:g}× the constants came out 5-30 % low on "
-                       "synthetic logs, outside their intervals: treat them as rough, excite "
-                       "the robot more (torque dither, pushes), or log the gyro")
+            return head + ("the intervals are wider for it (on synthetic logs without a gyro "
+                           "they held the truth as often as with one)")
+        return head + (f"below {SNR_NO_GYRO:g}× the lean barely shows the dynamics: expect "
+                       "wide intervals; excite the robot more (torque dither, pushes), or "
+                       "log the gyro")
 
     def _start(self, data: list[PlaneData], train: Any, p0: np.ndarray, r_w: float,
                sigma: np.ndarray) -> tuple[np.ndarray, StartChoice]:
