@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from benchmarks import coverage  # noqa: E402
+from benchmarks import coverage
 
 
 @pytest.mark.slow

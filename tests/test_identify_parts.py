@@ -462,3 +462,46 @@ def test_the_compiled_residuals_are_the_predictions_minus_the_measurements(monke
         assert np.abs(direct).max() > 10  # the windows moved away from the measurements
         for r in got.values():
             np.testing.assert_allclose(r, direct, rtol=1e-12, atol=1e-9)
+
+
+def test_an_actuation_delay_is_found_with_its_interval(simbot):
+    """A robot whose motors act 3 ticks (15 ms) after the command the log records: the
+    delay comes out with an interval holding it, and the constants fitted at it are as
+    close as without a delay; a prompt robot's delay is 0. The truth is the simulator's
+    own late command, never seen by the identifier."""
+    from ballbot_analysis.identify import PlanarIdentifier
+    from ballbot_analysis.identify.delay import shifted
+
+    late = identification_log(simbot, seed=21, duration=20, param_scale=SCALE,
+                              cpi_true=simbot.odometry.cpi(), actuation_delay=0.015)
+    assert late.attrs["truth"]["actuation_delay_s"] == 0.015
+    truth = np.array(list(late.attrs["truth"]["lumped"].values()))
+    res = PlanarIdentifier(profile=simbot, bootstrap=200, delay=True).fit([late]).result_
+    for k in ("x", "y", "combined"):
+        e = res.delay[k]
+        assert e.ci95[0] - 1e-4 <= 0.015 <= e.ci95[1] + 1e-4 and abs(e.value - 0.015) < 2e-3
+    np.testing.assert_allclose(res.lumped(), truth, rtol=0.02)
+    assert "delay_s" in res.to_dict()
+    assert type(res).from_dict(res.to_dict()).delay == res.delay
+    # the same log fitted as if prompt explains it worse
+    plain = PlanarIdentifier(profile=simbot, bootstrap=200).fit([late]).result_
+    assert plain.validation["x"].residual_over_noise["gyro"] > \
+        res.validation["x"].residual_over_noise["gyro"]
+    prompt = identification_log(simbot, seed=22, duration=20, param_scale=SCALE,
+                                cpi_true=simbot.odometry.cpi())
+    assert PlanarIdentifier(profile=simbot, bootstrap=200, delay=True).fit(
+        [prompt]).result_.delay["combined"].value < 1e-3
+    # the shift itself: two and a half ticks late is the mean of the 2- and 3-tick torques
+    from ballbot_analysis.identify.data import PlaneData
+
+    t = np.arange(20) * 0.005
+    d = PlaneData("x", t, t, t, t, t, np.arange(20.0), "s")
+    np.testing.assert_allclose(shifted(d, 2.5, lead=0).torque[3:], np.arange(17) + 0.5)
+    assert not shifted(d, 2.5, lead=0).usable()[:3].any()
+
+
+def test_the_simulator_refuses_a_delay_that_is_not_whole_ticks(simbot):
+    from ballbot_analysis.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="whole number of control ticks"):
+        sim.simulate("balancing", simbot, duration=1.0, actuation_delay=0.0123)

@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+import numpy as np
 import typer
 
 from .. import profiles
@@ -66,6 +67,10 @@ def identify(logs: list[Path] = typer.Argument(...),
              sensor_bias: bool = typer.Option(True, "--sensor-bias/--no-sensor-bias",
                                               help="Fit each log's constant lean offset "
                                                    "and gyro bias per plane."),
+             delay: bool = typer.Option(False, "--delay",
+                                        help="Also estimate the actuation's "
+                                             "command-to-effect delay (0 to 8 ticks), "
+                                             "and fit the constants at it."),
              write_failed: bool = typer.Option(False, "--write-failed",
                                                help="Write the outputs even when the fit "
                                                     "fails its verdict (exit code 1 "
@@ -98,8 +103,8 @@ def identify(logs: list[Path] = typer.Argument(...),
         dfs = [read_log(p, prof, recover=recover) for p in logs]
         with stage_progress("identify") as say:
             res = PlanarIdentifier(profile=prof, friction=friction, segment_s=segment,
-                                   bootstrap=bootstrap, seed=seed, sensor_bias=sensor_bias
-                                   ).fit(dfs, calibration=cal, progress=say).result_
+                                   bootstrap=bootstrap, seed=seed, sensor_bias=sensor_bias,
+                                   delay=delay).fit(dfs, calibration=cal, progress=say).result_
         if not res.trustworthy and not write_failed:
             raise FitError("the identification is not trustworthy, nothing was written "
                            "(--write-failed writes it anyway):\n  "
@@ -108,7 +113,7 @@ def identify(logs: list[Path] = typer.Argument(...),
         res = res.with_manifest(manifest("identify", inputs, prof, {
             "calibration": [str(c) for c in calibration or []], "friction": friction,
             "segment_s": segment, "bootstrap": bootstrap, "seed": seed,
-            "sensor_bias": sensor_bias, "recover": recover},
+            "sensor_bias": sensor_bias, "delay": delay, "recover": recover},
             outputs=[t.name for t in targets]), inputs=inputs)
         if write_profile is not None:
             _write_profile(prof, res, stage.path(write_profile))
@@ -124,9 +129,21 @@ def identify(logs: list[Path] = typer.Argument(...),
         typer.echo(f"{n:<6} {e.value:.6g} ± {e.std:.3g}  95% {_interval(e, '.6g')}{beside}")
     for plane, v in res.planes.items():
         for b in v.sensor_bias:
+            gyro = ("no gyro (rates derived from the angles)" if b.gyro_bias_deg_s is None
+                    else f"gyro bias {b.gyro_bias_deg_s:+.3f}°/s ± "
+                         f"{b.gyro_bias_std_deg_s or 0.0:.3f}")
             typer.echo(f"plane {plane} {Path(b.source).name}: lean offset "
-                       f"{b.lean_offset_deg:+.3f}° ± {b.lean_offset_std_deg:.3f}, "
-                       f"gyro bias {b.gyro_bias_deg_s:+.3f}°/s ± {b.gyro_bias_std_deg_s:.3f}")
+                       f"{b.lean_offset_deg:+.3f}° ± {b.lean_offset_std_deg:.3f}, {gyro}")
+    true_delays = {(df.attrs.get("truth") or {}).get("actuation_delay_s") for df in dfs}
+    true_delay = true_delays.pop() if len(true_delays) == 1 else None
+    for k in sorted(res.delay or {}, key=lambda k: (k == "combined", k)):
+        e = (res.delay or {})[k]
+        lo, hi = e.ci95 or (np.nan, np.nan)
+        typer.echo(f"actuation delay ({k if k == 'combined' else 'plane ' + k}) "
+                   f"{1e3 * e.value:.1f} ms ± {1e3 * (e.std or 0.0):.1f} "
+                   f"(95% [{1e3 * lo:.1f}, {1e3 * hi:.1f}] ms)"
+                   + (f"  truth {1e3 * true_delay:.1f} ms"
+                      if k == "combined" and isinstance(true_delay, float) else ""))
     ts = res.physical.torque_scale
     if ts is not None:
         typer.echo(f"torque scale {ts.value:.5g} ± {ts.std:.3g} N·m per command unit "

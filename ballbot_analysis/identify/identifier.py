@@ -25,6 +25,9 @@ from ..model import PlanarParams, body_from_lumped, kernels
 from ..profiles import Profile, resolve_profile
 from ..results.base import Estimate
 from .data import PlaneData, plane_data
+from .delay import MAX_TICKS as DELAY_MAX_TICKS
+from .delay import DelayScan, scan, shifted
+from .delay import common as delay_common
 from .equation_error import equation_error
 from .result import (
     FRICTION_NAMES,
@@ -94,6 +97,9 @@ class PlanarIdentifier(Estimator):
         Bootstrap replicates over segments (50 to 100000).
     seed : int
         Seed of the bootstrap.
+    delay : bool
+        Also estimate the actuation's command-to-effect delay (0 to 8 ticks, with a
+        bootstrap interval); the constants are then fitted at that delay.
 
     Warnings recorded in the result are also raised as
     :class:`~ballbot_analysis.errors.IdentificationWarning`.
@@ -109,7 +115,7 @@ class PlanarIdentifier(Estimator):
                  condition_warn: float = 1e4, rel_std_warn: float = 0.05,
                  residual_warn: float = 1.1,
                  friction: bool = False, sensor_bias: bool = True,
-                 bootstrap: int = 2000, seed: int = 0) -> None:
+                 bootstrap: int = 2000, seed: int = 0, delay: bool = False) -> None:
         self.profile = profile
         self.segment_s = segment_s
         self.holdout_every = holdout_every
@@ -121,6 +127,7 @@ class PlanarIdentifier(Estimator):
         self.sensor_bias = sensor_bias
         self.bootstrap = bootstrap
         self.seed = seed
+        self.delay = delay
 
     def fit(self, logs: Sequence[pd.DataFrame], calibration: Any = None,
             progress: Callable[[int, int, str], None] | None = None) -> PlanarIdentifier:
@@ -140,6 +147,8 @@ class PlanarIdentifier(Estimator):
         gains = [d.get("noise_gain_per_s_median") or 0.0 for log in logs
                  for d in (log.attrs.get("derived") or {}).values()]
         gyro_sigma = np.inf if gains else max(prof.imu.gyro_noise, np.deg2rad(0.01))
+        self._derived_sources = {str(log.attrs.get("source", "log")) for log in logs
+                                 if log.attrs.get("derived")}
         sigma = np.asarray(self.sigma, float) if self.sigma is not None else np.array([
             1.5e-4, lean_sigma, gyro_sigma])
         if sigma.shape != (3,) or not (np.all(np.isfinite(sigma[:2])) and np.all(sigma > 0)):
@@ -192,7 +201,7 @@ class PlanarIdentifier(Estimator):
 
         def one_plane(i: int, k: str) -> tuple[int, StartChoice, ShootingFit, Validation,
                                                 list[str]]:
-            data = per_plane[k]
+            data = delay_common(per_plane[k]) if self.delay else per_plane[k]
             all_seg = segments(data, seg_s)
             keep = [np.arange(s.size) % self.holdout_every != 0 for s in all_seg.starts]
             train = segments(data, seg_s, keep)
@@ -204,6 +213,13 @@ class PlanarIdentifier(Estimator):
             say(len(stage), total, f"plane {k}: fitting {train.count} segments, then "
                 f"{self.bootstrap} bootstrap replicates")
             start, choice = self._start(data, train, p0, prof.ball.radius, sigma)
+            if self.delay:
+                say(len(stage), total, f"plane {k}: fitting every delay from 0 to "
+                    f"{DELAY_MAX_TICKS} ticks")
+                scans[k] = self._delay_scan(data, keep, seg_s, start, prof.ball.radius,
+                                            sigma, self.seed + i)
+                data = [shifted(d, scans[k].ticks) for d in data]
+                train = segments(data, seg_s, keep)
             f = fit(train, start, prof.ball.radius, sigma, friction=self.friction,
                     bootstrap=self.bootstrap, seed=self.seed + i, sensor_bias=self.sensor_bias)
             stage.append(k)
@@ -217,6 +233,7 @@ class PlanarIdentifier(Estimator):
                         k, v, prof, bool(command)))
 
         stage: list[str] = []  # stages done, appended from the planes' threads
+        scans: dict[str, DelayScan] = {}
         total = 2 * len(per_plane) + 1
         # the planes are independent fits: with the compiled kernels (which release the
         # GIL) one thread each, the same results as one after another; numpy's path is
@@ -282,10 +299,53 @@ class PlanarIdentifier(Estimator):
                      "sensors (ballbot calibrate cpi)" for src, why in odometry.items() if why]
         self.result_ = IdentificationResult(planes, combined, physical, checks, val,
                                             verdict(planes, physical, checks, val, odometry),
-                                            warnings)
+                                            warnings, delay=self._delay_estimates(
+                                                scans, per_plane))
         say(total, total, "planes combined, verdict made")
         self._warn(warnings, IdentificationWarning)
         return self
+
+    @staticmethod
+    def _delay_estimates(scans: dict[str, DelayScan],
+                         per_plane: dict[str, list[PlaneData]]) -> dict[str, Estimate] | None:
+        """Seconds per plane and combined (one link delays both planes: the inverse-
+        variance mean, its replicates the same mean of the planes' replicates)."""
+        if not scans:
+            return None
+        dt = float(np.median([d.dt for data in per_plane.values() for d in data]))
+        out: dict[str, Estimate] = {}
+        for k, sc in scans.items():
+            lo, hi = sc.ci95()
+            out[k] = Estimate(sc.ticks * dt, float(np.std(sc.replicates, ddof=1)) * dt,
+                              (lo * dt, hi * dt))
+        var = np.array([max(np.var(sc.replicates, ddof=1), 1e-6) for sc in scans.values()])
+        w = (1 / var) / np.sum(1 / var)
+        value = float(sum(wi * sc.ticks for wi, sc in zip(w, scans.values(), strict=True)))
+        reps = sum(wi * sc.replicates for wi, sc in zip(w, scans.values(), strict=True))
+        lo, hi = np.percentile(reps, [2.5, 97.5])
+        out["combined"] = Estimate(value * dt, float(np.std(reps, ddof=1)) * dt,
+                                   (min(lo, value) * dt, max(hi, value) * dt))
+        return out
+
+    def _delay_scan(self, data: list[PlaneData], keep: list[np.ndarray], seg_s: float,
+                    start: np.ndarray, r_w: float, sigma: np.ndarray, seed: int
+                    ) -> DelayScan:
+        """Every whole-tick delay fitted on the same training segments (see
+        :mod:`.delay`)."""
+        train0 = segments(data, seg_s, keep)
+        logs = np.concatenate([np.full(s.size, j) for j, s in enumerate(train0.starts)])
+
+        def costs(shifted_data: list[PlaneData]) -> np.ndarray:
+            tr = segments(shifted_data, seg_s, keep)
+            try:
+                f0 = fit(tr, start, r_w, sigma, friction=self.friction, bootstrap=0,
+                         sensor_bias=self.sensor_bias)
+                res, _ = fixed_constant_residuals(tr, f0.params, r_w, sigma, f0.bias)
+            except SimulationError:  # this delay's predictions diverge: no candidate
+                return np.full(tr.count, np.inf)
+            return 0.5 * np.sum(res**2, axis=(1, 2))
+
+        return scan(data, costs, logs, seed)
 
     @staticmethod
     def _odometry_checks(logs: Sequence[pd.DataFrame], prof: Profile, calibration: Any
@@ -375,8 +435,10 @@ class PlanarIdentifier(Estimator):
         """Per log: the plane's lean offset and lean-rate (gyro) bias, fitted or not."""
         if not self.sensor_bias:
             return ()
-        return tuple(SensorBias(d.source, *(float(np.rad2deg(v)) for v in (b[0], sd[0], b[1],
-                                                                           sd[1])))
+        gyro = not any((d.source in self._derived_sources) for d in data)
+        return tuple(SensorBias(d.source, float(np.rad2deg(b[0])), float(np.rad2deg(sd[0])),
+                                float(np.rad2deg(b[1])) if gyro else None,
+                                float(np.rad2deg(sd[1])) if gyro else None)
                      for d, b, sd in zip(data, f.bias, f.bias_std, strict=True))
 
     def _plausibility_warnings(self, p: np.ndarray, p0: np.ndarray, prof: Profile

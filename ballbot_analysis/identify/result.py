@@ -117,13 +117,15 @@ class StartChoice:
 
 @dataclass(frozen=True)
 class SensorBias:
-    """One log's fitted lean offset and lean-rate (gyro) bias in one plane, degrees."""
+    """One log's fitted lean offset and lean-rate (gyro) bias in one plane, degrees; the
+    gyro's are None when the log has no gyro (rates derived from the angles have no bias
+    of their own, and are not fitted)."""
 
     source: str
     lean_offset_deg: float
     lean_offset_std_deg: float
-    gyro_bias_deg_s: float
-    gyro_bias_std_deg_s: float
+    gyro_bias_deg_s: float | None
+    gyro_bias_std_deg_s: float | None
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON entry."""
@@ -132,9 +134,9 @@ class SensorBias:
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> SensorBias:
         """From the JSON entry."""
-        return cls(str(d["source"]), *(float(d[k]) for k in (
-            "lean_offset_deg", "lean_offset_std_deg", "gyro_bias_deg_s",
-            "gyro_bias_std_deg_s")))
+        return cls(str(d["source"]), float(d["lean_offset_deg"]),
+                   float(d["lean_offset_std_deg"]), _opt(d.get("gyro_bias_deg_s")),
+                   _opt(d.get("gyro_bias_std_deg_s")))
 
 
 @dataclass(frozen=True)
@@ -443,6 +445,9 @@ class IdentificationResult(Result):
     warnings: list[str] = field(default_factory=list)
     inputs: list[dict[str, Any]] | None = field(default=None, compare=False)
     manifest: dict[str, Any] | None = field(default=None, compare=False)
+    #: the actuation's command-to-effect delay, seconds (when estimated): combined, and
+    #: per plane
+    delay: dict[str, Estimate] | None = None
 
     schema = SCHEMA
 
@@ -483,6 +488,8 @@ class IdentificationResult(Result):
                 "physical": self.physical.to_dict(), "checks": self.checks.to_dict(),
                 "validation": {k: v.to_dict() for k, v in self.validation.items()},
                 "warnings": self.warnings, "verdict": self.verdict.to_dict(),
+                **({"delay_s": {k: e.to_dict() for k, e in self.delay.items()}}
+                   if self.delay is not None else {}),
                 **({"inputs": self.inputs} if self.inputs is not None else {}),
                 **({"manifest": self.manifest} if self.manifest is not None else {})}
 
@@ -498,7 +505,9 @@ class IdentificationResult(Result):
                    Verdict.from_dict(d["verdict"]) if d.get("verdict")
                    else verdict(planes, body, checks, {
                        k: Validation.from_dict(v) for k, v in d.get("validation", {}).items()}),
-                   [str(w) for w in d.get("warnings", [])], d.get("inputs"), d.get("manifest"))
+                   [str(w) for w in d.get("warnings", [])], d.get("inputs"), d.get("manifest"),
+                   {k: Estimate.from_dict(v) for k, v in d["delay_s"].items()}
+                   if d.get("delay_s") else None)
 
     def plot(self, ax: Any = None) -> Any:
         """Each constant per plane and combined with its 95 % interval, relative to the

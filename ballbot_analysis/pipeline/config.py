@@ -71,6 +71,7 @@ class IdentifyStep(_UsesCalibration):
     bootstrap: int = Field(default=2000, ge=50, le=100_000)
     seed: int = Field(default=0, ge=0)
     sensor_bias: bool = True
+    delay: bool = False
 
 
 class ReportStep(_UsesCalibration):

@@ -52,6 +52,7 @@ class LoopConfig:
     yaw_kd: float = 0.0
     n_sub: int = 1
     integrator: Integrator = "rk4"
+    delay_ticks: int = 0      # the plant gets each tick's command this many ticks late
 
 
 @dataclass
@@ -377,6 +378,7 @@ def run(plant: PlantBatch, law: ControlLaw | None, inp: ScenarioInputs, cfg: Loo
     fall_plane = np.full(B, -1)
     store: dict[str, np.ndarray] = {}  # each (n, B, ...), tick-major: one copy per tick
     wanted = None if record is None else set(record)
+    pending: list[tuple[np.ndarray, np.ndarray]] = []  # commands not yet at the motors
     k = 0
 
     def keep(name: str, value: np.ndarray) -> None:
@@ -404,6 +406,12 @@ def run(plant: PlantBatch, law: ControlLaw | None, inp: ScenarioInputs, cfg: Loo
         if k == n - 1:
             break
         args = (s.plane_torque, s.tau[:, 2], s.f_plane, s.height)
+        if cfg.delay_ticks:
+            # a computer-to-motor link: the command the log records now acts later
+            pending.append((s.plane_torque, s.tau[:, 2]))
+            late = pending.pop(0) if len(pending) > cfg.delay_ticks else (
+                np.zeros_like(s.plane_torque), np.zeros_like(s.tau[:, 2]))
+            args = (late[0], late[1], s.f_plane, s.height)
         if plant_step is not None:
             x_new = plant_step(x, *args)
         elif cfg.integrator == "rk4":

@@ -76,8 +76,14 @@ def _setup(scenario: str, profile: Profile, seed: int, duration: float | None, b
 
 
 def _loop_config(profile: Profile, dt: float, integrator: str, substeps: int,
-                 yaw_rate: bool) -> LoopConfig:
+                 yaw_rate: bool, delay: float = 0.0) -> LoopConfig:
     c = profile.controller
+    if not (isinstance(delay, int | float) and np.isfinite(delay) and 0 <= delay <= 1.0):
+        raise ConfigError(f"option 'actuation_delay': expected 0 to 1 s, found {delay!r}")
+    ticks = delay / dt
+    if abs(ticks - round(ticks)) > 1e-6:
+        raise ConfigError(f"option 'actuation_delay': expected a whole number of control "
+                          f"ticks ({dt:g} s each), found {delay:g} s ({ticks:.3g} ticks)")
     if isinstance(substeps, bool) or not isinstance(substeps, int | np.integer) \
             or not 1 <= substeps <= 1000:
         raise ConfigError(f"option 'substeps': expected an integer from 1 to 1000, "
@@ -86,7 +92,8 @@ def _loop_config(profile: Profile, dt: float, integrator: str, substeps: int,
         raise ConfigError(f"option 'integrator': expected 'rk4' or 'dop853', found {integrator!r}")
     return LoopConfig(dt=dt, torque_max=c.torque_max, drive=drive_from_profile(profile),
                       yaw_control=c.yaw.enabled or yaw_rate, yaw_kp=c.yaw.kp, yaw_kd=c.yaw.kd,
-                      n_sub=int(substeps), integrator=integrator)  # type: ignore[arg-type]
+                      n_sub=int(substeps), integrator=integrator,  # type: ignore[arg-type]
+                      delay_ticks=round(ticks))
 
 
 def simulate(scenario: str, profile: Profile | str, seed: int = 0, duration: float | None = None,
@@ -95,7 +102,8 @@ def simulate(scenario: str, profile: Profile | str, seed: int = 0, duration: flo
              param_scale: Mapping[str, float] | None = None, cpi_true: Any = None,
              integrator: str = "rk4", substeps: int = 1, torque_scale: float | None = None,
              progress: Callable[[int, int], None] | None = None,
-             plant_step: PlantStep | None = None, **options: Any) -> pd.DataFrame:
+             plant_step: PlantStep | None = None, actuation_delay: float = 0.0,
+             **options: Any) -> pd.DataFrame:
     """Simulate one run of ``scenario`` and return its canonical log.
 
     Parameters
@@ -113,6 +121,9 @@ def simulate(scenario: str, profile: Profile | str, seed: int = 0, duration: flo
     integrator : ``rk4`` (default, ``substeps`` per tick) or ``dop853`` (adaptive reference).
     torque_scale : N·m per command unit, for PID gains given in command units
         (``controller.gain_unit = "command"``); default the profile's ``source.command_scale``.
+    actuation_delay : seconds (a whole number of control ticks) between a command, as
+        the log records it, and its effect on the plant: a computer-to-microcontroller
+        link; recorded in the truth as ``actuation_delay_s`` (when not 0).
     plant_step : another plant to run the same loop on, one control tick at a time
         (e.g. ``validation.MujocoPlant(profile).stepper(dt)``); default the planar model.
     options : scenario options (``pushes``, ``goal``, ``waypoints``, ``facing_sensor``, …).
@@ -143,7 +154,10 @@ def simulate(scenario: str, profile: Profile | str, seed: int = 0, duration: flo
         inp = _scn.build(scenario, t, rng, options)
         law = control_law_from_profile(prof, controller, station_keeping=inp.station_keeping,
                                        torque_scale=torque_scale)
-        cfg = _loop_config(prof, dt, integrator, substeps, inp.yaw_rate_ref is not None)
+        cfg = _loop_config(prof, dt, integrator, substeps, inp.yaw_rate_ref is not None,
+                           actuation_delay)
+        if actuation_delay:
+            truth["actuation_delay_s"] = float(actuation_delay)
         plant = PlantBatch.from_params(plant_params, prof.body.inertia_z,
                                        prof.friction.yaw_viscous)
         traces = run(plant, law, inp, cfg, imu, odometry, rng, progress=progress,
