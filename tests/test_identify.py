@@ -310,3 +310,36 @@ def test_a_fit_whose_held_out_prediction_fails_is_not_trusted():
         v = verdict({"x": plane}, body, checks, {"x": bad})
         (why,) = v.reasons
         assert "held-out prediction explains the data" in why and "at most 3x" in why
+
+
+def test_a_voltage_drive_is_identified_with_its_back_emf(tmp_path):
+    """A duty-command robot: its torque per unit falls with the wheels' speed (the plant
+    damps the rolling by k_e = 0.05 N·m·s/rad, the log holds T / k_u, k_u = 2). With
+    drive.command = "voltage" the fit explains the log and recovers k_u, k_e and the
+    constants; the same log read as a torque drive does not, and is not trusted."""
+    rider = profiles.load("ball_rider")
+    volt = rider.model_copy(update={"drive": rider.drive.model_copy(
+        update={"command": "voltage"})})
+    k_u, k_e = 2.0, 0.05
+    log = identification_log(rider, seed=4, duration=30.0, params={"mu_v": k_e})
+    cmd = log.assign(tau_x=log["tau_x"] / k_u, tau_y=log["tau_y"] / k_u)
+    cmd.attrs = {**log.attrs, "torque_unit": "command"}
+    truth = log.attrs["truth"]["lumped"]
+    res = PlanarIdentifier(profile=volt, bootstrap=300).fit([cmd]).result_
+    emf, scale = res.physical.back_emf, res.physical.torque_scale
+    assert emf.contains(k_e) and emf.value == pytest.approx(k_e, rel=0.02)
+    assert scale.value == pytest.approx(k_u, rel=0.01)
+    for n in ("alpha", "beta", "gamma", "eps"):
+        assert res.combined[n].value * k_u == pytest.approx(truth[n], rel=0.01), n
+    assert res.trustworthy and all(v.nrmse_lean < 0.2 for v in res.validation.values())
+    assert type(res).from_dict(res.to_dict()).physical.back_emf == emf
+    as_torque = PlanarIdentifier(profile=rider, bootstrap=300).fit([cmd]).result_
+    assert not as_torque.trustworthy and as_torque.physical.back_emf is None
+    worse = [as_torque.validation[k].residual_over_noise["gyro"]
+             > 2 * res.validation[k].residual_over_noise["gyro"] for k in ("x", "y")]
+    assert all(worse)
+    # the re-simulation damps the rolling as the fit found
+    from ballbot_analysis.report import build_report
+
+    rep = build_report(cmd, volt, "balancing", params=res)
+    assert rep.simulation_setup["back_emf"] == pytest.approx(emf.value)

@@ -43,7 +43,15 @@ from .result import (
     constant_estimates,
     verdict,
 )
-from .shooting import ShootingFit, fit, fixed_constant_residuals, profiled_cost, segments
+from .shooting import (
+    Friction,
+    ShootingFit,
+    fit,
+    fixed_constant_residuals,
+    friction_terms,
+    profiled_cost,
+    segments,
+)
 
 BOOTSTRAP_MAX = 100_000
 SEGMENT_MAX_S = 10.0
@@ -185,9 +193,14 @@ class PlanarIdentifier(Estimator):
         p0_si = p0.copy()
         k_prior = 1.0
         names: tuple[str, ...] = NAMES
-        if self.friction:
-            p0 = np.r_[p0, pp.mu_v, pp.mu_c]
-            names = NAMES + FRICTION_NAMES
+        # a voltage (duty) drive: the command's torque falls with the wheels' speed, a
+        # damping on the ball's rolling relative to the body, fitted as the viscous term
+        voltage = getattr(prof.drive, "command", "torque") == "voltage"
+        self._fric: Friction = True if self.friction else ("viscous" if voltage else False)
+        n_f = friction_terms(self._fric)
+        if n_f:
+            p0 = np.r_[p0, pp.mu_v, pp.mu_c][:len(NAMES) + n_f]
+            names = NAMES + FRICTION_NAMES[:n_f]
         fits: dict[str, ShootingFit] = {}
         starts: dict[str, StartChoice] = {}
         skipped: dict[str, int] = {}
@@ -220,7 +233,7 @@ class PlanarIdentifier(Estimator):
                                             sigma, self.seed + i)
                 data = [shifted(d, scans[k].ticks) for d in data]
                 train = segments(data, seg_s, keep)
-            f = fit(train, start, prof.ball.radius, sigma, friction=self.friction,
+            f = fit(train, start, prof.ball.radius, sigma, friction=self._fric,
                     bootstrap=self.bootstrap, seed=self.seed + i, sensor_bias=self.sensor_bias)
             stage.append(k)
             say(len(stage), total, f"plane {k}: fitted; validating on held-out segments")
@@ -338,7 +351,7 @@ class PlanarIdentifier(Estimator):
         def costs(shifted_data: list[PlaneData]) -> np.ndarray:
             tr = segments(shifted_data, seg_s, keep)
             try:
-                f0 = fit(tr, start, r_w, sigma, friction=self.friction, bootstrap=0,
+                f0 = fit(tr, start, r_w, sigma, friction=self._fric, bootstrap=0,
                          sensor_bias=self.sensor_bias)
                 res, _ = fixed_constant_residuals(tr, f0.params, r_w, sigma, f0.bias)
             except SimulationError:  # this delay's predictions diverge: no candidate
@@ -404,7 +417,7 @@ class PlanarIdentifier(Estimator):
         guesses = []
         for d in data:
             try:
-                guesses.append(equation_error(d, friction=self.friction))
+                guesses.append(equation_error(d, friction=bool(self._fric))[:p0.size])
             except InputError:
                 continue  # no gap-free window in this log
         ee = np.median(guesses, axis=0) if guesses else np.full(p0.size, np.nan)
@@ -570,9 +583,14 @@ class PlanarIdentifier(Estimator):
             lo, hi = np.percentile(reps[k], [2.5, 97.5])
             est[k] = Estimate(float(value[k]), float(np.std(reps[k], ddof=1)),
                               (float(lo), float(hi)))
+        emf = None
+        if self._fric == "viscous":  # the voltage drive's damping, in N·m·s/rad
+            lo, hi = np.percentile(boot[:, 4], [2.5, 97.5])
+            emf = Estimate(float(p[4]), float(np.std(boot[:, 4], ddof=1)),
+                           (float(min(lo, p[4])), float(max(hi, p[4]))))
         return Body(est["m_b"], est["l_b"], est["I_b"],
                     {"r_w": prof.ball.radius, "m_w": prof.ball.mass, "I_w": prof.ball.inertia},
-                    torque_scale)
+                    torque_scale, emf)
 
     @staticmethod
     def _checks(prof: Profile, p: np.ndarray, boot: np.ndarray) -> EpsBetaCheck:

@@ -204,6 +204,9 @@ class Body:
     I_b: Estimate
     assumed: dict[str, float]
     torque_scale: TorqueScale | None = None
+    #: a voltage drive's back-EMF damping on the ball's rolling relative to the body,
+    #: N·m·s/rad per plane (viscous friction included: the two act alike)
+    back_emf: Estimate | None = None
 
     def values(self) -> dict[str, float]:
         """``{"m_b", "l_b", "I_b"}``: the values alone."""
@@ -216,7 +219,9 @@ class Body:
                 "uncertainty": {n: {"std": e.std, "ci95": None if e.ci95 is None
                                     else list(e.ci95)} for n, e in ests.items()},
                 **({"torque_scale": self.torque_scale.to_dict()}
-                   if self.torque_scale is not None else {})}
+                   if self.torque_scale is not None else {}),
+                **({"back_emf": self.back_emf.to_dict()} if self.back_emf is not None
+                   else {})}
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> Body:
@@ -225,8 +230,10 @@ class Body:
         m_b, l_b, I_b = (Estimate.from_dict({"value": d[n], **unc.get(n, {})})
                          for n in BODY_NAMES)
         ts = d.get("torque_scale")
+        emf = d.get("back_emf")
         return cls(m_b, l_b, I_b, {k: float(v) for k, v in d.get("assumed", {}).items()},
-                   None if ts is None else TorqueScale.from_dict(ts))
+                   None if ts is None else TorqueScale.from_dict(ts),
+                   None if emf is None else Estimate.from_dict(emf))
 
 
 @dataclass(frozen=True)

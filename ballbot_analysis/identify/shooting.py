@@ -42,6 +42,21 @@ FRICTION_SCALE = np.array([1e-2, 1e-2])  # N m s/rad, N m: typical magnitudes
 BIAS_SCALE = np.array([1e-3, 1e-3])      # rad, rad/s: lean offset, gyro bias
 
 
+Friction = bool | str   # True: viscous and Coulomb; "viscous": viscous alone; False
+
+
+def friction_terms(friction: Friction) -> int:
+    """How many friction constants a fit with ``friction`` has."""
+    return 1 if friction == "viscous" else 2 if friction else 0
+
+
+def friction_of(n_params: int) -> Friction:
+    """The friction setting of a constant vector of ``n_params`` entries."""
+    if n_params == N_LUMPED:
+        return False
+    return "viscous" if n_params == N_LUMPED + 1 else True
+
+
 def _gram(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """``a[k]ᵀ b[k]`` per segment k: (K, m, i) and (K, m, j) to (K, i, j), batched BLAS
     (18× an einsum over the same axes on 400 segments of 300 residuals)."""
@@ -115,7 +130,7 @@ class _Problem:
     """Residuals, batched sensitivities and the inner state solve of one fit."""
 
     def __init__(self, seg: Segments, p0: np.ndarray, r_w: float, sigma: np.ndarray,
-                 friction: bool, weights: np.ndarray | None = None,
+                 friction: Friction, weights: np.ndarray | None = None,
                  sensor_bias: bool = False, bias: np.ndarray | None = None) -> None:
         self.st = _Stack.of(seg)
         self.n_logs = len(seg.data)
@@ -128,7 +143,10 @@ class _Problem:
         self.r_w = r_w
         self.sigma = np.asarray(sigma, float)
         self.p0 = np.asarray(p0, float)[:N_LUMPED]
-        self.n_p = N_LUMPED + (2 if friction else 0)
+        # friction: True fits viscous and Coulomb, "viscous" the viscous term alone (a
+        # voltage drive's back-EMF), False neither
+        self.n_f = friction_terms(friction)
+        self.n_p = N_LUMPED + self.n_f
         # the lean rate's scale stays finite when its channel is not fitted (sigma inf)
         self.scale_x = np.array([sigma[0] * 10, sigma[1] * 10, 0.05,
                                  min(sigma[2], 10 * sigma[1]) * 10])
@@ -171,13 +189,16 @@ class _Problem:
         lumped = self.p0 * np.exp(z[..., :N_LUMPED])
         if self.n_p == N_LUMPED:
             return lumped
-        return np.concatenate([lumped, z[..., N_LUMPED:] * FRICTION_SCALE], -1)
+        return np.concatenate([lumped, z[..., N_LUMPED:self.n_p]
+                               * FRICTION_SCALE[:self.n_f]], -1)
 
     def _run(self, p: np.ndarray, x: np.ndarray, reps: int) -> np.ndarray:
         """Residuals (K, reps, M) of ``reps`` stacked variants per segment:
         ``p`` (K, reps, n_p) or (n_p,), ``x`` (K, reps, 4)."""
         K = self.K
         pp = p.reshape(K * reps, -1) if p.ndim == 3 else p
+        if self.n_f == 1:  # the predictor takes (..., mu_v, mu_c): no Coulomb term
+            pp = np.concatenate([pp, np.zeros((*pp.shape[:-1], 1))], -1)
         return residuals(pp, self.r_w, x.reshape(K * reps, 4), self.st.torque, self.st.dt,
                          self.meas, self.sigma, reps)
 
@@ -261,7 +282,7 @@ class ShootingFit:
 
 
 def fit(seg: Segments, p0: np.ndarray, r_w: float, sigma: np.ndarray,
-        friction: bool = False, bootstrap: int = 2000,
+        friction: Friction = False, bootstrap: int = 2000,
         seed: int = 0, weights: np.ndarray | None = None, sensor_bias: bool = False,
         bias: np.ndarray | None = None) -> ShootingFit:
     """Fit the constants (log-scaled about ``p0``; viscous and Coulomb friction too with
@@ -274,7 +295,7 @@ def fit(seg: Segments, p0: np.ndarray, r_w: float, sigma: np.ndarray,
     n_z = n_p + n_b
     z0 = np.zeros(n_z)
     if friction and np.asarray(p0).size > N_LUMPED:
-        z0[N_LUMPED:n_p] = np.asarray(p0, float)[N_LUMPED:n_p] / FRICTION_SCALE
+        z0[N_LUMPED:n_p] = np.asarray(p0, float)[N_LUMPED:n_p] / FRICTION_SCALE[:prob.n_f]
     if n_b:
         z0[n_p:] = prob.z_of(prob.bias)
     cache: dict[str, Any] = {}
@@ -349,7 +370,7 @@ def fit(seg: Segments, p0: np.ndarray, r_w: float, sigma: np.ndarray,
 def profiled_cost(seg: Segments, p: np.ndarray, r_w: float, sigma: np.ndarray) -> float:
     """Half the squared residual with every segment's state solved for constants ``p``
     (``inf`` when the predictions diverge): compares starting points."""
-    prob = _Problem(seg, p, r_w, sigma, friction=np.asarray(p).size > N_LUMPED)
+    prob = _Problem(seg, p, r_w, sigma, friction=friction_of(np.asarray(p).size))
     try:
         _, r, _ = prob.solve_states(np.asarray(p, float), prob.x)
     except _Diverged:
@@ -361,7 +382,7 @@ def _dp_dz(prob: _Problem, z: np.ndarray) -> np.ndarray:
     d = np.ones(prob.n_p)
     d[:N_LUMPED] = prob.params(z)[:N_LUMPED]
     if prob.n_p > N_LUMPED:
-        d[N_LUMPED:] = FRICTION_SCALE
+        d[N_LUMPED:] = FRICTION_SCALE[:prob.n_f]
     return d
 
 
@@ -392,7 +413,8 @@ def _one_step_bootstrap(A: np.ndarray, u: np.ndarray, z: np.ndarray, B: int, see
 
 
 def refit_weighted(seg: Segments, p0: np.ndarray, r_w: float, sigma: np.ndarray,
-                   weights: np.ndarray, friction: bool = False, sensor_bias: bool = False
+                   weights: np.ndarray, friction: Friction = False,
+                   sensor_bias: bool = False
                    ) -> np.ndarray:
     """Constants from a full nonlinear refit with segment weights (checks the one-step
     bootstrap)."""
@@ -407,6 +429,6 @@ def fixed_constant_residuals(seg: Segments, params: np.ndarray, r_w: float,
     and ``bias`` (logs, 2) held), and the measurements (K, n+1, 3: wheel angle from the
     segment's start, lean, gyro): validation on held-out segments."""
     params = np.asarray(params, float)
-    prob = _Problem(seg, params, r_w, sigma, friction=params.size > N_LUMPED, bias=bias)
+    prob = _Problem(seg, params, r_w, sigma, friction=friction_of(params.size), bias=bias)
     _, r, _ = prob.solve_states(params, prob.x)
     return r.reshape(prob.K, seg.n + 1, 3), prob.st.meas

@@ -82,6 +82,10 @@ class OmniwheelGeometry(Strict):
     wheel_radius: Length = Field(gt=0)
     signs: list[int] | None = Field(default=None, description="+1/-1 per wheel direction")
     wheel_torque_max: Torque = Field(gt=0)
+    command: Literal["torque", "voltage"] = Field(
+        default="torque", description="what the logged command is: a torque, or a duty / "
+        "voltage whose torque falls with the wheel's speed (back-EMF); identify then fits "
+        "that damping")
 
     @model_validator(mode="after")
     def _signs_match(self) -> OmniwheelGeometry:

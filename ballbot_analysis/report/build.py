@@ -216,8 +216,11 @@ def _resimulate(log: pd.DataFrame, profile: Profile, kind: str,
     command = log.attrs.get("torque_unit") == "command"
     scale_entry = params.physical.torque_scale if command and params is not None else None
     scale = scale_entry.value if scale_entry is not None else None
+    emf = params.physical.back_emf if params is not None else None
+    damping = {"mu_v": emf.value} if emf is not None else {}
     unstable = _unstable_controller(profile, controller, scale,
-                                    "the log's" if logged_gains else "the profile's")
+                                    "the log's" if logged_gains else "the profile's",
+                                    {**(params.physical.values() if params else {}), **damping})
     if unstable:
         setup["skipped"] = unstable
         return None, setup
@@ -259,13 +262,17 @@ def _resimulate(log: pd.DataFrame, profile: Profile, kind: str,
                             > 1e-9)[0]
         opts.update({"goal": goal.tolist(), "t_start": float(log["t"].iloc[moving[0]]) if
                      moving.size else 1.0})
+    if damping:  # a voltage drive: its back-EMF damps the rolling in the simulation too
+        setup["back_emf"] = damping["mu_v"]
     out = sim.simulate(scenario, profile, seed=0, duration=duration, noise=True,
-                       params=phys, controller=cast(Kind, controller), torque_scale=scale,
-                       **opts)
+                       params={**(phys or {}), **damping} or None,
+                       controller=cast(Kind, controller), torque_scale=scale, **opts)
     out.attrs["t0_log_s"] = float(log["t"].iloc[0])
     stretches = gain_stretches(log)
     if controller == "pid" and len(stretches) > 1:
-        setup["gain_stretches"] = _resimulate_stretches(log, stretches, profile, phys, scale,
+        setup["gain_stretches"] = _resimulate_stretches(log, stretches, profile,
+                                                        {**(phys or {}), **damping} or None,
+                                                        scale,
                                                         eps[0])
     if command and scale is not None:  # compare torques in the log's unit
         for c in ("tau_x", "tau_y", "tau_z"):
@@ -361,8 +368,12 @@ def _file_times(metrics: dict[str, Any], offset: Any) -> None:
 
 
 def _unstable_controller(profile: Profile, controller: str, torque_scale: float | None = None,
-                         whose: str = "the profile's") -> str | None:
-    """Why the profile's controller would not balance its own model, or None."""
+                         whose: str = "the profile's", plant: dict[str, float] | None = None
+                         ) -> str | None:
+    """Why the profile's controller would not balance its own model (with ``plant``'s
+    identified values, e.g. a voltage drive's back-EMF damping as ``mu_v``), or None."""
+    from dataclasses import replace
+
     from ..control import CascadeGains, is_stable
     from ..model import PlanarParams
 
@@ -373,7 +384,8 @@ def _unstable_controller(profile: Profile, controller: str, torque_scale: float 
         gains = CascadeGains.from_profile(profile, torque_scale)
     except ConfigError as err:
         return str(err)
-    if is_stable(PlanarParams.from_profile(profile), gains, dt=1.0 / c.rate):
+    if is_stable(replace(PlanarParams.from_profile(profile), **(plant or {})), gains,
+                 dt=1.0 / c.rate):
         return None
     return (f"{whose} PID gains do not stabilise the profile's planar model at "
             f"{c.rate:g} Hz (ballbot profile show lists the poles): a re-simulation would "
