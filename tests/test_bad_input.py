@@ -556,7 +556,7 @@ def test_parameter_plot_survives_an_estimate_outside_its_interval(tmp_path):
         "schema": "ballbot.params/1", "planes": {"x": est, "y": est}, "combined": est,
         "physical": body, "checks": checks})
     # the verdict, computed on load (the file has none), says what the plot shows
-    assert not res.trustworthy and any("outside their own interval" in r
+    assert not res.trustworthy and any("centres on the estimate" in r
                                        for r in res.verdict.reasons)
     fig = res.plot()
     labels = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]

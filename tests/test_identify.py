@@ -217,17 +217,17 @@ def test_verdict_checks_fail_where_the_fit_cannot_be_trusted():
 
 
 def test_identify_cli_exits_1_and_writes_nothing_for_a_failed_fit(tmp_path, simbot):
-    """A plain balancing log does not pin ε/β: the verdict fails, identify exits 1 with
-    the reasons and writes nothing; --write-failed writes the result with its verdict."""
-    log = sim.simulate("balancing", simbot, seed=3, duration=15.0,
-                       cpi_true=simbot.odometry.cpi())
+    """Uncalibrated mouse sensors (the simulator's true CPIs differ from the profile's):
+    the verdict fails on the odometry, identify exits 1 with the reasons and writes
+    nothing; --write-failed writes the result with its verdict."""
+    log = sim.simulate("balancing", simbot, seed=3, duration=15.0)
     path = write_log(log, tmp_path / "bal.parquet", "parquet")
     runner = CliRunner()
     out = tmp_path / "res" / "params.json"
     args = ["identify", str(path), "--robot", "simbot", "--out", str(out), "--bootstrap", "200"]
     res = runner.invoke(app, args)
     assert res.exit_code == 1, res.output
-    assert "not trustworthy" in res.output and "eps/beta" in res.output
+    assert "not trustworthy" in res.output and "odometry's CPIs fit" in res.output
     assert not (tmp_path / "res").exists()
     res = runner.invoke(app, [*args, "--write-failed"])
     assert res.exit_code == 1, res.output
@@ -343,3 +343,26 @@ def test_a_voltage_drive_is_identified_with_its_back_emf(tmp_path):
 
     rep = build_report(cmd, volt, "balancing", params=res)
     assert rep.simulation_setup["back_emf"] == pytest.approx(emf.value)
+
+
+def test_the_residuals_largest_feature_is_named():
+    """Held-out lean residuals (in noise units) built with one feature each: a run-off
+    along the segments, a residual where the torque saturates, a drift over the log;
+    white noise names none."""
+    from ballbot_analysis.identify.result import residual_feature
+
+    rng = np.random.default_rng(0)
+    K, n = 40, 60
+    t = np.arange(K) * 1.0
+    noise = rng.standard_normal((K, n))
+    torque = rng.uniform(-0.5, 0.5, (K, n))
+    assert residual_feature(noise, torque, t, 1.0) is None
+    grow = noise * 300 * np.exp(np.linspace(0, 2, n))[None, :]
+    assert "diverge" in residual_feature(grow, torque, t, 1.0)
+    sat_torque = torque.copy()
+    sat_torque[::5] = 1.0                      # every fifth segment pinned at the limit
+    sat = noise.copy()
+    sat[::5] *= 20
+    assert residual_feature(sat, sat_torque, t, 1.0).startswith("saturation")
+    drift = noise + 0.5 * t[:, None]
+    assert residual_feature(drift, torque, t, 1.0).startswith("a trend")

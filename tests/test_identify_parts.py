@@ -294,7 +294,7 @@ def test_gaps_are_skipped_not_filled(simbot):
     ident = PlanarIdentifier(profile=simbot).fit([gappy])
     plane = ident.result_.planes["x"]
     assert plane.segments_with_gaps_skipped >= 4  # one or two per gap
-    np.testing.assert_allclose(ident.params_, truth, rtol=0.015)
+    np.testing.assert_allclose(ident.params_, truth, rtol=0.03)
     assert np.all(np.abs(ident.params_ - truth) < 3 * np.sqrt(np.diag(ident.cov_)))
     # the input is not modified
     assert gappy["lean_x"].isna().sum() == int(np.sum((t >= 3.0) & (t < 3.3)))

@@ -126,7 +126,7 @@ def test_identification_without_a_gyro_recovers_the_hidden_torque_scale(excited)
     log, scale, _, _, res, params = excited
     assert res.exit_code == 0, res.output
     assert "derived from the angles" in res.output and params["verdict"]["trustworthy"]
-    assert "in the weaker plane; on synthetic logs moving as much" in res.output
+    assert "in the weaker plane; the intervals are wider for it" in res.output
     k = params["physical"]["torque_scale"]
     assert k["ci95"][0] <= scale <= k["ci95"][1], k
     assert k["value"] == pytest.approx(scale, rel=0.05)

@@ -32,6 +32,7 @@ from .equation_error import equation_error
 from .result import (
     FRICTION_NAMES,
     NAMES,
+    RESIDUAL_MAX,
     Body,
     EpsBetaCheck,
     IdentificationResult,
@@ -41,6 +42,8 @@ from .result import (
     TorqueScale,
     Validation,
     constant_estimates,
+    lopsided,
+    residual_feature,
     verdict,
 )
 from .shooting import (
@@ -63,6 +66,7 @@ SEGMENT_TAUS = 4.0
 SEGMENT_AUTO_MIN_S = 0.2
 SEGMENT_AUTO_MAX_S = 2.0
 SEGMENTS_MIN = 12
+SEGMENT_ITERATIONS = 3   # fits while the fitted constants ask for another length
 
 
 # the lean's motion over its noise above which fits without a gyro held (tests)
@@ -73,8 +77,10 @@ class PlanarIdentifier(Estimator):
     """Estimate the planar model's lumped constants (α, β, γ, ε) per plane and combined,
     with bootstrap intervals and a verdict (scikit-learn style).
 
-    >>> from ballbot_analysis import sim
-    >>> log = sim.simulate("identification", "simbot", seed=1, duration=20)
+    >>> from ballbot_analysis import profiles, sim
+    >>> simbot = profiles.load("simbot")
+    >>> log = sim.simulate("identification", simbot, seed=1, duration=20,
+    ...                    cpi_true=simbot.odometry.cpi())   # calibrated mouse sensors
     >>> res = PlanarIdentifier(bootstrap=200).fit([log]).result_
     >>> res.trustworthy
     True
@@ -211,39 +217,63 @@ class PlanarIdentifier(Estimator):
             p0 = p0 / k_prior
         if self.segment_s is None:
             seg_s = self._auto_segment(p0, per_plane)
+        # the torque's limit in the logs' unit (the saturation diagnosis)
+        limit = (prof.source.command_limit if command else prof.controller.torque_max) or None
 
         def one_plane(i: int, k: str) -> tuple[int, StartChoice, ShootingFit, Validation,
-                                                list[str]]:
+                                                list[str], float]:
             data = delay_common(per_plane[k]) if self.delay else per_plane[k]
-            all_seg = segments(data, seg_s)
-            keep = [np.arange(s.size) % self.holdout_every != 0 for s in all_seg.starts]
-            train = segments(data, seg_s, keep)
-            if train.count < 8:
-                gaps = (f" ({all_seg.skipped} more contain gaps)" if all_seg.skipped else "")
-                raise InputError(f"identification: plane {k}: only {train.count} training "
-                                 f"segments of {seg_s:.3g} s{gaps}; a longer log is "
-                                 "needed")
+
+            def cut(seg: float) -> tuple[Any, list[np.ndarray], Any]:
+                all_seg = segments(data, seg)
+                keep = [np.arange(s.size) % self.holdout_every != 0 for s in all_seg.starts]
+                train = segments(data, seg, keep)
+                if train.count < 8:
+                    gaps = (f" ({all_seg.skipped} more contain gaps)" if all_seg.skipped
+                            else "")
+                    raise InputError(f"identification: plane {k}: only {train.count} "
+                                     f"training segments of {seg:.3g} s{gaps}; a longer "
+                                     "log is needed")
+                return all_seg, keep, train
+
+            auto = self.segment_s is None
+            # automatic: first two time constants of the profile's model (a short segment's
+            # cost is nearly quadratic, so a far-off profile still converges), then four
+            # of the fitted constants' own
+            seg_k = max(SEGMENT_AUTO_MIN_S, seg_s / 2) if auto else seg_s
+            all_seg, keep, train = cut(seg_k)
             say(len(stage), total, f"plane {k}: fitting {train.count} segments, then "
                 f"{self.bootstrap} bootstrap replicates")
             start, choice = self._start(data, train, p0, prof.ball.radius, sigma)
+            if auto:
+                for _ in range(SEGMENT_ITERATIONS):
+                    start = self._refit(train, start, prof.ball.radius, sigma)
+                    own = self._auto_segment(start, {k: data})
+                    if abs(own - seg_k) <= 0.2 * seg_k:
+                        break
+                    seg_k = own
+                    all_seg, keep, train = cut(seg_k)
+            else:
+                start = self._best_start(data, keep, seg_k, train, start, prof.ball.radius,
+                                         sigma)
             if self.delay:
                 say(len(stage), total, f"plane {k}: fitting every delay from 0 to "
                     f"{DELAY_MAX_TICKS} ticks")
-                scans[k] = self._delay_scan(data, keep, seg_s, start, prof.ball.radius,
+                scans[k] = self._delay_scan(data, keep, seg_k, start, prof.ball.radius,
                                             sigma, self.seed + i)
                 data = [shifted(d, scans[k].ticks) for d in data]
-                train = segments(data, seg_s, keep)
+                train = segments(data, seg_k, keep)
             f = fit(train, start, prof.ball.radius, sigma, friction=self._fric,
                     bootstrap=self.bootstrap, seed=self.seed + i, sensor_bias=self.sensor_bias)
             stage.append(k)
             say(len(stage), total, f"plane {k}: fitted; validating on held-out segments")
-            held = segments(data, seg_s, [~m for m in keep])
-            v = self._validate(held, f.params, prof.ball.radius, sigma, f.bias)
+            held = segments(data, seg_k, [~m for m in keep])
+            v = self._validate(held, f.params, prof.ball.radius, sigma, f.bias, limit)
             stage.append(k)
             say(len(stage), total, f"plane {k}: validated")
             return (all_seg.skipped, choice, f, v,
-                    self._excitation_warnings(k, f, seg_s) + self._residual_warnings(
-                        k, v, prof, bool(command)))
+                    self._excitation_warnings(k, f, seg_k) + self._residual_warnings(
+                        k, v, prof, bool(command)), seg_k)
 
         stage: list[str] = []  # stages done, appended from the planes' threads
         scans: dict[str, DelayScan] = {}
@@ -254,12 +284,13 @@ class PlanarIdentifier(Estimator):
         with ThreadPoolExecutor(max_workers=len(per_plane) if kernels.enabled() else 1
                                 ) as pool:
             done = list(pool.map(one_plane, range(len(per_plane)), list(per_plane)))
-        for k, (n_skipped, choice, f, v, w) in zip(per_plane, done, strict=True):
-            skipped[k], starts[k], fits[k], val[k] = n_skipped, choice, f, v
+        seg_used: dict[str, float] = {}
+        for k, (n_skipped, choice, f, v, w, seg_k) in zip(per_plane, done, strict=True):
+            skipped[k], starts[k], fits[k], val[k], seg_used[k] = n_skipped, choice, f, v, seg_k
             warnings += w
         planes = {k: PlaneFit(constant_estimates(names, f.params, f.boot, f.cov_naive, f.dof),
                               f.n_segments, skipped[k], f.condition, starts[k],
-                              self._bias_entries(f, per_plane[k]), seg_s)
+                              self._bias_entries(f, per_plane[k]), seg_used[k])
                   for k, f in fits.items()}
         # combined: inverse-covariance weighted mean of the two planes (independent data);
         # its replicates are the same mean of the planes' independent replicates
@@ -283,7 +314,7 @@ class PlanarIdentifier(Estimator):
                 "unit, follows from the ball and the profile's body mass (assumed, not "
                 "identified)")
             lo, hi = scale.ci95 if scale.ci95 is not None else (np.nan, np.nan)
-            if not (abs(scale.std or np.inf) < 0.5 * abs(scale.value) and lo <= scale.value <= hi):
+            if not (abs(scale.std or np.inf) < 0.5 * abs(scale.value)) or lopsided(scale):
                 warnings.append(
                     "the torque scale is not identifiable from this log (its interval "
                     f"[{lo:.3g}, {hi:.3g}] N·m per unit): it rests on the body's and the "
@@ -317,6 +348,59 @@ class PlanarIdentifier(Estimator):
         say(total, total, "planes combined, verdict made")
         self._warn(warnings, IdentificationWarning)
         return self
+
+    def _refit(self, train: Any, start: np.ndarray, r_w: float, sigma: np.ndarray
+               ) -> np.ndarray:
+        """The constants fitted (no bootstrap) from ``start``; ``start`` if that diverges."""
+        try:
+            return fit(train, start, r_w, sigma, friction=self._fric, bootstrap=0,
+                       sensor_bias=self.sensor_bias).params
+        except SimulationError:
+            return start
+
+    def _best_start(self, data: list[PlaneData], keep: list[np.ndarray], seg_s: float,
+                    train: Any, start: np.ndarray, r_w: float, sigma: np.ndarray
+                    ) -> np.ndarray:
+        """The converged constants of the lower-cost fit on the training segments from
+        ``start`` and from :meth:`_warm_start` (a long segment's cost has local minima)."""
+        best, cost = start, np.inf
+        for c in (start, self._warm_start(data, keep, seg_s, start, r_w, sigma)):
+            try:
+                f = fit(train, c, r_w, sigma, friction=self._fric, bootstrap=0,
+                        sensor_bias=self.sensor_bias)
+            except SimulationError:
+                continue
+            if f.cost < cost:
+                best, cost = f.params, f.cost
+        return best
+
+    def _warm_start(self, data: list[PlaneData], keep: list[np.ndarray], seg_s: float,
+                    start: np.ndarray, r_w: float, sigma: np.ndarray) -> np.ndarray:
+        """The constants fitted on segments half as long: a shorter segment's cost is
+        closer to quadratic in the constants, so a fit on the full ones started there does
+        not stop in a local minimum as easily (continuation over the segment length). The
+        start as given when the short fit fails."""
+        half = seg_s / 2
+        if half < SEGMENT_AUTO_MIN_S:
+            return start
+        # the short segments inside the training segments only (held-out data stays out)
+        full, every = segments(data, seg_s), segments(data, half)
+        inside = []
+        for d, s_full, k_full, s_short in zip(data, full.starts, keep, every.starts,
+                                              strict=True):
+            held = np.zeros(d.t.size + 1, bool)
+            for s0 in s_full[~k_full[: s_full.size]]:
+                held[s0:s0 + full.n + 1] = True
+            inside.append(np.array([not held[s0:s0 + every.n + 1].any() for s0 in s_short],
+                                   bool))
+        short = segments(data, half, inside)
+        if short.count < 8:
+            return start
+        try:
+            return fit(short, start, r_w, sigma, friction=self._fric, bootstrap=0,
+                       sensor_bias=self.sensor_bias).params
+        except SimulationError:
+            return start
 
     @staticmethod
     def _delay_estimates(scans: dict[str, DelayScan],
@@ -525,20 +609,27 @@ class PlanarIdentifier(Estimator):
 
     @staticmethod
     def _validate(held: Any, params: np.ndarray, r_w: float, sigma: np.ndarray,
-                  bias: np.ndarray | None = None) -> Validation:
+                  bias: np.ndarray | None = None, limit: float | None = None) -> Validation:
         """NRMSE of lean and wheel angle on held-out segments (their states fitted, the
-        constants and sensor biases fixed)."""
+        constants and sensor biases fixed), and the lean residual's largest feature."""
         if held.count == 0:
             return Validation(0)
         res, meas = fixed_constant_residuals(held, params, r_w, sigma, bias)
         res, meas = res[:, 1:], meas[:, 1:]
+        ratio = {n: float(np.sqrt(np.mean(res[..., i] ** 2)))
+                 for i, n in enumerate(("wheel", "lean", "gyro"))}
+        feature = None
+        if max(ratio["lean"], ratio["gyro"]) > RESIDUAL_MAX:
+            st = [(d.torque[s[:, None] + np.arange(held.n)[None, :]], d.t[s])
+                  for d, s in zip(held.data, held.starts, strict=True)]
+            feature = residual_feature(res[..., 1], np.concatenate([a for a, _ in st]),
+                                       np.concatenate([b for _, b in st]), limit)
         return Validation(
             held.count,
             float(np.sqrt(np.mean((res[..., 1] * sigma[1]) ** 2)) / np.std(meas[..., 1])),
             float(np.sqrt(np.mean((res[..., 0] * sigma[0]) ** 2)) / np.std(meas[..., 0])),
             # about 1 when the model explains everything but the sensor noise
-            {n: float(np.sqrt(np.mean(res[..., i] ** 2)))
-             for i, n in enumerate(("wheel", "lean", "gyro"))})
+            ratio, feature)
 
     @staticmethod
     def _command_scale_prior(data: list[PlaneData], p0: np.ndarray) -> float:
@@ -563,10 +654,13 @@ class PlanarIdentifier(Estimator):
                             prof.body.mass)
         alpha_si = I_w + (m_w + m_b) * r**2
         reps = alpha_si / boot[:, 0]
-        lo, hi = np.percentile(reps, [2.5, 97.5])
-        return TorqueScale(float(alpha_si / p[0]), float(np.std(reps, ddof=1)),
-                           (float(lo), float(hi)), assumed={"m_b": m_b, "m_w": m_w,
-                                                            "I_w": I_w, "r_w": r}), reps
+        value = float(alpha_si / p[0])
+        # the interval holds its value by construction (a replicate of α near zero would
+        # otherwise put a percentile interval beside the estimate)
+        lo, hi = value + np.percentile(reps - value, [2.5, 97.5])
+        return TorqueScale(value, float(np.std(reps, ddof=1)),
+                           (float(min(lo, value)), float(max(hi, value))),
+                           assumed={"m_b": m_b, "m_w": m_w, "I_w": I_w, "r_w": r}), reps
 
     @staticmethod
     def _body(prof: Profile, p: np.ndarray) -> dict[str, np.ndarray]:

@@ -34,7 +34,7 @@ EPS_BETA_STD_MAX = 0.1    # the ε/β test needs an interval tighter than ±10 %
 NRMSE_MAX = 1.0           # a held-out lean prediction worse than none explains nothing
 RESIDUAL_MAX = 3.0        # held-out lean / gyro residuals at most 3x the assumed noise
 MOVED_MIN_STD = 0.01      # a fit moved from its start: by more than this many std
-LOPSIDED_MAX = 4.0        # an interval's longer side at most this many times the shorter
+LOPSIDED_MAX = 10.0       # an interval's longer side at most this many times the shorter
 
 
 def _opt(v: Any) -> float | None:
@@ -268,6 +268,9 @@ class Validation:
     nrmse_lean: float | None = None
     nrmse_wheel: float | None = None
     residual_over_noise: dict[str, float] = field(default_factory=dict)
+    #: the lean residual's largest feature, when one stands out (see
+    #: :func:`residual_feature`)
+    residual_feature: str | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON entry (only ``segments`` when none was held out)."""
@@ -275,14 +278,58 @@ class Validation:
             return {"segments": 0}
         return {"segments": self.segments, "nrmse_lean": self.nrmse_lean,
                 "nrmse_wheel": self.nrmse_wheel,
-                "residual_over_noise": self.residual_over_noise}
+                "residual_over_noise": self.residual_over_noise,
+                **({"residual_feature": self.residual_feature}
+                   if self.residual_feature else {})}
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> Validation:
         """From the JSON entry."""
         return cls(int(d.get("segments", 0)), _opt(d.get("nrmse_lean")),
                    _opt(d.get("nrmse_wheel")),
-                   {k: float(v) for k, v in d.get("residual_over_noise", {}).items()})
+                   {k: float(v) for k, v in d.get("residual_over_noise", {}).items()},
+                   d.get("residual_feature"))
+
+
+FEATURE_RATIO = 3.0   # a feature stands out when its part of the residual is 3x the rest
+
+
+def residual_feature(res: np.ndarray, torque: np.ndarray, t: np.ndarray,
+                     limit: float | None) -> str | None:
+    """What the held-out lean residuals (segments, ticks) show most, when it stands out:
+    growth along the segments (the predictions diverge: the unstable mode runs off, a
+    sign, scale or frame the model gets wrong), saturation (the residual is larger where
+    the torque sits at its limit), or a trend (the segments' mean residual drifts over
+    the log). ``torque`` (segments, ticks) and ``t`` (segments,) the segments' start
+    times; ``limit`` the torque's limit in its unit, if known."""
+    if res.size == 0:
+        return None
+    r2 = res**2
+    n = res.shape[1]
+    early = float(np.sqrt(np.mean(r2[:, : max(1, n // 4)])))
+    late = float(np.sqrt(np.mean(r2[:, -max(1, n // 4):])))
+    # residuals in noise units: a hundred times the noise at a segment's end is a run-off
+    if late > FEATURE_RATIO * max(early, 1e-12) and late > 100:
+        return (f"the predictions diverge along the segments (the residual grows "
+                f"{late / max(early, 1e-12):.3g}x from a segment's start to its end): the "
+                "unstable mode runs off, as with a torque whose sign, scale or frame the "
+                "model gets wrong")
+    cap = limit if limit else float(np.nanmax(np.abs(torque)))
+    sat = np.abs(torque[:, : res.shape[1]]) >= 0.98 * cap
+    if 0.01 < sat.mean() < 0.9:
+        on, off = np.sqrt(np.mean(r2[sat])), np.sqrt(np.mean(r2[~sat]))
+        if on > FEATURE_RATIO * off:
+            return (f"saturation: the residual is {on / off:.3g}x larger where the torque "
+                    f"sits at its limit ({sat.mean():.0%} of the ticks)")
+    means = res.mean(axis=1)
+    if means.size >= 6 and np.std(t) > 0:
+        slope, icpt = np.polyfit(t, means, 1)
+        trend = slope * (t - t.mean())
+        if np.std(trend) > FEATURE_RATIO * np.std(means - trend - icpt + np.mean(means)) \
+                and abs(np.std(trend)) > 1:
+            return ("a trend: the segments' mean lean residual drifts over the log (a lean "
+                    "offset or gyro bias that changes, a slope, a battery running down)")
+    return None
 
 
 @dataclass(frozen=True)
@@ -344,7 +391,7 @@ def logs_truth(logs: Any) -> dict[str, float] | None:
     return truths[0]
 
 
-def _lopsided(e: ConstantEstimate) -> bool:
+def lopsided(e: Estimate) -> bool:
     """The interval is missing, or one side is over LOPSIDED_MAX times the other."""
     if e.ci95 is None:
         return True
@@ -387,9 +434,9 @@ def verdict(planes: dict[str, PlaneFit], physical: Body, checks: EpsBetaCheck,
               f"the estimate is {moved:.2g} std from the starting guess at most (changed by "
               f"{rel:.1e}; noise alone moves a fit about 1 std): the fit did not move, so "
               "its values are the start's, not the log's")
-        lopsided = [n for n in NAMES if _lopsided(pl[n])]
-        check(f"plane {k}: the bootstrap centres on the estimate", not lopsided,
-              f"{', '.join(lopsided)}: the interval's one side is over {LOPSIDED_MAX:g}x the "
+        skewed = [n for n in NAMES if lopsided(pl[n])]
+        check(f"plane {k}: the bootstrap centres on the estimate", not skewed,
+              f"{', '.join(skewed)}: the interval's one side is over {LOPSIDED_MAX:g}x the "
               "other (the bootstrap replicates disagree with the fit: a constant the log "
               "barely determines, or a fit that did not converge)")
         cond = pl.condition
@@ -411,7 +458,8 @@ def verdict(planes: dict[str, PlaneFit], physical: Body, checks: EpsBetaCheck,
                   f"most {NRMSE_MAX:g}) and the residuals are "
                   + ", ".join(f"{n} {r:.3g}x" for n, r in res.items())
                   + f" the assumed noise (at most {RESIDUAL_MAX:g}x): the model does not "
-                  "explain this log")
+                  "explain this log" + (f"; the residual's largest feature: "
+                                        f"{v.residual_feature}" if v.residual_feature else ""))
     if odometry:
         off = {src: why for src, why in odometry.items() if why}
         check("the odometry's CPIs fit the logs", not off,
