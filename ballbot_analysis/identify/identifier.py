@@ -66,7 +66,7 @@ SEGMENT_TAUS = 4.0
 SEGMENT_AUTO_MIN_S = 0.2
 SEGMENT_AUTO_MAX_S = 2.0
 SEGMENTS_MIN = 12
-SEGMENT_ITERATIONS = 3   # fits while the fitted constants ask for another length
+SEGMENT_SHORTER = 0.7    # the fitted model's length replaces the profile's below this
 
 
 # the lean's motion over its noise above which fits without a gyro held (tests)
@@ -246,13 +246,14 @@ class PlanarIdentifier(Estimator):
                 f"{self.bootstrap} bootstrap replicates")
             start, choice = self._start(data, train, p0, prof.ball.radius, sigma)
             if auto:
-                for _ in range(SEGMENT_ITERATIONS):
-                    start = self._refit(train, start, prof.ball.radius, sigma)
-                    own = self._auto_segment(start, {k: data})
-                    if abs(own - seg_k) <= 0.2 * seg_k:
-                        break
-                    seg_k = own
-                    all_seg, keep, train = cut(seg_k)
+                # fitted on the short segments, the constants' own time constant: the
+                # profile's length stands unless the log's is clearly shorter (a far-off
+                # profile, whose four time constants would let the unstable mode run off)
+                start = self._refit(train, start, prof.ball.radius, sigma)
+                own = self._auto_segment(start, {k: data})
+                seg_k = own if own < SEGMENT_SHORTER * seg_s else seg_s
+                all_seg, keep, train = cut(seg_k)
+                start = self._refit(train, start, prof.ball.radius, sigma)
             else:
                 start = self._best_start(data, keep, seg_k, train, start, prof.ball.radius,
                                          sigma)
