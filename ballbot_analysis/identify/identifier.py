@@ -253,7 +253,6 @@ class PlanarIdentifier(Estimator):
                 own = self._auto_segment(start, {k: data})
                 seg_k = own if own < SEGMENT_SHORTER * seg_s else seg_s
                 all_seg, keep, train = cut(seg_k)
-                start = self._refit(train, start, prof.ball.radius, sigma)
             else:
                 start = self._best_start(data, keep, seg_k, train, start, prof.ball.radius,
                                          sigma)
