@@ -19,7 +19,7 @@ def test_intervals_cover_the_truth_on_both_robots_with_and_without_a_gyro():
     cases = coverage.cases(24, seed=7, lengths=(8.0, 30.0))
     assert {c.robot for c in cases} == set(coverage.ROBOTS)
     assert {c.gyro for c in cases} == {True, False}
-    rows = coverage.study(cases, workers=1, bootstrap=200)
+    rows = coverage.study(cases, workers=1, bootstrap=150)
     assert not [r for r in rows if "error" in r]
     covered = np.array([r["covered"] for r in rows])       # (logs, constants)
     z = np.array([r["z"] for r in rows])

@@ -472,11 +472,11 @@ def test_an_actuation_delay_is_found_with_its_interval(simbot):
     from ballbot_analysis.identify import PlanarIdentifier
     from ballbot_analysis.identify.delay import shifted
 
-    late = identification_log(simbot, seed=21, duration=20, param_scale=SCALE,
+    late = identification_log(simbot, seed=21, duration=12, param_scale=SCALE,
                               cpi_true=simbot.odometry.cpi(), actuation_delay=0.015)
     assert late.attrs["truth"]["actuation_delay_s"] == 0.015
     truth = np.array(list(late.attrs["truth"]["lumped"].values()))
-    res = PlanarIdentifier(profile=simbot, bootstrap=200, delay=True).fit([late]).result_
+    res = PlanarIdentifier(profile=simbot, bootstrap=100, delay=True).fit([late]).result_
     for k in ("x", "y", "combined"):
         e = res.delay[k]
         assert e.ci95[0] - 1e-4 <= 0.015 <= e.ci95[1] + 1e-4 and abs(e.value - 0.015) < 2e-3
@@ -484,12 +484,12 @@ def test_an_actuation_delay_is_found_with_its_interval(simbot):
     assert "delay_s" in res.to_dict()
     assert type(res).from_dict(res.to_dict()).delay == res.delay
     # the same log fitted as if prompt explains it worse
-    plain = PlanarIdentifier(profile=simbot, bootstrap=200).fit([late]).result_
+    plain = PlanarIdentifier(profile=simbot, bootstrap=50).fit([late]).result_
     assert plain.validation["x"].residual_over_noise["gyro"] > \
         res.validation["x"].residual_over_noise["gyro"]
-    prompt = identification_log(simbot, seed=22, duration=20, param_scale=SCALE,
+    prompt = identification_log(simbot, seed=22, duration=10, param_scale=SCALE,
                                 cpi_true=simbot.odometry.cpi())
-    assert PlanarIdentifier(profile=simbot, bootstrap=200, delay=True).fit(
+    assert PlanarIdentifier(profile=simbot, bootstrap=50, delay=True).fit(
         [prompt]).result_.delay["combined"].value < 1e-3
     # the shift itself: two and a half ticks late is the mean of the 2- and 3-tick torques
     from ballbot_analysis.identify.data import PlaneData

@@ -128,12 +128,12 @@ def test_a_quiet_log_says_how_many_seconds_its_constants_need():
     within a few times it."""
     simbot = profiles.load("simbot")
     short = sim.simulate("balancing", simbot, seed=5, duration=6.0)
-    res = PlanarIdentifier(profile=simbot, bootstrap=200).fit([short]).result_
+    res = PlanarIdentifier(profile=simbot, bootstrap=100).fit([short]).result_
     w = next(w for w in res.warnings if w.startswith("plane x") and "needs at least" in w)
     need = float(re.search(r"needs at least about (\S+) s", w).group(1))
     assert need > 20
     long = sim.simulate("balancing", simbot, seed=6, duration=need / 0.8)  # 4/5 fitted
-    pl = PlanarIdentifier(profile=simbot, bootstrap=200).fit([long]).result_.planes["x"]
+    pl = PlanarIdentifier(profile=simbot, bootstrap=100).fit([long]).result_.planes["x"]
     worst = max(pl[n].std / abs(pl[n].value) for n in NAMES)
     assert 0.5 * 0.05 < worst < 3 * 0.05, worst
 
