@@ -1,5 +1,5 @@
 """The identification's intervals cover the truth: a small version of the coverage study
-(``benchmarks/coverage.py``) over seeded logs whose truth the identifier never sees,
+(``benchmarks/interval_coverage.py``) over seeded logs whose truth the identifier never sees,
 simulated with six RK4 substeps per tick (the identifier predicts with one)."""
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from benchmarks import coverage
+from benchmarks import interval_coverage as coverage
 
 
 @pytest.mark.slow

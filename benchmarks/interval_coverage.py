@@ -1,6 +1,6 @@
 """Do the identification's 95 % intervals cover the truth?
 
-    python benchmarks/coverage.py [--logs 240] [--workers 2] [--bootstrap 400]
+    python benchmarks/interval_coverage.py [--logs 240] [--workers 2] [--bootstrap 400]
 
 A study over seeded synthetic logs whose ground truth the identifier never sees: each
 case draws a robot (``simbot``, mouse odometry, calibrated; ``ball_rider``, wheel
@@ -14,25 +14,21 @@ For every constant, length and condition the table gives the coverage (share of 
 cases whose 95 % interval holds the truth), the mean error in standard deviations
 (bias / std), the spread of those z-scores (1 when the std is honest) and the count of
 "trustworthy" verdicts whose truth lies more than 3 std away (false trust).
-Record the output in ``benchmarks/README.md``.
+Record the output in ``benchmarks/README.md``. (Not named ``coverage.py``: run as a
+script, this folder comes first on the path, and that name would shadow the coverage
+package numba imports, for every script here.)
 """
 
 from __future__ import annotations
 
 import argparse
-import sys
 import time
 import warnings
 from collections import defaultdict
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
-from pathlib import Path
 
-# run as a script, this file's folder comes first on the path and its name would shadow
-# the coverage package that numba imports
-sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).parent]
-
-import numpy as np  # noqa: E402
+import numpy as np
 
 NAMES = ("alpha", "beta", "gamma", "eps")
 ROBOTS = ("simbot", "ball_rider")
