@@ -338,11 +338,26 @@ def test_a_voltage_drive_is_identified_with_its_back_emf(tmp_path):
     worse = [as_torque.validation[k].residual_over_noise["gyro"]
              > 2 * res.validation[k].residual_over_noise["gyro"] for k in ("x", "y")]
     assert all(worse)
-    # the re-simulation damps the rolling as the fit found
+    # the re-simulation and the tuning damp the rolling as the fit found
     from ballbot_analysis.report import build_report
 
+    assert res.plant_values()["mu_v"] == emf.value
+    assert "mu_v" not in as_torque.plant_values()
     rep = build_report(cmd, volt, "balancing", params=res)
     assert rep.simulation_setup["back_emf"] == pytest.approx(emf.value)
+    from dataclasses import replace
+
+    undamped = replace(res, physical=replace(res.physical, back_emf=None))
+    costs = []
+    for name, params in (("volt", res), ("undamped", undamped)):
+        params.save(tmp_path / f"{name}.json")
+        out = CliRunner().invoke(app, ["tune", "--robot", "ball_rider", "--trials", "2",
+                                       "--params", str(tmp_path / f"{name}.json"),
+                                       "--out", str(tmp_path / f"tune_{name}")])
+        assert out.exit_code == 0, out.output
+        costs.append(json.loads((tmp_path / f"tune_{name}" / "tuning.json").read_text())[
+            "history"][0]["cost"])
+    assert costs[0] != pytest.approx(costs[1], rel=1e-3)  # the same body, damped or not
 
 
 def test_the_residuals_largest_feature_is_named():

@@ -80,7 +80,7 @@ def _simulated(prof: Any, out: Path, controller: str, trials: int, seed: int,
             from ..identify import IdentificationResult
 
             par = IdentificationResult.load(params)
-            plant = replace(PlanarParams.from_profile(prof), **par.physical.values())
+            plant = replace(PlanarParams.from_profile(prof), **par.plant_values())
 
         def say(k: int, n: int, best: float) -> None:
             print(f"evaluation {k}/{n}: best cost {best:.5g}", file=sys.stderr)

@@ -520,6 +520,15 @@ class IdentificationResult(Result):
         """Whether viscous and Coulomb friction were fitted."""
         return "mu_v" in self.combined
 
+    def plant_values(self) -> dict[str, float]:
+        """The identified plant as physical parameters for the simulator, the controller
+        analysis and the tuning: ``m_b``, ``l_b``, ``I_b``, and for a voltage drive its
+        back-EMF damping as ``mu_v`` (it acts as viscous friction does)."""
+        out = dict(self.physical.values())
+        if self.physical.back_emf is not None:
+            out["mu_v"] = self.physical.back_emf.value
+        return out
+
     def lumped(self) -> np.ndarray:
         """The combined ``(alpha, beta, gamma, eps)`` estimates."""
         return np.array([self.combined[n].value for n in NAMES])

@@ -216,11 +216,9 @@ def _resimulate(log: pd.DataFrame, profile: Profile, kind: str,
     command = log.attrs.get("torque_unit") == "command"
     scale_entry = params.physical.torque_scale if command and params is not None else None
     scale = scale_entry.value if scale_entry is not None else None
-    emf = params.physical.back_emf if params is not None else None
-    damping = {"mu_v": emf.value} if emf is not None else {}
+    plant = params.plant_values() if params is not None else None
     unstable = _unstable_controller(profile, controller, scale,
-                                    "the log's" if logged_gains else "the profile's",
-                                    {**(params.physical.values() if params else {}), **damping})
+                                    "the log's" if logged_gains else "the profile's", plant)
     if unstable:
         setup["skipped"] = unstable
         return None, setup
@@ -262,18 +260,16 @@ def _resimulate(log: pd.DataFrame, profile: Profile, kind: str,
                             > 1e-9)[0]
         opts.update({"goal": goal.tolist(), "t_start": float(log["t"].iloc[moving[0]]) if
                      moving.size else 1.0})
-    if damping:  # a voltage drive: its back-EMF damps the rolling in the simulation too
-        setup["back_emf"] = damping["mu_v"]
+    if plant and "mu_v" in plant:  # a voltage drive: its back-EMF damps the rolling too
+        setup["back_emf"] = plant["mu_v"]
     out = sim.simulate(scenario, profile, seed=0, duration=duration, noise=True,
-                       params={**(phys or {}), **damping} or None,
-                       controller=cast(Kind, controller), torque_scale=scale, **opts)
+                       params=plant, controller=cast(Kind, controller), torque_scale=scale,
+                       **opts)
     out.attrs["t0_log_s"] = float(log["t"].iloc[0])
     stretches = gain_stretches(log)
     if controller == "pid" and len(stretches) > 1:
-        setup["gain_stretches"] = _resimulate_stretches(log, stretches, profile,
-                                                        {**(phys or {}), **damping} or None,
-                                                        scale,
-                                                        eps[0])
+        setup["gain_stretches"] = _resimulate_stretches(log, stretches, profile, plant,
+                                                        scale, eps[0])
     if command and scale is not None:  # compare torques in the log's unit
         for c in ("tau_x", "tau_y", "tau_z"):
             if c in out:
