@@ -505,3 +505,25 @@ def test_the_simulator_refuses_a_delay_that_is_not_whole_ticks(simbot):
 
     with pytest.raises(ConfigError, match="whole number of control ticks"):
         sim.simulate("balancing", simbot, duration=1.0, actuation_delay=0.0123)
+
+
+def test_the_segment_length_is_four_time_constants_unless_given(simbot):
+    """By default four unstable time constants of the profile's model, computed here from
+    the lumped constants independently (the upright model's pole); a given length is
+    used as given, and both fits hold the truth within their intervals."""
+    from ballbot_analysis.identify import PlanarIdentifier
+
+    log = identification_log(simbot, seed=31, duration=15, cpi_true=simbot.odometry.cpi())
+    truth = log.attrs["truth"]["lumped"]
+    a, b, g, e = PlanarParams.from_profile(simbot).lumped()
+    # linearised: [[a, a+b], [a+b, a+g+2b]] q'' = [T, e phi]: the pole s^2 = a e / det M
+    tau = np.sqrt((a * (a + g + 2 * b) - (a + b) ** 2) / (a * e))
+    auto = PlanarIdentifier(profile=simbot, bootstrap=200).fit([log]).result_
+    given = PlanarIdentifier(profile=simbot, bootstrap=200, segment_s=0.6).fit([log]).result_
+    for k in ("x", "y"):
+        assert auto.planes[k].segment_s == pytest.approx(4 * tau, rel=1e-9)
+        assert given.planes[k].segment_s == 0.6
+    for res in (auto, given):
+        for n, v in truth.items():
+            lo, hi = res.combined[n].ci95
+            assert lo <= v <= hi, (n, v, res.combined[n])

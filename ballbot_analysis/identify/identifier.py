@@ -394,13 +394,7 @@ class PlanarIdentifier(Estimator):
             inside.append(np.array([not held[s0:s0 + every.n + 1].any() for s0 in s_short],
                                    bool))
         short = segments(data, half, inside)
-        if short.count < 8:
-            return start
-        try:
-            return fit(short, start, r_w, sigma, friction=self._fric, bootstrap=0,
-                       sensor_bias=self.sensor_bias).params
-        except SimulationError:
-            return start
+        return self._refit(short, start, r_w, sigma) if short.count >= 8 else start
 
     @staticmethod
     def _delay_estimates(scans: dict[str, DelayScan],
