@@ -527,3 +527,11 @@ def test_the_segment_length_is_four_time_constants_unless_given(simbot):
         for n, v in truth.items():
             lo, hi = res.combined[n].ci95
             assert lo <= v <= hi, (n, v, res.combined[n])
+
+
+def test_no_logs_is_said_as_such():
+    from ballbot_analysis.errors import InputError
+    from ballbot_analysis.identify import PlanarIdentifier
+
+    with pytest.raises(InputError, match="expected at least one log, found none"):
+        PlanarIdentifier().fit([])

@@ -150,9 +150,9 @@ class PlanarIdentifier(Estimator):
         what)`` is told each stage (a plane's fit with its bootstrap, its validation, the
         combination), from the planes' threads."""
         say = progress or (lambda done, total, what: None)
-        prof = resolve_profile(self.profile, logs)
-        if not logs:
+        if not logs:  # before the profile: "no logs" says more than "no robot named"
             raise InputError("identification: expected at least one log, found none")
+        prof = resolve_profile(self.profile, logs)
         lean_sigma = max(prof.imu.lean_noise, np.deg2rad(0.01))
         # rates derived from the angles (no gyro) are a smoothed function of the lean, not
         # a measurement: fitted as one they bias the constants (their noise is the lean's,
