@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from ballbot_analysis import sim
+from ballbot_analysis import profiles, sim
 from ballbot_analysis.cli import app
 from ballbot_analysis.io import write_log
 from ballbot_analysis.report import build_report, detect_pushes, write_report
@@ -272,3 +272,21 @@ def test_a_report_on_untrustworthy_constants_says_so(simbot):
                                                       True),)))
     rep = build_report(log, simbot, "balancing", params=good)
     assert not [x for x in headline(rep) if x.startswith("Plant:")]
+
+
+def test_a_report_loads_from_its_folder_and_a_folder_is_never_a_traceback(tmp_path):
+    """Report.load takes the folder ``ballbot report --out`` wrote as well as its
+    metrics.json; a folder where a file is expected is an error naming it."""
+    from ballbot_analysis.errors import InputError
+    from ballbot_analysis.identify import IdentificationResult
+    from ballbot_analysis.report import Report
+
+    simbot = profiles.load("simbot")
+    log = sim.simulate("balancing", simbot, seed=1, duration=4.0)
+    out = tmp_path / "rep"
+    write_report(build_report(log, simbot, "balancing", simulate=False), out)
+    assert Report.load(out) == Report.load(out / "metrics.json")
+    with pytest.raises(InputError, match=r"a folder without metrics\.json"):
+        Report.load(tmp_path)
+    with pytest.raises(InputError, match="is a folder; expected a file"):
+        IdentificationResult.load(out)

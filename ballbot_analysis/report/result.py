@@ -137,10 +137,18 @@ class Report(Result):
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> Report:
-        """Read ``metrics.json`` and, when there is one beside it, its ``manifest.json``;
-        an error names the file and the key."""
+        """Read ``metrics.json`` (``path`` itself, or in the report folder ``path``) and,
+        when there is one beside it, its ``manifest.json``; an error names the file and
+        the key."""
+        from ..errors import InputError
         from ..io.writers.canonical import read_json
 
+        if Path(path).is_dir():
+            inside = Path(path) / "metrics.json"
+            if not inside.is_file():
+                raise InputError(f"{path}: a folder without metrics.json; expected a "
+                                 "report folder (ballbot report --out) or its metrics.json")
+            path = inside
         rep = super().load(path)
         beside = Path(path).with_name(MANIFEST)
         if beside.is_file():

@@ -24,8 +24,11 @@ def check_input(p: Path) -> None:
 
 
 def read_bytes(p: Path, limit: int) -> bytes:
-    """A small file's bytes (metadata, sidecars), refusing one larger than ``limit``."""
+    """A small file's bytes (metadata, sidecars), refusing one larger than ``limit``
+    and a folder."""
     check_input(p)
+    if p.is_dir():
+        raise InputError(f"{p}: is a folder; expected a file")
     size = p.stat().st_size
     if size > limit:
         raise FormatError(f"{p}: {size} bytes; a file of this kind is expected to hold at "
