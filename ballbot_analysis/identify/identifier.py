@@ -237,9 +237,10 @@ class PlanarIdentifier(Estimator):
                 return all_seg, keep, train
 
             auto = self.segment_s is None
-            # automatic: first two time constants of the profile's model (a short segment's
-            # cost is nearly quadratic, so a far-off profile still converges), then four
-            # of the fitted constants' own
+            # automatic: a first fit on two time constants of the profile's model (a short
+            # segment's cost is nearly quadratic, so a far-off profile still converges),
+            # then the profile's four, or four of the fitted constants' own when clearly
+            # shorter
             seg_k = max(SEGMENT_AUTO_MIN_S, seg_s / 2) if auto else seg_s
             all_seg, keep, train = cut(seg_k)
             say(len(stage), total, f"plane {k}: fitting {train.count} segments, then "
