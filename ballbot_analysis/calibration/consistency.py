@@ -53,12 +53,6 @@ class OdometryConsistency:
                          zip(self.axes, self.correction, self.std, strict=True)
                          if a in self.mismatched)
 
-    def to_dict(self) -> dict[str, object]:
-        """The JSON entry."""
-        return {"axes": list(self.axes), "cpi_correction": list(self.correction),
-                "std": list(self.std), "separation": self.separation,
-                "mismatched": list(self.mismatched)}
-
 
 def _null_scale(A: np.ndarray) -> tuple[np.ndarray, float]:
     """The unit null direction of A (n, 6) with positive mean, and the separation."""

@@ -20,6 +20,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from .data import PlaneData
+from .shooting import stratified_weights
 
 MAX_TICKS = 8
 REPLICATES = 400
@@ -62,17 +63,10 @@ def _refined_minimum(cost: np.ndarray) -> np.ndarray:
 
 @dataclass(frozen=True)
 class DelayScan:
-    """One plane's delay in ticks: the estimate, its bootstrap replicates, the cost per
-    candidate (whole ticks 0..MAX_TICKS)."""
+    """One plane's delay in ticks: the estimate and its bootstrap replicates."""
 
     ticks: float
     replicates: np.ndarray
-    cost: np.ndarray
-
-    def ci95(self) -> tuple[float, float]:
-        """The replicates' 2.5 and 97.5 % points, widened to hold the estimate."""
-        lo, hi = np.percentile(self.replicates, [2.5, 97.5])
-        return float(min(lo, self.ticks)), float(max(hi, self.ticks))
 
 
 def common(data: list[PlaneData]) -> list[PlaneData]:
@@ -92,13 +86,6 @@ def scan(data: list[PlaneData], segment_costs: Callable[[list[PlaneData]], np.nd
     segments), then take the refined minimum and its bootstrap over segments."""
     costs = np.array([segment_costs([shifted(d, g) for d in data])
                       for g in range(MAX_TICKS + 1)]).T          # (segments, candidates)
-    total = costs.sum(axis=0)
-    rng = np.random.default_rng(seed)
-    K = costs.shape[0]
-    W = np.zeros((REPLICATES, K))
-    for i in np.unique(logs_of_segments):
-        idx = np.flatnonzero(logs_of_segments == i)
-        W[:, idx] = rng.multinomial(idx.size, np.full(idx.size, 1.0 / idx.size),
-                                    size=REPLICATES)
-    reps = _refined_minimum(W @ costs)
-    return DelayScan(float(_refined_minimum(total)[0]), reps, total)
+    W = stratified_weights(logs_of_segments, REPLICATES, np.random.default_rng(seed))
+    return DelayScan(float(_refined_minimum(costs.sum(axis=0))[0]),
+                     _refined_minimum(W @ costs))

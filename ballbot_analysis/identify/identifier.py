@@ -42,6 +42,7 @@ from .result import (
     TorqueScale,
     Validation,
     constant_estimates,
+    interval_about,
     lopsided,
     residual_feature,
     verdict,
@@ -407,16 +408,16 @@ class PlanarIdentifier(Estimator):
         dt = float(np.median([d.dt for data in per_plane.values() for d in data]))
         out: dict[str, Estimate] = {}
         for k, sc in scans.items():
-            lo, hi = sc.ci95()
+            lo, hi = interval_about(sc.ticks, sc.replicates)
             out[k] = Estimate(sc.ticks * dt, float(np.std(sc.replicates, ddof=1)) * dt,
-                              (lo * dt, hi * dt))
+                              (float(lo) * dt, float(hi) * dt))
         var = np.array([max(np.var(sc.replicates, ddof=1), 1e-6) for sc in scans.values()])
         w = (1 / var) / np.sum(1 / var)
         value = float(sum(wi * sc.ticks for wi, sc in zip(w, scans.values(), strict=True)))
         reps = sum(wi * sc.replicates for wi, sc in zip(w, scans.values(), strict=True))
-        lo, hi = np.percentile(reps, [2.5, 97.5])
+        lo, hi = interval_about(value, reps)
         out["combined"] = Estimate(value * dt, float(np.std(reps, ddof=1)) * dt,
-                                   (min(lo, value) * dt, max(hi, value) * dt))
+                                   (float(lo) * dt, float(hi) * dt))
         return out
 
     def _delay_scan(self, data: list[PlaneData], keep: list[np.ndarray], seg_s: float,
@@ -652,9 +653,8 @@ class PlanarIdentifier(Estimator):
         value = float(alpha_si / p[0])
         # the interval holds its value by construction (a replicate of α near zero would
         # otherwise put a percentile interval beside the estimate)
-        lo, hi = value + np.percentile(reps - value, [2.5, 97.5])
-        return TorqueScale(value, float(np.std(reps, ddof=1)),
-                           (float(min(lo, value)), float(max(hi, value))),
+        lo, hi = interval_about(value, reps)
+        return TorqueScale(value, float(np.std(reps, ddof=1)), (float(lo), float(hi)),
                            assumed={"m_b": m_b, "m_w": m_w, "I_w": I_w, "r_w": r}), reps
 
     @staticmethod
@@ -674,9 +674,8 @@ class PlanarIdentifier(Estimator):
                               (float(lo), float(hi)))
         emf = None
         if self._fric == "viscous":  # the voltage drive's damping, in N·m·s/rad
-            lo, hi = np.percentile(boot[:, 4], [2.5, 97.5])
-            emf = Estimate(float(p[4]), float(np.std(boot[:, 4], ddof=1)),
-                           (float(min(lo, p[4])), float(max(hi, p[4]))))
+            lo, hi = interval_about(p[4], boot[:, 4])
+            emf = Estimate(float(p[4]), float(np.std(boot[:, 4], ddof=1)), (float(lo), float(hi)))
         return Body(est["m_b"], est["l_b"], est["I_b"],
                     {"r_w": prof.ball.radius, "m_w": prof.ball.mass, "I_w": prof.ball.inertia},
                     torque_scale, emf)

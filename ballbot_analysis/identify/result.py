@@ -70,14 +70,20 @@ def constant_estimates(names: tuple[str, ...], value: np.ndarray, boot: np.ndarr
     always holds the value (a skewed bootstrap cannot put the estimate outside its own
     interval)."""
     value = np.asarray(value, float)
-    dev_lo, dev_hi = np.percentile(boot - value, [2.5, 97.5], axis=0)
-    widen = student_widening(dof)
-    lo = value + widen * np.minimum(dev_lo, 0.0)
-    hi = value + widen * np.maximum(dev_hi, 0.0)
+    lo, hi = interval_about(value, boot, student_widening(dof))
     sd = np.std(boot, axis=0, ddof=1)
     return {n: ConstantEstimate(float(value[i]), float(sd[i]), (float(lo[i]), float(hi[i])),
                                 float(np.sqrt(cov_jacobian[i, i])))
             for i, n in enumerate(names)}
+
+
+def interval_about(value: Any, reps: np.ndarray, widen: float = 1.0
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """A 95 % interval that holds ``value``: the value plus the replicates' (rows of
+    ``reps``) 2.5 and 97.5 % deviations from it, times ``widen``, each side at least 0."""
+    value = np.asarray(value, float)
+    dev_lo, dev_hi = np.percentile(np.asarray(reps, float) - value, [2.5, 97.5], axis=0)
+    return (value + widen * np.minimum(dev_lo, 0.0), value + widen * np.maximum(dev_hi, 0.0))
 
 
 def student_widening(dof: float | None) -> float:

@@ -394,6 +394,17 @@ def _jacobian_covariances(A: np.ndarray, u: np.ndarray, s2: float
     return s2 * bread, bread @ (u.T @ u) @ bread * (K / max(K - 1, 1))
 
 
+def stratified_weights(groups: np.ndarray, B: int, rng: np.random.Generator) -> np.ndarray:
+    """``B`` bootstrap weight rows over the units (segments) labelled ``groups``: each
+    group's units drawn with replacement within the group, so it keeps its count."""
+    groups = np.asarray(groups)
+    W = np.zeros((B, groups.size))
+    for i in np.unique(groups):
+        idx = np.flatnonzero(groups == i)
+        W[:, idx] = rng.multinomial(idx.size, np.full(idx.size, 1.0 / idx.size), size=B)
+    return W
+
+
 def _one_step_bootstrap(A: np.ndarray, u: np.ndarray, z: np.ndarray, B: int, seed: int,
                         log: np.ndarray | None = None) -> np.ndarray:
     """Replicates of ``z``: segments drawn with replacement within each log (``log``,
@@ -401,12 +412,8 @@ def _one_step_bootstrap(A: np.ndarray, u: np.ndarray, z: np.ndarray, B: int, see
     sensor biases stay determined), one Newton step on their re-weighted reduced normal
     equations from the estimate."""
     K = A.shape[0]
-    rng = np.random.default_rng(seed)
-    log = np.zeros(K, int) if log is None else np.asarray(log)
-    W = np.zeros((B, K))
-    for i in np.unique(log):
-        idx = np.flatnonzero(log == i)
-        W[:, idx] = rng.multinomial(idx.size, np.full(idx.size, 1.0 / idx.size), size=B)
+    W = stratified_weights(np.zeros(K, int) if log is None else np.asarray(log), B,
+                           np.random.default_rng(seed))
     H = (W @ A.reshape(K, -1)).reshape(B, *A.shape[1:])
     g = W @ u
     return z - np.linalg.solve(H, g[..., None])[..., 0]
