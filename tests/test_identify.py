@@ -205,7 +205,14 @@ def test_verdict_checks_fail_where_the_fit_cannot_be_trusted():
         "physically valid body": ({"x": plane()}, body(I_b=-3.0), eps_beta()),
         # consistent by 3 sigma only because the interval is huge: not a pass
         "eps/beta consistent": ({"x": plane()}, body(), eps_beta(140.0, 40.0)),
+        # far off with a wide interval (a real log: 4.8 ± 0.96 against 81): not "cannot
+        # tell", which it said before
+        "std off": ({"x": plane()}, body(), eps_beta(4.8, 0.96)),
     }
+    assert [eps_beta(*a).outcome for a in ((96.0, 1.0), (140.0, 40.0), (4.8, 0.96))] == [
+        "consistent", "cannot tell", "not consistent"]
+    assert eps_beta(4.8, 0.96).to_dict()["result"] == "not consistent"
+    assert "95.8 std off" in verdict({"x": plane()}, body(), eps_beta(4.8, 0.96)).reasons[0]
     for what, (planes, b, checks) in cases.items():
         v = verdict(planes, b, checks)
         assert not v.trustworthy and len(v.reasons) == 1, (what, v.reasons)

@@ -498,6 +498,20 @@ def test_an_actuation_delay_is_found_with_its_interval(simbot):
     d = PlaneData("x", t, t, t, t, t, np.arange(20.0), "s")
     np.testing.assert_allclose(shifted(d, 2.5, lead=0).torque[3:], np.arange(17) + 0.5)
     assert not shifted(d, 2.5, lead=0).usable()[:3].any()
+    # with gaps, every candidate delay keeps the same ticks once common() has masked them
+    # (a real log's gaps made the longer delays lose a segment, and the scan crashed)
+    from ballbot_analysis.identify.delay import MAX_TICKS, common
+
+    t = np.arange(60) * 0.005
+    valid = np.ones(60, bool)
+    valid[[20, 41, 42]] = False
+    gappy = PlaneData("x", t, t, t, t, t, np.arange(60.0), "s", valid)
+    (prep,) = common([gappy])
+    masks = [shifted(prep, g, prepared=True).usable() for g in range(MAX_TICKS + 1)]
+    assert all((m == masks[0]).all() for m in masks) and 0 < masks[0].sum() < 60 - 9
+    # each masked tick's delayed torque is a real one: no tick of a gap feeds it
+    for g in range(MAX_TICKS + 1):
+        assert valid[np.nonzero(masks[0])[0] - g].all()
 
 
 def test_the_simulator_refuses_a_delay_that_is_not_whole_ticks(simbot):

@@ -155,12 +155,11 @@ def identify(logs: list[Path] = typer.Argument(...),
                    f"plane (95% [{lo:.4g}, {hi:.4g}]; the voltage drive's torque lost per "
                    "rad/s of the ball's rolling, viscous friction included)")
     c = res.checks
-    tight = c.eps_over_beta_std < EPS_BETA_STD_MAX * abs(c.eps_over_beta)
     typer.echo(f"eps/beta {c.eps_over_beta:.4g} ± {c.eps_over_beta_std:.3g} vs g/r_w "
-               f"{c.g_over_r_w:.4g} (" + ("consistent" if c.consistent and tight else
-                                           "NOT consistent" if not c.consistent else
-                                           f"cannot tell: the interval is wider than "
-                                           f"±{EPS_BETA_STD_MAX:.0%}") + ")")
+               f"{c.g_over_r_w:.4g} (" + {"not consistent": "NOT consistent",
+                                          "cannot tell": "cannot tell: the interval is wider "
+                                          f"than ±{EPS_BETA_STD_MAX:.0%}"}.get(
+                   c.outcome, c.outcome) + ")")
     if write_profile is not None:
         typer.echo(f"wrote {write_profile}")
     typer.echo(f"wrote {out} and {png}")

@@ -19,6 +19,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from ..errors import FitError
 from .data import PlaneData
 from .shooting import stratified_weights
 
@@ -26,22 +27,26 @@ MAX_TICKS = 8
 REPLICATES = 400
 
 
-def shifted(d: PlaneData, ticks: float, lead: int = MAX_TICKS + 1) -> PlaneData:
+def shifted(d: PlaneData, ticks: float, lead: int = MAX_TICKS + 1,
+            prepared: bool = False) -> PlaneData:
     """``d`` with its torque acting ``ticks`` later (see the module); the first ``lead``
-    ticks and those whose delayed torque falls in a gap are not usable."""
+    ticks and those whose delayed torque falls in a gap are not usable. ``prepared``:
+    ``d`` comes from :func:`common`, whose mask already leaves out every candidate's
+    gaps (shifting that mask again would drop more ticks for the longer delays, and the
+    candidates would no longer fit the same segments)."""
     n = int(np.floor(ticks))
     f = ticks - n
     ok = d.usable()
-    # (a ``valid`` mask of common() already holds every candidate's gaps and lead)
 
     def late(v: np.ndarray, by: int, fill: float) -> np.ndarray:
         return np.r_[np.full(by, fill), v[:v.size - by]] if by else v
 
     torque = late(d.torque, n, 0.0)
-    valid = ok & late(ok, n, False)
+    valid = ok.copy() if prepared else ok & late(ok, n, False)
     if f > 0:
         torque = (1 - f) * torque + f * late(d.torque, n + 1, 0.0)
-        valid &= late(ok, n + 1, False)
+        if not prepared:
+            valid &= late(ok, n + 1, False)
     valid[:lead] = False
     return replace(d, torque=np.asarray(torque, float), valid=valid)
 
@@ -57,7 +62,7 @@ def _refined_minimum(cost: np.ndarray) -> np.ndarray:
     c0, c1, c2 = cost[r, j - 1], cost[r, j], cost[r, j + 1]
     curv = c0 - 2 * c1 + c2
     with np.errstate(all="ignore"):
-        step = np.where(curv > 0, 0.5 * (c0 - c2) / curv, 0.0)
+        step = np.where(np.isfinite(curv) & (curv > 0), 0.5 * (c0 - c2) / curv, 0.0)
     return np.clip(j + np.clip(step, -1.0, 1.0), 0.0, G - 1.0)
 
 
@@ -84,8 +89,19 @@ def scan(data: list[PlaneData], segment_costs: Callable[[list[PlaneData]], np.nd
     """Fit every whole-tick delay (``segment_costs(data)``: the per-segment costs of a
     fit to these data; ``data`` from :func:`common`, so every candidate has the same
     segments), then take the refined minimum and its bootstrap over segments."""
-    costs = np.array([segment_costs([shifted(d, g) for d in data])
+    costs = np.array([segment_costs([shifted(d, g, prepared=True) for d in data])
                       for g in range(MAX_TICKS + 1)]).T          # (segments, candidates)
+    # a candidate whose fit fails is out; a segment whose prediction overflows under a
+    # remaining candidate cannot rank them, so it is left out of every candidate's sum
+    alive = np.isfinite(costs).any(axis=0)
+    finite = np.isfinite(costs[:, alive]).all(axis=1)
+    if not finite.any():
+        raise FitError(
+            "the delay scan failed: under every delay from 0 to "
+            f"{MAX_TICKS} ticks the predictions overflow (the model does not explain these "
+            "logs; fit without the delay scan to see its residuals)")
+    costs = np.where(alive, costs[finite], np.inf)
+    logs_of_segments = np.asarray(logs_of_segments)[finite]
     W = stratified_weights(logs_of_segments, REPLICATES, np.random.default_rng(seed))
     return DelayScan(float(_refined_minimum(costs.sum(axis=0))[0]),
                      _refined_minimum(W @ costs))

@@ -263,7 +263,7 @@ class PlanarIdentifier(Estimator):
                     f"{DELAY_MAX_TICKS} ticks")
                 scans[k] = self._delay_scan(data, keep, seg_k, start, prof.ball.radius,
                                             sigma, self.seed + i)
-                data = [shifted(d, scans[k].ticks) for d in data]
+                data = [shifted(d, scans[k].ticks, prepared=True) for d in data]
                 train = segments(data, seg_k, keep)
             f = fit(train, start, prof.ball.radius, sigma, friction=self._fric,
                     bootstrap=self.bootstrap, seed=self.seed + i, sensor_bias=self.sensor_bias)

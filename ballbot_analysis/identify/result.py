@@ -253,9 +253,19 @@ class EpsBetaCheck:
     relative_difference: float
     consistent: bool
 
+    @property
+    def outcome(self) -> str:
+        """"consistent" (within three std, and the std under ±10 % of the ratio), "not
+        consistent" (more than three std off, however wide the interval), or "cannot
+        tell" (within three std of an interval too wide to test anything)."""
+        if not self.consistent:
+            return "not consistent"
+        tight = self.eps_over_beta_std < EPS_BETA_STD_MAX * abs(self.eps_over_beta)
+        return "consistent" if tight else "cannot tell"
+
     def to_dict(self) -> dict[str, Any]:
-        """The JSON entry."""
-        return asdict(self)
+        """The JSON entry (``result``: :attr:`outcome`)."""
+        return {**asdict(self), "result": self.outcome}
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> EpsBetaCheck:
@@ -478,12 +488,13 @@ def verdict(planes: dict[str, PlaneFit], physical: Body, checks: EpsBetaCheck,
     check("physically valid body", not bad,
           f"{', '.join(f'{n} = {body[n]:.4g}' for n in bad)}: not a body (check the torque's "
           "units and sign, and the ball's mass, inertia and radius in the profile)")
-    ratio, std = checks.eps_over_beta, checks.eps_over_beta_std
-    tight = std < EPS_BETA_STD_MAX * abs(ratio)
-    check("eps/beta consistent with g/r_w", checks.consistent and tight,
+    ratio, std, outcome = checks.eps_over_beta, checks.eps_over_beta_std, checks.outcome
+    check("eps/beta consistent with g/r_w", outcome == "consistent",
           f"eps/beta = {ratio:.4g} ± {std:.3g} against g/r_w = {checks.g_over_r_w:.4g}"
-          + ("" if tight else f" (the interval is wider than ±{EPS_BETA_STD_MAX:.0%}, so "
-             "the test cannot tell)"))
+          + {"not consistent": f" ({abs(ratio - checks.g_over_r_w) / std:.3g} std off: the "
+                               "lumped constants break the physics they must obey)",
+             "cannot tell": f" (the interval is wider than ±{EPS_BETA_STD_MAX:.0%}, so the "
+                            "test cannot tell)"}.get(outcome, ""))
     return Verdict(tuple(items))
 
 
