@@ -37,6 +37,33 @@ from .profiles import Profile
 # derivative of the odometry, much noisier than the torque (spurious fits at 0.37 seen)
 AGREEMENT_MIN = {"torque": 0.3, "ball acceleration": 0.5}
 ANGLE_WARN_DEG = 20.0
+# every signal is compared in this band (zero-phase): below it the lean's offset and
+# the controller's integrator drift, above it the odometry's double derivative is
+# noise. The ball follows the lean at every frequency (x'' = g lean + l lean'' for a
+# pendulum on a cart, in phase), so the band changes the agreement, not the angle; on a
+# real robot's encoder log it lifted the agreement from 0.40 (cannot tell) to 0.83.
+BAND_HZ = (1.0, 5.0)
+
+
+def band(x: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Columns of ``x`` (on time stamps ``t``) band-passed to :data:`BAND_HZ` (a
+    second-order Butterworth filter run forward and back; gaps bridged linearly, and
+    NaN again afterwards)."""
+    from scipy.signal import butter, sosfiltfilt
+
+    x = np.asarray(x, float)
+    fs = 1.0 / float(np.median(np.diff(t)))
+    hi = min(BAND_HZ[1], 0.4 * fs)
+    bad = ~np.isfinite(x)
+    if bad.all(axis=0).any() or x.shape[0] < 30:
+        return x
+    i = np.arange(x.shape[0])
+    filled = np.column_stack([np.interp(i, i[~bad[:, j]], x[~bad[:, j], j])
+                              for j in range(x.shape[1])])
+    sos = butter(2, [BAND_HZ[0], hi], btype="band", fs=fs, output="sos")
+    out = sosfiltfilt(sos, filled, axis=0)
+    out[bad] = np.nan
+    return out
 
 
 def fit_rotation(u: np.ndarray, v: np.ndarray) -> dict[str, Any]:
@@ -113,6 +140,7 @@ def frame_consistency(log: pd.DataFrame, profile: Profile, calibration: Any = No
     if use.sum() < 50:  # short settled parts: the whole episodes
         use = episode_mask(log, eps)
     out["rows_used"] = int(use.sum())
+    t = log["t"].to_numpy(float)
     lean = log[["lean_x", "lean_y"]].to_numpy(float)
     pairs: dict[str, np.ndarray] = {}
     if {"tau_x", "tau_y"} <= set(log.columns):
@@ -121,11 +149,11 @@ def frame_consistency(log: pd.DataFrame, profile: Profile, calibration: Any = No
         from .reconstruct import trajectory
 
         pos = position if position is not None else trajectory(log, profile, calibration)
-        pairs["ball acceleration"] = _acceleration(pos)
+        pairs["ball acceleration"] = band(_acceleration(pos), t)
     except Exception as err:  # no odometry, or it cannot be reconstructed
         out["missing_odometry"] = str(err)[:200]
     for name, v in pairs.items():
-        fit = fit_rotation(lean[use], v[use])
+        fit = _compare(name, lean, v, use, t)
         out["checks"][name] = {**fit, "result": _verdict(name, fit)}
     if "missing_odometry" not in out and "yaw" in log.columns:
         try:
@@ -141,13 +169,25 @@ def _informative(checks: dict[str, Any]) -> list[str]:
             and checks[n]["result"] != "cannot tell"]
 
 
+def _compare(name: str, lean: np.ndarray, v: np.ndarray, use: np.ndarray, t: np.ndarray
+             ) -> dict[str, Any]:
+    """:func:`fit_rotation` of the lean to the check ``name``'s signal ``v`` (the ball's
+    acceleration already in :func:`band`) on the rows ``use``: the ball acceleration in
+    the band, with the lean in the same band; the torque as logged (a controller's torque
+    mixes the lean with its rate and the position, whose weights change with frequency,
+    so a band would turn its angle)."""
+    if name == "ball acceleration":
+        lean = band(lean, t)
+    return fit_rotation(lean[use], v[use])
+
+
 def _consistent_under(lean: np.ndarray, pairs: dict[str, np.ndarray], names: list[str],
-                      use: np.ndarray) -> tuple[bool, float]:
+                      use: np.ndarray, t: np.ndarray) -> tuple[bool, float]:
     """Whether every check of ``names`` is consistent for these signals, and the worst
     agreement among them."""
     worst = 1.0
     for n in names:
-        fit = fit_rotation(lean[use], pairs[n][use])
+        fit = _compare(n, lean, pairs[n], use, t)
         if _verdict(n, fit) != "consistent":
             return False, 0.0
         worst = min(worst, fit["rotation_agreement"])
@@ -174,6 +214,7 @@ def advice(log: pd.DataFrame, profile: Profile, calibration: Any, use: np.ndarra
     bad = [n for n in ("torque", "ball acceleration") if n in checks
            and checks[n]["result"] in ("rotated", "mirrored")]
     out: list[str] = []
+    t = log["t"].to_numpy(float)
     yaw = checks.get("yaw") or {}
     if not bad:
         if yaw.get("warning"):
@@ -193,17 +234,27 @@ def advice(log: pd.DataFrame, profile: Profile, calibration: Any, use: np.ndarra
     for ((i, j), (si, sj)), text in zip(LEAN_FIXES, LEAN_FIX_TEXT, strict=True):
         lean_fixes.append((f"{text} in the profile's source.map (fix the field or set "
                            "sign = -1)", np.column_stack([si * lean[:, i], sj * lean[:, j]])))
-    good_lean = [(text, _consistent_under(fixed, pairs, told, use)) for text, fixed in
+    good_lean = [(text, _consistent_under(fixed, pairs, told, use, t)) for text, fixed in
                  lean_fixes]
     good_lean = [(text, ok) for text, ok in good_lean if ok[0]]
     if len(told) >= 2 and good_lean:
         text = good_lean[0][0]  # the torque's angle first: the more precise of the two
         return [f"{_describe(n, checks[n])}: {text}" for n in bad]
+    if from_commands(log, profile) and "ball acceleration" in pairs:
+        # the torque and the odometry come from the same wheels through one geometry:
+        # fix them together
+        fix = _odometry_fix(log, profile, calibration, lean, use, checks, commands=True)
+        return [f"{'; '.join(_describe(n, checks[n]) for n in bad)}: the torque (from the "
+                "wheel commands) and the odometry share the drive's geometry, so it is the "
+                "suspect: " + (fix or "no change of the wheels' order, signs, azimuths or the "
+                               "commands' sign makes both agree with the lean: check the "
+                               "drive's geometry (wheel radius, zenith angle)")] + (
+            [yaw["warning"]] if yaw.get("warning") else [])
     for n in bad:
-        fix = (_torque_fix(profile, lean, pairs, use) if n == "torque"
+        fix = (_torque_fix(profile, lean, pairs, use, t) if n == "torque"
                else _odometry_fix(log, profile, calibration, lean, use, checks))
         lean_text = [text for text, fixed in lean_fixes
-                     if _consistent_under(fixed, pairs, [n], use)[0]]
+                     if _consistent_under(fixed, pairs, [n], use, t)[0]]
         if len(told) < 2 and fix and lean_text:
             out.append(f"{_describe(n, checks[n])}; from this log alone it cannot tell "
                        f"which is wrong: the lean ({lean_text[0]}) or the {n}'s own "
@@ -228,6 +279,12 @@ def advice(log: pd.DataFrame, profile: Profile, calibration: Any, use: np.ndarra
     return out
 
 
+def from_commands(log: pd.DataFrame, profile: Profile) -> bool:
+    """Whether the log's torque was made from its omniwheel commands ``u{i}``."""
+    return (profile.drive.type == "omniwheel" and profile.odometry.type == "encoders"
+            and str(log.attrs.get("torque_from", "")).startswith("wheel commands"))
+
+
 def _describe(name: str, check: dict[str, Any]) -> str:
     if check["result"] == "mirrored":
         return (f"the lean and the {name} are mirrored (reflection at "
@@ -242,7 +299,7 @@ def _field(profile: Profile, column: str) -> tuple[str, int]:
 
 
 def _torque_fix(profile: Profile, lean: np.ndarray, pairs: dict[str, np.ndarray],
-                use: np.ndarray) -> str | None:
+                use: np.ndarray, t: np.ndarray) -> str | None:
     """The swap and signs of tau_x / tau_y that make the torque follow the lean."""
     tau = {"tau_x": -pairs["torque"][:, 1], "tau_y": pairs["torque"][:, 0]}
     best: tuple[float, str] | None = None
@@ -253,7 +310,7 @@ def _torque_fix(profile: Profile, lean: np.ndarray, pairs: dict[str, np.ndarray]
                     continue
                 nx, ny = sa * tau[a], sb * tau[b]
                 ok, agree = _consistent_under(lean, {"torque": np.column_stack([ny, -nx])},
-                                              ["torque"], use)
+                                              ["torque"], use, t)
                 if ok and (best is None or agree > best[0]):
                     (fa, ga), (fb, gb) = _field(profile, a), _field(profile, b)
                     best = (agree, f"in the profile's source.map, map tau_x from {fa!r} with "
@@ -263,10 +320,16 @@ def _torque_fix(profile: Profile, lean: np.ndarray, pairs: dict[str, np.ndarray]
 
 
 def _odometry_fix(log: pd.DataFrame, profile: Profile, calibration: Any, lean: np.ndarray,
-                  use: np.ndarray, checks: dict[str, Any]) -> str | None:
+                  use: np.ndarray, checks: dict[str, Any], commands: bool = False
+                  ) -> str | None:
     """For omniwheels: the wheels' order, signs or azimuths under which the ball
     accelerates toward the lean (and the yaw check, where it can tell, does not fail),
-    each candidate reconstructed; None when no candidate does, or for mouse odometry."""
+    each candidate reconstructed; None when no candidate does, or for mouse odometry.
+
+    ``commands``: the log's torque comes from its wheel commands ``u{i}`` through the
+    same geometry, so a candidate must make the torque follow the lean too, with the
+    commands as logged or of the opposite sign (a motor driver wired the other way round
+    from its encoder)."""
     import itertools
 
     from .reconstruct import trajectory
@@ -279,15 +342,23 @@ def _odometry_fix(log: pd.DataFrame, profile: Profile, calibration: Any, lean: n
     if not set(cols) <= set(log.columns):
         return None
     base = log[cols].to_numpy(float)
-    rot = checks["ball acceleration"]["rotation_deg"]
+    # the wheels' order and signs, then every azimuth offset on a 15° grid (the fitted
+    # angle is only a hint: the lean's own part of the ball's motion does not turn with
+    # the wheels, so a wrong azimuth shows as a different angle)
     variants: list[tuple[tuple[int, ...], tuple[int, ...], float]] = [
         (perm, signs, 0.0) for perm in itertools.permutations(range(n))
         for signs in itertools.product((1, -1), repeat=n)][1:]
-    variants += [(tuple(range(n)), (1,) * n, d) for d in (rot, -rot)]
+    variants += [(tuple(range(n)), (1,) * n, float(d)) for d in range(-165, 181, 15) if d]
     best: tuple[float, str] | None = None
+    best_delta, best_angle = False, np.inf
     from .signals import derivative_weights
 
-    op = derivative_weights(log["t"].to_numpy(float), 0.2)[:2]  # every path's time stamps
+    t = log["t"].to_numpy(float)
+    op = derivative_weights(t, 0.2)[:2]  # every path's time stamps
+    # a candidate must not break a yaw check the log passes (one the log already fails
+    # is the yaw's own warning: an azimuth offset leaves the yaw sense as it is)
+    yaw_ok = checks.get("yaw", {}).get("result") not in (None, "cannot tell", "mirrored",
+                                                          "scaled")
     for perm, signs, delta in variants:
         trial = log.copy()
         trial[cols] = base[:, list(perm)] * np.asarray(signs, float)
@@ -296,24 +367,47 @@ def _odometry_fix(log: pd.DataFrame, profile: Profile, calibration: Any, lean: n
             prof = profile.model_copy(update={"drive": drive.model_copy(update={
                 "azimuths": [a + np.deg2rad(delta) for a in drive.azimuths]})})
         try:
-            acc = _acceleration(trajectory(trial, prof, calibration), op)
+            acc = band(_acceleration(trajectory(trial, prof, calibration), op), t)
         except Exception:
             continue
         ok, agree = _consistent_under(lean, {"ball acceleration": acc}, ["ball acceleration"],
-                                      use)
+                                      use, t)
         if not ok:
             continue
-        if "yaw" in checks and checks["yaw"].get("result") != "cannot tell" and trial.get(
-                "yaw") is not None:
-            y = yaw_check(trial, prof, use)
-            if y["result"] in ("mirrored", "scaled"):
+        # among the azimuth offsets the agreement is flat near the truth (the lean's own
+        # part of the ball's motion does not turn): the one whose angle is nearest 0 wins
+        angle = abs(_compare("ball acceleration", lean, acc, use, t)["rotation_deg"])
+        if yaw_ok and yaw_check(trial, prof, use)["result"] in ("mirrored", "scaled"):
+            continue
+        flip = 1.0
+        if commands:
+            from .motor.stators import drive_from_profile
+
+            u = log[[f"u{i}" for i in range(n)]].to_numpy(float)[:, list(perm)]
+            tau = u @ drive_from_profile(prof).geometry  # type: ignore[union-attr]
+            trials = [(_consistent_under(lean, {"torque": c * np.column_stack(
+                [tau[:, 1], -tau[:, 0]])}, ["torque"], use, t), c) for c in (1.0, -1.0)]
+            good = [(a_t, c) for (ok_t, a_t), c in trials if ok_t]
+            if not good:
                 continue
-        if best is None or agree > best[0] + 0.02:  # the simplest of equal fixes first
+            agree_t, flip = max(good)
+            agree = min(agree, agree_t)
+        # the simplest of equal fixes first (the order and signs before an azimuth
+        # offset); among the offsets, the nearest 0°
+        if best is None or (angle < best_angle if delta and best_delta
+                            else agree > best[0] + 0.02):
+            best_delta, best_angle = bool(delta), angle
             parts = []
             if perm != tuple(range(n)):
                 parts.append("map " + ", ".join(
                     f"wheel{i} from {_field(profile, f'wheel{perm[i]}')[0]!r}"
-                    for i in range(n)))
+                    for i in range(n)) + (", " + ", ".join(
+                        f"u{i} from {_field(profile, f'u{perm[i]}')[0]!r}"
+                        for i in range(n)) if commands else ""))
+            if flip < 0:
+                parts.append("the wheel commands push against their encoders: set "
+                             + ", ".join(f"sign = {-_field(profile, f'u{i}')[1]} on u{i}"
+                                         for i in range(n)) + " in the profile's source.map")
             if any(s < 0 for s in signs):
                 new_signs = [s * g for s, g in zip(signs, drive.signs or [1] * n,
                                                    strict=True)]
@@ -323,7 +417,8 @@ def _odometry_fix(log: pd.DataFrame, profile: Profile, calibration: Any, lean: n
                     f'"{(np.rad2deg(a) + delta) % 360:.0f} deg"' for a in drive.azimuths)
                     + "]")
             best = (agree, "; ".join(parts) + " (tried on this log: the ball then "
-                    f"accelerates toward the lean, agreement {agree:.2f})")
+                    "accelerates toward the lean" + (" and the torque follows it" if commands
+                                                    else "") + f", agreement {agree:.2f})")
     return None if best is None else best[1]
 
 

@@ -185,3 +185,52 @@ def test_one_informative_check_names_both_suspects(omni):
     bad.attrs = dict(log.attrs)
     (w,) = frame_consistency(bad, prof)["warnings"]
     assert "cannot tell which is wrong" in w and "mounting" in w and "map tau_x" in w
+
+
+@pytest.fixture(scope="module")
+def turned_wheels():
+    """A ball_rider whose wheels really sit 90° further round than its profile says (a
+    real student robot's profile was off like this), simulated; the truth is that
+    robot's own azimuths."""
+    prof = profiles.load("ball_rider")
+    true_az = [a + np.pi / 2 for a in prof.drive.azimuths]
+    real = prof.model_copy(update={"drive": prof.drive.model_copy(update={
+        "azimuths": true_az})})
+    log = sim.simulate("station-keeping", real, seed=2, duration=12.0, pushes=PUSHES)
+    return prof, real, log, [f'"{np.rad2deg(a) % 360:.0f} deg"' for a in true_az]
+
+
+def test_wheel_azimuths_turned_by_a_quarter_turn_are_found(turned_wheels):
+    """No order or sign of the wheels turns the odometry by 90°: the azimuth grid does,
+    and names the robot's true azimuths."""
+    prof, _, log, truth = turned_wheels
+    r = frame_consistency(log, prof)
+    assert r["checks"]["torque"]["result"] == "consistent"
+    assert r["checks"]["ball acceleration"]["result"] != "consistent"
+    (w,) = r["warnings"]
+    assert "suspect is the odometry" in w and f"drive.azimuths = [{', '.join(truth)}]" in w, w
+
+
+def test_wheel_commands_wired_backwards_on_turned_wheels_are_both_named(turned_wheels):
+    """The log holds the wheel commands (here of the opposite sign to the encoders, as a
+    motor driver wired the other way round), not the body torque: the torque and the
+    odometry then share the wrong geometry, and one fix names the azimuths and the
+    commands' sign; applied, every check agrees."""
+    from ballbot_analysis.io.ingest.logs import torques_from_wheel_commands
+    from ballbot_analysis.motor.stators import drive_from_profile
+
+    prof, real, log, truth = turned_wheels
+    u = drive_from_profile(real).wheel_torques(log[["tau_x", "tau_y", "tau_z"]].to_numpy())
+
+    def as_logged(profile, sign):
+        d = log.drop(columns=["tau_x", "tau_y", "tau_z"]).assign(
+            **{f"u{i}": sign * u[:, i] for i in range(3)})
+        d.attrs = dict(log.attrs)
+        assert torques_from_wheel_commands(d, profile)
+        return d
+
+    r = frame_consistency(as_logged(prof, -1.0), prof)
+    (w,) = r["warnings"]
+    assert "share the drive's geometry" in w and "sign = -1 on u0" in w, w
+    assert f"drive.azimuths = [{', '.join(truth)}]" in w, w
+    assert frame_consistency(as_logged(real, 1.0), real)["warnings"] == []
