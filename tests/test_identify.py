@@ -369,8 +369,8 @@ def test_a_voltage_drive_is_identified_with_its_back_emf(tmp_path):
 
 def test_the_residuals_largest_feature_is_named():
     """Held-out lean residuals (in noise units) built with one feature each: a run-off
-    along the segments, a residual where the torque saturates, a drift over the log;
-    white noise names none."""
+    along the segments, a residual where the torque saturates or is small (a dead band), a
+    drift over the log; white noise names none, a broad misfit says none stands out."""
     from ballbot_analysis.identify.result import residual_feature
 
     rng = np.random.default_rng(0)
@@ -388,3 +388,7 @@ def test_the_residuals_largest_feature_is_named():
     assert residual_feature(sat, sat_torque, t, 1.0).startswith("saturation")
     drift = noise + 0.5 * t[:, None]
     assert residual_feature(drift, torque, t, 1.0).startswith("a trend")
+    dead = noise * np.where(np.abs(torque) < 0.1, 20.0, 1.0)  # misfit at small commands
+    assert residual_feature(dead, torque, t, 1.0).startswith("a dead band")
+    # ten times the noise everywhere: a misfit no feature explains is said to be one
+    assert residual_feature(10 * noise, torque, t, 1.0).startswith("none stands out")

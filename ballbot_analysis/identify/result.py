@@ -307,6 +307,7 @@ class Validation:
                    d.get("residual_feature"))
 
 
+DEADBAND_FRACTION = 0.1  # a command this small of its limit may not turn a geared motor
 FEATURE_RATIO = 3.0   # a feature stands out when its part of the residual is 3x the rest
 
 
@@ -337,6 +338,14 @@ def residual_feature(res: np.ndarray, torque: np.ndarray, t: np.ndarray,
         if on > FEATURE_RATIO * off:
             return (f"saturation: the residual is {on / off:.3g}x larger where the torque "
                     f"sits at its limit ({sat.mean():.0%} of the ticks)")
+    small = np.abs(torque[:, : res.shape[1]]) < DEADBAND_FRACTION * cap
+    if 0.01 < small.mean() < 0.9:
+        on, off = np.sqrt(np.mean(r2[small])), np.sqrt(np.mean(r2[~small]))
+        if on > FEATURE_RATIO * off:
+            return (f"a dead band or stiction: the residual is {on / off:.3g}x larger where "
+                    f"the command is small (under {DEADBAND_FRACTION:.0%} of its limit, "
+                    f"{small.mean():.0%} of the ticks): the motors barely turn for small "
+                    "commands, which the model takes as torque")
     means = res.mean(axis=1)
     if means.size >= 6 and np.std(t) > 0:
         slope, icpt = np.polyfit(t, means, 1)
@@ -345,6 +354,11 @@ def residual_feature(res: np.ndarray, torque: np.ndarray, t: np.ndarray,
                 and abs(np.std(trend)) > 1:
             return ("a trend: the segments' mean lean residual drifts over the log (a lean "
                     "offset or gyro bias that changes, a slope, a battery running down)")
+    if early > 3 or late > 3:  # misfit that no single feature explains: say so, and how
+        return (f"none stands out (no run-off, saturation, dead band or trend; the residual "
+                f"is {early:.3g}x the noise at a segment's start and {late:.3g}x at its "
+                "end): dynamics the planar model lacks (a flexible body, slip, the motors' "
+                "own lag) or noise levels the profile understates")
     return None
 
 
