@@ -37,11 +37,12 @@ from .profiles import Profile
 # derivative of the odometry, much noisier than the torque (spurious fits at 0.37 seen)
 AGREEMENT_MIN = {"torque": 0.3, "ball acceleration": 0.5}
 ANGLE_WARN_DEG = 20.0
-# every signal is compared in this band (zero-phase): below it the lean's offset and
-# the controller's integrator drift, above it the odometry's double derivative is
-# noise. The ball follows the lean at every frequency (x'' = g lean + l lean'' for a
-# pendulum on a cart, in phase), so the band changes the agreement, not the angle; on a
-# real robot's encoder log it lifted the agreement from 0.40 (cannot tell) to 0.83.
+# the ball's acceleration and the lean are compared in this band (zero-phase): below it
+# the lean's offset drifts, above it the odometry's double derivative is noise. The ball
+# follows the lean at every frequency (x'' = g lean + l lean'' for a pendulum on a cart,
+# in phase), so the band changes the agreement, not the angle; on a real robot's encoder
+# log it lifted the agreement from 0.40 (cannot tell) to 0.83. (The torque is compared
+# as logged, see _compare.)
 BAND_HZ = (1.0, 5.0)
 
 
