@@ -20,6 +20,7 @@ import pandas as pd
 
 from ..errors import ConfigError, IdentificationWarning, InputError, SimulationError
 from ..estimator import Estimator, learned
+from ..io.ingest.logs import rate_differs
 from ..limits import check_memory, finite_number
 from ..model import PlanarParams, body_from_lumped, kernels
 from ..profiles import Profile, resolve_profile
@@ -330,7 +331,7 @@ class PlanarIdentifier(Estimator):
         for log in logs:
             rate = log.attrs.get("measured_rate_hz")
             want = prof.controller.rate
-            if isinstance(rate, float) and np.isfinite(rate) and abs(rate - want) > 0.05 * want:
+            if rate_differs(rate, want):
                 warnings.append(
                     f"{log.attrs.get('source', 'a log')} ticks at {rate:.4g} Hz, the "
                     f"profile's controller.rate is {want:g} Hz: the fit holds each torque "

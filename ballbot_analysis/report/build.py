@@ -26,6 +26,7 @@ from ..episodes import Episode, episodes
 from ..errors import BallbotWarning, ConfigError
 from ..gains import gain_stretches, gains_at
 from ..identify.result import logs_truth
+from ..io.ingest.logs import rate_differs
 from ..profiles import Profile
 from . import fidelity as F
 from . import metrics as M
@@ -187,8 +188,7 @@ def _resimulate(log: pd.DataFrame, profile: Profile, kind: str,
     duration = float(log["t"].iloc[-1] - log["t"].iloc[0])
     rate = log.attrs.get("measured_rate_hz")
     rate_from = "profile"
-    if isinstance(rate, float) and math.isfinite(rate) and 1.0 <= rate <= 20_000.0 and abs(
-            rate - profile.controller.rate) > 0.05 * profile.controller.rate:
+    if rate_differs(rate, profile.controller.rate) and 1.0 <= rate <= 20_000.0:
         # the firmware's loop runs slower than the profile asks: simulate the loop it ran
         profile = _with_controller(profile, rate=rate)
         rate_from = "log (measured)"

@@ -12,7 +12,7 @@ import difflib
 import os
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeGuard
 
 import numpy as np
 import pandas as pd
@@ -605,6 +605,13 @@ def measured_rate(t: np.ndarray) -> float:
     return float(1.0 / np.median(dt)) if dt.size else float("nan")
 
 
+def rate_differs(rate: object, want: float) -> TypeGuard[float]:
+    """Whether a measured loop rate (Hz; NaN or missing: unknown) is off the profile's
+    ``want`` by more than :data:`RATE_TOLERANCE`."""
+    return isinstance(rate, float) and bool(np.isfinite(rate)) and \
+        abs(rate - want) > RATE_TOLERANCE * want
+
+
 def plausible(df: pd.DataFrame, where: Path, profile: Profile | None = None) -> None:
     """Physically impossible values are errors (they mean a wrong unit or mapping), merely
     unlikely ones warnings in ``attrs["warnings"]``."""
@@ -629,7 +636,7 @@ def plausible(df: pd.DataFrame, where: Path, profile: Profile | None = None) -> 
         rate = measured_rate(df["t"].to_numpy(float))
         df.attrs["measured_rate_hz"] = rate
         want = profile.controller.rate
-        if abs(rate - want) > RATE_TOLERANCE * want:
+        if rate_differs(rate, want):
             df.attrs.setdefault("warnings", []).append(
                 f"{where}: the log ticks at {rate:.4g} Hz (median step), the profile's "
                 f"controller.rate is {want:g} Hz ({100 * (rate / want - 1):+.0f} %); the "
