@@ -150,9 +150,8 @@ def identify(logs: list[Path] = typer.Argument(...),
                    f"(95% {_interval(ts, '.5g')}; from the ball and the profile's body mass)")
     emf = res.physical.back_emf
     if emf is not None:
-        lo, hi = emf.ci95 or (np.nan, np.nan)
         typer.echo(f"back-EMF damping {emf.value:.4g} ± {emf.std or 0.0:.2g} N·m·s/rad per "
-                   f"plane (95% [{lo:.4g}, {hi:.4g}]; the voltage drive's torque lost per "
+                   f"plane (95% {_interval(emf, '.4g')}; the voltage drive's torque lost per "
                    "rad/s of the ball's rolling, viscous friction included)")
     c = res.checks
     typer.echo(f"eps/beta {c.eps_over_beta:.4g} ± {c.eps_over_beta_std:.3g} vs g/r_w "

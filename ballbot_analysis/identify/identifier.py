@@ -43,6 +43,7 @@ from .result import (
     TorqueScale,
     Validation,
     constant_estimates,
+    estimate_about,
     interval_about,
     lopsided,
     residual_feature,
@@ -352,14 +353,21 @@ class PlanarIdentifier(Estimator):
         self._warn(warnings, IdentificationWarning)
         return self
 
+    def _point_fit(self, train: Any, start: np.ndarray, r_w: float, sigma: np.ndarray
+                   ) -> ShootingFit | None:
+        """The fit (no bootstrap) from ``start`` with this identifier's friction and bias
+        settings; None when its predictions diverge."""
+        try:
+            return fit(train, start, r_w, sigma, friction=self._fric, bootstrap=0,
+                       sensor_bias=self.sensor_bias)
+        except SimulationError:
+            return None
+
     def _refit(self, train: Any, start: np.ndarray, r_w: float, sigma: np.ndarray
                ) -> np.ndarray:
         """The constants fitted (no bootstrap) from ``start``; ``start`` if that diverges."""
-        try:
-            return fit(train, start, r_w, sigma, friction=self._fric, bootstrap=0,
-                       sensor_bias=self.sensor_bias).params
-        except SimulationError:
-            return start
+        f = self._point_fit(train, start, r_w, sigma)
+        return start if f is None else f.params
 
     def _best_start(self, data: list[PlaneData], keep: list[np.ndarray], seg_s: float,
                     train: Any, start: np.ndarray, r_w: float, sigma: np.ndarray
@@ -368,12 +376,8 @@ class PlanarIdentifier(Estimator):
         ``start`` and from :meth:`_warm_start` (a long segment's cost has local minima)."""
         best, cost = start, np.inf
         for c in (start, self._warm_start(data, keep, seg_s, start, r_w, sigma)):
-            try:
-                f = fit(train, c, r_w, sigma, friction=self._fric, bootstrap=0,
-                        sensor_bias=self.sensor_bias)
-            except SimulationError:
-                continue
-            if f.cost < cost:
+            f = self._point_fit(train, c, r_w, sigma)
+            if f is not None and f.cost < cost:
                 best, cost = f.params, f.cost
         return best
 
@@ -407,18 +411,13 @@ class PlanarIdentifier(Estimator):
         if not scans:
             return None
         dt = float(np.median([d.dt for data in per_plane.values() for d in data]))
-        out: dict[str, Estimate] = {}
-        for k, sc in scans.items():
-            lo, hi = interval_about(sc.ticks, sc.replicates)
-            out[k] = Estimate(sc.ticks * dt, float(np.std(sc.replicates, ddof=1)) * dt,
-                              (float(lo) * dt, float(hi) * dt))
+        out = {k: estimate_about(sc.ticks * dt, sc.replicates * dt)
+               for k, sc in scans.items()}
         var = np.array([max(np.var(sc.replicates, ddof=1), 1e-6) for sc in scans.values()])
         w = (1 / var) / np.sum(1 / var)
         value = float(sum(wi * sc.ticks for wi, sc in zip(w, scans.values(), strict=True)))
         reps = sum(wi * sc.replicates for wi, sc in zip(w, scans.values(), strict=True))
-        lo, hi = interval_about(value, reps)
-        out["combined"] = Estimate(value * dt, float(np.std(reps, ddof=1)) * dt,
-                                   (float(lo) * dt, float(hi) * dt))
+        out["combined"] = estimate_about(value * dt, np.asarray(reps) * dt)
         return out
 
     def _delay_scan(self, data: list[PlaneData], keep: list[np.ndarray], seg_s: float,
@@ -431,12 +430,10 @@ class PlanarIdentifier(Estimator):
 
         def costs(shifted_data: list[PlaneData]) -> np.ndarray:
             tr = segments(shifted_data, seg_s, keep)
-            try:
-                f0 = fit(tr, start, r_w, sigma, friction=self._fric, bootstrap=0,
-                         sensor_bias=self.sensor_bias)
-                res, _ = fixed_constant_residuals(tr, f0.params, r_w, sigma, f0.bias)
-            except SimulationError:  # this delay's predictions diverge: no candidate
+            f0 = self._point_fit(tr, start, r_w, sigma)
+            if f0 is None:  # this delay's predictions diverge: no candidate
                 return np.full(tr.count, np.inf)
+            res, _ = fixed_constant_residuals(tr, f0.params, r_w, sigma, f0.bias)
             return 0.5 * np.sum(res**2, axis=(1, 2))
 
         return scan(data, costs, logs, seed)
@@ -675,8 +672,7 @@ class PlanarIdentifier(Estimator):
                               (float(lo), float(hi)))
         emf = None
         if self._fric == "viscous":  # the voltage drive's damping, in N·m·s/rad
-            lo, hi = interval_about(p[4], boot[:, 4])
-            emf = Estimate(float(p[4]), float(np.std(boot[:, 4], ddof=1)), (float(lo), float(hi)))
+            emf = estimate_about(float(p[4]), boot[:, 4])
         return Body(est["m_b"], est["l_b"], est["I_b"],
                     {"r_w": prof.ball.radius, "m_w": prof.ball.mass, "I_w": prof.ball.inertia},
                     torque_scale, emf)

@@ -86,6 +86,12 @@ def interval_about(value: Any, reps: np.ndarray, widen: float = 1.0
     return (value + widen * np.minimum(dev_lo, 0.0), value + widen * np.maximum(dev_hi, 0.0))
 
 
+def estimate_about(value: float, reps: np.ndarray) -> Estimate:
+    """``value`` with its replicates' std and the interval of :func:`interval_about`."""
+    lo, hi = interval_about(value, reps)
+    return Estimate(float(value), float(np.std(reps, ddof=1)), (float(lo), float(hi)))
+
+
 def student_widening(dof: float | None) -> float:
     """Student's 97.5 % quantile over the normal one at ``dof`` degrees of freedom (1
     without them)."""
@@ -313,12 +319,14 @@ FEATURE_RATIO = 3.0   # a feature stands out when its part of the residual is 3x
 
 def residual_feature(res: np.ndarray, torque: np.ndarray, t: np.ndarray,
                      limit: float | None) -> str | None:
-    """What the held-out lean residuals (segments, ticks) show most, when it stands out:
-    growth along the segments (the predictions diverge: the unstable mode runs off, a
-    sign, scale or frame the model gets wrong), saturation (the residual is larger where
-    the torque sits at its limit), or a trend (the segments' mean residual drifts over
-    the log). ``torque`` (segments, ticks) and ``t`` (segments,) the segments' start
-    times; ``limit`` the torque's limit in its unit, if known."""
+    """What the held-out lean residuals (segments, ticks; in noise units) show most,
+    when it stands out: growth along the segments (the predictions diverge: the unstable
+    mode runs off, a sign, scale or frame the model gets wrong), saturation (the residual
+    is larger where the torque sits at its limit), a dead band (larger where the command
+    is small), or a trend (the segments' mean residual drifts over the log); a misfit
+    that none of these explains is said to be one. ``torque`` (segments, ticks) and
+    ``t`` (segments,) the segments' start times; ``limit`` the torque's limit in its
+    unit, if known."""
     if res.size == 0:
         return None
     r2 = res**2
@@ -332,20 +340,26 @@ def residual_feature(res: np.ndarray, torque: np.ndarray, t: np.ndarray,
                 "unstable mode runs off, as with a torque whose sign, scale or frame the "
                 "model gets wrong")
     cap = limit if limit else float(np.nanmax(np.abs(torque)))
-    sat = np.abs(torque[:, : res.shape[1]]) >= 0.98 * cap
-    if 0.01 < sat.mean() < 0.9:
-        on, off = np.sqrt(np.mean(r2[sat])), np.sqrt(np.mean(r2[~sat]))
-        if on > FEATURE_RATIO * off:
-            return (f"saturation: the residual is {on / off:.3g}x larger where the torque "
-                    f"sits at its limit ({sat.mean():.0%} of the ticks)")
-    small = np.abs(torque[:, : res.shape[1]]) < DEADBAND_FRACTION * cap
-    if 0.01 < small.mean() < 0.9:
-        on, off = np.sqrt(np.mean(r2[small])), np.sqrt(np.mean(r2[~small]))
-        if on > FEATURE_RATIO * off:
-            return (f"a dead band or stiction: the residual is {on / off:.3g}x larger where "
-                    f"the command is small (under {DEADBAND_FRACTION:.0%} of its limit, "
-                    f"{small.mean():.0%} of the ticks): the motors barely turn for small "
-                    "commands, which the model takes as torque")
+    size = np.abs(torque[:, : res.shape[1]])
+
+    def larger_on(mask: np.ndarray) -> float | None:
+        """How many times the RMS residual on ``mask`` is the rest's, when it stands out
+        (and the mask holds 1 to 90 % of the ticks)."""
+        if not 0.01 < mask.mean() < 0.9:
+            return None
+        ratio = float(np.sqrt(np.mean(r2[mask])) / np.sqrt(np.mean(r2[~mask])))
+        return ratio if ratio > FEATURE_RATIO else None
+
+    sat = size >= 0.98 * cap
+    if (ratio := larger_on(sat)) is not None:
+        return (f"saturation: the residual is {ratio:.3g}x larger where the torque "
+                f"sits at its limit ({sat.mean():.0%} of the ticks)")
+    small = size < DEADBAND_FRACTION * cap
+    if (ratio := larger_on(small)) is not None:
+        return (f"a dead band or stiction: the residual is {ratio:.3g}x larger where "
+                f"the command is small (under {DEADBAND_FRACTION:.0%} of its limit, "
+                f"{small.mean():.0%} of the ticks): the motors barely turn for small "
+                "commands, which the model takes as torque")
     means = res.mean(axis=1)
     if means.size >= 6 and np.std(t) > 0:
         slope, icpt = np.polyfit(t, means, 1)
