@@ -333,6 +333,7 @@ def _odometry_fix(log: pd.DataFrame, profile: Profile, calibration: Any, lean: n
     from its encoder)."""
     import itertools
 
+    from .motor.stators import drive_from_profile
     from .reconstruct import trajectory
 
     drive = profile.drive
@@ -356,6 +357,7 @@ def _odometry_fix(log: pd.DataFrame, profile: Profile, calibration: Any, lean: n
 
     t = log["t"].to_numpy(float)
     op = derivative_weights(t, 0.2)[:2]  # every path's time stamps
+    u_all = log[[f"u{i}" for i in range(n)]].to_numpy(float) if commands else None
     # a candidate must not break a yaw check the log passes (one the log already fails
     # is the yaw's own warning: an azimuth offset leaves the yaw sense as it is)
     yaw_ok = checks.get("yaw", {}).get("result") not in (None, "cannot tell", "mirrored",
@@ -381,11 +383,9 @@ def _odometry_fix(log: pd.DataFrame, profile: Profile, calibration: Any, lean: n
         if yaw_ok and yaw_check(trial, prof, use)["result"] in ("mirrored", "scaled"):
             continue
         flip = 1.0
-        if commands:
-            from .motor.stators import drive_from_profile
-
-            u = log[[f"u{i}" for i in range(n)]].to_numpy(float)[:, list(perm)]
-            tau = u @ drive_from_profile(prof).geometry  # type: ignore[union-attr]
+        if u_all is not None:
+            geometry = drive_from_profile(prof).geometry  # type: ignore[union-attr]
+            tau = u_all[:, list(perm)] @ geometry
             trials = [(_consistent_under(lean, {"torque": c * np.column_stack(
                 [tau[:, 1], -tau[:, 0]])}, ["torque"], use, t), c) for c in (1.0, -1.0)]
             good = [(a_t, c) for (ok_t, a_t), c in trials if ok_t]
