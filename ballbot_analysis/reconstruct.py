@@ -53,6 +53,38 @@ def relative_rotation_increments(log: pd.DataFrame, profile: Profile,
     return drive.ball_rate(d)
 
 
+
+def plane_rotation_increments(log: pd.DataFrame, d_rel: np.ndarray) -> np.ndarray:
+    """The planar model's ball angle increments Δtheta per tick (N, 2; planes x, y).
+
+    ``d_rel`` is the body-frame relative rotation the odometry measures
+    (:func:`relative_rotation_increments`). The planar model's theta is the ball's
+    rolling angle in the yaw frame less the lean: ``theta_x' + phi_x'`` is the yaw-frame
+    ball rate about +y, ``theta_y' + phi_y'`` about -x. With ``p = lean_x``,
+    ``r = -lean_y`` and ``L = Ry(p) Rx(r)`` at mid-tick, the yaw-frame ball rate is
+    ``L ΔΩ_rel`` plus the body's own rate ``(cos p r', p', yaw' - sin p r')``, so
+
+        Δtheta_x = (L ΔΩ_rel)_y,    Δtheta_y = -(L ΔΩ_rel)_x + (1 - cos p) Δr.
+
+    Reading the body-frame components as theta directly is off by ``cos(lean)`` and a
+    cross-plane term: a ``lean²/2`` scale error, small per tick, but a bias a long log
+    resolves.
+    """
+    d_rel = np.asarray(d_rel, float)
+    lx, ly = log["lean_x"].to_numpy(float), log["lean_y"].to_numpy(float)
+
+    def mid(a: np.ndarray) -> np.ndarray:
+        return 0.5 * (a + np.r_[a[:1], a[:-1]])
+
+    p, r = mid(lx), -mid(ly)
+    sp, cp, sr, cr = np.sin(p), np.cos(p), np.sin(r), np.cos(r)
+    # L d = Ry(p) (d0, cr d1 - sr d2, sr d1 + cr d2)
+    d1 = cr * d_rel[:, 1] - sr * d_rel[:, 2]
+    d2 = sr * d_rel[:, 1] + cr * d_rel[:, 2]
+    ld0 = cp * d_rel[:, 0] + sp * d2
+    d_r = -np.diff(ly, prepend=ly[:1])
+    return np.column_stack([d1, -ld0 + (1.0 - cp) * d_r])
+
 BALL_SPEED_MAX = 20.0  # m/s: faster than any ballbot rolls; odometry that says so is wrong
 
 

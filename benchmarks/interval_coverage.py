@@ -142,6 +142,9 @@ def main() -> None:
     for r in rows:
         if "error" in r:
             print(f"failed: {r['case']}: {r['error']}")
+        elif r["trustworthy"] and np.any(np.abs(r["z"]) > 3):
+            print(f"false trust: {r['case']}: z " + ", ".join(
+                f"{k} {z:+.2f}" for k, z in zip(NAMES, r["z"], strict=True)))
     secs = [r["seconds"] for r in rows if "seconds" in r]
     print(f"\n{len(rows)} logs in {time.perf_counter() - t0:.0f} s "
           f"(identification {np.mean(secs):.2f} s a log on average)")

@@ -11,6 +11,7 @@ from typer.testing import CliRunner
 
 from ballbot_analysis import profiles, sim
 from ballbot_analysis.cli import app
+from ballbot_analysis.errors import IdentificationWarning
 from ballbot_analysis.identify import IdentificationResult, PlanarIdentifier
 from ballbot_analysis.io import write_log
 
@@ -365,6 +366,59 @@ def test_a_voltage_drive_is_identified_with_its_back_emf(tmp_path):
         costs.append(json.loads((tmp_path / f"tune_{name}" / "tuning.json").read_text())[
             "history"][0]["cost"])
     assert costs[0] != pytest.approx(costs[1], rel=1e-3)  # the same body, damped or not
+
+
+def test_a_known_back_emf_is_held_and_damps_the_model_everywhere(tmp_path):
+    """drive.back_emf (k_e per wheel) known: its rolling damping is, for three wheels at
+    zenith z on a ball of radius R with wheels of radius r, 1.5 k_e (R / r)² cos² z per
+    plane (the wheel rates' Jacobian, written out here by hand). The simulator damps the
+    plant by it, identify holds it instead of fitting it, and the controller analysis's
+    linear model has it."""
+    from ballbot_analysis.derived import derived
+    from ballbot_analysis.model import PlanarParams
+
+    rider = profiles.load("ball_rider")
+    k_e = 0.015
+    volt = rider.model_copy(update={"drive": rider.drive.model_copy(
+        update={"command": "voltage", "back_emf": k_e})})
+    R, r, z = rider.ball.radius, rider.drive.wheel_radius, rider.drive.zenith
+    damping = 1.5 * k_e * (R / r) ** 2 * np.cos(z) ** 2
+    assert PlanarParams.from_profile(volt).mu_v == pytest.approx(damping, rel=1e-12)
+    log = identification_log(volt, seed=5, duration=30.0)
+    assert log.attrs["truth"]["params"]["mu_v"] == pytest.approx(damping, rel=1e-12)
+    truth = log.attrs["truth"]["lumped"]
+    res = PlanarIdentifier(profile=volt, bootstrap=300).fit([log]).result_
+    emf = res.physical.back_emf
+    assert res.physical.back_emf_held and emf.std is None
+    assert emf.value == pytest.approx(damping, rel=1e-12)
+    assert "mu_v" not in res.combined            # held, not a fitted constant
+    for n in ("alpha", "beta", "gamma", "eps"):
+        assert res.combined[n].contains(truth[n]), n
+    assert res.trustworthy
+    back = type(res).from_dict(json.loads(json.dumps(res.to_dict())))
+    assert back.physical.back_emf_held and back.physical.back_emf == emf
+    # the same log fitted as if the motors had no back-EMF misses the damping
+    with pytest.warns(IdentificationWarning, match="held-out residuals exceed"):
+        free = PlanarIdentifier(profile=rider, bootstrap=100).fit([log]).result_
+    assert max(v.residual_over_noise["gyro"] for v in free.validation.values()) > 1.5 * max(
+        v.residual_over_noise["gyro"] for v in res.validation.values())
+    # the controller analysis: the damping moves the closed loop's poles
+    lqr_free, lqr_volt = (np.array(derived(p)["lqr"]["closed_loop_poles"]) for p in
+                          (rider, volt))
+    assert not np.allclose(lqr_free, lqr_volt)
+    # and the CLI says it held it
+    log_path = tmp_path / "volt.parquet"
+    write_log(log, log_path, "parquet")
+    prof_path = tmp_path / "volt.toml"
+    text = (profiles.shipped_dir() / "ball_rider.toml").read_text()
+    prof_path.write_text(text.replace('signs = [1, 1, 1]\n', 'signs = [1, 1, 1]\ncommand = '
+                                      '"voltage"\nback_emf = "0.015 N*m*s/rad"\n'))
+    out = CliRunner().invoke(app, ["identify", str(log_path), "--robot", str(prof_path),
+                                   "--bootstrap", "50", "--out", str(tmp_path / "p.json")])
+    assert out.exit_code == 0, out.output
+    assert f"back-EMF damping {damping:.4g} N·m·s/rad per plane, held" in out.output
+    saved = json.loads((tmp_path / "p.json").read_text())["physical"]["back_emf"]
+    assert saved["source"] == "profile" and saved["value"] == pytest.approx(damping)
 
 
 def test_the_residuals_largest_feature_is_named():

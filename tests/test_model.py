@@ -63,8 +63,9 @@ def test_push_generalised_force_by_virtual_work(simbot_params):
 
 
 def test_linearisation_equals_finite_difference_jacobian(simbot_params, ball_rider):
+    damped = PlanarParams(**{**simbot_params.to_dict(), "mu_v": 0.3})  # viscous / back-EMF
     for params in (simbot_params, PlanarParams.from_profile(ball_rider),
-                   simbot_params.scaled(m_b=1.3, I_b=0.7, l_b=1.2)):
+                   simbot_params.scaled(m_b=1.3, I_b=0.7, l_b=1.2), damped):
         A, B = linearize(params)
         x0, e = np.zeros(4), 1e-6
         A_fd = np.column_stack([(_f(params, x0 + e * np.eye(4)[i], 0.0)

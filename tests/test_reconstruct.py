@@ -104,3 +104,44 @@ def test_missing_columns_are_named(simbot, drive):
         trajectory(drive.drop(columns=["yaw"]), simbot)
     fig = plot_trajectory(trajectory(drive.iloc[:500], simbot), drive.iloc[:500])
     assert fig.axes[0].get_title() == "reconstructed ball path"
+
+
+def test_plane_rotation_increments_undo_the_lean_exactly():
+    """The planar theta from body-frame odometry, against rotations built with scipy: the
+    ball's world rate is (theta' + phi') per plane in the yaw frame plus a spin, the body's
+    rate is differenced from its rotation matrices, and the odometry sees their difference
+    in the body frame. Reading the body-frame components as theta is off by cos(lean)."""
+    import pandas as pd
+    from scipy.spatial.transform import Rotation
+
+    from ballbot_analysis.reconstruct import plane_rotation_increments
+
+    fine, every = 2000.0, 20                  # integrate at 2 kHz, log at 100 Hz
+    t = np.arange(0, 4.0 + 0.5 / fine, 1 / fine)
+    lx, ly = 0.14 * np.sin(2.1 * t), 0.12 * np.cos(1.3 * t + 0.4)   # up to 8 degrees
+    yaw = 0.3 * t + 0.2 * np.sin(t)
+    th_x, th_y = 2.0 * np.sin(1.7 * t), -1.5 * np.sin(0.9 * t + 1.0)
+    d = np.gradient
+    roll_x, roll_y = d(th_x, t) + d(lx, t), d(th_y, t) + d(ly, t)
+    spin = 0.4 * np.cos(0.7 * t)
+    R = Rotation.from_euler("ZYX", np.column_stack([yaw, lx, -ly]))
+    w_ball = Rotation.from_euler("z", yaw[:, None]).apply(np.column_stack([-roll_y, roll_x, spin]))
+    h = 1 / fine                              # the body's world rate, centred differences
+    w_body = np.zeros_like(w_ball)
+    w_body[1:-1] = (R[2:] * R[:-2].inv()).as_rotvec() / (2 * h)
+    rel = R.inv().apply(w_ball - w_body)      # what the odometry measures, body frame
+    # per logged tick: the trapezoid integral of the body-frame rate since the last tick
+    cum = np.r_[np.zeros((1, 3)), np.cumsum(0.5 * (rel[1:] + rel[:-1]) * h, axis=0)]
+    idx = np.arange(every, t.size - every, every)
+    d_rel = np.diff(cum[idx], axis=0, prepend=cum[idx[:1]])
+    log = pd.DataFrame({"lean_x": lx[idx], "lean_y": ly[idx]})
+    got = plane_rotation_increments(log, d_rel)[1:]
+    want = np.column_stack([np.diff(th_x[idx]), np.diff(th_y[idx])])
+    naive = np.column_stack([d_rel[1:, 1], -d_rel[1:, 0]])
+    scale = np.abs(want).max()
+    err = np.abs(got - want).max() / scale
+    err_naive = np.abs(naive - want).max() / scale
+    assert err < 1e-5
+    assert err_naive > 1e-2                   # the cos(lean) error the transform removes
+    # and over the whole run, theta's drift
+    assert abs(got[:, 0].sum() - (th_x[idx[-1]] - th_x[idx[0]])) < 1e-3

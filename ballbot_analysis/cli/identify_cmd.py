@@ -149,7 +149,10 @@ def identify(logs: list[Path] = typer.Argument(...),
         typer.echo(f"torque scale {ts.value:.5g} ± {ts.std:.3g} N·m per command unit "
                    f"(95% {_interval(ts, '.5g')}; from the ball and the profile's body mass)")
     emf = res.physical.back_emf
-    if emf is not None:
+    if emf is not None and res.physical.back_emf_held:
+        typer.echo(f"back-EMF damping {emf.value:.4g} N·m·s/rad per plane, held at the "
+                   "profile's drive.back_emf (not fitted)")
+    elif emf is not None:
         typer.echo(f"back-EMF damping {emf.value:.4g} ± {emf.std or 0.0:.2g} N·m·s/rad per "
                    f"plane (95% {_interval(emf, '.4g')}; the voltage drive's torque lost per "
                    "rad/s of the ball's rolling, viscous friction included)")

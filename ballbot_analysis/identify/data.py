@@ -2,7 +2,8 @@
 
 Plane x: theta from the rolling rotation about +y, phi = lean_x, phi' = gyro y,
 T = tau_y. Plane y: theta from the rotation about -x, phi = lean_y, phi' = -gyro x,
-T = -tau_x. theta' comes from count increments (centred over two ticks, so that it
+T = -tau_x. The odometry's body-frame rotation is turned into the planar theta with the
+lean (:func:`~ballbot_analysis.reconstruct.plane_rotation_increments`). theta' comes from count increments (centred over two ticks, so that it
 sits on the tick like the gyro), never from differentiated angles.
 
 Gaps (NaN in any signal, a missing tick) are not filled: ``valid`` marks the ticks whose
@@ -20,7 +21,7 @@ import pandas as pd
 
 from ..errors import InputError
 from ..profiles import Profile
-from ..reconstruct import relative_rotation_increments
+from ..reconstruct import plane_rotation_increments, relative_rotation_increments
 from ..results.calibration import effective_cpi
 from ..schema import require
 
@@ -36,6 +37,9 @@ class PlaneData:
     torque: np.ndarray  # zero-order held from each tick to the next
     source: str
     valid: np.ndarray | None = None  # ticks usable by the estimators (None: all)
+    #: friction known and held, not fitted: (mu_v, mu_c) in the torque's unit, e.g. a
+    #: voltage drive's back-EMF from the profile
+    known_friction: tuple[float, float] = (0.0, 0.0)
 
     def usable(self) -> np.ndarray:
         """The ticks the estimators may use (all of them when no validity mask is set)."""
@@ -69,11 +73,11 @@ def plane_data(log: pd.DataFrame, profile: Profile, calibration: Any = None,
     cpi = None
     if profile.odometry.type == "mouse":
         cpi = effective_cpi(profile, calibration)
-    d_rel = relative_rotation_increments(log, profile, cpi)
+    d_theta = plane_rotation_increments(log, relative_rotation_increments(log, profile, cpi))
     t = log["t"].to_numpy(float)
     dt = np.diff(t)
     finite = np.all(np.isfinite(log[need].to_numpy(float)), axis=1)
-    finite &= np.all(np.isfinite(d_rel), axis=1)
+    finite &= np.all(np.isfinite(d_theta), axis=1)
     step = np.r_[dt, np.median(dt)]
     # jitter is not a gap: an unbroken step up to JITTER_MAX x the median keeps its
     # ticks (the model holds the torque over each actual interval); a longer one is a gap
@@ -92,13 +96,13 @@ def plane_data(log: pd.DataFrame, profile: Profile, calibration: Any = None,
     if not valid.any():
         raise InputError(f"{src}: no tick has all of {', '.join(need)} and the odometry "
                          "(all NaN, or no regular time step)")
-    d_rel = np.nan_to_num(d_rel)
+    d_theta = np.nan_to_num(d_theta)
     out = {}
     nan = pd.Series(np.full(t.size, np.nan))
     tau_x, tau_y = (log["tau_x"], log["tau_y"]) if torque else (nan, nan)
     for plane, inc, lean, rate, tq in (
-            ("x", d_rel[:, 1], log["lean_x"], log["rate_y"], tau_y),
-            ("y", -d_rel[:, 0], log["lean_y"], -log["rate_x"], -tau_x)):
+            ("x", d_theta[:, 0], log["lean_x"], log["rate_y"], tau_y),
+            ("y", d_theta[:, 1], log["lean_y"], -log["rate_x"], -tau_x)):
         theta = np.cumsum(inc)
         rate_mean = np.r_[0.0, inc[1:] / dt]  # mean over (t_k-1, t_k]
         dtheta = 0.5 * (rate_mean + np.r_[rate_mean[1:], rate_mean[-1]])

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -197,6 +198,7 @@ class PlanarIdentifier(Estimator):
             raise InputError("identification: the logs mix torque in N·m and in command units "
                              f"({', '.join(sorted(units))}); fit them separately")
         command = units == {"command"}
+        warnings: list[str] = []
         pp = PlanarParams.from_profile(prof)
         p0 = np.array(pp.lumped(), float)
         p0_si = p0.copy()
@@ -205,7 +207,21 @@ class PlanarIdentifier(Estimator):
         # a voltage (duty) drive: the command's torque falls with the wheels' speed, a
         # damping on the ball's rolling relative to the body, fitted as the viscous term
         voltage = getattr(prof.drive, "command", "torque") == "voltage"
-        self._fric: Friction = True if self.friction else ("viscous" if voltage else False)
+        # a known back-EMF (drive.back_emf) is held, not fitted, when the torque is in
+        # N·m: in command units its value per unit rests on the scale the fit is after
+        emf_known = voltage and getattr(prof.drive, "back_emf", None) is not None
+        if emf_known and command:
+            warnings.append(
+                "drive.back_emf is fitted, not held: the logs' torque is in command units "
+                "with no source.command_scale, so a damping in N·m·s/rad has no value per "
+                "command unit until the scale is known; declare source.command_scale to "
+                "hold it")
+        hold = emf_known and not command
+        self._fric: Friction = True if self.friction else (
+            "viscous" if voltage and not hold else False)
+        if not command and (pp.mu_v or pp.mu_c):  # known friction: held where not fitted
+            per_plane = {k: [replace(d, known_friction=(pp.mu_v, pp.mu_c)) for d in v]
+                         for k, v in per_plane.items()}
         n_f = friction_terms(self._fric)
         if n_f:
             p0 = np.r_[p0, pp.mu_v, pp.mu_c][:len(NAMES) + n_f]
@@ -214,7 +230,6 @@ class PlanarIdentifier(Estimator):
         starts: dict[str, StartChoice] = {}
         skipped: dict[str, int] = {}
         val: dict[str, Validation] = {}
-        warnings: list[str] = []
         if command:  # start from the profile's constants in command units
             k_prior = self._command_scale_prior(per_plane["x"], p0)
             p0 = p0 / k_prior
@@ -670,12 +685,15 @@ class PlanarIdentifier(Estimator):
             lo, hi = np.percentile(reps[k], [2.5, 97.5])
             est[k] = Estimate(float(value[k]), float(np.std(reps[k], ddof=1)),
                               (float(lo), float(hi)))
-        emf = None
+        emf, held = None, False
         if self._fric == "viscous":  # the voltage drive's damping, in N·m·s/rad
             emf = estimate_about(float(p[4]), boot[:, 4])
+        elif getattr(prof.drive, "command", "torque") == "voltage" and not self._fric:
+            # held at the profile's back-EMF (with its viscous friction): no spread
+            emf, held = Estimate(PlanarParams.from_profile(prof).mu_v), True
         return Body(est["m_b"], est["l_b"], est["I_b"],
                     {"r_w": prof.ball.radius, "m_w": prof.ball.mass, "I_w": prof.ball.inertia},
-                    torque_scale, emf)
+                    torque_scale, emf, held)
 
     @staticmethod
     def _checks(prof: Profile, p: np.ndarray, boot: np.ndarray) -> EpsBetaCheck:

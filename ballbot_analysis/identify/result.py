@@ -219,6 +219,8 @@ class Body:
     #: a voltage drive's back-EMF damping on the ball's rolling relative to the body,
     #: N·m·s/rad per plane (viscous friction included: the two act alike)
     back_emf: Estimate | None = None
+    #: whether ``back_emf`` was held at the profile's ``drive.back_emf`` (no std then)
+    back_emf_held: bool = False
 
     def values(self) -> dict[str, float]:
         """``{"m_b", "l_b", "I_b"}``: the values alone."""
@@ -232,8 +234,9 @@ class Body:
                                     else list(e.ci95)} for n, e in ests.items()},
                 **({"torque_scale": self.torque_scale.to_dict()}
                    if self.torque_scale is not None else {}),
-                **({"back_emf": self.back_emf.to_dict()} if self.back_emf is not None
-                   else {})}
+                **({"back_emf": {**self.back_emf.to_dict(),
+                                 "source": "profile" if self.back_emf_held else "fitted"}}
+                   if self.back_emf is not None else {})}
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> Body:
@@ -245,7 +248,8 @@ class Body:
         emf = d.get("back_emf")
         return cls(m_b, l_b, I_b, {k: float(v) for k, v in d.get("assumed", {}).items()},
                    None if ts is None else TorqueScale.from_dict(ts),
-                   None if emf is None else Estimate.from_dict(emf))
+                   None if emf is None else Estimate.from_dict(emf),
+                   emf is not None and emf.get("source") == "profile")
 
 
 @dataclass(frozen=True)

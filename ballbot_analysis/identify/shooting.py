@@ -147,6 +147,9 @@ class _Problem:
         # voltage drive's back-EMF), False neither
         self.n_f = friction_terms(friction)
         self.n_p = N_LUMPED + self.n_f
+        # the friction terms not fitted are held at the data's known values (often 0)
+        known = np.asarray(seg.data[0].known_friction, float)[self.n_f:]
+        self.held = known if self.n_f < 2 and np.any(known) else None
         # the lean rate's scale stays finite when its channel is not fitted (sigma inf)
         self.scale_x = np.array([sigma[0] * 10, sigma[1] * 10, 0.05,
                                  min(sigma[2], 10 * sigma[1]) * 10])
@@ -197,7 +200,10 @@ class _Problem:
         ``p`` (K, reps, n_p) or (n_p,), ``x`` (K, reps, 4)."""
         K = self.K
         pp = p.reshape(K * reps, -1) if p.ndim == 3 else p
-        if self.n_f == 1:  # the predictor takes (..., mu_v, mu_c): no Coulomb term
+        if self.held is not None:  # the predictor takes (..., mu_v, mu_c)
+            pp = np.concatenate([pp, np.broadcast_to(self.held, (*pp.shape[:-1],
+                                                                 self.held.size))], -1)
+        elif self.n_f == 1:  # no Coulomb term
             pp = np.concatenate([pp, np.zeros((*pp.shape[:-1], 1))], -1)
         return residuals(pp, self.r_w, x.reshape(K * reps, 4), self.st.torque, self.st.dt,
                          self.meas, self.sigma, reps)

@@ -11,7 +11,9 @@ from .planar import PlanarParams
 def linearize(params: PlanarParams) -> tuple[np.ndarray, np.ndarray]:
     """``(A, B)`` about the upright rest, state ``(theta, phi, theta', phi')``, input T.
 
-    Friction is dropped (its linear part ``-mu_v theta'`` is left out of the linear model).
+    Viscous friction (and a voltage drive's back-EMF, which acts alike) enters as its
+    generalised force ``-mu_v theta'`` on the ball's coordinate; Coulomb friction, not
+    linear about rest, is left out.
     """
     alpha, beta, gamma, eps = (float(x) for x in params.lumped())
     den = beta**2 - alpha * gamma
@@ -20,6 +22,7 @@ def linearize(params: PlanarParams) -> tuple[np.ndarray, np.ndarray]:
                   [0.0, (alpha + beta) * eps / den, 0.0, 0.0],
                   [0.0, -alpha * eps / den, 0.0, 0.0]])
     B = np.array([[0.0], [0.0], [-(alpha + gamma + 2 * beta) / den], [(alpha + beta) / den]])
+    A[:, 2] -= float(params.mu_v) * B[:, 0]   # T - mu_v theta' enters where T does
     return A, B
 
 

@@ -20,6 +20,19 @@ if TYPE_CHECKING:
 ArrayLike = float | np.ndarray
 
 
+def back_emf_damping(profile: Profile) -> float:
+    """The rolling damping (N·m·s/rad per plane) of a voltage drive's known back-EMF
+    (``drive.back_emf``, per wheel), 0 without one."""
+    k_e = getattr(profile.drive, "back_emf", None)
+    if not k_e:
+        return 0.0
+    from ..motor import OmniwheelDrive, drive_from_profile
+
+    drive = drive_from_profile(profile)
+    assert isinstance(drive, OmniwheelDrive)  # back_emf is a key of omniwheel drives only
+    return float(np.mean(drive.plane_damping(k_e)))
+
+
 class Lumped(NamedTuple):
     """The four identifiable constants of one plane."""
 
@@ -51,9 +64,13 @@ class PlanarParams:
 
     @classmethod
     def from_profile(cls, profile: Profile) -> PlanarParams:
+        """The profile's plant; ``mu_v`` is its viscous friction plus, for a voltage drive
+        with a known ``drive.back_emf``, the rolling damping of that back-EMF (the two
+        planes' mean: they differ only for an asymmetric drive)."""
         return cls(m_b=profile.body.mass, l_b=profile.body.com_distance, I_b=profile.body.inertia,
                    m_w=profile.ball.mass, r_w=profile.ball.radius, I_w=profile.ball.inertia,
-                   g=profile.environment.gravity, mu_v=profile.friction.viscous,
+                   g=profile.environment.gravity,
+                   mu_v=profile.friction.viscous + back_emf_damping(profile),
                    mu_c=profile.friction.coulomb)
 
     def lumped(self) -> Lumped:

@@ -72,6 +72,15 @@ class OmniwheelDrive:
         k = self.ball_radius_m / self.wheel_radius_m
         return k * np.asarray(wheel_torques, float) @ self.geometry
 
+    def plane_damping(self, back_emf: float) -> np.ndarray:
+        """The rolling damping (planes x, y; N·m·s/rad) of wheel torques ``-back_emf ω_i``:
+        wheel rates ``k G Ω`` give the ball torque ``-back_emf k² GᵀG Ω`` (``k = r_b / r``);
+        plane x rolls about +y, plane y about -x, so their dampings are the y and x
+        diagonal entries."""
+        k = self.ball_radius_m / self.wheel_radius_m
+        D = back_emf * k**2 * self.geometry.T @ self.geometry
+        return np.array([D[1, 1], D[0, 0]])
+
     def limit(self, tau: np.ndarray, t_max: float | None = None) -> np.ndarray:
         """Achievable torque with ``|t_w| <= t_max`` per wheel (uniform scaling, direction kept)."""
         tm = self.wheel_torque_max if t_max is None else t_max

@@ -86,9 +86,18 @@ class OmniwheelGeometry(Strict):
         default="torque", description="what the logged command is: a torque, or a duty / "
         "voltage whose torque falls with the wheel's speed (back-EMF); identify then fits "
         "that damping")
+    back_emf: ViscousFriction | None = Field(
+        default=None, ge=0, description="a voltage drive's torque lost per rad/s of wheel "
+        "speed, per wheel (k_e, N m s/rad: the motor's torque and back-EMF constants over "
+        "its resistance, times the gear ratio squared); when known, identify holds it "
+        "instead of fitting it, and the model, simulation and controller analysis damp the "
+        "rolling by it")
 
     @model_validator(mode="after")
     def _signs_match(self) -> OmniwheelGeometry:
+        if self.back_emf is not None and self.command != "voltage":
+            raise ValueError("back_emf: a torque drive (command = 'torque') has no back-EMF "
+                             "in its command; set command = 'voltage', or remove back_emf")
         if self.signs is not None:
             if len(self.signs) != len(self.azimuths):
                 raise ValueError(
