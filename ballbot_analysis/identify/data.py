@@ -3,8 +3,9 @@
 Plane x: theta from the rolling rotation about +y, phi = lean_x, phi' = gyro y,
 T = tau_y. Plane y: theta from the rotation about -x, phi = lean_y, phi' = -gyro x,
 T = -tau_x. The odometry's body-frame rotation is turned into the planar theta with the
-lean (:func:`~ballbot_analysis.reconstruct.plane_rotation_increments`). theta' comes from count increments (centred over two ticks, so that it
-sits on the tick like the gyro), never from differentiated angles.
+lean (:func:`~ballbot_analysis.reconstruct.plane_rotation_increments`). theta' comes
+from count increments (centred over two ticks, so that it sits on the tick like the
+gyro), never from differentiated angles.
 
 Gaps (NaN in any signal, a missing tick) are not filled: ``valid`` marks the ticks whose
 signals and neighbouring increments are all there and whose step is the log's usual
