@@ -46,6 +46,21 @@ def body_rates(lean_x: np.ndarray, lean_y: np.ndarray, d_yaw: np.ndarray,
     return out
 
 
+def lean_rates(lean_x: np.ndarray, lean_y: np.ndarray, w_body: np.ndarray
+               ) -> tuple[np.ndarray, np.ndarray]:
+    """The lean angles' rates ``(lean_x', lean_y')`` from a gyro's body rates (..., 3),
+    the inverse of :func:`body_rates`: ``p' = w_y cos r - w_z sin r`` and
+    ``r' = w_x + tan p (w_y sin r + w_z cos r)``. A gyro's y reading is ``lean_x'``
+    only upright; leaning sideways it is ``lean_x' cos(lean_y)`` and part yaw rate.
+    """
+    p, r = np.asarray(lean_x, float), -np.asarray(lean_y, float)
+    w = np.asarray(w_body, float)
+    sr, cr = np.sin(r), np.cos(r)
+    dp = w[..., 1] * cr - w[..., 2] * sr
+    dr = w[..., 0] + np.tan(p) * (w[..., 1] * sr + w[..., 2] * cr)
+    return dp, -dr
+
+
 def relative_ball_rate(lean_x: np.ndarray, lean_y: np.ndarray, omega_ball_yawframe: np.ndarray,
                        w_body: np.ndarray) -> np.ndarray:
     """Ball rotation relative to the body, body frame: ``Rᵀ ω_ball^W - w_b``.

@@ -47,6 +47,23 @@ def test_body_rates_equal_finite_difference_of_rotation():
         np.testing.assert_allclose(w, w_fd, atol=1e-7)
 
 
+def test_lean_rates_invert_the_gyro_reading_of_a_rotation():
+    """The leans' rates from a body rate differenced from explicit matrices (not from
+    body_rates): the gyro's y reading is lean_x' only upright."""
+    rng = np.random.default_rng(2)
+    for _ in range(10):
+        a0, da = rng.uniform(-0.8, 0.8, 3), rng.normal(0, 1, 3)
+        h = 1e-6
+        W = _R(*a0).T @ (_R(*(a0 + h * da)) - _R(*(a0 - h * da))) / (2 * h)
+        w = np.array([W[2, 1], W[0, 2], W[1, 0]])
+        d_lx, d_ly = frames.lean_rates(a0[1], a0[2], w)
+        np.testing.assert_allclose([d_lx, d_ly], da[1:], atol=1e-7)
+    # leaning 0.3 rad sideways, a pure lean_x rate reads cos(0.3) of itself on the gyro
+    w = np.array([frames.body_rates(0.0, 0.3, 0.0, 1.0, 0.0)])
+    assert np.isclose(w[0, 1], np.cos(0.3))
+    assert np.allclose(np.ravel(frames.lean_rates(0.0, 0.3, w)), (1.0, 0.0))
+
+
 def test_relative_ball_rate_matches_rotation_and_planar_case():
     rng = np.random.default_rng(2)
     for _ in range(10):

@@ -1,8 +1,8 @@
 """Per-plane signals for identification, from a canonical log.
 
-Plane x: theta from the rolling rotation about +y, phi = lean_x, phi' = gyro y,
-T = tau_y. Plane y: theta from the rotation about -x, phi = lean_y, phi' = -gyro x,
-T = -tau_x. The odometry's body-frame rotation is turned into the planar theta with the
+Plane x: theta from the rolling rotation about +y, phi = lean_x, phi' its rate from
+the gyro (gyro y when upright), T = tau_y. Plane y: theta from the rotation about -x,
+phi = lean_y, phi' its rate (-gyro x when upright), T = -tau_x. The odometry's body-frame rotation is turned into the planar theta with the
 lean (:func:`~ballbot_analysis.reconstruct.plane_rotation_increments`). theta' comes
 from count increments (centred over two ticks, so that it sits on the tick like the
 gyro), never from differentiated angles.
@@ -21,6 +21,7 @@ import numpy as np
 import pandas as pd
 
 from ..errors import InputError
+from ..frames import lean_rates
 from ..profiles import Profile
 from ..reconstruct import plane_rotation_increments, relative_rotation_increments
 from ..results.calibration import effective_cpi
@@ -101,9 +102,15 @@ def plane_data(log: pd.DataFrame, profile: Profile, calibration: Any = None,
     out = {}
     nan = pd.Series(np.full(t.size, np.nan))
     tau_x, tau_y = (log["tau_x"], log["tau_y"]) if torque else (nan, nan)
+    # the gyro's body rates as the leans' own rates (a sideways lean scales the y gyro
+    # by its cosine); without a yaw rate, the body's yaw is taken as still
+    w = log[["rate_x", "rate_y"]].to_numpy(float)
+    w_z = log["rate_z"].to_numpy(float) if "rate_z" in log.columns else np.zeros(t.size)
+    d_lx, d_ly = lean_rates(log["lean_x"].to_numpy(float), log["lean_y"].to_numpy(float),
+                            np.column_stack([w, np.nan_to_num(w_z)]))
     for plane, inc, lean, rate, tq in (
-            ("x", d_theta[:, 0], log["lean_x"], log["rate_y"], tau_y),
-            ("y", d_theta[:, 1], log["lean_y"], -log["rate_x"], -tau_x)):
+            ("x", d_theta[:, 0], log["lean_x"], d_lx, tau_y),
+            ("y", d_theta[:, 1], log["lean_y"], d_ly, -tau_x)):
         theta = np.cumsum(inc)
         rate_mean = np.r_[0.0, inc[1:] / dt]  # mean over (t_k-1, t_k]
         dtheta = 0.5 * (rate_mean + np.r_[rate_mean[1:], rate_mean[-1]])

@@ -85,7 +85,7 @@ class OmniwheelGeometry(Strict):
     command: Literal["torque", "voltage"] = Field(
         default="torque", description="what the logged command is: a torque, or a duty / "
         "voltage whose torque falls with the wheel's speed (back-EMF); identify then fits "
-        "that damping")
+        "that damping, or holds back_emf when given")
     back_emf: ViscousFriction | None = Field(
         default=None, ge=0, description="a voltage drive's torque lost per rad/s of wheel "
         "speed, per wheel (k_e, N m s/rad: the motor's torque and back-EMF constants over "
