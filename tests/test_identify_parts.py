@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pytest
 from helpers import identification_log
@@ -512,6 +514,47 @@ def test_an_actuation_delay_is_found_with_its_interval(simbot):
     # each masked tick's delayed torque is a real one: no tick of a gap feeds it
     for g in range(MAX_TICKS + 1):
         assert valid[np.nonzero(masks[0])[0] - g].all()
+
+
+def test_a_delay_whose_segments_run_off_is_left_out_of_the_scan(simbot, monkeypatch):
+    """A real log's delay scan met a candidate whose held-constant predictions left the
+    finite numbers, and the whole identification failed. That candidate is now out of the
+    scan (here: the 6-tick one, made to run off) and the delay comes from the others."""
+    from ballbot_analysis.identify import PlanarIdentifier
+    from ballbot_analysis.identify import identifier as ident
+    from ballbot_analysis.identify.shooting import _Diverged
+
+    late = identification_log(simbot, seed=23, duration=10, param_scale=SCALE,
+                              cpi_true=simbot.odometry.cpi(), actuation_delay=0.010)
+    import threading
+
+    real_scan, real_residuals = ident.scan, ident.fixed_constant_residuals
+    here = threading.local()      # the planes' scans run in threads of their own
+    dead = []
+
+    def scan(data, costs, logs, seed):
+        here.candidate = -1
+
+        def candidate_costs(d):
+            here.candidate += 1
+            return costs(d)
+
+        return real_scan(data, candidate_costs, logs, seed)
+
+    def residuals(tr, params, *a, **kw):
+        if getattr(here, "candidate", None) == 6:
+            dead.append(6)
+            raise _Diverged("runs off")
+        return real_residuals(tr, params, *a, **kw)
+
+    monkeypatch.setattr(ident, "scan", scan)
+    monkeypatch.setattr(ident, "fixed_constant_residuals", residuals)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)   # no NaN from the dead candidate
+        res = PlanarIdentifier(profile=simbot, bootstrap=50, delay=True).fit([late]).result_
+    assert dead == [6, 6]         # both planes met it
+    e = res.delay["combined"]
+    assert abs(e.value - 0.010) < 2e-3 and np.isfinite(e.std) and e.contains(0.010)
 
 
 def test_the_simulator_refuses_a_delay_that_is_not_whole_ticks(simbot):

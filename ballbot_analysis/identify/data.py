@@ -2,10 +2,12 @@
 
 Plane x: theta from the rolling rotation about +y, phi = lean_x, phi' its rate from
 the gyro (gyro y when upright), T = tau_y. Plane y: theta from the rotation about -x,
-phi = lean_y, phi' its rate (-gyro x when upright), T = -tau_x. The odometry's body-frame rotation is turned into the planar theta with the
-lean (:func:`~ballbot_analysis.reconstruct.plane_rotation_increments`). theta' comes
-from count increments (centred over two ticks, so that it sits on the tick like the
-gyro), never from differentiated angles.
+phi = lean_y, phi' its rate (-gyro x when upright), T = -tau_x. The odometry's and the
+gyro's body-frame readings are turned into the planar coordinates with the lean
+(:func:`~ballbot_analysis.reconstruct.plane_rotation_increments`,
+:func:`~ballbot_analysis.frames.lean_rates`). theta' comes from count increments
+(centred over two ticks, so that it sits on the tick like the gyro), never from
+differentiated angles.
 
 Gaps (NaN in any signal, a missing tick) are not filled: ``valid`` marks the ticks whose
 signals and neighbouring increments are all there and whose step is the log's usual

@@ -100,8 +100,11 @@ def scan(data: list[PlaneData], segment_costs: Callable[[list[PlaneData]], np.nd
             "the delay scan failed: under every delay from 0 to "
             f"{MAX_TICKS} ticks the predictions overflow (the model does not explain these "
             "logs; fit without the delay scan to see its residuals)")
-    costs = np.where(alive, costs[finite], np.inf)
+    costs = costs[finite]
     logs_of_segments = np.asarray(logs_of_segments)[finite]
     W = stratified_weights(logs_of_segments, REPLICATES, np.random.default_rng(seed))
-    return DelayScan(float(_refined_minimum(costs.sum(axis=0))[0]),
-                     _refined_minimum(W @ costs))
+    # the replicates sum the live candidates' costs (a weight of 0 times a dead one's
+    # inf would be NaN); a dead candidate is inf in every replicate
+    boot = np.where(alive, W @ np.where(alive, costs, 0.0), np.inf)
+    return DelayScan(float(_refined_minimum(np.where(alive, costs.sum(axis=0), np.inf))[0]),
+                     _refined_minimum(boot))

@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from ..errors import ConfigError, IdentificationWarning, InputError, SimulationError
+from ..errors import ConfigError, FitError, IdentificationWarning, InputError, SimulationError
 from ..estimator import Estimator, learned
 from ..io.ingest.logs import rate_differs
 from ..limits import check_memory, finite_number
@@ -448,7 +448,10 @@ class PlanarIdentifier(Estimator):
             f0 = self._point_fit(tr, start, r_w, sigma)
             if f0 is None:  # this delay's predictions diverge: no candidate
                 return np.full(tr.count, np.inf)
-            res, _ = fixed_constant_residuals(tr, f0.params, r_w, sigma, f0.bias)
+            try:
+                res, _ = fixed_constant_residuals(tr, f0.params, r_w, sigma, f0.bias)
+            except FitError:  # a segment runs off at this delay's constants: no candidate
+                return np.full(tr.count, np.inf)
             return 0.5 * np.sum(res**2, axis=(1, 2))
 
         return scan(data, costs, logs, seed)
