@@ -592,3 +592,92 @@ def test_a_result_whose_companion_file_is_missing_or_broken_names_it(tmp_path):
     (tmp_path / "r" / "manifest.json").write_text("{bad")
     with pytest.raises(BallbotError, match=r"manifest\.json"):
         Report.load(tmp_path / "r" / "metrics.json")
+
+
+# --------------------------------------------------------------------------- a full disk
+def _fill_then_fail(path_of):
+    """A writer that puts 3 MiB at the path it was given (``path_of(args)``), then finds
+    the disk full, as a real one does (those bytes are what the message reports)."""
+    import errno
+
+    def full(*args, **kw):
+        p = Path(path_of(args))
+        p.parent.mkdir(parents=True, exist_ok=True)
+        with open(p, "wb") as fh:
+            fh.write(b"\0" * 3 * 2**20)
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    return full
+
+
+def _parquet():
+    import pyarrow.parquet as pq
+
+    return pq, "write_table", lambda a: a[1]
+
+
+def _csv():
+    import pandas as pd
+
+    return pd.DataFrame, "to_csv", lambda a: a[1]
+
+
+def _files():
+    return Path, "write_bytes", lambda a: a[0]
+
+
+FULL_DISK_CASES = [
+    # (command, where the write meets the full disk, the output named)
+    (["simulate", "balancing", "--robot", "simbot", "--duration", "2", "--out", "{o}.parquet"],
+     _parquet, "{o}.parquet"),
+    (["simulate", "balancing", "--robot", "simbot", "--duration", "2", "--out", "{o}.csv",
+      "--format", "csv"], _csv, "{o}.csv"),
+    (["ingest", "{sk}", "--robot", "simbot", "--out", "{o}"], _parquet, "{o}"),
+    (["reconstruct", "{sk}", "--robot", "simbot", "--out", "{o}.parquet"], _parquet,
+     "{o}.parquet"),
+    (["report", "{sk}", "--robot", "simbot", "--out", "{o}"], _files, "{o}"),
+    (["sample-data", "--out", "{o}"], _parquet, "{o}"),
+    (["identify", "{sk}", "--robot", "simbot", "--out", "{o}.json", "--bootstrap", "50",
+      "--write-failed"], _files, "{o}.json"),
+    (["export", "{sk}", "--topic", "/imu/data", "--out", "{o}.csv"], _csv, "{o}.csv"),
+    (["profile", "copy", "simbot", "{o}.toml"], _files, "{o}.toml"),
+]
+
+
+@pytest.mark.parametrize("args,where,named", FULL_DISK_CASES,
+                         ids=[c[0][0] + ("-" + c[0][-1] if c[0][-2] == "--format" else "")
+                              for c in FULL_DISK_CASES])
+def test_a_full_disk_is_a_clear_error_that_leaves_nothing(bad, tmp_path, monkeypatch, args,
+                                                           where, named):
+    """Every writing command meeting a full disk (an injected ENOSPC where it writes):
+    exit 2, the output's own path (not the staging one), the free space and what had
+    been written, nothing left behind, inputs unchanged."""
+    owner, attr, path_of = where()
+    monkeypatch.setattr(owner, attr, _fill_then_fail(path_of))
+    o = tmp_path / "out"
+    args = [a.format(o=o, sk=bad["sk.mcap"]) for a in args]
+    text = _check_refused(args, "the disk is full", Path(named.format(o=o)),
+                          [bad["sk.mcap"]])
+    assert f"output {named.format(o=o)}:" in text and "MiB free in" in text
+    assert "had written 3.0 MiB" in text
+    assert ".partial" not in text
+    assert [q.name for q in tmp_path.iterdir()] == []
+
+
+def test_a_full_sqlite_database_is_a_clear_error(bad, tmp_path, monkeypatch):
+    """sqlite says "database or disk is full" (a ROS 2 sqlite3 bag): the same message."""
+    import sqlite3 as sq
+
+    from ballbot_analysis.io.writers import ros
+
+    def full(df, path, storage="sqlite3"):
+        Path(path).mkdir(parents=True)
+        (Path(path) / "bag.db3").write_bytes(b"\0" * 2**20)
+        raise sq.OperationalError("database or disk is full")
+
+    monkeypatch.setattr(ros, "write_rosbag2", full)
+    o = tmp_path / "bag"
+    text = _check_refused(["simulate", "balancing", "--robot", "simbot", "--duration", "2",
+                           "--out", str(o), "--format", "ros2-sqlite3"], "the disk is full",
+                          o, [SIMBOT])
+    assert f"output {o}:" in text

@@ -42,10 +42,14 @@ class _Group(TyperGroup):
             typer.echo(f"error: {err}", err=True)
             raise typer.Exit(code=2) from err
         except OSError as err:
-            if err.filename is None:
+            from ..io.provenance.atomic import disk_full
+
+            if err.filename is None and not disk_full(err):
                 raise
-            name = f"{err.filename}" + (f" -> {err.filename2}" if err.filename2 else "")
-            typer.echo(f"error: {name}: {err.strerror or err}", err=True)
+            name = (f"{err.filename}" + (f" -> {err.filename2}" if err.filename2 else "")
+                    if err.filename is not None else "writing the output")
+            typer.echo(f"error: {name}: {err.strerror or err}"
+                       + ("; free some space and rerun" if disk_full(err) else ""), err=True)
             raise typer.Exit(code=2) from err
         except MemoryError as err:
             typer.echo("error: the machine ran out of memory for this run; use a shorter or "

@@ -33,6 +33,61 @@ from ...errors import OutputError
 MANIFEST = "manifest.json"
 
 
+_FULL = ("No space left on device", "Disk quota exceeded", "database or disk is full")
+
+
+def disk_full(err: BaseException) -> bool:
+    """Whether ``err`` says the disk (or the user's quota) is full: an OSError with
+    ENOSPC or EDQUOT, or a library's error that only says so in its text (sqlite's
+    "database or disk is full", pyarrow's wrapped OSError)."""
+    import errno
+
+    if isinstance(err, OSError) and err.errno in (errno.ENOSPC, errno.EDQUOT):
+        return True
+    return any(m in str(err) for m in _FULL)
+
+
+def _size(path: Path) -> int:
+    """Bytes under ``path`` (a file or a folder), 0 when it is gone."""
+    try:
+        if path.is_file():
+            return path.stat().st_size
+        return sum(f.stat().st_size for f in path.rglob("*") if f.is_file())
+    except OSError:
+        return 0
+
+
+def _mib(n: float) -> str:
+    return f"{n / 2**20:.1f} MiB"
+
+
+class DiskFullError(OutputError):
+    """A write ran out of disk space (nothing was published); ``written`` bytes had been
+    written by then."""
+
+    written: int = 0
+
+
+def full_disk_error(target: Path, written: int) -> DiskFullError:
+    """The message of a write that filled the disk: the path, what had been written, the
+    space left."""
+    folder = target.parent
+    while not folder.exists() and folder != folder.parent:
+        folder = folder.parent
+    try:
+        free = shutil.disk_usage(folder).free
+    except OSError:
+        free = None
+    left = f"{_mib(free)} free in {folder}" if free is not None else f"in {folder}"
+    out = DiskFullError(
+        f"output {target}: the disk is full ({left}); the command had written "
+        f"{_mib(written)} when it ran out, so it needs more than that: free at least "
+        f"{_mib(max(written, 2**20))} more and rerun (nothing was written, no output "
+        f"was replaced)")
+    out.written = written
+    return out
+
+
 def _special(path: Path) -> bool:
     """An existing path that is neither a regular file nor a folder (device, FIFO, socket)."""
     try:
@@ -113,6 +168,10 @@ def atomic_path(target: str | os.PathLike[str]) -> Iterator[Path]:
             raise FileNotFoundError(f"{target}: the writer produced no output")
         os.replace(tmp, target)
         done = True
+    except Exception as err:
+        if disk_full(err) and not isinstance(err, DiskFullError):
+            raise full_disk_error(target, _size(tmp_root)) from err
+        raise
     finally:
         shutil.rmtree(tmp_root, ignore_errors=True)
         if not done:
@@ -313,5 +372,13 @@ def staged_outputs(command: str, files: Sequence[str | os.PathLike[str]] = (), *
         yield stage
         stage.publish()
         failed = False
+    except Exception as err:
+        if isinstance(err, DiskFullError) or (disk_full(err)
+                                              and not isinstance(err, OutputError)):
+            # named by the command's own target, not the staging path it was writing
+            target = stage.folder or (stage.files[0] if stage.files else Path("."))
+            written = sum(_size(d) for d in stage._dirs.values())
+            raise full_disk_error(target, max(written, getattr(err, "written", 0))) from err
+        raise
     finally:
         stage.cleanup(failed)
