@@ -5,6 +5,7 @@ is someone else's folder or file, is never written."""
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 import sqlite3
@@ -134,9 +135,21 @@ def bad(tmp_path_factory):
                                      'type = "encoders"\nticks_per_rev = 4096')
     enc = enc[:enc.index("[[odometry.sensors]]")] + enc[enc.index("[imu]"):]
     (d / "enc_sim.toml").write_text(enc)
+    text = SIMBOT.read_text()
+    (d / "deep.toml").write_text(text + "\n[deep]\nx = " + "[" * 3000 + "]" * 3000 + "\n")
+    (d / "nest20.toml").write_text(text + "\n[deep]\nx = " + "[" * 20 + "1" + "]" * 20
+                                   + "\n")
+    (d / "bigint.toml").write_text(text.replace('mass = "41.975 kg"', "mass = " + "9" * 5000))
+    (d / "int30.toml").write_text(text.replace("resolution_register = 0x44",
+                                               "resolution_register = " + "7" * 30))
     for k in ("latin1.toml", "binary.toml", "nan.toml", "rate.toml", "bare.toml",
-              "enc_sim.toml"):
+              "enc_sim.toml", "deep.toml", "nest20.toml", "bigint.toml", "int30.toml"):
         f[k] = d / k
+    (d / "cost_huge.toml").write_text("torque = 1e308\n")
+    f["cost_huge.toml"] = d / "cost_huge.toml"
+    (d / "pipe_deep.toml").write_text("x = " + "[" * 3000 + "]" * 3000 + "\n")
+    f["pipe_deep.toml"] = d / "pipe_deep.toml"
+
     # JSON inputs that are not what they claim
     (d / "list.json").write_text("[1, 2, 3]")
     (d / "latin1.json").write_bytes('{"schema": "é"}'.encode("latin-1"))
@@ -249,7 +262,11 @@ def test_recover_reports_the_loss_in_outputs_and_stderr(bad, tmp_path):
     assert traj["manifest"]["inputs"][0]["lost"]["damaged_chunks"] == lost
 
 
-PROFILE_CASES = [("latin1.toml", "not UTF-8"), ("binary.toml", "not UTF-8"),
+PROFILE_CASES = [("deep.toml", "nested thousands of levels deep"),
+                 ("nest20.toml", "key 'deep.x[0][0]"),
+                 ("bigint.toml", "an integer of thousands of digits"),
+                 ("int30.toml", "key 'odometry.resolution_register': the integer has 30"),
+                 ("latin1.toml", "not UTF-8"), ("binary.toml", "not UTF-8"),
                  ("nan.toml", "key 'body.mass'"), ("rate.toml", "key 'controller.rate'"),
                  ("bare.toml", "key 'drive.elevation': expected a quantity with a unit"),
                  ("enc_sim.toml", "wheel encoders need omniwheels")]
@@ -317,6 +334,15 @@ OPTION_CASES = [
     (["tune", "--robot", "simbot", "--out", "{o}", "--seed", "-3"], "--seed"),
     (["tune", "--robot", "simbot", "--out", "{o}", "--controller", "mpc"], "--controller"),
     (["tune", "--robot", "simbot", "--out", "{o}", "--cost", "{sk}"], "not a readable TOML"),
+    (["tune", "--robot", "simbot", "--out", "{o}", "--cost", "{cost_huge}"],
+     "key 'torque': expected a number from 0 to 1e+09"),
+    (["run", "{pipe_deep}", "--out", "{o}"], "nested thousands of levels deep"),
+    (["simulate", "cpi-series", "--out", "{o}.csv", "--set", "ref_distance=abc"],
+     "option 'ref_distance': expected a number, found 'abc'"),
+    (["simulate", "cpi-series", "--out", "{o}.csv", "--set", "strokes=0"],
+     "option 'strokes': expected a whole number of at least 1"),
+    (["identify", "{sk}", "--robot", "simbot", "--out", "{o}.json", "--seed", "-1"],
+     "--seed"),
     (["tune", "--robot", "simbot", "--out", "{o}", "--tell", "{sk}"], "run --ask first"),
     (["validate-model", "--robot", "simbot", "--out", "{o}", "--duration-scale", "nan"],
      "--duration-scale"),
@@ -329,7 +355,8 @@ OPTION_CASES = [
                                                           for i, c in enumerate(OPTION_CASES)])
 def test_bad_options(bad, tmp_path, args, match):
     o = tmp_path / "out"
-    args = [a.format(o=o, sk=bad["sk.mcap"]) for a in args]
+    args = [a.format(o=o, sk=bad["sk.mcap"], cost_huge=bad["cost_huge.toml"],
+                     pipe_deep=bad["pipe_deep.toml"]) for a in args]
     _check_refused(args, match, o, [bad["sk.mcap"]])
     for suffix in (".csv", ".bag", ".json", ".txt"):
         assert not o.with_suffix(suffix).exists()
@@ -681,3 +708,29 @@ def test_a_full_sqlite_database_is_a_clear_error(bad, tmp_path, monkeypatch):
                            "--out", str(o), "--format", "ros2-sqlite3"], "the disk is full",
                           o, [SIMBOT])
     assert f"output {o}:" in text
+
+
+def test_a_calibration_naming_a_sensor_the_robot_lacks(bad, tmp_path):
+    """A CPI calibration edited to name sensor 7 of a three-sensor robot, or an axis z:
+    refused naming the file and the key, before any work."""
+    cal = tmp_path / "cal.json"
+    res = runner.invoke(app, ["calibrate", "cpi", *(str(SAMPLES / f"cpi_series_simbot_sensor"
+                                                        f"{i}.parquet") for i in range(3)),
+                              "--robot", "simbot", "--ref-distance", "0.3", "--out", str(cal)])
+    assert res.exit_code == 0, res.output
+    data = json.loads(cal.read_text())
+    for key, value, match in (("sensor", 7, "'sensors[2]'.sensor: expected a sensor of the "
+                                             "robot 'simbot' (0 to 2), found 7"),
+                              ("axis", "z", "'sensors[2]'.axis: expected 'x' or 'y', "
+                                            "found 'z'")):
+        edited = tmp_path / f"cal_{key}.json"
+        data2 = json.loads(json.dumps(data))
+        data2["sensors"][2][key] = value
+        edited.write_text(json.dumps(data2))
+        for cmd in (["reconstruct", str(bad["sk.mcap"]), "--robot", "simbot", "--out",
+                     str(tmp_path / "t.parquet"), "--calibration", str(edited)],
+                    ["identify", str(bad["sk.mcap"]), "--robot", "simbot", "--out",
+                     str(tmp_path / "p.json"), "--calibration", str(edited)]):
+            text = _check_refused(cmd, match, Path(cmd[cmd.index("--out") + 1]),
+                                  [edited, bad["sk.mcap"]])
+            assert str(edited) in text

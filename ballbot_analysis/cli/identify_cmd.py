@@ -63,7 +63,7 @@ def identify(logs: list[Path] = typer.Argument(...),
                       "constants of the profile's model)."),
              bootstrap: int = typer.Option(2000, "--bootstrap", min=50,
                                            help="Bootstrap replicates over segments."),
-             seed: int = typer.Option(0, "--seed", help="Bootstrap seed."),
+             seed: int = typer.Option(0, "--seed", min=0, help="Bootstrap seed."),
              sensor_bias: bool = typer.Option(True, "--sensor-bias/--no-sensor-bias",
                                               help="Fit each log's constant lean offset "
                                                    "and gyro bias per plane."),

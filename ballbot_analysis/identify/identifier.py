@@ -175,6 +175,10 @@ class PlanarIdentifier(Estimator):
         if not 50 <= self.bootstrap <= BOOTSTRAP_MAX:
             raise ConfigError(f"bootstrap (option --bootstrap): expected 50 to "
                               f"{BOOTSTRAP_MAX} replicates, found {self.bootstrap}")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) \
+                or self.seed < 0:
+            raise ConfigError(f"seed (option --seed): expected a whole number of at least 0, "
+                              f"found {self.seed!r}")
         if self.segment_s is not None:
             seg_s = finite_number(self.segment_s, "segment_s (option --segment, seconds)",
                                   positive=True)

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import glob
 import os
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Any, Literal
@@ -18,7 +17,7 @@ from typing import Annotated, Any, Literal
 from pydantic import Field, ValidationError, field_validator, model_validator
 
 from ..errors import ConfigError
-from ..profiles import format_validation_error, read_config_text
+from ..profiles import format_validation_error, parse_toml, read_config_text
 from ..profiles.schema import Length, Strict
 
 SCHEMA = "ballbot.pipeline/1"
@@ -225,10 +224,7 @@ def load(path: str | os.PathLike[str],
 
     p = Path(path)
     text = read_config_text(p, "pipeline")
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as err:
-        raise ConfigError(f"pipeline {p}: not valid TOML: {err}") from err
+    data = parse_toml(text, "pipeline", p)
     try:
         cfg = Pipeline.model_validate(data)
     except ValidationError as err:

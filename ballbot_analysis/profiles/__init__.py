@@ -13,6 +13,7 @@ from .loading import (
     format_validation_error,
     load,
     load_dict,
+    parse_toml,
     read_config_text,
     read_profile_text,
     resolve_profile,
@@ -24,6 +25,6 @@ from .loading import (
 from .schema import SCHEMA, Profile
 
 __all__ = ["ENV_VAR", "PROFILE_BYTES_MAX", "SCHEMA", "Profile", "available",
-           "format_validation_error", "load", "load_dict", "read_config_text",
+           "format_validation_error", "load", "load_dict", "parse_toml", "read_config_text",
            "read_profile_text", "resolve_profile", "search_path", "shipped_dir", "source_of",
            "updated_toml"]

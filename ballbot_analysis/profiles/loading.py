@@ -157,11 +157,46 @@ def read_config_text(path: Path, what: str) -> str:
                           f"at position {err.start}); save it as UTF-8 TOML") from err
 
 
-def _parse(text: str, path: Path) -> dict[str, Any]:
+TOML_DEPTH_MAX = 16        # a profile, pipeline or cost file nests three or four deep
+TOML_INT_MAX = 2**63 - 1   # what TOML itself promises to hold
+
+
+def parse_toml(text: str, what: str, path: Path | str) -> dict[str, Any]:
+    """``text`` parsed as TOML, with the errors a hostile file could cause named: invalid
+    TOML, nesting deeper than :data:`TOML_DEPTH_MAX`, an integer beyond 64 bits."""
+    where = f"{what} {path}"
     try:
-        return tomllib.loads(text)
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
-        raise ConfigError(f"robot profile {path}: not valid TOML: {err}") from err
+        raise ConfigError(f"{where}: not valid TOML: {err}") from err
+    except RecursionError as err:  # arrays or inline tables nested thousands deep
+        raise ConfigError(f"{where}: nested thousands of levels deep; a {what} nests "
+                          f"at most {TOML_DEPTH_MAX}") from err
+    except ValueError as err:      # an integer of more digits than Python converts
+        raise ConfigError(f"{where}: holds an integer of thousands of digits; expected "
+                          f"integers within ±{TOML_INT_MAX} (64 bits)") from err
+
+    def walk(value: Any, key: str, depth: int) -> None:
+        if depth > TOML_DEPTH_MAX:
+            raise ConfigError(f"{where}: key '{key}': nested {depth} levels deep; a {what} "
+                              f"nests at most {TOML_DEPTH_MAX}")
+        if isinstance(value, dict):
+            for k, v in value.items():
+                walk(v, f"{key}.{k}" if key else str(k), depth + 1)
+        elif isinstance(value, list):
+            for i, v in enumerate(value):
+                walk(v, f"{key}[{i}]", depth + 1)
+        elif isinstance(value, int) and not isinstance(value, bool) \
+                and abs(value) > TOML_INT_MAX:
+            raise ConfigError(f"{where}: key '{key}': the integer has {len(str(abs(value)))} "
+                              f"digits; expected one within ±{TOML_INT_MAX} (64 bits)")
+
+    walk(data, "", 0)
+    return data
+
+
+def _parse(text: str, path: Path) -> dict[str, Any]:
+    return parse_toml(text, "robot profile", path)
 
 
 def source_of(profile: Profile) -> str:
@@ -190,7 +225,7 @@ def updated_toml(profile: Profile, updates: Mapping[str, Mapping[str, Any]], nam
     import tomli_w
 
     src = Path(source_of(profile))
-    data = tomllib.loads(read_profile_text(src))
+    data = _parse(read_profile_text(src), src)
     for table, values in updates.items():
         data.setdefault(table, {}).update(values)
     data["name"] = name

@@ -212,7 +212,7 @@ def load_checked(paths: Sequence[str | os.PathLike[str]] | None,
     out = []
     for p in paths:
         cal = Calibration.load(p)
-        check_layout(cal.layout, profile, str(p))
+        check_calibration(cal, profile, str(p))
         out.append(cal)
     return out
 
@@ -243,7 +243,23 @@ def effective_cpi(profile: Profile, calibration: Any = None) -> np.ndarray:
         raise ConfigError(f"robot profile '{profile.name}' has no mouse sensors")
     cpi = odo.cpi().copy()
     for cal, source in as_calibrations(calibration):
-        check_layout(cal.layout, profile, source)
-        for s in cal.sensors:
+        check_calibration(cal, profile, source)
+        for s in getattr(cal, "sensors", []):
             cpi[2 * s.sensor + (0 if s.axis == "x" else 1)] = s.cpi_effective
     return cpi
+
+
+def check_calibration(cal: Calibration, profile: Profile, source: str) -> None:
+    """A calibration applies to this robot: its sensor layout, and every CPI entry names
+    one of its sensors and axes (the CPI itself is checked when the calibration is
+    made)."""
+    check_layout(cal.layout, profile, source)
+    n = len(getattr(profile.odometry, "sensors", []))
+    for i, s in enumerate(getattr(cal, "sensors", [])):
+        where = f"{source}: key 'sensors[{i}]'"
+        if isinstance(s.sensor, bool) or not isinstance(s.sensor, int) \
+                or not 0 <= s.sensor < n:
+            raise ConfigError(f"{where}.sensor: expected a sensor of the robot "
+                              f"'{profile.name}' (0 to {n - 1}), found {s.sensor!r}")
+        if s.axis not in ("x", "y"):
+            raise ConfigError(f"{where}.axis: expected 'x' or 'y', found {s.axis!r}")

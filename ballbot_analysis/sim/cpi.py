@@ -12,6 +12,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..errors import ConfigError
+from ..limits import finite_number
 from ..sensors import ImuModel, MouseArray
 from .engine import Traces
 from .plant import N_STATE, OMEGA, POS, YAW
@@ -51,6 +52,20 @@ def _check(scenario: str, options: dict[str, Any], known: tuple[str, ...],
     if profile.odometry.type != "mouse":
         raise ConfigError(f"scenario '{scenario}': robot profile '{profile.name}' has no mouse "
                           f"sensors (key 'odometry.type' = '{profile.odometry.type}')")
+    for key, value in options.items():  # every option of these scenarios is a number
+        name = f"scenario '{scenario}': option '{key}'"
+        if key in _COUNTS:
+            if isinstance(value, bool) or not isinstance(value, int) \
+                    or value < _COUNTS[key]:
+                raise ConfigError(f"{name}: expected a whole number of at least "
+                                  f"{_COUNTS[key]}, found {value!r}")
+        else:
+            finite_number(value, name, positive=key in _POSITIVE,
+                          minimum=0.0 if key == "pause" else None)
+
+
+_COUNTS = {"facing_sensor": 0, "strokes": 1, "turns": 1}   # whole numbers, their minimum
+_POSITIVE = ("ref_distance", "speed", "rate_deg_s", "amplitude_deg")
 
 
 def kinematic_traces(t: np.ndarray, x: np.ndarray, rates: np.ndarray, imu: ImuModel,

@@ -14,7 +14,6 @@ trials.
 
 from __future__ import annotations
 
-import tomllib
 from dataclasses import dataclass, fields, replace
 from pathlib import Path
 from typing import Any
@@ -22,6 +21,9 @@ from typing import Any
 import numpy as np
 
 from ..errors import ConfigError
+from ..profiles import parse_toml
+
+WEIGHT_MAX = 1e9  # a weight (or force) beyond this makes a trial's cost overflow
 
 
 @dataclass(frozen=True)
@@ -47,9 +49,13 @@ class CostConfig:
             return cls()
         p = Path(path)
         try:
-            raw = tomllib.loads(p.read_text(encoding="utf-8"))
-        except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as err:
+            text = p.read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError) as err:
             raise ConfigError(f"{p}: not a readable TOML cost file ({err})") from err
+        try:
+            raw = parse_toml(text, "cost file", p)
+        except ConfigError as err:
+            raise ConfigError(f"{err} (not a readable TOML cost file)") from err
         known = {f.name: f for f in fields(cls)}
         out = cls()
         for key, value in raw.items():
@@ -63,11 +69,12 @@ class CostConfig:
                 ok = isinstance(value, int) and not isinstance(value, bool) and value >= 1
             else:
                 ok = (isinstance(value, int | float) and not isinstance(value, bool)
-                      and np.isfinite(value) and value >= 0)
+                      and np.isfinite(value) and 0 <= value <= WEIGHT_MAX)
             if not ok or (key == "duration" and not 0.5 <= float(value) <= 60):
                 want = ("true or false" if kind is bool else "a count >= 1" if kind is int
                         else "a number of 0.5 to 60 s" if key == "duration"
-                        else "a finite number >= 0")
+                        else f"a number from 0 to {WEIGHT_MAX:g} (a larger weight "
+                        "overflows the cost)")
                 raise ConfigError(f"{p}: key '{key}': expected {want}, found {value!r}")
             out = replace(out, **{key: kind(value)})
         return out
