@@ -734,3 +734,84 @@ def test_a_calibration_naming_a_sensor_the_robot_lacks(bad, tmp_path):
             text = _check_refused(cmd, match, Path(cmd[cmd.index("--out") + 1]),
                                   [edited, bad["sk.mcap"]])
             assert str(edited) in text
+
+
+# --------------------------------------------------------------------------- silent loss
+@pytest.fixture(scope="module")
+def long_bag(tmp_path_factory):
+    """A 10-s station-keeping bag (several chunks) and its intact ingest."""
+    d = tmp_path_factory.mktemp("long")
+    bag = d / "sk.bag"
+    res = runner.invoke(app, ["simulate", "station-keeping", "--robot", "simbot", "--duration",
+                              "10", "--out", str(bag), "--format", "ros1"])
+    assert res.exit_code == 0, res.output
+    return bag
+
+
+def test_a_flip_in_a_bags_index_is_never_read_as_fewer_messages(long_bag, tmp_path):
+    """4 bytes flipped anywhere in the last 60 bytes of a ROS 1 bag (its chunk-info
+    records: connection ids, message counts, lengths): refused naming what the index
+    says against what the chunk holds, never exit 0 with fewer ticks, never "out of
+    memory"."""
+    data = long_bag.read_bytes()
+    for k in range(1, 60, 4):
+        d = bytearray(data)
+        for i in range(4):
+            d[-k - i] ^= 0xFF
+        bad_bag = tmp_path / f"flip{k}.bag"
+        bad_bag.write_bytes(bytes(d))
+        text = _check_refused(["ingest", str(bad_bag), "--robot", "simbot", "--out",
+                               str(tmp_path / f"ing{k}")], "damaged", tmp_path / f"ing{k}",
+                              [bad_bag])
+        assert "memory" not in text and "()" not in text
+        assert "index" in text
+
+
+def test_a_db3_whose_rows_name_unknown_topics_is_refused_or_reported(tmp_path):
+    """10 % of a db3's rows name a topic id the topics table lacks: refused without
+    --recover; with it, the rows are reported lost (per unknown id) in the manifest."""
+    src = SAMPLES / "station_keeping_simbot_ros2_sqlite3" / \
+        "station_keeping_simbot_ros2_sqlite3.db3"
+    db = tmp_path / "orphans.db3"
+    shutil.copy(src, db)
+    con = sqlite3.connect(db)
+    (total,) = con.execute("SELECT count(*) FROM messages").fetchone()
+    con.execute("UPDATE messages SET topic_id = 99 WHERE id % 10 = 3")
+    (moved,) = con.execute("SELECT count(*) FROM messages WHERE topic_id = 99").fetchone()
+    con.commit()
+    con.close()
+    out = tmp_path / "ing"
+    text = _check_refused(["ingest", str(db), "--robot", "simbot", "--out", str(out)],
+                          f"{moved} of {total} rows", out, [db])
+    assert "topic ids that table 'topics' does not list (99" in text
+    res = runner.invoke(app, ["ingest", str(db), "--robot", "simbot", "--out", str(out),
+                              "--recover"])
+    assert res.exit_code == 0, res.output
+    assert "data lost" in res.output
+    lost = json.loads((out / "manifest.json").read_text())["inputs"][0]["lost"]
+    assert lost["damaged_chunks"][0]["messages"] == {"unknown topic id 99": moved}
+
+
+def test_recovered_ticks_past_a_streams_end_are_gaps_not_zeros(long_bag, tmp_path):
+    """A bag cut at two thirds, read with --recover: the ticks after a topic's last
+    intact message hold NaN (unknown), not zero counts or the previous torque held; the
+    ticks before are the intact bag's own."""
+    import pandas as pd
+
+    data = long_bag.read_bytes()
+    cut = tmp_path / "cut.bag"
+    cut.write_bytes(data[:len(data) * 2 // 3])
+    for name, src, extra in (("cut", cut, ["--recover"]), ("full", long_bag, [])):
+        res = runner.invoke(app, ["ingest", str(src), "--robot", "simbot", "--out",
+                                  str(tmp_path / name), *extra])
+        assert res.exit_code == 0, res.output
+    a = pd.read_parquet(next((tmp_path / "cut").glob("*.parquet")))
+    b = pd.read_parquet(next((tmp_path / "full").glob("*.parquet")))
+    assert 0 < len(a) < len(b) and not b.isna().any().any()
+    for col in ("mouse0_x", "mouse1_x", "mouse2_x", "tau_x", "tau_y", "lean_x"):
+        got, want = a[col].to_numpy(float), b[col].to_numpy(float)[:len(a)]
+        known = ~np.isnan(got)
+        np.testing.assert_array_equal(got[known], want[known])  # never a made-up value
+        # the tail a stream lost is NaN: wherever the cut log differs from the intact one
+        assert np.isnan(got[got != want]).all()
+    assert a[["mouse0_x", "tau_x"]].iloc[-1].isna().all()

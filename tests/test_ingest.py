@@ -61,12 +61,18 @@ def test_count_totals_survive_any_tick_alignment(steps, samples):
     gap = np.isnan(out) if out.dtype.kind == "f" else np.zeros(out.size, bool)
     assert (out.dtype == np.int64) == (n_gap == 0) and gap.sum() == n_gap
     assert np.nansum(out) == counts.sum()  # a gap tick holds no sample: no count is lost
-    # a tick is a gap only where the source's own stream has a gap around it
+    # a tick is a gap only where the source's own stream has a gap around it, or past
+    # the stream's end (by more than 0.75 of its step: the sample that would cover it
+    # does not exist)
     d = np.diff(t_src)
     pos = d[d > 0]
     for k in np.nonzero(gap)[0]:
         before, after = t_src[t_src < t_tick[k]], t_src[t_src >= t_tick[k]]
-        assert before.size and after.size and after[0] - before[-1] > 1.5 * np.median(pos)
+        assert before.size
+        if after.size:
+            assert after[0] - before[-1] > 1.5 * np.median(pos)
+        else:
+            assert t_tick[k] - t_src[-1] > 0.75 * np.median(pos)
     out = np.where(gap, 0, out).astype(np.int64)
     # each sample inside the ticks lands in the tick whose interval (t_k-1, t_k] holds it
     inside = (t_src > t_tick[0]) & (t_src <= t_tick[-1])

@@ -23,6 +23,10 @@ MAGIC = b"#ROSBAG V2.0\n"
 OP_MSG, OP_BAGHEADER, OP_INDEX, OP_CHUNK, OP_CHUNKINFO, OP_CONN = 2, 3, 4, 5, 6, 7
 _U32 = struct.Struct("<I")
 _INDEX = np.dtype([("sec", "<u4"), ("nsec", "<u4"), ("offset", "<u4")])
+#: the fewest bytes a message takes in a bag between its chunk's start and the next
+#: chunk's: its 12-byte entry in the index-data record after the chunk (never compressed;
+#: the record itself may compress to almost nothing)
+MESSAGE_BYTES_MIN = 12
 
 
 def fields(header: bytes) -> dict[str, bytes]:
@@ -38,9 +42,30 @@ def fields(header: bytes) -> dict[str, bytes]:
     return out
 
 
+def why(err: BaseException) -> str:
+    """An exception's own words, or what its kind means when it has none (a bare
+    ``EOFError`` is the file ending inside a record)."""
+    if str(err):
+        return str(err)
+    return {EOFError: "the file ends inside a record", KeyError: "a header field is missing",
+            struct.error: "a field is shorter than its type"}.get(type(err),
+                                                                  type(err).__name__)
+
+
+def _left(fh: BinaryIO) -> int:
+    """Bytes from the position to the file's end (the position kept)."""
+    at = fh.tell()
+    end = fh.seek(0, 2)
+    fh.seek(at)
+    return end - at
+
+
 def _record(fh: BinaryIO) -> tuple[dict[str, bytes], bytes, int]:
     start = fh.tell()
     h, dl = _record_header(fh)
+    if dl > _left(fh):  # a damaged length: never read (or allocate) past the file
+        raise EOFError(f"the record at byte {start} claims {dl} bytes of data, more than "
+                       "the file holds after it")
     data = fh.read(dl)
     if len(data) < dl:
         raise EOFError
@@ -49,10 +74,14 @@ def _record(fh: BinaryIO) -> tuple[dict[str, bytes], bytes, int]:
 
 def _record_header(fh: BinaryIO) -> tuple[dict[str, bytes], int]:
     """A record's header fields and its data length; ``fh`` left at the data."""
+    start = fh.tell()
     raw = fh.read(4)
     if len(raw) < 4:
         raise EOFError
     hl = _U32.unpack(raw)[0]
+    if hl > _left(fh):
+        raise EOFError(f"the record at byte {start} claims a {hl}-byte header, more than "
+                       "the file holds after it")
     header = fh.read(hl)
     raw = fh.read(4)
     if len(header) < hl or len(raw) < 4:
@@ -135,22 +164,46 @@ def read_index(path: Path) -> BagIndex:
                     raise ValueError("expected a connection record in the index")
                 c = _connection(h, data)
                 idx.connections[c.id] = c
-            for _ in range(n_chunk):
+            for k in range(n_chunk):
                 h, data, _ = _record(fh)
                 if h.get("op") != bytes([OP_CHUNKINFO]):
-                    raise ValueError("expected a chunk-info record in the index")
+                    raise ValueError(f"expected chunk-info record {k + 1} of {n_chunk} in "
+                                     "the index, found another record")
                 pos = struct.unpack("<Q", h["chunk_pos"])[0]
+                if not len(MAGIC) <= pos < index_pos:
+                    raise ValueError(f"chunk-info record {k + 1} puts its chunk at byte "
+                                     f"{pos}, outside the data (bytes {len(MAGIC)} to "
+                                     f"{index_pos})")
                 if len(data) % 8:
                     raise ValueError("a chunk-info record has a partial entry")
                 counts = np.frombuffer(data, "<u4").reshape(-1, 2)
+                unknown = sorted(set(counts[:, 0].tolist()) - set(idx.connections))
+                if unknown:
+                    raise ValueError(f"chunk-info record {k + 1} counts messages of "
+                                     f"connection {unknown[0]}, which the index does not "
+                                     f"list (it lists {sorted(idx.connections)})")
                 idx.chunk_times[pos] = (_time_ns(h.get("start_time")),
                                         _time_ns(h.get("end_time")))
                 idx.chunks.append((pos, {int(a): int(b) for a, b in counts}))
                 for a, b in counts:
-                    if int(a) in idx.connections:
-                        idx.connections[int(a)].count += int(b)
+                    idx.connections[int(a)].count += int(b)
+            # each message has a 12-byte entry after its chunk: a count beyond what the
+            # chunk's span holds is a damaged index (it would otherwise size the reading's
+            # arrays)
+            starts = [*sorted(p for p, _ in idx.chunks), index_pos]
+            span = {p: starts[i + 1] - p for i, p in enumerate(starts[:-1])}
+            for k, (pos, counts_k) in enumerate(idx.chunks):
+                n_msg = sum(counts_k.values())
+                if n_msg * MESSAGE_BYTES_MIN > span[pos]:
+                    raise ValueError(f"chunk-info record {k + 1} promises {n_msg} messages "
+                                     f"in the chunk at byte {pos}, which spans "
+                                     f"{span[pos]} bytes (at most "
+                                     f"{span[pos] // MESSAGE_BYTES_MIN} messages)")
+            if _left(fh) and fh.read(4):  # more records than the header counts
+                raise ValueError(f"the file goes on after the {n_conn} connection and "
+                                 f"{n_chunk} chunk-info records the header counts")
         except (EOFError, ValueError, KeyError, struct.error) as err:
-            raise FormatError(f"{path}: the bag's index is damaged ({err or 'truncated'}); "
+            raise FormatError(f"{path}: the bag's index is damaged ({why(err)}); "
                               "use --recover to read the intact chunks") from err
     return idx
 
@@ -243,8 +296,7 @@ def read_chunk(fh: BinaryIO, pos: int, conns: set[int], path: Path,
             raise EOFError
         data = decompress(kind, raw)
     except DAMAGE as err:
-        raise FormatError(f"{path}: chunk at byte {pos} is damaged ({err or 'truncated'})"
-                          ) from err
+        raise FormatError(f"{path}: chunk at byte {pos} is damaged ({why(err)})") from err
     return ChunkMessages(data, conn, time_ns, offset)
 
 

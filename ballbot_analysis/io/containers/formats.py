@@ -180,8 +180,10 @@ class Bag1Container(Container):
             for pos, counts in self._idx.chunks:
                 if ids & set(counts):
                     try:
-                        s = seg(bag1.read_chunk(fh, pos, ids, self.path,
-                                                self._chunk_index(fh, pos)))
+                        ci = self._chunk_index(fh, pos)
+                        if ci is not None:
+                            _check_chunk_counts(ci, counts, ids, topic)
+                        s = seg(bag1.read_chunk(fh, pos, ids, self.path, ci))
                     except FormatError as err:
                         lost: dict[str, int] = {}
                         for cid, n in counts.items():
@@ -193,6 +195,21 @@ class Bag1Container(Container):
                         continue
                     if s is not None:
                         yield s
+
+
+def _check_chunk_counts(ci: Any, counts: dict[int, int], ids: set[int], topic: str
+                        ) -> None:
+    """A ROS 1 chunk's index-data records hold as many messages of each wanted
+    connection as the bag's chunk-info record promised (a flipped count or a damaged
+    index record would otherwise drop or invent messages without a word)."""
+    have: dict[int, int] = {}
+    for c, e in ci.parts:
+        have[c] = have.get(c, 0) + int(e.size)
+    for c in sorted(ids & (set(counts) | set(have))):
+        if have.get(c, 0) != counts.get(c, 0):
+            raise FormatError(f"the bag's index promises {counts.get(c, 0)} messages of "
+                              f"topic '{topic}' (connection {c}) in this chunk, its own "
+                              f"index holds {have.get(c, 0)}")
 
 
 # --------------------------------------------------------------------------- MCAP
@@ -519,6 +536,18 @@ class Db3Container(Container):
                 info.problem = f"serialization '{ser}' is not cdr"
             self.topics[name] = info
             self._ids.setdefault(name, []).append(tid)
+        listed = {r[0] for r in rows}
+        orphans = {t: int(n) for t, n in counts.items() if t not in listed}
+        if orphans:  # rows whose topic is unknown: lost data, never silent gaps
+            n = sum(orphans.values())
+            ids = ", ".join(repr(t) for t in sorted(orphans, key=repr)[:5])
+            self.damaged("table 'messages'", ValueError(
+                f"{n} of {self._total} rows ({n / max(self._total, 1):.1%}) name topic ids "
+                f"that table 'topics' does not list ({ids}"
+                f"{', ...' if len(orphans) > 5 else ''}; it lists "
+                f"{', '.join(str(t) for t in sorted(listed)) or 'none'}): their messages "
+                "cannot be placed in any topic"),
+                messages={f"unknown topic id {t!r}": c for t, c in orphans.items()})
 
     def _scan_pages(self) -> tuple[np.ndarray, ...] | None:
         """Every row of the messages table read from the file's pages

@@ -152,19 +152,38 @@ def missing_in(t_src: np.ndarray, t_tick: np.ndarray, factor: float = 1.5) -> np
     return bad
 
 
+#: a tick later than a stream's last sample by more than this share of the stream's own
+#: step is past its end: the sample that would have covered it does not exist (a cut or
+#: recovered file, a topic that stopped), so its value is unknown, not 0 or held
+END_STEPS = 0.75
+
+
+def past_end(t_src: np.ndarray, t_tick: np.ndarray) -> np.ndarray:
+    """The ticks past the end of the stream sampled at ``t_src`` (see :data:`END_STEPS`)."""
+    d = np.diff(t_src)
+    pos = d[d > 0]
+    if t_src.size < 2 or not pos.size:
+        return np.zeros(t_tick.size, bool)
+    return t_tick > t_src[-1] + END_STEPS * float(np.median(pos))
+
+
 def align(values: np.ndarray, t_src: np.ndarray, t_tick: np.ndarray, how: str,
           max_age: float) -> tuple[np.ndarray, int]:
     """Put ``values`` sampled at ``t_src`` onto ``t_tick``; returns values and #gap ticks.
 
     ``sum`` adds every sample into the tick that ends its interval ``(t_k-1, t_k]``
     (earlier samples into the first tick, later into the last), so totals are exact.
+    Ticks inside a gap of the stream or past its end are NaN (:func:`missing_in`,
+    :func:`past_end`), whatever ``how``.
     """
     n = t_tick.size
+    end = past_end(t_src, t_tick)
     if how == "sum":
         k = np.clip(np.searchsorted(t_tick, t_src, side="left"), 0, n - 1)
         out = np.zeros(n, dtype=np.int64 if values.dtype.kind in "iub" else float)
         np.add.at(out, k, values.astype(out.dtype))
-        gap = missing_in(t_src, t_tick)
+        got = np.bincount(k, minlength=n) > 0   # (a tick holding samples keeps them)
+        gap = missing_in(t_src, t_tick) | (end & ~got)
         if gap.any():
             out = out.astype(float)
             out[gap] = np.nan
@@ -187,7 +206,7 @@ def align(values: np.ndarray, t_src: np.ndarray, t_tick: np.ndarray, how: str,
             best = np.where(np.abs(t_tick - left) <= np.abs(right - t_tick), j - 1, j)
         out = vals[best]
         age = np.abs(t_tick - t_src[best])
-    stale = age > max_age
+    stale = (age > max_age) | end
     out = np.where(stale, np.nan, out)
     return out, int(stale.sum())
 
