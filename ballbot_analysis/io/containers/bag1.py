@@ -47,9 +47,10 @@ def why(err: BaseException) -> str:
     ``EOFError`` is the file ending inside a record)."""
     if str(err):
         return str(err)
-    return {EOFError: "the file ends inside a record", KeyError: "a header field is missing",
-            struct.error: "a field is shorter than its type"}.get(type(err),
-                                                                  type(err).__name__)
+    words: dict[type, str] = {EOFError: "the file ends inside a record",
+                              KeyError: "a header field is missing",
+                              struct.error: "a field is shorter than its type"}
+    return words.get(type(err), type(err).__name__)
 
 
 def _left(fh: BinaryIO) -> int:

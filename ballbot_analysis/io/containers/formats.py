@@ -539,11 +539,11 @@ class Db3Container(Container):
         listed = {r[0] for r in rows}
         orphans = {t: int(n) for t, n in counts.items() if t not in listed}
         if orphans:  # rows whose topic is unknown: lost data, never silent gaps
-            n = sum(orphans.values())
-            ids = ", ".join(repr(t) for t in sorted(orphans, key=repr)[:5])
+            n_lost = sum(orphans.values())
+            unknown = ", ".join(repr(t) for t in sorted(orphans, key=repr)[:5])
             self.damaged("table 'messages'", ValueError(
-                f"{n} of {self._total} rows ({n / max(self._total, 1):.1%}) name topic ids "
-                f"that table 'topics' does not list ({ids}"
+                f"{n_lost} of {self._total} rows ({n_lost / max(self._total, 1):.1%}) name "
+                f"topic ids that table 'topics' does not list ({unknown}"
                 f"{', ...' if len(orphans) > 5 else ''}; it lists "
                 f"{', '.join(str(t) for t in sorted(listed)) or 'none'}): their messages "
                 "cannot be placed in any topic"),
