@@ -214,3 +214,35 @@ def test_publish_failing_half_way_puts_everything_back(tmp_path, monkeypatch):
     assert calls["n"] == 1
     assert [t.read_text() for t in targets] == ["old a.json", "old b.json", "old c.json"]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a.json", "b.json", "c.json"]
+
+
+def test_rosbag2_mcap_chunks_carry_crcs_and_a_flipped_bit_is_caught(log, tmp_path):
+    """rosbags writes a rosbag2 MCAP's chunk CRCs as 0 ("not computed"); the project's
+    files carry them (read here with the mcap library's own record reader), so a bit
+    flipped in any chunk's messages is refused, never read as data."""
+    import shutil
+    import struct
+
+    from mcap.reader import make_reader
+
+    from ballbot_analysis.errors import FormatError
+    from ballbot_analysis.io import read_log
+
+    bag = write_log(log, tmp_path / "r2", "ros2-mcap")
+    (storage,) = bag.glob("*.mcap")
+    data = storage.read_bytes()
+    with open(storage, "rb") as fh:
+        summary = make_reader(fh).get_summary()
+    assert summary.chunk_indexes
+    for ci in summary.chunk_indexes:
+        # a chunk record: opcode, length, start, end, uncompressed size, its CRC
+        op, _, _, _, _, crc = struct.unpack_from("<BQQQQI", data, ci.chunk_start_offset)
+        assert op == 0x06 and crc != 0
+    ci = summary.chunk_indexes[len(summary.chunk_indexes) // 2]
+    flipped = tmp_path / "flipped"
+    shutil.copytree(bag, flipped)
+    d = bytearray(data)
+    d[ci.chunk_start_offset + ci.chunk_length // 2] ^= 0x08
+    (flipped / storage.name).write_bytes(bytes(d))
+    with pytest.raises(FormatError, match="CRC|damaged"):
+        read_log(flipped, "simbot")

@@ -191,7 +191,44 @@ def write_rosbag2(df: pd.DataFrame, path: str | os.PathLike[str],
             for _stamp, log, topic, msg in msgs:
                 c = conns[topic]
                 w.write(c, log, bytes(store.serialize_cdr(msg, c.msgtype)))
+        if storage == "mcap":
+            for f in tmp.glob("*.mcap"):
+                with_chunk_crcs(f)
     return Path(path)
+
+
+def with_chunk_crcs(path: Path) -> None:
+    """Rewrite a rosbag2 MCAP storage file, record for record, with every CRC its
+    format has: rosbags writes its chunks' CRC as 0 ("not computed"), so a flipped bit
+    in them would read as data. The schemas, channels (with their QoS metadata),
+    messages in file order, metadata records and header profile are kept."""
+    from mcap.reader import make_reader
+    from mcap.writer import CompressionType, Writer
+
+    tmp = path.with_name(path.name + ".crc")
+    with open(path, "rb") as src, open(tmp, "wb") as dst:
+        r = make_reader(src)
+        head = r.get_header()
+        w = Writer(dst, chunk_size=CHUNK_BYTES, compression=CompressionType.NONE,
+                   enable_crcs=True, enable_data_crcs=True)
+        w.start(profile=head.profile, library=f"{head.library} + ballbot-analysis")
+        schemas: dict[int, int] = {}
+        chans: dict[int, int] = {}
+        for schema, channel, message in r.iter_messages(log_time_order=False):
+            if schema is not None and schema.id not in schemas:
+                schemas[schema.id] = w.register_schema(schema.name, schema.encoding,
+                                                       schema.data)
+            if channel.id not in chans:
+                chans[channel.id] = w.register_channel(
+                    channel.topic, channel.message_encoding,
+                    schemas.get(channel.schema_id, 0), dict(channel.metadata))
+            w.add_message(chans[channel.id], log_time=message.log_time,
+                          data=message.data, publish_time=message.publish_time,
+                          sequence=message.sequence)
+        for meta in r.iter_metadata():
+            w.add_metadata(meta.name, dict(meta.metadata))
+        w.finish()
+    os.replace(tmp, path)
 
 
 def write_ros(df: pd.DataFrame, path: str | os.PathLike[str], fmt: RosFormat) -> Path:
