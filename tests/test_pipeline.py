@@ -241,6 +241,62 @@ def test_what_changed_re_runs_and_nothing_else(ran, tmp_path):
     assert "its manifest's result is unreadable" in res.output
 
 
+def test_the_cache_verifies_itself(ran, tmp_path):
+    """A cached output edited by hand is re-made (the manifest holds every output's
+    hash); a damaged task or root manifest is a reason to re-run, never a failure;
+    --force always works; a task that fails this run loses its old folder, and the
+    folder of a log no longer in the archive is removed, both listed in the summary."""
+    lab = _copy(ran[0], tmp_path)
+    toml, out = lab / "lab.toml", lab / "out"
+    clean = _tree(ran[0] / "out")
+    rep = out / "report/sk_push.parquet/report.html"
+    rep.write_text(rep.read_text().replace("</body>", "tampered</body>"))
+    res = _run([toml, "--dry-run"])
+    assert "output report.html was changed since it was written" in res.output
+    assert "1 of 7 tasks would run" in res.output
+    res = _run([toml, "--workers", "1"])
+    assert "(1 ran, 6 cached)" in res.output and _tree(out) == clean
+    # damaged manifests: the task's, then the root's
+    (out / "ingest/sk_push.parquet/manifest.json").write_text("{not json")
+    (out / "manifest.json").write_bytes(b"\x00\x01")
+    res = _run([toml, "--workers", "1"])
+    assert "(1 ran, 6 cached)" in res.output  # the ingest whose manifest was damaged
+    mended = _tree(out)
+    assert set(mended) == set(clean)
+    res = _run([toml, "--workers", "1", "--force"])
+    assert "(7 ran, 0 cached)" in res.output
+    forced = _tree(out)   # what a full run writes here (an ingest names its path)
+    mine = [k for k in mended if k.startswith("ingest/sk_push.parquet/")]
+    assert mine and all(forced[k] == mended[k] for k in mine)
+    # a log damaged between runs: its tasks fail and their old folders go
+    (lab / "archive/sk_still.parquet").write_bytes(b"PAR1 not really")
+    res = _run([toml, "--workers", "1"], code=2)
+    assert "removed ingest/sk_still.parquet: its task failed this run" in res.output
+    assert not (out / "ingest/sk_still.parquet").exists()
+    assert not (out / "report/sk_still.parquet").exists()
+    # a log gone from the archive: its folders go too
+    (lab / "archive/sk_still.parquet").unlink()
+    _run([toml, "--workers", "1"])
+    shutil.copy(SAMPLES / "balancing_simbot.parquet", lab / "archive/sk_new.parquet")
+    _run([toml, "--workers", "1"])
+    (lab / "archive/sk_new.parquet").unlink()
+    res = _run([toml, "--workers", "1"])
+    s = json.loads((out / "summary.json").read_text())
+    assert {r["unit"] for r in s["removed"]} == {"ingest/sk_new.parquet",
+                                                 "report/sk_new.parquet"}
+    assert "no longer has this task" in s["removed"][0]["why"]
+    assert not (out / "ingest/sk_new.parquet").exists()
+    assert (out / "ingest/sk_push.parquet").is_dir()
+
+
+def test_a_refused_scheduler_leaves_nothing(archive, tmp_path):
+    lab = _copy(archive, tmp_path)
+    res = runner.invoke(app, ["run", str(lab / "lab.toml"), "--scheduler",
+                              "tcp://127.0.0.1:9"])
+    assert res.exit_code == 2, res.output
+    assert not (lab / "out").exists()
+
+
 def test_one_bad_log_does_not_stop_the_others(ran, tmp_path):
     lab = _copy(ran[0], tmp_path)
     bad = lab / "archive" / "sk_broken.parquet"

@@ -244,5 +244,5 @@ def test_rosbag2_mcap_chunks_carry_crcs_and_a_flipped_bit_is_caught(log, tmp_pat
     d = bytearray(data)
     d[ci.chunk_start_offset + ci.chunk_length // 2] ^= 0x08
     (flipped / storage.name).write_bytes(bytes(d))
-    with pytest.raises(FormatError, match="CRC|damaged"):
+    with pytest.raises(FormatError, match=r"CRC|damaged"):
         read_log(flipped, "simbot")

@@ -195,13 +195,33 @@ def _outcome(m: dict[str, Any] | None) -> Outcome | None:
     return out if out.status in STATUS else None
 
 
+def _changed_output(folder: Path, m: dict[str, Any]) -> str:
+    """Why a cached task's outputs cannot be reused ("" when every one still has the hash
+    its manifest recorded): an output edited, damaged or replaced since it was written."""
+    from ..io.provenance.hashing import sha256_path
+
+    hashes = m.get("output_sha256")
+    if not isinstance(hashes, dict):
+        return "its manifest records no output hashes (written by an older version)"
+    for name, want in sorted(hashes.items()):
+        try:
+            have = sha256_path(folder / str(name))
+        except OSError:
+            return f"output {name} cannot be read"
+        if have != want:
+            return f"output {name} was changed since it was written (its hash differs)"
+    return ""
+
+
 def _stale(t: Task, root: Path, m: dict[str, Any] | None) -> str:
     """Why ``t`` must run ("" when its outputs are current); ``m``: its folder's manifest."""
     if m is None:
         return "no previous output"
     if m.get("cache_key") == t.key and isinstance(m.get("result"), dict):
         missing = [o for o in m.get("outputs", []) if not (root / t.unit / o).exists()]
-        return f"output {missing[0]} is missing" if missing else ""
+        if missing:
+            return f"output {missing[0]} is missing"
+        return _changed_output(root / t.unit, m)
     c = m.get("cache")
     old: dict[str, Any] = c if isinstance(c, dict) else {}
     new = t.cache

@@ -44,18 +44,81 @@ class RunResult:
         return sum(p.run for p in self.planned)
 
 
+def _ours(root: Path) -> bool:
+    """A root a previous run wrote, whatever state its manifest is in: its own run log
+    is there (a damaged or missing root manifest is a reason to rewrite it, never a
+    permanent failure)."""
+    return (root / "pipeline.log").is_file()
+
+
 def _claim(root: Path, inputs: list[Path], dry_run: bool) -> None:
     """Check the output root before any work: not an input, and either new, empty, or a
     previous output of this command (which is then updated in place)."""
-    Stage(COMMAND, [], root, False, inputs).check()
+    from ..errors import OutputError
+
+    try:
+        Stage(COMMAND, [], root, _ours(root), inputs).check()
+    except OutputError as err:
+        if "--overwrite" not in str(err):
+            raise
+        raise OutputError(f"output root {root}: is not empty and not a previous output of "
+                          "'ballbot run' (no readable manifest.json or pipeline.log); "
+                          "choose another --out, or empty it") from err
     if dry_run:
         return
-    if not (root / MANIFEST).exists():
+    if not _readable_manifest(root):
         from ..io import write_json
         from ..io.provenance.manifest import manifest
 
         root.mkdir(parents=True, exist_ok=True)
         write_json(root / MANIFEST, manifest(COMMAND, [], outputs=[], status="running"))
+
+
+def _readable_manifest(root: Path) -> bool:
+    import json
+
+    try:
+        return isinstance(json.loads((root / MANIFEST).read_text(encoding="utf-8")), dict)
+    except (OSError, ValueError):
+        return False
+
+
+def _remove_stale(root: Path, planned: list[Planned], outcomes: dict[str, Outcome]
+                  ) -> list[dict[str, str]]:
+    """Task folders that no longer stand for a result, removed: a task's previous folder
+    when it failed this run or its input did (its inputs changed, so the old output is
+    not of them), and folders of tasks the pipeline no longer has (a log gone or no longer
+    matched). Only folders a pipeline task wrote (their manifest says so) are touched."""
+    import json
+    import shutil
+
+    units = {p.task.unit for p in planned}
+    removed = []
+    for p in planned:
+        o = outcomes.get(p.task.unit)
+        d = root / p.task.unit
+        # (a task skipped by --fail-fast keeps its folder: its inputs may be unchanged)
+        if o is None:
+            continue
+        gone = o.status == "failed" or (o.status == "skipped"
+                                        and o.reason.startswith("not run: its input"))
+        if gone and d.is_dir():
+            shutil.rmtree(d, ignore_errors=True)
+            removed.append({"unit": p.task.unit, "why": f"its task {o.status} this run"})
+    for m in sorted(root.glob("*/*/" + MANIFEST)) + sorted(root.glob("*/" + MANIFEST)):
+        d = m.parent
+        unit = d.relative_to(root).as_posix()
+        if unit in units or any(u.startswith(unit + "/") for u in units):
+            continue
+        try:
+            cmd = json.loads(m.read_text(encoding="utf-8")).get("command", "")
+        except (OSError, ValueError, AttributeError):
+            continue
+        if isinstance(cmd, str) and cmd.startswith("pipeline "):
+            shutil.rmtree(d, ignore_errors=True)
+            removed.append({"unit": unit, "why": "the pipeline no longer has this task (its "
+                                                 "log is gone or no longer matched)"})
+    return removed
 
 
 def run(path: str | os.PathLike[str], out: str | os.PathLike[str] | None = None, *,
@@ -82,14 +145,22 @@ def run(path: str | os.PathLike[str], out: str | os.PathLike[str] | None = None,
     tasks = build(pipe, root)
     planned = plan(tasks, root, force=force)
     reads = sorted({Path(p) for t in tasks for p in t.logs} | {pipe.path})
-    _claim(root, reads, dry_run)
+    check_executor(workers, scheduler)  # before anything is written: a refusal leaves none
     if dry_run:
+        _claim(root, reads, dry_run)
         return RunResult(_summary(pipe, planned, {}), planned, root, dry_run=True)
     outcomes: dict[str, Outcome] = {p.task.unit: p.cached for p in planned
                                     if p.cached is not None}
-    check_executor(workers, scheduler)
     todo = sum(p.run for p in planned)
+    # the pool (or the cluster) first: a scheduler that cannot be reached is refused
+    # before the root is claimed, so it leaves nothing behind
     ex = executor(workers, scheduler) if todo else None  # no pool for a cached run
+    try:
+        _claim(root, reads, dry_run)
+    except BaseException:
+        if ex is not None:
+            ex.close()
+        raise
     with open(root / "pipeline.log", "w", encoding="utf-8") as log:
         progress = Progress(stream, log, tty)
         progress.line(f"pipeline {pipe.config.name} ({pipe.path}): {len(planned)} tasks, "
@@ -99,8 +170,13 @@ def run(path: str | os.PathLike[str], out: str | os.PathLike[str] | None = None,
                 _execute(planned, outcomes, ex, progress, str(root), fail_fast)
             finally:
                 ex.close()
+        removed = _remove_stale(root, planned, outcomes)
+        for r in removed:
+            progress.line(f"removed {r['unit']}: {r['why']}")
         res = RunResult(_summary(pipe, planned, outcomes), planned, root)
-        if todo or not _current(root, res.summary):
+        if removed:
+            res.summary["removed"] = removed
+        if todo or removed or not _current(root, res.summary):
             _write_overview(root, res.summary, planned, reads)
         c = res.summary["counts"]
         progress.line(f"done: {c['passed']} passed, {c['check-failed']} with a failed check, "

@@ -110,14 +110,21 @@ def _publish(task: Task, root: Path, write: Callable[[Path], Outcome], profile: 
     src = profiles.source_of(profile)
     reads = [*task.logs, *task.calibration, *([task.params] if task.params else []),
              *([] if src.startswith("<") else [src])]
+    from ..io.provenance.hashing import sha256_path
+
+    # the task folder lies in a root the run has claimed as its own: a previous folder of
+    # this task is replaced even when its manifest is damaged (a reason to re-run, never
+    # a failure); files the task does not write are left alone
     with staged_outputs(f"pipeline {task.stage}", folder=root / task.unit,
-                        inputs=[Path(p) for p in reads]) as stage:
+                        inputs=[Path(p) for p in reads], overwrite=True) as stage:
         out = write(stage.dir)
-        out.outputs = sorted([*(e.name for e in stage.dir.iterdir()), "manifest.json"])
+        names = sorted(e.name for e in stage.dir.iterdir())
+        out.outputs = sorted([*names, "manifest.json"])
         write_json(stage.dir / "manifest.json", manifest(
             f"pipeline {task.stage}", task.cache.get("inputs", []), profile, task.options,
             outputs=out.outputs, step=task.step, cache=task.cache, cache_key=task.key,
-            result=out.to_dict()))
+            result=out.to_dict(),
+            output_sha256={n: sha256_path(stage.dir / n) for n in names}))
     return out
 
 
