@@ -145,6 +145,11 @@ def bad(tmp_path_factory):
     for k in ("latin1.toml", "binary.toml", "nan.toml", "rate.toml", "bare.toml",
               "enc_sim.toml", "deep.toml", "nest20.toml", "bigint.toml", "int30.toml"):
         f[k] = d / k
+    (d / "heavy.toml").write_text(text.replace('mass = "41.975 kg"', 'mass = "1e300 kg"'))
+    (d / "register.toml").write_text(text.replace("resolution_register = 0x44",
+                                                  "resolution_register = 0xFFFFFFFFFFFF"))
+    for k in ("heavy.toml", "register.toml"):
+        f[k] = d / k
     (d / "cost_huge.toml").write_text("torque = 1e308\n")
     f["cost_huge.toml"] = d / "cost_huge.toml"
     (d / "pipe_deep.toml").write_text("x = " + "[" * 3000 + "]" * 3000 + "\n")
@@ -266,6 +271,10 @@ PROFILE_CASES = [("deep.toml", "nested thousands of levels deep"),
                  ("nest20.toml", "key 'deep.x[0][0]"),
                  ("bigint.toml", "an integer of thousands of digits"),
                  ("int30.toml", "key 'odometry.resolution_register': the integer has 30"),
+                 ("heavy.toml", "key 'body.mass': Input should be less than or equal to "
+                                "10000"),
+                 ("register.toml", "key 'odometry.resolution_register': Input should be less "
+                                   "than or equal to 65535"),
                  ("latin1.toml", "not UTF-8"), ("binary.toml", "not UTF-8"),
                  ("nan.toml", "key 'body.mass'"), ("rate.toml", "key 'controller.rate'"),
                  ("bare.toml", "key 'drive.elevation': expected a quantity with a unit"),
@@ -343,6 +352,16 @@ OPTION_CASES = [
      "option 'strokes': expected a whole number of at least 1"),
     (["identify", "{sk}", "--robot", "simbot", "--out", "{o}.json", "--seed", "-1"],
      "--seed"),
+    (["simulate", "station-keeping", "--out", "{o}.csv", "--duration", "3", "--push",
+      "t=1,duration=-1,force=10"], "'duration' = -1 s; expected a positive duration"),
+    (["simulate", "station-keeping", "--out", "{o}.csv", "--duration", "3", "--push",
+      "t=-1,duration=1,force=10"], "'t' = -1 s; a push starts at 0 s or later"),
+    (["simulate", "station-keeping", "--out", "{o}.csv", "--duration", "3", "--push",
+      "t=1,duration=1,force=10,height=-0.5"], "at or above the ball's centre"),
+    (["simulate", "station-keeping", "--out", "{o}.csv", "--duration", "3", "--push",
+      "t=9,duration=1,force=10"], "after the run ends (3 s): it would never act"),
+    (["calibrate", "yaw", "{bal}", "--robot", "simbot", "--out", "{o}.json"],
+     "a yaw calibration needs turns on the spot of at least 30°"),
     (["tune", "--robot", "simbot", "--out", "{o}", "--tell", "{sk}"], "run --ask first"),
     (["validate-model", "--robot", "simbot", "--out", "{o}", "--duration-scale", "nan"],
      "--duration-scale"),
@@ -356,7 +375,8 @@ OPTION_CASES = [
 def test_bad_options(bad, tmp_path, args, match):
     o = tmp_path / "out"
     args = [a.format(o=o, sk=bad["sk.mcap"], cost_huge=bad["cost_huge.toml"],
-                     pipe_deep=bad["pipe_deep.toml"]) for a in args]
+                     pipe_deep=bad["pipe_deep.toml"],
+                     bal=SAMPLES / "balancing_simbot.parquet") for a in args]
     _check_refused(args, match, o, [bad["sk.mcap"]])
     for suffix in (".csv", ".bag", ".json", ".txt"):
         assert not o.with_suffix(suffix).exists()
@@ -815,3 +835,40 @@ def test_recovered_ticks_past_a_streams_end_are_gaps_not_zeros(long_bag, tmp_pat
         # the tail a stream lost is NaN: wherever the cut log differs from the intact one
         assert np.isnan(got[got != want]).all()
     assert a[["mouse0_x", "tau_x"]].iloc[-1].isna().all()
+
+
+def test_a_plant_that_is_not_a_body_is_refused_by_tune_and_report(tmp_path):
+    """An identification result whose body mass is -40 kg: tune and a re-simulating
+    report refuse it naming the file, before any work (report had refused it by a
+    simulator option's name, tune had tuned that plant)."""
+    pj = tmp_path / "p.json"
+    res = runner.invoke(app, ["identify", str(SAMPLES / "identification_simbot.parquet"),
+                              "--robot", "simbot", "--out", str(pj), "--bootstrap", "50",
+                              "--write-failed"])
+    assert res.exit_code in (0, 1), res.output
+    data = json.loads(pj.read_text())
+    data["physical"]["m_b"] = -40.0
+    neg = tmp_path / "neg.json"
+    neg.write_text(json.dumps(data))
+    for cmd, out in ((["tune", "--robot", "simbot", "--params", str(neg), "--trials", "2"],
+                      tmp_path / "tune"),
+                     (["report", str(SAMPLES / "balancing_simbot.parquet"), "--robot",
+                       "simbot", "--params", str(neg)], tmp_path / "rep")):
+        text = _check_refused([*cmd, "--out", str(out)], "not a body (m_b = -40)", out, [neg])
+        assert f"option --params {neg}" in text
+
+
+def test_a_tuning_state_with_a_nan_cost_is_refused(tmp_path):
+    """The optimiser's state edited to hold a NaN or a negative cost: the next --ask
+    refuses it naming the key (it had been accepted and written back as null)."""
+    out = tmp_path / "ask"
+    res = runner.invoke(app, ["tune", "--robot", "simbot", "--ask", "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    data = json.loads((out / "state.json").read_text())
+    names = data["optimiser"]["names"]
+    for cost in (float("nan"), -1.0):
+        data["optimiser"]["history"] = [{"params": {k: 1.0 for k in names}, "cost": cost}]
+        (out / "state.json").write_text(json.dumps(data))
+        _check_refused(["tune", "--robot", "simbot", "--ask", "--out", str(out)],
+                       "key 'history[0]'.cost: expected a positive finite cost", out,
+                       [SIMBOT])

@@ -69,7 +69,21 @@ class YawCalibrator(Estimator):
             if not np.any(d):
                 raise InputError(f"{src}: every yaw-axis count is zero: no turn was measured")
             # levels, not increments: white IMU noise on yaw would bias a fit of increments
-            meas.append(np.cumsum(d, axis=0))
+            levels = np.cumsum(d, axis=0)
+            meas.append(levels)
+            # the turn the sensors' own counts say (each y axis sees -turn * S[j, z]): a
+            # run that does not turn gives scales of noise, not of the sensors
+            with np.errstate(all="ignore"):
+                by_counts = float(np.rad2deg(np.ptp(np.median(-levels / S[:, 2], axis=1))))
+            by_imu = (float(np.rad2deg(np.ptp(r["yaw"].to_numpy(float))))
+                      if "yaw" in r.columns else None)
+            if max(by_counts, by_imu or 0.0) < self.min_turn_deg or not np.isfinite(
+                    by_counts):
+                imu = f"{by_imu:.3g}° by the IMU's yaw, " if by_imu is not None else ""
+                raise InputError(f"{src}: the robot turns only {imu}{by_counts:.3g}° by the "
+                                 "sensors' yaw counts; a yaw calibration needs turns on the "
+                                 f"spot of at least {self.min_turn_deg:g}° "
+                                 "(e.g. ballbot simulate yaw-turns)")
             if "yaw" in r.columns and np.ptp(r["yaw"]) > np.deg2rad(self.min_turn_deg):
                 turned = r["yaw"].to_numpy(float) - float(r["yaw"].iloc[0])
                 pred.append(np.outer(-turned, S[:, 2]))

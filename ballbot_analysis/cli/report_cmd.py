@@ -90,6 +90,12 @@ def report(log: Path = typer.Argument(...),
             from ..identify import IdentificationResult
 
             par = IdentificationResult.load(params)
+            if not no_sim:  # the re-simulation runs on it: a body, checked before any work
+                try:
+                    par.plant_values()
+                except ConfigError as err:
+                    raise ConfigError(f"option --params {params}: {err}; or report without "
+                                      "the re-simulation (--no-sim)") from err
         df = read_log(log, prof, recover=recover)
         if start is not None or end is not None:
             df = time_window(df, start, end, log)

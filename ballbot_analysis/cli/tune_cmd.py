@@ -80,7 +80,11 @@ def _simulated(prof: Any, out: Path, controller: str, trials: int, seed: int,
             from ..identify import IdentificationResult
 
             par = IdentificationResult.load(params)
-            plant = replace(PlanarParams.from_profile(prof), **par.plant_values())
+            try:
+                values = par.plant_values()
+            except ConfigError as err:
+                raise ConfigError(f"option --params {params}: {err}") from err
+            plant = replace(PlanarParams.from_profile(prof), **values)
 
         def say(k: int, n: int, best: float) -> None:
             print(f"evaluation {k}/{n}: best cost {best:.5g}", file=sys.stderr)

@@ -15,12 +15,14 @@ True
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
 import numpy as np
 import pandas as pd
 
+from ..errors import ConfigError
 from ..results.base import Estimate, Result
 
 SCHEMA = "ballbot.params/1"
@@ -576,6 +578,12 @@ class IdentificationResult(Result):
         out = dict(self.physical.values())
         if self.physical.back_emf is not None:
             out["mu_v"] = self.physical.back_emf.value
+        bad = [f"{k} = {v:.4g}" for k, v in out.items()
+               if not math.isfinite(v) or (v < 0 if k == "mu_v" else v <= 0)]
+        if bad:
+            raise ConfigError(f"the identified plant is not a body ({', '.join(bad)}): it "
+                              "cannot be simulated or tuned on; identify again, or weigh the "
+                              "body and measure the ball (see the result's verdict)")
         return out
 
     def lumped(self) -> np.ndarray:

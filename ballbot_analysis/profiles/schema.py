@@ -38,17 +38,26 @@ class Strict(BaseModel):
 RATE_MIN, RATE_MAX = 1.0, 20_000.0  # Hz: a control or IMU rate outside is a typo
 
 
+# physical bounds: a value outside makes the physics (or the sensors) absurd, and the
+# arithmetic overflow (a 1e300 kg body), long before it describes a robot
+BODY_MASS_MAX, BODY_LENGTH_MAX, BODY_INERTIA_MAX = 1e4, 10.0, 1e4   # kg, m, kg m²
+BALL_MASS_MAX, BALL_RADIUS_MAX, BALL_INERTIA_MAX = 1e3, 2.0, 1e3
+
+
 class Body(Strict):
-    mass: Mass = Field(gt=0, description="body mass m_b")
-    com_distance: Length = Field(gt=0, description="ball centre to body centre of mass, l_b")
-    inertia: Inertia = Field(gt=0, description="body inertia about its COM (lean axes), I_b")
-    inertia_z: Inertia = Field(gt=0, description="body inertia about the body z axis (yaw)")
+    mass: Mass = Field(gt=0, le=BODY_MASS_MAX, description="body mass m_b")
+    com_distance: Length = Field(gt=0, le=BODY_LENGTH_MAX,
+                                 description="ball centre to body centre of mass, l_b")
+    inertia: Inertia = Field(gt=0, le=BODY_INERTIA_MAX,
+                             description="body inertia about its COM (lean axes), I_b")
+    inertia_z: Inertia = Field(gt=0, le=BODY_INERTIA_MAX,
+                               description="body inertia about the body z axis (yaw)")
 
 
 class Ball(Strict):
-    mass: Mass = Field(gt=0)
-    radius: Length = Field(gt=0)
-    inertia: Inertia = Field(gt=0)
+    mass: Mass = Field(gt=0, le=BALL_MASS_MAX)
+    radius: Length = Field(gt=0, le=BALL_RADIUS_MAX)
+    inertia: Inertia = Field(gt=0, le=BALL_INERTIA_MAX)
 
 
 class Environment(Strict):
@@ -134,7 +143,8 @@ class MouseSensor(Strict):
 
 class MouseOdometry(Strict):
     type: Literal["mouse"]
-    resolution_register: int = Field(default=0x44, gt=0, description="nominal CPI = 50 * rv")
+    resolution_register: int = Field(default=0x44, gt=0, le=0xFFFF,
+                                     description="nominal CPI = 50 * rv (a 16-bit register)")
     sensors: list[MouseSensor] = Field(min_length=2, max_length=16)
 
     @property

@@ -16,6 +16,7 @@ import numpy as np
 
 from ..control.planning import MinJerkPlan, plan_point_to_point
 from ..errors import ConfigError
+from ..limits import finite_number
 
 SCENARIOS = ("balancing", "station-keeping", "trajectory", "cpi-series", "yaw-turns",
              "identification", "fall", "step")
@@ -75,9 +76,22 @@ def _pushes(value: Any) -> list[Push]:
             raise ConfigError(f"option 'pushes[{i}]': expected a table with t, duration, force "
                               f"(and direction_deg, height), found {item!r}")
         try:
-            out.append(Push(**{k: float(v) for k, v in item.items()}))
-        except TypeError as err:
+            push = Push(**{k: float(v) for k, v in item.items()})
+        except (TypeError, ValueError) as err:
             raise ConfigError(f"option 'pushes[{i}]': {err}") from err
+        out.append(push)
+    for i, p in enumerate(out):
+        where = f"option 'pushes[{i}]'"
+        for key in ("t", "duration", "force", "direction_deg", "height"):
+            finite_number(getattr(p, key), f"{where}: '{key}'")
+        if p.t < 0:
+            raise ConfigError(f"{where}: 't' = {p.t:g} s; a push starts at 0 s or later")
+        if p.duration <= 0:
+            raise ConfigError(f"{where}: 'duration' = {p.duration:g} s; expected a positive "
+                              "duration (a push that lasts no time never acts)")
+        if p.height < 0:
+            raise ConfigError(f"{where}: 'height' = {p.height:g} m; a push acts on the body, "
+                              "at or above the ball's centre (height >= 0)")
     return out
 
 
@@ -135,9 +149,15 @@ def _balancing(inp: ScenarioInputs, initial_lean_deg: float = 0.3,
 
 def _station_keeping(inp: ScenarioInputs, pushes: Any = None, yaw_rate_deg_s: float = 0.0,
                      ) -> None:
-    if pushes is None:
-        pushes = [Push(5.0, 2.0, 10.0, 0.0), Push(20.0, 2.0, 8.0, 90.0)]
+    if pushes is None:  # the default pushes that fit in the run (a short run has fewer)
+        pushes = [p for p in (Push(5.0, 2.0, 10.0, 0.0), Push(20.0, 2.0, 8.0, 90.0))
+                  if p.t < inp.t[-1]]
     plist = _pushes(pushes)
+    for i, p in enumerate(plist):
+        if p.t >= inp.t[-1]:
+            raise ConfigError(f"option 'pushes[{i}]': 't' = {p.t:g} s is after the run ends "
+                              f"({inp.t[-1]:g} s): it would never act; push earlier or set a "
+                              "longer --duration")
     inp.push_force, inp.push_height = push_forces(inp.t, plist)
     inp.meta["pushes"] = [p.to_dict() for p in plist]
     _yaw(inp, yaw_rate_deg_s, 0.0)
@@ -239,6 +259,8 @@ def build(scenario: str, t: np.ndarray, rng: np.random.Generator,
         kwargs["rng"] = rng
     try:
         fn(inp, **kwargs)
+    except ConfigError:
+        raise  # already names the option
     except (TypeError, ValueError) as err:
         raise ConfigError(f"scenario '{scenario}': bad option value: {err}") from err
     if init is not None:

@@ -12,6 +12,7 @@ Everything random comes from one seed: the same seed and costs give the same poi
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -84,8 +85,9 @@ class BayesOpt:
     def tell(self, params: dict[str, float], cost: float) -> None:
         """Record the cost of ``params`` (the history keeps every evaluation)."""
         x = np.array([params[k] for k in self.names], float)
-        if not np.isfinite(cost):
-            raise ConfigError(f"cost of {params}: expected a finite number, found {cost}")
+        if not (np.isfinite(cost) and cost > 0):  # the process models log(cost)
+            raise ConfigError(f"cost of {params}: expected a positive finite number, found "
+                              f"{cost}")
         self.history.append({"params": dict(zip(self.names, x.tolist(), strict=True)),
                              "cost": float(cost)})
         self._widen()
@@ -174,4 +176,23 @@ class BayesOpt:
                       list(d["widened"]), d.get("start"))
         except (KeyError, TypeError, ValueError) as err:
             raise ConfigError(f"optimiser state: malformed ({err})") from err
+        lo, hi = opt.lower, opt.upper
+        if lo.shape != (len(opt.names),) or hi.shape != lo.shape or not (
+                np.all(np.isfinite(lo)) and np.all(np.isfinite(hi)) and np.all(lo < hi)):
+            raise ConfigError("optimiser state: key 'lower'/'upper': expected finite bounds, "
+                              f"lower below upper, one per parameter ({len(opt.names)})")
+        for i, h in enumerate(opt.history):
+            where = f"optimiser state: key 'history[{i}]'"
+            cost = h.get("cost") if isinstance(h, dict) else None
+            if isinstance(cost, bool) or not isinstance(cost, int | float) \
+                    or not math.isfinite(cost) or cost <= 0:
+                raise ConfigError(f"{where}.cost: expected a positive finite cost, found "
+                                  f"{cost!r} (a cost is never NaN, infinite, zero or "
+                                  "negative; re-tell that trial)")
+            params = h.get("params")
+            if not isinstance(params, dict) or set(params) != set(opt.names) or not all(
+                    isinstance(v, int | float) and not isinstance(v, bool)
+                    and math.isfinite(v) for v in params.values()):
+                raise ConfigError(f"{where}.params: expected a finite value of each of "
+                                  f"{', '.join(opt.names)}, found {params!r}")
         return opt
