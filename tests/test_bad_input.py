@@ -872,3 +872,24 @@ def test_a_tuning_state_with_a_nan_cost_is_refused(tmp_path):
         _check_refused(["tune", "--robot", "simbot", "--ask", "--out", str(out)],
                        "key 'history[0]'.cost: expected a positive finite cost", out,
                        [SIMBOT])
+
+
+def test_a_flipped_mcap_chunk_length_is_caught(tmp_path):
+    """An MCAP chunk record's own length field is covered by no CRC; a bit flipped in it
+    is refused (it disagrees with the summary's chunk index), not read past silently."""
+    from mcap.reader import make_reader
+
+    src = SAMPLES / "station_keeping_simbot.mcap"
+    data = src.read_bytes()
+    with open(src, "rb") as fh:
+        ci = make_reader(fh).get_summary().chunk_indexes[1]
+    d = bytearray(data)
+    d[ci.chunk_start_offset + 1 + 6] ^= 0x40   # the record length's seventh byte
+    bad_file = tmp_path / "len.mcap"
+    bad_file.write_bytes(bytes(d))
+    out = tmp_path / "ing"
+    claimed = int.from_bytes(d[ci.chunk_start_offset + 1:ci.chunk_start_offset + 9],
+                             "little") + 9
+    _check_refused(["ingest", str(bad_file), "--robot", "simbot", "--out", str(out)],
+                   f"the chunk record says it is {claimed} bytes long, the summary's chunk "
+                   f"index {ci.chunk_length}", out, [bad_file])

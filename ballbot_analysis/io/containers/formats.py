@@ -362,6 +362,14 @@ class McapContainer(Container):
                         raise ValueError("the file ends inside the chunk")
                     fh.seek(ci.chunk_start_offset)
                     head = fh.read(9 + 32)
+                    if head[0] != 0x06:
+                        raise ValueError(f"no chunk record at byte {ci.chunk_start_offset} "
+                                         f"(opcode {head[0]:#04x})")
+                    rec_len = struct.unpack_from("<Q", head, 1)[0]
+                    if rec_len + 9 != ci.chunk_length:  # (a length no CRC covers)
+                        raise ValueError(f"the chunk record says it is {rec_len + 9} bytes "
+                                         f"long, the summary's chunk index "
+                                         f"{ci.chunk_length}")
                     usize = struct.unpack_from("<Q", head, 9 + 16)[0]
                     crc = struct.unpack_from("<I", head, 9 + 24)[0]
                     clen = struct.unpack_from("<I", head, 9 + 28)[0]
