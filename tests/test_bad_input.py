@@ -197,9 +197,9 @@ def test_every_command_refuses_a_bad_log(bad, tmp_path, command, name, match):
     if command == "export" and not name.endswith((".bag", ".mcap", ".db3")) \
             and not name.startswith("meta_"):
         match = ""  # export reads ROS containers only: any clear refusal naming the file
-    if command == "inspect" and name in ("nomsg.db3", "time_text.csv", "time_back.csv",
-                                         "cell_inf.csv", "frac_count.csv", "huge_count.csv"):
-        pytest.skip("inspect describes a readable file's content; it does not validate cells")
+    if command == "inspect" and name == "nomsg.db3":
+        pytest.skip("inspect describes a readable file's content: a db3 without messages "
+                    "lists its topics with no messages")
     log = bad[name]
     out = tmp_path / "out"
     args = {"ingest": ["ingest", str(log), "--robot", "simbot", "--out", str(out)],
@@ -893,3 +893,30 @@ def test_a_flipped_mcap_chunk_length_is_caught(tmp_path):
     _check_refused(["ingest", str(bad_file), "--robot", "simbot", "--out", str(out)],
                    f"the chunk record says it is {claimed} bytes long, the summary's chunk "
                    f"index {ci.chunk_length}", out, [bad_file])
+
+
+def test_a_storage_file_listed_twice_is_refused_by_ingest_and_inspect(tmp_path):
+    """metadata.yaml naming its storage file twice: read twice, every message would be
+    doubled (inspect had crashed on the repeated stamps)."""
+    src = SAMPLES / "station_keeping_simbot_ros2_sqlite3"
+    bag = tmp_path / "twice"
+    shutil.copytree(src, bag)
+    meta = bag / "metadata.yaml"
+    name = "station_keeping_simbot_ros2_sqlite3.db3"
+    text = meta.read_text()
+    assert f"relative_file_paths:\n  - {name}" in text
+    meta.write_text(text.replace(f"relative_file_paths:\n  - {name}",
+                                 f"relative_file_paths:\n  - {name}\n  - {name}"))
+    for cmd in (["ingest", str(bag), "--robot", "simbot", "--out", str(tmp_path / "o")],
+                ["inspect", str(bag)], ["inspect", str(bag), "--robot", "simbot"]):
+        _check_refused(cmd, f"key 'relative_file_paths': lists '{name}' 2 times",
+                       tmp_path / "o", [bag])
+
+
+def test_inspect_describes_repeated_stamps_without_crashing():
+    from ballbot_analysis.io.ingest.logs import find_gaps
+
+    t = np.repeat(np.arange(0.0, 1.0, 0.005), 2)
+    t[100:] += 0.5                      # one real gap among repeated stamps
+    (gap,) = find_gaps(t)
+    assert gap["missing_ticks"] == 100 and abs(gap["duration_s"] - 0.505) < 1e-9

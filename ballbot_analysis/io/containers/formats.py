@@ -680,6 +680,11 @@ class Rosbag2Container(Container):
         if not isinstance(files, list) or not all(isinstance(f, str) for f in files):
             raise FormatError(f"{meta_path}: key 'relative_file_paths': expected a list of "
                               f"file names, found {files!r}"[:300])
+        twice = sorted({f for f in files if files.count(f) > 1})
+        if twice:  # read twice, every message would be doubled
+            raise FormatError(f"{meta_path}: key 'relative_file_paths': lists {twice[0]!r} "
+                              f"{files.count(twice[0])} times; expected each storage file "
+                              "once")
         topics_meta = info.get("topics_with_message_count") or []
         if not isinstance(topics_meta, list) or not all(
                 isinstance(t, dict) and isinstance(t.get("topic_metadata"), dict)

@@ -15,7 +15,7 @@ from ...profiles import Profile
 from ..containers.formats import open_container
 from ..containers.read import read_container_topic
 from ..provenance.inputs import check_input
-from .logs import _read_text_table, detect, find_gaps
+from .logs import _canonical_table, _read_text_table, detect, find_gaps
 
 
 def _times(t_ns: np.ndarray) -> dict[str, Any]:
@@ -73,18 +73,23 @@ def inspect_log(path: str | os.PathLike[str], profile: Profile | str | None = No
         table, lost, _ = _read_text_table(p, prof or _profiles.load("simbot"), recover)
         if lost is not None:
             out["lost"] = lost
+        if prof is None or prof.source.format != "text":
+            # a canonical text log: every cell and the time checked as ingest checks them,
+            # with its messages (a profile's own text layout is checked by the frame check)
+            _canonical_table(table, p, {"warnings": [], "gaps": [], "skipped": []})
         out["rows"] = len(table)
         out["columns"] = [str(c) for c in table.columns]
         fields = {None: set(out["columns"])}
     else:
-        import pyarrow.parquet as pq
+        from ..writers.canonical import read_parquet
 
-        try:
-            meta = pq.read_metadata(p)
+        try:  # the whole file, its page checksums verified, as ingest reads it
+            table = read_parquet(p)
         except Exception as err:  # pyarrow raises ArrowInvalid, OSError...
             raise FormatError(f"{p}: not a readable Parquet file ({err})") from err
-        out["rows"] = meta.num_rows
-        out["columns"] = meta.schema.names
+        _canonical_table(table, p, {"warnings": [], "gaps": [], "skipped": []})
+        out["rows"] = len(table)
+        out["columns"] = [str(c) for c in table.columns]
         fields = {None: set(out["columns"])}
     if prof is not None:
         fill = []

@@ -41,7 +41,10 @@ def find_gaps(t: np.ndarray, factor: float = 1.5) -> list[dict[str, float]]:
     if t.size < 3:
         return []
     d = np.diff(t)
-    med = float(np.median(d))
+    pos = d[d > 0]   # (repeated stamps are not the tick: the median of the steps that move)
+    if not pos.size:
+        return []
+    med = float(np.median(pos))
     idx = np.nonzero(d > factor * med)[0]
     return [{"t": float(t[i]), "duration_s": float(d[i]), "missing_ticks":
              int(np.rint(d[i] / med)) - 1} for i in idx]
