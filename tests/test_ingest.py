@@ -320,3 +320,19 @@ def test_an_imu_mounted_at_an_angle_is_rotated_into_the_body_frame(tmp_path, mou
     # read without the mounting, the lean is visibly wrong
     plain = read_log(path, "simbot")
     assert np.abs(plain["lean_x"] - log["lean_x"]).max() > 1e-3
+
+
+def test_canonical_time_starts_at_zero_with_its_offset_and_odd_units_are_warned(tmp_path):
+    """A canonical CSV whose t starts at 1e9 s is shifted to start at 0, the start kept as
+    time_offset_s; one whose steps are 5 ps (nanoseconds read as seconds) is warned."""
+    log = sim.simulate("balancing", "simbot", duration=1.0, seed=1)
+    late = log.assign(t=log["t"] + 1e9)
+    late.attrs = log.attrs
+    got = read_log(write_log(late, tmp_path / "late.csv", "csv"), "simbot")
+    assert got["t"].iloc[0] == 0.0 and got.attrs["time_offset_s"] == 1e9
+    np.testing.assert_allclose(got["t"].to_numpy(), log["t"].to_numpy(), atol=1e-6)
+    tiny = log.assign(t=log["t"] * 1e-9)
+    tiny.attrs = log.attrs
+    got = read_log(write_log(tiny, tmp_path / "tiny.csv", "csv"), "simbot")
+    assert any("is the time in another unit than seconds" in w
+               for w in got.attrs["warnings"])

@@ -456,6 +456,9 @@ def numeric_column(table: pd.DataFrame, name: str, path: Path) -> np.ndarray:
     return raw
 
 
+STEP_MIN_S = 1e-6  # a canonical log stepping faster than 1 MHz has its time in another unit
+
+
 def _canonical_table(table: pd.DataFrame, path: Path,
                      info: dict[str, Any] | None = None) -> pd.DataFrame:
     """A table whose columns already carry canonical names: validate and pass through.
@@ -473,6 +476,17 @@ def _canonical_table(table: pd.DataFrame, path: Path,
         if c != "mode":
             table[c] = numeric_column(table, str(c), path)
     gaps = check_table(table, str(path))
+    t = table["t"].to_numpy(float)
+    if t.size and t[0] != 0 and info is not None:
+        # canonical time starts at 0; the file's own start is kept as the offset
+        info["time_offset_s"] = float(info.get("time_offset_s") or 0.0) + float(t[0])
+        table["t"] = t - t[0]
+    steps = np.diff(t)
+    if steps.size and info is not None and float(np.median(steps)) < STEP_MIN_S:
+        info["warnings"].append(
+            f"{path}: column 't': its median step is {float(np.median(steps)):.3g} s, "
+            f"faster than any robot's loop ({1 / STEP_MIN_S:.0e} Hz): is the time in "
+            "another unit than seconds (ns, us)? (canonical time is in s)")
     for c in table.columns:
         if unit_of(str(c)) == "count":
             table[c] = as_counts(table[c].to_numpy(float), f"{path}: column '{c}'")
@@ -533,12 +547,12 @@ def _read_log(p: Path, prof: Profile, recover: bool, digest: BackgroundHash) -> 
         base_attrs = dict(df.attrs)
         info: dict[str, Any] = {"warnings": [], "gaps": [], "skipped": [],
                                 "clock": base_attrs.get("clock", "file")}
-        df = _canonical_table(df, p, info)
-        info["gaps"] += find_gaps(df["t"].to_numpy(float))
         for key in ("truth", "torque_unit", "torque_command_scale", "derived",
                     "time_offset_s"):
             if key in base_attrs:  # what an earlier ingest established travels on
                 info[key] = base_attrs[key]
+        df = _canonical_table(df, p, info)  # (adds a start other than 0 to the offset)
+        info["gaps"] += find_gaps(df["t"].to_numpy(float))
     elif kind == "ros":
         df, info = _read_ros(p, prof, recover)
     else:
