@@ -920,3 +920,28 @@ def test_inspect_describes_repeated_stamps_without_crashing():
     t[100:] += 0.5                      # one real gap among repeated stamps
     (gap,) = find_gaps(t)
     assert gap["missing_ticks"] == 100 and abs(gap["duration_s"] - 0.505) < 1e-9
+
+
+@pytest.mark.parametrize("old,new,match", [
+    ("  message_count: 4207\n  relative", "  message_count: 5000\n  relative",
+     "key 'message_count' says 5000, the storage holds 4207 messages"),
+    ("storage_identifier: sqlite3", "storage_identifier: mcap",
+     "key 'storage_identifier' says 'mcap', the storage files are sqlite3"),
+    ("serialization_format: cdr", "serialization_format: json",
+     "serialization_format says 'json', the storage holds 'cdr'"),
+])
+def test_metadata_that_contradicts_its_storage_is_said(tmp_path, old, new, match):
+    """metadata.yaml contradicting its storage: read from the storage, with a warning
+    naming the key (it had been read without a word)."""
+    bag = tmp_path / "bag"
+    shutil.copytree(SAMPLES / "station_keeping_simbot_ros2_sqlite3", bag)
+    meta = bag / "metadata.yaml"
+    text = meta.read_text()
+    assert old in text
+    meta.write_text(text.replace(old, new, 1))
+    res = runner.invoke(app, ["ingest", str(bag), "--robot", "simbot", "--out",
+                              str(tmp_path / "o")])
+    assert res.exit_code == 0, res.output
+    assert match in res.output
+    man = json.loads((tmp_path / "o" / "manifest.json").read_text())
+    assert any(match in w for w in man["inputs"][0]["warnings"])

@@ -745,6 +745,47 @@ class Rosbag2Container(Container):
             if name not in self.topics:
                 self.warnings.append(f"{path}: topic '{name}' is in metadata.yaml but not in "
                                      "the storage files")
+        self._check_metadata(info, topics_meta, meta_path)
+
+    def _check_metadata(self, info: dict[str, Any], topics_meta: list[dict[str, Any]],
+                        meta_path: Path) -> None:
+        """What else metadata.yaml says against what the storage holds: its storage kind,
+        its total and per-file message counts, each topic's serialization. The storage is
+        read as what it is; each disagreement is a warning naming the key."""
+        kinds = {"rosbag2-sqlite3": "sqlite3", "rosbag2-mcap": "mcap"}
+        have = sorted({kinds.get(p.kind, p.kind) for p in self._parts})
+        said = str(info.get("storage_identifier") or "").strip()
+        if said and [said] != have:
+            self.warnings.append(f"{meta_path}: key 'storage_identifier' says {said!r}, the "
+                                 f"storage files are {', '.join(have)}; read as they are")
+        counts = [t.count for t in self.topics.values()]
+        held_all = sum(c for c in counts if c is not None)
+        total = info.get("message_count")
+        if isinstance(total, int) and None not in counts and total != held_all:
+            self.warnings.append(f"{meta_path}: key 'message_count' says {total}, the storage "
+                                 f"holds {held_all} messages")
+        for entry in info.get("files") or []:
+            if not isinstance(entry, dict):
+                continue
+            part = next((p for p in self._parts if Path(self._names.get(
+                str(p.path), str(p.path))).name == str(entry.get("path"))), None)
+            n = entry.get("message_count")
+            if part is not None and isinstance(n, int):
+                held = [t.count for t in part.topics.values()]
+                in_file = sum(c for c in held if c is not None)
+                if None not in held and n != in_file:
+                    self.warnings.append(
+                        f"{meta_path}: key 'files' entry {entry.get('path')!r}: says {n} "
+                        f"messages, the file holds {in_file}")
+        for t in topics_meta:
+            meta = t["topic_metadata"]
+            ser = meta.get("serialization_format")
+            mine = self.topics.get(meta["name"])
+            if ser and mine is not None and mine.problem is None \
+                    and ser != mine.serialization:
+                self.warnings.append(f"{meta_path}: topic '{meta['name']}': "
+                                     f"serialization_format says {ser!r}, the storage holds "
+                                     f"{mine.serialization!r}")
 
     def _decompressed(self, f: Path) -> Path:
         """A zstd-compressed storage file (compression_mode file), decompressed as a stream
