@@ -111,6 +111,7 @@ def test_bare_db3_and_split_rosbag2(tmp_path):
     info["relative_file_paths"] = ["split_0.db3", "split_1.db3"]
     for t in info["topics_with_message_count"]:
         t["message_count"] = 250
+    info["message_count"] = 250 * len(info["topics_with_message_count"])
     with open(split / "metadata.yaml", "w") as fh:
         yaml.dump(meta, fh)
     df = read_topic(split, "/imu")
