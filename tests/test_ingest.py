@@ -336,3 +336,18 @@ def test_canonical_time_starts_at_zero_with_its_offset_and_odd_units_are_warned(
     got = read_log(write_log(tiny, tmp_path / "tiny.csv", "csv"), "simbot")
     assert any("is the time in another unit than seconds" in w
                for w in got.attrs["warnings"])
+
+
+def test_a_canonical_csv_may_open_with_comment_lines(tmp_path):
+    """'#' lines before the header are comments (the delimiter had been read from the
+    comment, and the file refused as having no column 't')."""
+    from ballbot_analysis.io.ingest.inspect import inspect_log
+
+    log = sim.simulate("balancing", "simbot", duration=0.5, seed=2)
+    plain = write_log(log, tmp_path / "plain.csv", "csv")
+    noted = tmp_path / "noted.csv"
+    noted.write_text("# recorded on the bench\n#\n" + plain.read_text())
+    (tmp_path / "noted.csv.meta.json").write_text((tmp_path / "plain.csv.meta.json").read_text())
+    a, b = read_log(plain, "simbot"), read_log(noted, "simbot")
+    pd.testing.assert_frame_equal(a, b)
+    assert inspect_log(noted)["columns"][0] == "t"

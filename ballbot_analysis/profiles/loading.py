@@ -53,12 +53,28 @@ def available() -> dict[str, Path]:
     return found
 
 
+def _not_a_file(path: Path) -> str:
+    """Why ``path`` is not a profile file to read: what it is instead."""
+    import stat
+
+    try:
+        mode = path.stat().st_mode
+    except FileNotFoundError:
+        return ("a symbolic link to nothing" if path.is_symlink() else "no such file")
+    except OSError as err:  # a loop of links, a name too long, no permission
+        return f"cannot be read ({err.strerror or err})"
+    kind = ("a folder" if stat.S_ISDIR(mode) else "a FIFO" if stat.S_ISFIFO(mode)
+            else "a device" if stat.S_ISCHR(mode) or stat.S_ISBLK(mode)
+            else "a socket" if stat.S_ISSOCK(mode) else "not a regular file")
+    return f"is {kind}, not a profile file (a .toml file)"
+
+
 def _resolve(name_or_path: str | os.PathLike[str]) -> Path:
     text = os.fspath(name_or_path)
     candidate = Path(text)
     if candidate.suffix == ".toml" or os.sep in text or "/" in text:
         if not candidate.is_file():
-            raise ConfigError(f"robot profile {text}: no such file")
+            raise ConfigError(f"robot profile {text}: {_not_a_file(candidate)}")
         return candidate
     found = available()
     if text not in found:

@@ -381,7 +381,20 @@ class LogSource(Strict):
     clock: Literal["header", "log"] = "header"
     max_age: float = Field(default=0.05, gt=0, description="s; older nearest samples are gaps")
     time_column: str = "t"
-    time_unit: str = "s"
+    time_unit: str = Field(default="s", description="the time column's unit (s, ms, us, "
+                           "ns, min)")
+
+    @field_validator("time_unit")
+    @classmethod
+    def _a_time(cls, v: str) -> str:
+        from .units import to_si
+
+        try:
+            to_si(f"1 {v}", "s")
+        except ValueError as err:
+            raise ValueError(f"expected a unit of time (s, ms, us, ns, min), found {v!r}"
+                             ) from err
+        return v
     command_scale: Torque | None = Field(
         default=None, description="N·m per unit of a torque logged as a normalised command "
         "(unit = \"command\" in the map); unknown if absent: identification estimates it")
@@ -389,7 +402,8 @@ class LogSource(Strict):
         default=None, gt=0, description="the firmware's cap on a torque logged as a command "
         "(e.g. 0.96), in command units: the saturation limit of the report")
     delimiter: Literal["whitespace", ",", ";", "tab"] = "whitespace"
-    comment: str = "#"
+    comment: str = Field(default="#", min_length=1, max_length=1,
+                         description="the one character that starts a comment line")
     columns: list[str] | None = Field(
         default=None, min_length=1, description="the text file's column names, in order "
         "(for a file without a header, or one whose header is wrong)")

@@ -880,6 +880,8 @@ def unknown_format(p: Path, magic: bytes, expected: str) -> FormatError:
     """The error for a file that does not start like any format read here: named after
     what its suffix promises, if it has a known one."""
     what = BINARY_SUFFIX.get(p.suffix.lower())
+    if magic.startswith(b"PAR1"):  # a table, not a container (e.g. export of a Parquet log)
+        return FormatError(f"{p}: a Parquet table, not {expected}")
     found = "is empty" if not magic else f"starts with {magic[:8]!r}"
     if what is not None:
         return FormatError(f"{p}: not a {what}: the file {found} (expected the format's "

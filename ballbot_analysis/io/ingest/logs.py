@@ -379,9 +379,14 @@ def _read_text_table(path: Path, profile: Profile, recover: bool = False
                            s.extra_values, where, drop_last=lost is not None)
         table, others = join_files(path, table, s, where)
         return table, lost, others
-    # a canonical table: tell the delimiter from the header line
+    # a canonical table: tell the delimiter from the header line (the first line that is
+    # neither blank nor a '#' comment, which read_table skips too)
+    head = ""
     with open(path, encoding="utf-8", errors="replace") as fh:
-        head = fh.readline()
+        for line in fh:
+            if line.strip() and not line.lstrip().startswith("#"):
+                head = line
+                break
     delim = "," if "," in head else "tab" if "\t" in head else "whitespace"
     return (read_table(path, delim, "#", "first-line", None, "error", where,
                        drop_last=lost is not None), lost, [])
