@@ -945,3 +945,22 @@ def test_metadata_that_contradicts_its_storage_is_said(tmp_path, old, new, match
     assert match in res.output
     man = json.loads((tmp_path / "o" / "manifest.json").read_text())
     assert any(match in w for w in man["inputs"][0]["warnings"])
+
+
+def test_the_ingest_manifest_says_what_the_data_was_checksummed_with(tmp_path):
+    """Formats with checksums name them; formats without (uncompressed ROS 1, SQLite,
+    text) say the data was not checksummed, and why."""
+    want = {"station_keeping_simbot.mcap": "chunk CRCs",
+            "station_keeping_simbot_ros2_mcap": "chunk CRCs",
+            "station_keeping_simbot.bag": "none: uncompressed and lz4 ROS 1 chunks",
+            "station_keeping_simbot_ros2_sqlite3": "none: SQLite has no checksums",
+            "station_keeping_simbot.csv": "none: a text log carries no checksums",
+            "station_keeping_simbot.parquet": "page checksums"}
+    out = tmp_path / "ing"
+    res = runner.invoke(app, ["ingest", *(str(SAMPLES / n) for n in want), "--robot",
+                              "simbot", "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    entries = json.loads((out / "manifest.json").read_text())["inputs"]
+    assert len(entries) == len(want)
+    for e in entries:
+        assert e["checksums"].startswith(want[Path(e["input"]).name]), e

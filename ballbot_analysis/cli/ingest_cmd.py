@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import typer
 
@@ -38,7 +39,8 @@ def ingest(logs: list[Path] = typer.Argument(..., help="One or more logs."),
                             "gaps": df.attrs.get("gaps", []),
                             "warnings": df.attrs.get("warnings", []),
                             "skipped": df.attrs.get("skipped", []),
-                            "lost": df.attrs.get("lost")})
+                            "lost": df.attrs.get("lost"),
+                            "checksums": df.attrs.get("checksums") or _checksums(df)})
             typer.echo(f"{path} -> {out / target}: {len(df)} ticks")
         write_json(tmp / "manifest.json", manifest(
             "ingest", entries, prof, {"recover": recover},
@@ -51,3 +53,10 @@ def register(root: typer.Typer) -> None:
     root.command(epilog="Examples:\n\n  ballbot ingest run1.bag run2.mcap --robot simbot "
                     "--out ingested/\n\n  ballbot ingest log.txt --robot my_robot.toml "
                     "--out ingested/")(ingest)
+
+
+def _checksums(df: Any) -> str:
+    """What a table log's data was checksummed with (a container's is in its attrs)."""
+    if df.attrs.get("format") == "parquet":
+        return "page checksums, where the writer stored them (the project's own do)"
+    return "none: a text log carries no checksums"

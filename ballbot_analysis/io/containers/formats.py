@@ -59,6 +59,20 @@ class Container:
     lost: dict[str, Any] | None = None  # what --recover could not read
     recover: bool = False
     compression: str | None = None  # of the whole bag, e.g. "zstd per file" (rosbag2)
+    #: what the parts read so far were checked against: "crc" kinds seen, or "none"
+    integrity: set[str] = field(default_factory=set)
+
+    def checksums(self) -> str:
+        """What the data read was checksummed with, for the manifest: the checksums met,
+        or why there were none (a format without them, a writer that left them out)."""
+        seen = sorted(self.integrity - {"none"})
+        if not self.integrity and self.kind in ("mcap", "rosbag2-mcap", "ros1"):
+            return "not recorded: the file was read without its index"
+        if not seen:
+            return f"none: {NO_CHECKSUM.get(self.kind, 'the file carries no checksums')}"
+        if "none" in self.integrity:
+            return f"partly: {', '.join(seen)}; some parts carry none"
+        return ", ".join(seen)
 
     def segments(self, topic: str) -> Iterator[Segment]:  # pragma: no cover - abstract
         raise NotImplementedError
@@ -92,6 +106,15 @@ class Container:
             have = ", ".join(sorted(self.topics)) or "none"
             raise InputError(f"{self.path}: no topic '{name}' (topics: {have})")
         return self.topics[name]
+
+
+#: why a container's data has no checksum, by kind
+NO_CHECKSUM = {
+    "ros1": "uncompressed and lz4 ROS 1 chunks carry no checksum (bz2 ones do)",
+    "db3": "SQLite has no checksums", "rosbag2-sqlite3": "SQLite has no checksums",
+    "mcap": "the writer stored no chunk CRCs", "rosbag2-mcap": "the writer stored no chunk "
+    "CRCs (rosbags writes none)",
+}
 
 
 def _segment(items: list[tuple[int, bytes]]) -> Segment:
@@ -183,6 +206,8 @@ class Bag1Container(Container):
                         ci = self._chunk_index(fh, pos)
                         if ci is not None:
                             _check_chunk_counts(ci, counts, ids, topic)
+                            self.integrity.add("bz2 CRCs" if ci.header.get(
+                                "compression") == b"bz2" else "none")
                         s = seg(bag1.read_chunk(fh, pos, ids, self.path, ci))
                     except FormatError as err:
                         lost: dict[str, int] = {}
@@ -395,6 +420,7 @@ class McapContainer(Container):
                     if crc and zlib.crc32(data) != crc:
                         raise ValueError(f"CRC mismatch (recorded {crc:#010x}, computed "
                                          f"{zlib.crc32(data):#010x})")
+                    self.integrity.add("chunk CRCs" if crc else "none")
                     times = [index[cid][0] for cid in mine]
                     offs = [index[cid][1] for cid in mine]
                     t = np.concatenate(times)
@@ -746,6 +772,11 @@ class Rosbag2Container(Container):
                 self.warnings.append(f"{path}: topic '{name}' is in metadata.yaml but not in "
                                      "the storage files")
         self._check_metadata(info, topics_meta, meta_path)
+
+    def checksums(self) -> str:
+        """The parts' checksums (each storage file is read by its own container)."""
+        inner = [p.checksums() for p in self._parts]
+        return inner[0] if len(set(inner)) == 1 else "; ".join(sorted(set(inner)))
 
     def _check_metadata(self, info: dict[str, Any], topics_meta: list[dict[str, Any]],
                         meta_path: Path) -> None:

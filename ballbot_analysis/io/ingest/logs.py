@@ -339,6 +339,7 @@ def _read_ros(path: Path, profile: Profile, recover: bool) -> tuple[pd.DataFrame
     info["time_offset_s"] = float(t_tick[0]) / 1e9  # t = 0 is this file time (s)
     info["clock"] = s.clock
     info["tick_topic"] = s.tick
+    info["checksums"] = src.checksums()
     if src.lost:
         info["lost"] = src.lost
     return df, info
