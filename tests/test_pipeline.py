@@ -474,3 +474,20 @@ def test_a_dead_worker_fails_its_task_not_the_run():
     f.set_exception(BrokenProcessPool("A process in the process pool was terminated"))
     out = _result(f)
     assert out.status == "failed" and "worker process died" in out.reason
+
+
+def test_an_output_root_that_is_the_archive_is_named_as_such(tmp_path):
+    """output = the inputs' root: every log lies in the output root and is left out, so
+    the message says that, not that the pattern matches no log."""
+    lab = tmp_path / "lab"
+    (lab / "archive").mkdir(parents=True)
+    shutil.copy(SAMPLES / "balancing_simbot.parquet", lab / "archive")
+    toml = lab / "p.toml"
+    toml.write_text('schema = "ballbot.pipeline/1"\nname = "x"\ninputs_root = "archive"\n'
+                    'output = "archive"\n\n[inputs.a]\nrobot = "simbot"\nlogs = '
+                    '["*.parquet"]\n\n[steps.ingest]\nstage = "ingest"\ninputs = ["a"]\n')
+    res = runner.invoke(app, ["run", str(toml), "--workers", "1"])
+    assert res.exit_code == 2, res.output
+    assert "is (or holds) the inputs' root" in res.output and "matches no log" not in \
+        res.output
+    assert sorted(p.name for p in (lab / "archive").iterdir()) == ["balancing_simbot.parquet"]

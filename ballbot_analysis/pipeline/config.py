@@ -202,6 +202,13 @@ class LoadedPipeline:
                     and not (out and (os.path.realpath(h) + os.sep).startswith(out + os.sep))
                     and not _sidecar(h)]
             if not hits:
+                root = os.path.realpath(self.inputs_root)
+                if out and (root + os.sep).startswith(out + os.sep):
+                    raise ConfigError(f"pipeline {self.path}: the output root {outputs} is "
+                                      f"(or holds) the inputs' root {self.inputs_root}: a "
+                                      "pipeline never reads its own outputs as logs, so "
+                                      "nothing is left to read; choose an output root "
+                                      "outside the archive (--out or key 'output')")
                 raise ConfigError(f"pipeline {self.path}: key 'inputs.{group}.logs': the "
                                   f"pattern {pattern!r} matches no log (relative to "
                                   f"{self.inputs_root})")
