@@ -491,3 +491,22 @@ def test_an_output_root_that_is_the_archive_is_named_as_such(tmp_path):
     assert "is (or holds) the inputs' root" in res.output and "matches no log" not in \
         res.output
     assert sorted(p.name for p in (lab / "archive").iterdir()) == ["balancing_simbot.parquet"]
+
+
+@pytest.mark.parametrize("edit,match", [
+    (('inputs = ["sk", "id"]', 'inputs = ["nope"]'),
+     "key 'steps.ingest': input group 'nope' is not in [inputs]"),
+    (('stage = "calibrate-cpi"\n', ''), "key 'steps.cpi.stage': required key is missing"),
+])
+def test_pipeline_errors_never_dump_the_parsed_file(archive, tmp_path, edit, match):
+    """A check of the whole pipeline, or a table without its kind, names the key; the
+    message never holds the whole parsed file (it had: '(found {schema: ..., ...})')."""
+    lab = _copy(archive, tmp_path)
+    toml = lab / "lab.toml"
+    assert edit[0] in PIPELINE
+    toml.write_text(PIPELINE.replace(edit[0], edit[1], 1))
+    res = runner.invoke(app, ["run", str(toml)])
+    assert res.exit_code == 2, res.output
+    assert match in res.output
+    assert "'schema'" not in res.output and "ballbot.pipeline/1" not in res.output
+    assert len(res.output) < 400

@@ -117,31 +117,31 @@ class Pipeline(Strict):
         for name, step in self.steps.items():
             for g in step.inputs:
                 if g not in self.inputs:
-                    raise ValueError(f"step '{name}': input group {g!r} is not in [inputs] "
+                    raise ValueError(f"steps.{name}: input group {g!r} is not in [inputs] "
                                      f"(have: {', '.join(sorted(self.inputs))})")
             if isinstance(step, _UsesCalibration):
                 for c in step.calibration:
                     ref = self.steps.get(c)
                     if ref is None or ref.stage not in GROUP_STAGES:
-                        raise ValueError(f"step '{name}': calibration {c!r} is not a "
+                        raise ValueError(f"steps.{name}: calibration {c!r} is not a "
                                          "calibrate-cpi or calibrate-yaw step")
                 if len({self.steps[c].stage for c in step.calibration}) < len(step.calibration):
-                    raise ValueError(f"step '{name}': two calibrations of the same kind")
+                    raise ValueError(f"steps.{name}: two calibrations of the same kind")
             if isinstance(step, ReportStep):
                 if step.params is not None:
                     ref = self.steps.get(step.params)
                     if ref is None or ref.stage != "identify":
-                        raise ValueError(f"step '{name}': params {step.params!r} is not an "
+                        raise ValueError(f"steps.{name}: params {step.params!r} is not an "
                                          "identify step")
                 try:
                     parse_checks(step.check)
                 except ConfigError as err:
-                    raise ValueError(f"step '{name}': {err}") from err
+                    raise ValueError(f"steps.{name}: {err}") from err
             if step.stage in (*GROUP_STAGES, "identify"):
                 robots = {self.inputs[g].robot for g in step.inputs}
                 if (step.stage in GROUP_STAGES or getattr(step, "per", "") == "group") \
                         and len(robots) > 1:
-                    raise ValueError(f"step '{name}': one result from logs of different "
+                    raise ValueError(f"steps.{name}: one result from logs of different "
                                      f"robots ({', '.join(sorted(robots))}); split the step")
         for kind, checks in self.checks.items():
             try:

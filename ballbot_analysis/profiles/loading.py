@@ -99,6 +99,16 @@ def _key(loc: Iterable[Any], tags: Callable[[list[str], Any], bool] | None = Non
     return ".".join(parts) or "(top level)"
 
 
+def _shown(value: Any) -> str:
+    """A value as a message shows it: a table by its keys (never the whole of it), any
+    other value's repr cut to 80 characters."""
+    if isinstance(value, dict):
+        keys = ", ".join(map(str, list(value)[:8])) + (", ..." if len(value) > 8 else "")
+        return f"a table with keys {keys}" if value else "an empty table"
+    text = repr(value)
+    return text if len(text) <= 80 else text[:77] + "..."
+
+
 def format_validation_error(source: str, err: ValidationError,
                             tags: Callable[[list[str], Any], bool] | None = None) -> str:
     """One line per problem, naming its key; ``tags(parts, p)`` tells which location
@@ -109,13 +119,23 @@ def format_validation_error(source: str, err: ValidationError,
         if e["type"] == "missing":
             what = "required key is missing"
         elif e["type"] == "extra_forbidden":
-            what = f"unknown key (found value {e['input']!r})"
+            what = f"unknown key (found value {_shown(e['input'])})"
+        elif e["type"] == "union_tag_not_found":  # the key that says which kind of table
+            tag = str((e.get("ctx") or {}).get("discriminator", "type")).strip("'\"")
+            key, what = f"{key}.{tag}", "required key is missing (it says which kind of " \
+                "table this is)"
         else:
             msg = e["msg"].removeprefix("Value error, ")
-            what = f"{msg} (found {e['input']!r})" if "found" not in msg else msg
+            if key == "(top level)" and isinstance(e["input"], dict):
+                what = msg  # a check of the whole file: its text names what it checked
+            elif "found" in msg:
+                what = msg
+            else:
+                what = f"{msg} (found {_shown(e['input'])})"
             # a check of the whole profile names its key first ("controller.x: ...")
             head, sep, rest = what.partition(": ")
-            if key == "(top level)" and sep and re.fullmatch(r"[a-z_]+(\.[a-z_]+)*", head):
+            if key == "(top level)" and sep and re.fullmatch(r"[a-z_]+(\.[A-Za-z0-9_-]+)*",
+                                                             head):
                 key, what = head, rest
         lines.append(f"  key '{key}': {what}")
     return "\n".join(lines)
