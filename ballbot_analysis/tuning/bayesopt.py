@@ -20,6 +20,14 @@ import numpy as np
 
 from ..errors import ConfigError
 
+
+def valid_cost(cost: object) -> bool:
+    """A cost the optimiser can take: a positive finite number (the process models
+    log(cost))."""
+    return (isinstance(cost, int | float | np.floating) and not isinstance(cost, bool)
+            and math.isfinite(cost) and bool(cost > 0))
+
+
 EDGE = 0.02          # the best point is on a bound within this share of the range
 N_CANDIDATES = 2048  # random candidates for the acquisition's maximum
 N_LOCAL = 256        # perturbations of the best point among them
@@ -85,7 +93,7 @@ class BayesOpt:
     def tell(self, params: dict[str, float], cost: float) -> None:
         """Record the cost of ``params`` (the history keeps every evaluation)."""
         x = np.array([params[k] for k in self.names], float)
-        if not (np.isfinite(cost) and cost > 0):  # the process models log(cost)
+        if not valid_cost(cost):
             raise ConfigError(f"cost of {params}: expected a positive finite number, found "
                               f"{cost}")
         self.history.append({"params": dict(zip(self.names, x.tolist(), strict=True)),
@@ -184,8 +192,7 @@ class BayesOpt:
         for i, h in enumerate(opt.history):
             where = f"optimiser state: key 'history[{i}]'"
             cost = h.get("cost") if isinstance(h, dict) else None
-            if isinstance(cost, bool) or not isinstance(cost, int | float) \
-                    or not math.isfinite(cost) or cost <= 0:
+            if not valid_cost(cost):
                 raise ConfigError(f"{where}.cost: expected a positive finite cost, found "
                                   f"{cost!r} (a cost is never NaN, infinite, zero or "
                                   "negative; re-tell that trial)")

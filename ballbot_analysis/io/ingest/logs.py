@@ -36,15 +36,22 @@ INGEST_VERSION = "1"
 
 
 # --------------------------------------------------------------------------- helpers
+def median_step(t: np.ndarray, least: int = 1) -> float | None:
+    """The median of a stream's steps that move forward (repeated stamps are not its
+    step), or None with fewer than ``least`` of them."""
+    d = np.diff(t)
+    pos = d[d > 0]
+    return float(np.median(pos)) if pos.size >= max(least, 1) else None
+
+
 def find_gaps(t: np.ndarray, factor: float = 1.5) -> list[dict[str, float]]:
     """Intervals longer than ``factor`` × the median tick: dropped samples."""
     if t.size < 3:
         return []
-    d = np.diff(t)
-    pos = d[d > 0]   # (repeated stamps are not the tick: the median of the steps that move)
-    if not pos.size:
+    med = median_step(t)
+    if med is None:
         return []
-    med = float(np.median(pos))
+    d = np.diff(t)
     idx = np.nonzero(d > factor * med)[0]
     return [{"t": float(t[i]), "duration_s": float(d[i]), "missing_ticks":
              int(np.rint(d[i] / med)) - 1} for i in idx]
@@ -143,11 +150,10 @@ def missing_in(t_src: np.ndarray, t_tick: np.ndarray, factor: float = 1.5) -> np
     keep them, so no count is lost."""
     n = t_tick.size
     bad = np.zeros(n, bool)
-    d = np.diff(t_src)
-    pos = d[d > 0]
-    if pos.size < 2:
+    med = median_step(t_src, least=2)
+    if med is None:
         return bad
-    med = float(np.median(pos))
+    d = np.diff(t_src)
     for i in np.nonzero(d > factor * med)[0]:
         k0 = int(np.searchsorted(t_tick, t_src[i], side="left")) + 1  # after the last sample
         k1 = min(int(np.searchsorted(t_tick, t_src[i + 1], side="left")), n - 1)  # the next
@@ -163,11 +169,10 @@ END_STEPS = 0.75
 
 def past_end(t_src: np.ndarray, t_tick: np.ndarray) -> np.ndarray:
     """The ticks past the end of the stream sampled at ``t_src`` (see :data:`END_STEPS`)."""
-    d = np.diff(t_src)
-    pos = d[d > 0]
-    if t_src.size < 2 or not pos.size:
+    med = median_step(t_src)
+    if med is None:
         return np.zeros(t_tick.size, bool)
-    return t_tick > t_src[-1] + END_STEPS * float(np.median(pos))
+    return t_tick > t_src[-1] + END_STEPS * med
 
 
 def align(values: np.ndarray, t_src: np.ndarray, t_tick: np.ndarray, how: str,
@@ -487,10 +492,10 @@ def _canonical_table(table: pd.DataFrame, path: Path,
         # canonical time starts at 0; the file's own start is kept as the offset
         info["time_offset_s"] = float(info.get("time_offset_s") or 0.0) + float(t[0])
         table["t"] = t - t[0]
-    steps = np.diff(t)
-    if steps.size and info is not None and float(np.median(steps)) < STEP_MIN_S:
+    step = median_step(t)
+    if step is not None and info is not None and step < STEP_MIN_S:
         info["warnings"].append(
-            f"{path}: column 't': its median step is {float(np.median(steps)):.3g} s, "
+            f"{path}: column 't': its median step is {step:.3g} s, "
             f"faster than any robot's loop ({1 / STEP_MIN_S:.0e} Hz): is the time in "
             "another unit than seconds (ns, us)? (canonical time is in s)")
     for c in table.columns:
@@ -642,9 +647,8 @@ RATE_TOLERANCE = 0.05  # the log's tick rate may differ this much from the profi
 def measured_rate(t: np.ndarray) -> float:
     """The loop's rate from its time stamps: one over the median step (jitter and gaps
     do not move it)."""
-    dt = np.diff(t[np.isfinite(t)])
-    dt = dt[dt > 0]
-    return float(1.0 / np.median(dt)) if dt.size else float("nan")
+    step = median_step(t[np.isfinite(t)])
+    return 1.0 / step if step is not None else float("nan")
 
 
 def rate_differs(rate: object, want: float) -> TypeGuard[float]:
