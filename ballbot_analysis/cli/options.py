@@ -95,6 +95,16 @@ def input_paths(profile: Any, *groups: Any) -> list[Path]:
     return out
 
 
+def plant_of(result: Any, path: Path, hint: str = "") -> dict[str, float]:
+    """The identified plant of the ``--params`` file ``path`` (its
+    :meth:`~ballbot_analysis.identify.IdentificationResult.plant_values`), refused naming
+    the option and file, before any work, when it is not a body."""
+    try:
+        return dict(result.plant_values())
+    except ConfigError as err:
+        raise ConfigError(f"option --params {path}: {err}{hint}") from err
+
+
 def load_calibrations(paths: list[Path] | None, profile: Any) -> list[Any] | None:
     """The ``--calibration`` files, read and checked against the robot before any work
     (a bad file is an error naming it, never a silently skipped stage)."""

@@ -18,6 +18,7 @@ from .options import (
     input_paths,
     load_calibrations,
     overwrite_option,
+    plant_of,
     recover_option,
     robot_option,
 )
@@ -91,11 +92,7 @@ def report(log: Path = typer.Argument(...),
 
             par = IdentificationResult.load(params)
             if not no_sim:  # the re-simulation runs on it: a body, checked before any work
-                try:
-                    par.plant_values()
-                except ConfigError as err:
-                    raise ConfigError(f"option --params {params}: {err}; or report without "
-                                      "the re-simulation (--no-sim)") from err
+                plant_of(par, params, "; or report without the re-simulation (--no-sim)")
         df = read_log(log, prof, recover=recover)
         if start is not None or end is not None:
             df = time_window(df, start, end, log)

@@ -12,7 +12,7 @@ from .. import profiles
 from ..errors import ConfigError, InputError
 from ..io.provenance.atomic import staged_outputs
 from ..io.provenance.manifest import input_entry, manifest
-from .options import input_paths, overwrite_option, robot_option
+from .options import input_paths, overwrite_option, plant_of, robot_option
 
 
 def tune(robot: str = robot_option(),
@@ -80,11 +80,7 @@ def _simulated(prof: Any, out: Path, controller: str, trials: int, seed: int,
             from ..identify import IdentificationResult
 
             par = IdentificationResult.load(params)
-            try:
-                values = par.plant_values()
-            except ConfigError as err:
-                raise ConfigError(f"option --params {params}: {err}") from err
-            plant = replace(PlanarParams.from_profile(prof), **values)
+            plant = replace(PlanarParams.from_profile(prof), **plant_of(par, params))
 
         def say(k: int, n: int, best: float) -> None:
             print(f"evaluation {k}/{n}: best cost {best:.5g}", file=sys.stderr)

@@ -223,6 +223,7 @@ class PlanarIdentifier(Estimator):
         hold = emf_known and not command
         self._fric: Friction = True if self.friction else (
             "viscous" if voltage and not hold else False)
+        self._emf_held = hold and not self.friction
         if not command and (pp.mu_v or pp.mu_c):  # known friction: held where not fitted
             per_plane = {k: [replace(d, known_friction=(pp.mu_v, pp.mu_c)) for d in v]
                          for k, v in per_plane.items()}
@@ -695,7 +696,7 @@ class PlanarIdentifier(Estimator):
         emf, held = None, False
         if self._fric == "viscous":  # the voltage drive's damping, in N·m·s/rad
             emf = estimate_about(float(p[4]), boot[:, 4])
-        elif getattr(prof.drive, "command", "torque") == "voltage" and not self._fric:
+        elif self._emf_held:
             # held at the profile's back-EMF (with its viscous friction): no spread
             emf, held = Estimate(PlanarParams.from_profile(prof).mu_v), True
         return Body(est["m_b"], est["l_b"], est["I_b"],
