@@ -15,6 +15,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 from typer.testing import CliRunner
 
 from ballbot_analysis import sim
@@ -510,3 +512,84 @@ def test_pipeline_errors_never_dump_the_parsed_file(archive, tmp_path, edit, mat
     assert match in res.output
     assert "'schema'" not in res.output and "ballbot.pipeline/1" not in res.output
     assert len(res.output) < 400
+
+
+CACHE_FUZZ = """\
+schema = "ballbot.pipeline/1"
+name = "fuzz"
+inputs_root = "archive"
+output = "out"
+
+[inputs.sk]
+robot = "simbot"
+logs = ["sk_*.parquet"]
+
+[inputs.cpi]
+robot = "simbot"
+logs = ["cpi/*.parquet"]
+
+[steps.ingest]
+stage = "ingest"
+inputs = ["sk"]
+
+[steps.cpi]
+stage = "calibrate-cpi"
+inputs = ["cpi"]
+ref_distance = "30 cm"
+
+[steps.report]
+stage = "report"
+inputs = ["sk"]
+calibration = ["cpi"]
+simulate = false
+"""
+
+
+@pytest.fixture(scope="module")
+def fuzz_lab(archive, tmp_path_factory):
+    """The archive with one station-keeping log, run once; its tree kept aside."""
+    lab = tmp_path_factory.mktemp("fuzz") / "lab"
+    shutil.copytree(archive, lab)
+    (lab / "archive/sk_still.parquet").unlink()
+    (lab / "fuzz.toml").write_text(CACHE_FUZZ, encoding="utf-8")
+    _run([lab / "fuzz.toml", "--workers", "1"])
+    shutil.copytree(lab / "out", lab.parent / "pristine")
+    return lab, _tree(lab / "out")
+
+
+def _damage_tree(out: Path, pick: int, how: str, where: float) -> str:
+    files = sorted(p for p in out.rglob("*") if p.is_file() and p.name != "pipeline.log")
+    path = files[pick % len(files)]
+    data = bytearray(path.read_bytes())
+    i = min(int(where * len(data)), max(len(data) - 1, 0))
+    if how == "flip" and data:
+        data[i] ^= 0x20
+        path.write_bytes(bytes(data))
+    elif how == "truncate":
+        path.write_bytes(bytes(data[:i]))
+    elif how == "empty":
+        path.write_bytes(b"")
+    elif how == "delete":
+        path.unlink()
+    elif how == "delete-folder":
+        shutil.rmtree(path.parent)
+    return f"{how} {path.relative_to(out)} at {i}"
+
+
+@pytest.mark.slow
+@settings(max_examples=12, deadline=None, derandomize=True,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(st.integers(0, 10_000), st.sampled_from(["flip", "truncate", "empty", "delete",
+                                                 "delete-folder"]), st.floats(0.0, 1.0))
+def test_any_damage_to_the_output_tree_is_mended_by_a_rerun(fuzz_lab, pick, how, where):
+    """Random damage to one file (or its folder) of a finished run's tree, then a plain
+    rerun: the rerun succeeds and gives the clean run's tree, byte for byte."""
+    lab, clean = fuzz_lab
+    out = lab / "out"
+    shutil.rmtree(out)
+    shutil.copytree(lab.parent / "pristine", out)  # the same path: the same bytes
+    what = _damage_tree(out, pick, how, where)
+    res = runner.invoke(app, ["run", str(lab / "fuzz.toml"), "--workers", "1"])
+    assert res.exit_code == 0, f"{what}: {res.output}"
+    assert "Traceback" not in res.output
+    assert _tree(out) == clean, what

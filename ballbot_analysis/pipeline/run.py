@@ -8,6 +8,7 @@ run goes. A root that exists must be empty or a previous output of ``ballbot run
 
 from __future__ import annotations
 
+import json
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -22,7 +23,8 @@ from .plan import Planned, build, plan
 from .tasks import Outcome
 
 COMMAND = "pipeline"
-ROOT_FILES = ("summary.json", "junit.xml", "index.html", MANIFEST)
+OVERVIEW = ("summary.json", "junit.xml", "index.html")  # hashed in the root manifest
+ROOT_FILES = (*OVERVIEW, MANIFEST)
 
 
 @dataclass
@@ -229,15 +231,17 @@ def _summary(pipe: C.LoadedPipeline, planned: list[Planned],
 
 
 def _current(root: Path, s: dict[str, Any]) -> bool:
-    """The overview files already show this summary (a fully cached re-run): the index
-    is a function of the summary, so they are not written again."""
+    """The overview files already show this summary (a fully cached re-run) and are as
+    the root manifest's hashes say they were written: the index is a function of the
+    summary, so they are not written again."""
     from ..io.writers.canonical import json_bytes
 
     try:
         same = (root / "summary.json").read_bytes() == json_bytes(s)
-    except OSError:
+        written = json.loads((root / MANIFEST).read_text(encoding="utf-8"))["output_sha256"]
+        return same and all(sha256_path(root / f) == written[f] for f in OVERVIEW)
+    except (OSError, ValueError, KeyError, TypeError):
         return False
-    return same and all((root / f).is_file() for f in ROOT_FILES)
 
 
 def _write_overview(root: Path, s: dict[str, Any], planned: list[Planned],
@@ -252,6 +256,7 @@ def _write_overview(root: Path, s: dict[str, Any], planned: list[Planned],
         (stage.dir / "index.html").write_text(X.page(s), encoding="utf-8")
         write_json(stage.dir / MANIFEST, manifest(
             COMMAND, [logs[k] for k in sorted(logs)], outputs=list(ROOT_FILES),
+            output_sha256={f: sha256_path(stage.dir / f) for f in OVERVIEW},
             pipeline=s["pipeline"], pipeline_sha256=s["pipeline_sha256"],
             tasks=[{"unit": t["unit"], "status": t["status"],
                     "manifest_sha256": sha256_path(root / t["unit"] / MANIFEST)
