@@ -964,3 +964,55 @@ def test_the_ingest_manifest_says_what_the_data_was_checksummed_with(tmp_path):
     assert len(entries) == len(want)
     for e in entries:
         assert e["checksums"].startswith(want[Path(e["input"]).name]), e
+
+
+def _mcap_summary():
+    from mcap.reader import make_reader
+
+    src = SAMPLES / "station_keeping_simbot.mcap"
+    with open(src, "rb") as fh:
+        return src.read_bytes(), make_reader(fh).get_summary()
+
+
+@pytest.mark.parametrize("old,new,match", [
+    (b"float64 theta_x", b"float74 theta_x", "has a field of type"),
+    (b"float64 rot_y", b"float64 rot_z", "is not a valid type"),
+])
+def test_a_damaged_message_definition_is_named(tmp_path, old, new, match):
+    """A flip in the summary's schema text (no CRC covers it): an unknown field type or
+    two fields of one name is the file's error naming the type, not a KeyError or a
+    rosbags TypesysError traceback."""
+    data, _ = _mcap_summary()
+    at = data.rfind(old)
+    assert at > 0
+    bad_file = tmp_path / "schema.mcap"
+    bad_file.write_bytes(data[:at] + new + data[at + len(new):])
+    out = tmp_path / "ing"
+    text = _check_refused(["ingest", str(bad_file), "--robot", "simbot", "--out", str(out)],
+                          match, out, [bad_file])
+    assert "ballbot_msgs/msg/Truth" in text
+
+
+def test_an_index_that_promises_other_counts_is_refused_or_reported(tmp_path):
+    """The summary's statistics promise one message more than the chunks hold (a flip in
+    a count no CRC covers): refused; with --recover the disagreement is in the manifest."""
+    import struct
+
+    data, s = _mcap_summary()
+    cid, n = next(iter(s.statistics.channel_message_counts.items()))
+    topic = s.channels[cid].topic
+    key = struct.pack("<HQ", cid, n)
+    at = data.find(key, data.find(struct.pack("<Q", s.statistics.message_count),
+                                  len(data) // 2))
+    assert at > 0
+    bad_file = tmp_path / "stats.mcap"
+    bad_file.write_bytes(data[:at] + struct.pack("<HQ", cid, n + 1) + data[at + 10:])
+    out = tmp_path / "ing"
+    _check_refused(["ingest", str(bad_file), "--robot", "simbot", "--out", str(out)],
+                   f"topic '{topic}': the file's index promises {n + 1} messages, {n} were "
+                   "read", out, [bad_file])
+    res = runner.invoke(app, ["ingest", str(bad_file), "--robot", "simbot", "--out", str(out),
+                              "--recover"])
+    assert res.exit_code == 0, res.output
+    lost = json.loads((out / "manifest.json").read_text())["inputs"][0]["lost"]
+    assert lost["messages_promised"] == {topic: n + 1} and lost["messages_read"] == {topic: n}

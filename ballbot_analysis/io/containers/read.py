@@ -54,9 +54,13 @@ def typestore_for(src: Container, info: TopicInfo,
             resolved = next(iter(types))
         new = {k: v for k, v in types.items() if k not in store.types or k == resolved}
         try:
-            store.register(new)
-        except Exception:
-            store.register({k: v for k, v in new.items() if k not in store.types})
+            try:
+                store.register(new)
+            except Exception:
+                store.register({k: v for k, v in new.items() if k not in store.types})
+        except Exception as err:  # e.g. two fields that map to one name
+            raise FormatError(f"{src.path}: message definition of {name} is not a valid "
+                              f"type ({err})") from err
     if resolved not in store.types:
         carried = "the file's definition does not define it" if info.msgdef else \
             "the file carries no definition"
@@ -64,6 +68,11 @@ def typestore_for(src: Container, info: TopicInfo,
                          f"'{info.msgtype}' and {carried}; add one to the robot profile "
                          "(key 'source.definitions')")
     return store, resolved
+
+
+#: counts above this are not trusted for preallocation (a damaged index may promise any
+#: number; the rows read are compared with the count afterwards)
+PREALLOCATE = 1 << 26
 
 
 class _Columns:
@@ -80,9 +89,13 @@ class _Columns:
     def add(self, times: np.ndarray, cols: dict[str, Any]) -> None:
         n = times.size
         block = {"log_time_ns": times, **cols}
-        if self.out is None and not self.parts and self.expected and n <= self.expected:
-            self.out = {k: np.empty(self.expected, dtype=np.asarray(v).dtype)
-                        for k, v in block.items()}
+        if self.out is None and not self.parts and self.expected and n <= self.expected \
+                <= PREALLOCATE:
+            try:
+                self.out = {k: np.empty(self.expected, dtype=np.asarray(v).dtype)
+                            for k, v in block.items()}
+            except MemoryError:  # a count no machine holds: grow by parts instead
+                self.out, self.expected = None, None
         if self.out is not None:
             fits = self.pos + n <= self.expected  # type: ignore[operator]
             same = all(self.out[k].dtype == np.asarray(v).dtype for k, v in block.items())
@@ -115,7 +128,12 @@ def read_container_topic(src: Container, topic: str, definitions: Mapping[str, s
         raise InputError(f"{src.path}: topic '{topic}' ({info.msgtype or 'no type'}): "
                          f"{info.problem}")
     store, msgtype = typestore_for(src, info, definitions)
-    lv = leaves(store, msgtype)
+    try:
+        lv = leaves(store, msgtype)
+    except KeyError as err:  # a field of a type nothing defines (a damaged definition)
+        raise FormatError(f"{src.path}: topic '{topic}': message type {info.msgtype} has a "
+                          f"field of type {err}, which no definition in the file or the "
+                          "profile defines") from err
     acc = _Columns(column_names(lv), info.count)
     used_bulk = True
     for seg in src.segments(topic):
@@ -147,8 +165,14 @@ def read_container_topic(src: Container, topic: str, definitions: Mapping[str, s
                      "decoder": "bulk" if used_bulk and len(df) else "per-message",
                      "warnings": list(src.warnings)})
     if info.count is not None and len(df) != info.count and src.lost is None:
-        df.attrs["warnings"].append(f"{src.path}: topic '{topic}': the index reports "
-                                    f"{info.count} messages, {len(df)} were read")
+        promised = (f"{src.path}: topic '{topic}': the file's index promises {info.count} "
+                    f"messages, {len(df)} were read")
+        if not src.recover:
+            raise FormatError(f"{promised}; the index or the data is damaged; use --recover "
+                              "to read what is there (what is lost is reported)")
+        src.lost = {"reason": "the index and the data disagree",
+                    "messages_promised": {topic: info.count}, "messages_read": {topic: len(df)}}
+        df.attrs["warnings"].append(promised)
     if src.lost is not None:
         df.attrs["lost"] = src.lost
     return df
