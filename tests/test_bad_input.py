@@ -1016,3 +1016,45 @@ def test_an_index_that_promises_other_counts_is_refused_or_reported(tmp_path):
     assert res.exit_code == 0, res.output
     lost = json.loads((out / "manifest.json").read_text())["inputs"][0]["lost"]
     assert lost["messages_promised"] == {topic: n + 1} and lost["messages_read"] == {topic: n}
+
+
+@pytest.mark.parametrize("field,match", [
+    ("nsec", "disagrees with its message record"),
+    ("conn", "in this chunk, its own index holds 0")])  # the chunk info's counts catch it
+def test_a_bags_index_data_must_agree_with_its_message_records(long_bag, tmp_path, field,
+                                                               match):
+    """The index-data records after each chunk repeat every message's time and
+    connection outside the chunk (and outside a bz2 chunk's CRC): a flip there would give
+    a message another time or topic. It is refused naming what disagrees, and skipped
+    (and reported) with --recover."""
+    import struct
+
+    from ballbot_analysis.io.containers import bag1
+
+    data = long_bag.read_bytes()
+    idx = bag1.read_index(long_bag)
+    pos = idx.chunks[1][0]
+    with open(long_bag, "rb") as fh:
+        ci = bag1.chunk_index(fh, pos)
+    cid, entries = ci.parts[0]
+    e = entries[3]
+    if field == "nsec":
+        old = struct.pack("<III", e["sec"], e["nsec"], e["offset"])
+        new = struct.pack("<III", e["sec"], e["nsec"] ^ 0x10, e["offset"])
+    else:  # the index-data record's header names another connection
+        old = b"conn=" + struct.pack("<I", cid)
+        other = next(c for c in idx.connections if c != cid)
+        new = b"conn=" + struct.pack("<I", other)
+    at = data.find(old, ci.data_pos + ci.size)
+    assert at > 0
+    bad_bag = tmp_path / "idx.bag"
+    bad_bag.write_bytes(data[:at] + new + data[at + len(new):])
+    out = tmp_path / "ing"
+    text = _check_refused(["ingest", str(bad_bag), "--robot", "simbot", "--out", str(out)],
+                          match, out, [bad_bag])
+    assert f"chunk at byte {pos}" in text
+    res = runner.invoke(app, ["ingest", str(bad_bag), "--robot", "simbot", "--out", str(out),
+                              "--recover"])
+    assert res.exit_code == 0, res.output
+    lost = json.loads((out / "manifest.json").read_text())["inputs"][0]["lost"]
+    assert [c["offset"] for c in lost["damaged_chunks"]] == [pos]

@@ -110,7 +110,42 @@ DAMAGE = st.tuples(st.sampled_from(["truncate", "flip", "zeros"]), st.floats(0.0
 @given(damage=DAMAGE)
 def test_damaged_containers_give_a_result_or_the_projects_error(originals, tmp_path, kind,
                                                                 damage):
-    src = originals[kind]
+    _check_damaged(originals[kind], tmp_path, kind, lambda data: _damage(data, *damage),
+                   damage)
+
+
+def _index_start(path: Path, data: bytes) -> int:
+    """Where a file's index begins: a ROS 1 bag's index_pos, an MCAP's summary start."""
+    if data.startswith(b"#ROSBAG"):
+        from ballbot_analysis.io.containers import bag1
+
+        head_len = int.from_bytes(data[13:17], "little")
+        return int.from_bytes(bag1.fields(data[17:17 + head_len])["index_pos"], "little")
+    footer = data[-8 - 29:-8]
+    assert footer[0] == 0x02, path
+    return int.from_bytes(footer[9:17], "little")
+
+
+@pytest.mark.parametrize("kind", ["project-ros1", "rosbags-ros1-lz4", "rosbags-ros1-bz2",
+                                  "project-mcap", "project-ros2mcap", "mcap-ros2",
+                                  "mcap-ros1"])
+@FUZZ
+@given(how=st.sampled_from(["flip", "zeros", "truncate"]), where=st.floats(0.0, 1.0),
+       bit=st.integers(0, 7))
+def test_damage_to_an_index_is_never_a_silent_loss(originals, tmp_path, kind, how, where, bit):
+    """The same property with the damage inside the index (a bag's connection and chunk
+    info records, an MCAP's summary), where counts, offsets and definitions lie."""
+    def damage(data: bytes) -> bytes:
+        lo = _index_start(originals[kind], data)
+        assert 0 < lo < len(data)
+        return _damage(data, how, (lo + where * (len(data) - lo)) / len(data), bit)
+
+    _check_damaged(originals[kind], tmp_path, kind, damage, (how, where, bit))
+
+
+def _check_damaged(src: Path, tmp_path: Path, kind: str, damage, label) -> None:
+    """Read the damaged copy with and without recover: the same values, the project's
+    error naming the file, or (recovering only) fewer rows with the loss said."""
     work = tmp_path / "w"
     shutil.rmtree(work, ignore_errors=True)
     work.mkdir()
@@ -121,7 +156,7 @@ def test_damaged_containers_give_a_result_or_the_projects_error(originals, tmp_p
         shutil.copy(src, dst)
     target = _storage(dst)
     before = target.read_bytes()
-    target.write_bytes(_damage(before, *damage))
+    target.write_bytes(damage(before))
     damaged = target.read_bytes()
     reference = _read(src, kind, False)
     for recover in (False, True):
@@ -135,7 +170,7 @@ def test_damaged_containers_give_a_result_or_the_projects_error(originals, tmp_p
         if lost or len(df) != len(reference):
             # less than everything: only under recover, and it must say so
             assert recover and (lost or df.attrs.get("warnings")), (
-                f"{kind} {damage}: {len(df)} of {len(reference)} rows without a loss report")
+                f"{kind} {label}: {len(df)} of {len(reference)} rows without a loss report")
             continue
         cols = [c for c in reference.columns if c in df.columns
                 and reference[c].dtype.kind in "fiu"]
@@ -144,8 +179,8 @@ def test_damaged_containers_give_a_result_or_the_projects_error(originals, tmp_p
         if not same:
             # a flip the container cannot detect (uncompressed payload, no checksum) may
             # change a value; it must not change the shape or invent rows
-            assert damage[0] in ("flip", "zeros") and len(df) == len(reference)
-            assert kind in UNCHECKED, f"{kind} {damage}: a value changed without an error"
+            assert label[0] in ("flip", "zeros") and len(df) == len(reference)
+            assert kind in UNCHECKED, f"{kind} {label}: a value changed without an error"
 
 
 def test_a_flip_inside_a_compressed_mcap_chunk_is_always_caught(originals, tmp_path):

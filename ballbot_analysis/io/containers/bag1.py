@@ -44,7 +44,10 @@ def fields(header: bytes) -> dict[str, bytes]:
 
 def why(err: BaseException) -> str:
     """An exception's own words, or what its kind means when it has none (a bare
-    ``EOFError`` is the file ending inside a record)."""
+    ``EOFError`` is the file ending inside a record); a ``struct`` error's words ("unpack
+    requires a buffer of 8 bytes") are said as what they mean for a file."""
+    if isinstance(err, struct.error):
+        return "a record is cut short: a field needs more bytes than are left"
     if str(err):
         return str(err)
     words: dict[type, str] = {EOFError: "the file ends inside a record",
@@ -103,7 +106,7 @@ def decompress(kind: bytes, data: bytes) -> bytes:
             return bytes(lz4.frame.decompress(data))
     except Exception as err:  # lz4 raises RuntimeError, bz2 OSError/EOFError
         raise ValueError(f"{kind.decode('ascii', 'replace')} data does not decompress "
-                         f"({err})") from err
+                         f"({why(err)})") from err
     raise ValueError(f"unknown chunk compression {kind!r}")
 
 
@@ -326,8 +329,8 @@ def read_spans(fh: BinaryIO, base: int, size: int, wanted: np.ndarray,
     or None when the spans are not under :data:`SPARSE_BELOW` of the block (read it
     whole). ValueError for an offset past the block."""
     allo = np.unique(np.concatenate([*every, np.array([size], np.int64)]))
-    if allo[-1] > size or (allo.size > 1 and allo[-2] >= size):
-        raise ValueError(f"an index entry points past the chunk's end ({size} bytes)")
+    if allo[-1] > size or (allo.size > 1 and allo[-2] >= size) or allo[0] < 0:
+        raise ValueError(f"an index entry points outside the chunk ({size} bytes)")
     w = np.unique(wanted)
     nxt = allo[np.searchsorted(allo, w, side="right")]
     if int((nxt - w).sum()) >= SPARSE_BELOW * size:
@@ -354,6 +357,8 @@ def read_spans(fh: BinaryIO, base: int, size: int, wanted: np.ndarray,
 
 
 _OP_MSG_FIELD = np.frombuffer(b"\x04\x00\x00\x00op=\x02", np.uint8)
+_CONN_FIELD = np.frombuffer(b"\x09\x00\x00\x00conn=", np.uint8)
+_TIME_FIELD = np.frombuffer(b"\x0d\x00\x00\x00time=", np.uint8)
 
 
 def payloads(chunk: ChunkMessages, path: Path) -> tuple[np.ndarray, np.ndarray]:
@@ -369,6 +374,8 @@ def payloads(chunk: ChunkMessages, path: Path) -> tuple[np.ndarray, np.ndarray]:
     starts = np.empty(n, np.int64)
     lengths = np.empty(n, np.int64)
     ok = np.zeros(n, bool)
+    rec_conn = np.full(n, -1, np.int64)   # each record's own conn and time fields
+    rec_time = np.full(n, -1, np.int64)
     if n and int(off.max()) + 4 + 38 + 4 <= u8.size:
         hl = u8[off[:, None] + np.arange(4)].copy().view("<u4").ravel()
         std = hl == 38
@@ -376,13 +383,23 @@ def payloads(chunk: ChunkMessages, path: Path) -> tuple[np.ndarray, np.ndarray]:
             o = off[std]
             head = u8[o[:, None] + 4 + np.arange(38)]
             has_op = np.zeros(o.size, bool)
-            for k in (0, 8, 13, 17, 21, 30):
+            conn = np.full(o.size, -1, np.int64)
+            stamp = np.full(o.size, -1, np.int64)
+            for k in (0, 8, 13, 17, 21, 30):  # where a field can start in 38 bytes
                 has_op |= np.all(head[:, k:k + 8] == _OP_MSG_FIELD, axis=1)
+                if k + 13 <= 38:
+                    at = np.all(head[:, k:k + 9] == _CONN_FIELD, axis=1)
+                    conn[at] = head[at, k + 9:k + 13].copy().view("<u4").ravel()
+                if k + 17 <= 38:
+                    at = np.all(head[:, k:k + 9] == _TIME_FIELD, axis=1)
+                    secs = head[at, k + 9:k + 17].copy().view("<u4")
+                    stamp[at] = secs[:, 0].astype(np.int64) * 1_000_000_000 + secs[:, 1]
             dpos = o + 4 + 38
             dl = u8[dpos[:, None] + np.arange(4)].copy().view("<u4").ravel().astype(np.int64)
             idx = np.nonzero(std)[0][has_op]
             starts[idx] = (dpos + 4)[has_op]
             lengths[idx] = dl[has_op]
+            rec_conn[idx], rec_time[idx] = conn[has_op], stamp[has_op]
             ok[idx] = True
     for i in np.nonzero(~ok)[0].tolist():
         o = int(off[i])
@@ -392,15 +409,30 @@ def payloads(chunk: ChunkMessages, path: Path) -> tuple[np.ndarray, np.ndarray]:
                 dpos_i = o + 4 + hl_i
                 dl_i = _U32.unpack_from(data, dpos_i)[0]
                 if data.find(b"op=\x02", o + 4, dpos_i) >= 0:
+                    own = fields(data[o + 4:dpos_i])
+                    if len(own.get("conn", b"")) == 4:
+                        rec_conn[i] = _U32.unpack(own["conn"])[0]
+                    if len(own.get("time", b"")) == 8:
+                        sec, nsec = struct.unpack("<II", own["time"])
+                        rec_time[i] = sec * 1_000_000_000 + nsec
                     break
                 if data.find(b"op=\x07", o + 4, dpos_i) < 0:
                     raise FormatError(f"{path}: a chunk's index points at byte {o}, which "
                                       "holds no message record")
                 o = dpos_i + 4 + dl_i  # a connection record precedes the message
-        except struct.error as err:
+        except (struct.error, ValueError) as err:
             raise FormatError(f"{path}: a chunk's index points past the chunk's end "
                               f"(byte {o} of {len(data)})") from err
         starts[i], lengths[i] = dpos_i + 4, dl_i
+    # the index-data records lie outside the chunk (and its bz2 CRC): they must agree
+    # with the messages' own records, else a message would get another time or topic
+    bad = np.nonzero((rec_conn != chunk.conn) | (rec_time != chunk.time_ns))[0]
+    if bad.size:
+        i = int(bad[0])
+        raise FormatError(f"{path}: a chunk's index disagrees with its message record at "
+                          f"byte {int(off[i])} (index: connection {int(chunk.conn[i])}, "
+                          f"time {int(chunk.time_ns[i])} ns; record: connection "
+                          f"{int(rec_conn[i])}, time {int(rec_time[i])} ns)")
     if n and int((starts + lengths).max()) > len(data):
         raise FormatError(f"{path}: a message in a chunk runs past the chunk's end")
     if n and chunk.end is not None and bool(np.any(starts + lengths > chunk.end)):
@@ -447,7 +479,7 @@ def _walk_chunk(data: bytes, conns: dict[int, Connection]) -> ChunkMessages:
     try:
         return _walk_records(data, conns)
     except (struct.error, KeyError, IndexError) as err:
-        raise ValueError(f"a record inside a chunk is damaged ({err})") from err
+        raise ValueError(f"a record inside a chunk is damaged ({why(err)})") from err
 
 
 def _walk_records(data: bytes, conns: dict[int, Connection]) -> ChunkMessages:

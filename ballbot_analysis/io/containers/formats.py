@@ -27,7 +27,7 @@ import numpy as np
 from ...errors import FormatError, InputError
 from ..provenance.inputs import check_input, read_bytes
 from . import bag1, sqlite_pages
-from .bag1 import read_spans
+from .bag1 import read_spans, why
 from .layout import Serialization
 
 
@@ -83,7 +83,7 @@ class Container:
         """A damaged part of the file: an error without ``recover``, else recorded in
         :attr:`lost` (chunk, byte offset, messages per topic, time range) and skipped."""
         if not self.recover:
-            raise FormatError(f"{self.path}: {what} is damaged ({err}); use --recover to "
+            raise FormatError(f"{self.path}: {what} is damaged ({why(err)}); use --recover to "
                               "read the intact part (what is lost is reported)") from err
         lost: dict[str, Any] = self.lost if self.lost is not None else {
             "reason": "damaged chunks skipped"}
@@ -93,13 +93,13 @@ class Container:
         if same:  # the same chunk met again while reading another topic
             same[0]["messages"].update(messages or {})
             return
-        chunks.append({"what": what, "error": str(err)[:200], "offset": offset,
+        chunks.append({"what": what, "error": why(err)[:200], "offset": offset,
                        "messages": dict(messages or {}), "start_ns": start_ns,
                        "end_ns": end_ns})
         span = (f" (log time {start_ns / 1e9:.3f}-{end_ns / 1e9:.3f} s)"
                 if start_ns is not None and end_ns is not None else "")
         self.warnings.append(f"{self.path}: {what} is damaged and was skipped{span}: "
-                             f"{str(err)[:120]}")
+                             f"{why(err)[:120]}")
 
     def topic(self, name: str) -> TopicInfo:
         if name not in self.topics:
@@ -243,11 +243,22 @@ _INDEX_ENTRY = np.dtype([("t", "<u8"), ("o", "<u8")])
 
 def _message_index(fh: Any, at: int) -> tuple[np.ndarray, np.ndarray]:
     """A message index record at byte ``at``: its entries' log times and offsets."""
+    size = fh.seek(0, 2)
+    if not 0 <= at <= size - 15:
+        raise ValueError(f"its message index at byte {at} lies outside the file ({size} "
+                         "bytes)")
     fh.seek(at)
-    head = fh.read(9)
-    body_len = struct.unpack_from("<Q", head, 1)[0]
-    mi = fh.read(body_len)
-    n_bytes = struct.unpack_from("<I", mi, 2)[0]
+    head = fh.read(15)
+    if head[0] != 0x07:
+        raise ValueError(f"no message index record at byte {at} (opcode {head[0]:#04x}, "
+                         "expected 0x07)")
+    body_len, n_bytes = struct.unpack_from("<Q", head, 1)[0], struct.unpack_from(
+        "<I", head, 11)[0]
+    if body_len > size - at - 9 or n_bytes + 6 > body_len or n_bytes % 16:
+        raise ValueError(f"the message index at byte {at} says it holds {n_bytes} bytes of "
+                         f"entries in a {body_len}-byte record, with {size - at - 9} bytes "
+                         "left in the file")
+    mi = head[9:] + fh.read(body_len - 6)
     e = np.frombuffer(mi, _INDEX_ENTRY, count=n_bytes // 16, offset=6)
     return e["t"].astype(np.int64), e["o"].astype(np.int64)
 
@@ -267,8 +278,12 @@ def _decompress_chunk(comp: str, raw: bytes, usize: int) -> bytes:
             return raw
     except ValueError:
         raise
+    except MemoryError as err:  # a damaged size the decompressor believed
+        raise ValueError(f"it claims to decompress to {usize} bytes, more than this "
+                         "machine can hold") from err
     except Exception as err:  # zstandard.ZstdError, lz4's RuntimeError
-        raise ValueError(f"{comp} data does not decompress ({err})") from err
+        raise ValueError(f"{comp} data does not decompress "
+                         f"({err or 'the compressed bytes are damaged'})") from err
     raise ValueError(f"unknown chunk compression {comp!r}")
 
 
@@ -285,7 +300,7 @@ class McapContainer(Container):
         except Exception as err:  # truncated or damaged footer / summary
             if not recover:
                 raise FormatError(
-                    f"{path}: MCAP file is truncated or its summary is damaged ({err}); "
+                    f"{path}: MCAP file is truncated or its summary is damaged ({why(err)}); "
                     "use --recover to read the intact part") from err
         if self._summary is None:
             self._scan_stream()
@@ -339,7 +354,7 @@ class McapContainer(Container):
                         yield schemas.get(ch.schema_id) if ch else None, ch, rec
             except Exception as err:
                 if not self._recover:
-                    raise FormatError(f"{self.path}: MCAP data is damaged ({err}); use "
+                    raise FormatError(f"{self.path}: MCAP data is damaged ({why(err)}); use "
                                       "--recover to read the intact part") from err
                 size = os.path.getsize(self.path)
                 self.lost = {"reason": str(err), "file_bytes": size,
@@ -398,8 +413,14 @@ class McapContainer(Container):
                     usize = struct.unpack_from("<Q", head, 9 + 16)[0]
                     crc = struct.unpack_from("<I", head, 9 + 24)[0]
                     clen = struct.unpack_from("<I", head, 9 + 28)[0]
-                    comp = fh.read(clen).decode()
+                    if clen + 32 + 8 > rec_len:
+                        raise ValueError(f"its compression name claims {clen} bytes of a "
+                                         f"{rec_len}-byte record")
+                    comp = fh.read(clen).decode("utf-8", "replace")
                     dlen = struct.unpack_from("<Q", fh.read(8))[0]
+                    if dlen != rec_len - 32 - clen - 8:
+                        raise ValueError(f"its records claim {dlen} bytes, the record "
+                                         f"leaves {rec_len - 32 - clen - 8}")
                     records_at = ci.chunk_start_offset + 9 + 40 + clen
                     index = {cid: _message_index(fh, ci.message_index_offsets[cid])
                              for cid in mine}
@@ -435,8 +456,8 @@ class McapContainer(Container):
                             raise ValueError("a message index entry was not read")
                         o, span_end = remap[1][at], ends[at]
                     u8 = np.frombuffer(data, np.uint8)
-                    if o.size and int(o.max()) + 31 > u8.size:
-                        raise ValueError("a message index points past its chunk")
+                    if o.size and (int(o.min()) < 0 or int(o.max()) + 31 > u8.size):
+                        raise ValueError("a message index points outside its chunk")
                     length = u8[o[:, None] + 1 + np.arange(8)].copy().view("<u8").ravel()
                     if o.size and not np.all(u8[o] == 0x05):
                         raise ValueError("a message index points at a record that is not a "
@@ -535,7 +556,7 @@ class Db3Container(Container):
             tables = {r[0] for r in self._db.execute(
                 "SELECT name FROM sqlite_master WHERE type='table'")}
         except sqlite3.DatabaseError as err:
-            raise FormatError(f"{path}: not a readable rosbag2 sqlite3 file ({err})") from err
+            raise FormatError(f"{path}: not a readable rosbag2 sqlite3 file ({why(err)})") from err
         if not {"topics", "messages"} <= tables:
             raise FormatError(f"{path}: not a rosbag2 sqlite3 file (expected tables topics and "
                               f"messages, found {', '.join(sorted(tables)) or 'none'})")
@@ -556,7 +577,7 @@ class Db3Container(Container):
             rows = [(*r, counts.get(r[0], 0)) for r in self._db.execute(
                 "SELECT id, name, type, serialization_format FROM topics ORDER BY id")]
         except sqlite3.DatabaseError as err:
-            raise FormatError(f"{path}: sqlite3 storage is damaged ({err})") from err
+            raise FormatError(f"{path}: sqlite3 storage is damaged ({why(err)})") from err
         self._total = int(sum(counts.values()))
         self._ids: dict[str, list[int]] = {}
         for row in rows:
@@ -659,7 +680,7 @@ class Db3Container(Container):
                     items = [r for r in items if r not in bad]
                 yield _segment(items)
         except sqlite3.DatabaseError as err:
-            raise FormatError(f"{self.path}: sqlite3 storage is damaged ({err})") from err
+            raise FormatError(f"{self.path}: sqlite3 storage is damaged ({why(err)})") from err
 
 
 def _check_sqlite_size(path: Path) -> bytes:
@@ -697,7 +718,7 @@ class Rosbag2Container(Container):
         except FormatError:
             raise
         except Exception as err:
-            raise FormatError(f"{meta_path}: not a rosbag2 metadata file ({err})") from err
+            raise FormatError(f"{meta_path}: not a rosbag2 metadata file ({why(err)})") from err
         info = meta.get("rosbag2_bagfile_information") if isinstance(meta, dict) else None
         if not isinstance(info, dict):
             raise FormatError(f"{meta_path}: key 'rosbag2_bagfile_information': expected a "
@@ -835,10 +856,10 @@ class Rosbag2Container(Container):
             with open(f, "rb") as src, open(out, "wb") as dst:
                 zstandard.ZstdDecompressor().copy_stream(src, dst)
         except zstandard.ZstdError as err:
-            raise FormatError(f"{f}: not a readable zstd-compressed storage file ({err}); "
+            raise FormatError(f"{f}: not a readable zstd-compressed storage file ({why(err)}); "
                               "is it truncated or damaged?") from err
         except OSError as err:  # e.g. no room left in the scratch folder
-            raise InputError(f"{f}: could not decompress it into {out.parent} ({err}); set "
+            raise InputError(f"{f}: could not decompress it into {out.parent} ({why(err)}); set "
                              "TMPDIR to a folder with room for the decompressed bag") from err
         if out.stat().st_size == 0:
             raise FormatError(f"{f}: the zstd stream decompresses to nothing")

@@ -22,6 +22,7 @@ import numpy as np
 import pandas as pd
 
 from ...errors import FormatError, InputError
+from .bag1 import why
 from .formats import Container, TopicInfo, open_container
 from .layout import column_names, decode_bulk, decode_slow, leaves
 
@@ -49,7 +50,7 @@ def typestore_for(src: Container, info: TopicInfo,
                 text, name)
         except Exception as err:
             raise FormatError(f"{src.path}: message definition of {name} does not parse "
-                              f"({err})") from err
+                              f"({why(err)})") from err
         if name == info.msgtype and types and info.msgtype not in types:
             resolved = next(iter(types))
         new = {k: v for k, v in types.items() if k not in store.types or k == resolved}
@@ -60,7 +61,7 @@ def typestore_for(src: Container, info: TopicInfo,
                 store.register({k: v for k, v in new.items() if k not in store.types})
         except Exception as err:  # e.g. two fields that map to one name
             raise FormatError(f"{src.path}: message definition of {name} is not a valid "
-                              f"type ({err})") from err
+                              f"type ({why(err)})") from err
     if resolved not in store.types:
         carried = "the file's definition does not define it" if info.msgdef else \
             "the file carries no definition"
@@ -150,7 +151,7 @@ def read_container_topic(src: Container, topic: str, definitions: Mapping[str, s
                 cols = decode_slow(store, msgtype, info.serialization, payloads, lv)
             except Exception as err:
                 raise FormatError(f"{src.path}: topic '{topic}': a {info.msgtype} message "
-                                  f"does not deserialise ({err})") from err
+                                  f"does not deserialise ({why(err)})") from err
         acc.add(seg.log_time, cols)
     data = acc.result()
     df = pd.DataFrame(data, copy=False)
