@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
+from ballbot_analysis import sim
 from ballbot_analysis.cli import app
 from ballbot_analysis.io import write_log
 from ballbot_analysis.io.provenance.hashing import sha256_path
@@ -1058,3 +1059,25 @@ def test_a_bags_index_data_must_agree_with_its_message_records(long_bag, tmp_pat
     assert res.exit_code == 0, res.output
     lost = json.loads((out / "manifest.json").read_text())["inputs"][0]["lost"]
     assert [c["offset"] for c in lost["damaged_chunks"]] == [pos]
+
+
+def test_recover_names_the_damaged_chunk_that_held_all_of_a_topic(tmp_path):
+    """A short MCAP (one chunk) with that chunk damaged: --recover has nothing of the
+    tick topic left, and the message names the chunk it skipped (it had said only
+    'no samples')."""
+    from mcap.reader import make_reader
+
+    log = sim.simulate("balancing", "simbot", seed=2, duration=0.3)
+    src = tmp_path / "one.mcap"
+    write_log(log, src, "mcap")
+    with open(src, "rb") as fh:
+        (ci,) = make_reader(fh).get_summary().chunk_indexes
+    d = bytearray(src.read_bytes())
+    d[ci.chunk_start_offset + ci.chunk_length - 40] ^= 0x04   # inside its records
+    bad_file = tmp_path / "bad.mcap"
+    bad_file.write_bytes(bytes(d))
+    out = tmp_path / "ing"
+    _check_refused(["ingest", str(bad_file), "--robot", "simbot", "--out", str(out),
+                    "--recover"],
+                   f"every message of it lay in the damaged parts that --recover skipped "
+                   f"(chunk at byte {ci.chunk_start_offset})", out, [bad_file])

@@ -293,6 +293,15 @@ def _read_ros(path: Path, profile: Profile, recover: bool) -> tuple[pd.DataFrame
         info["topics"][topic] = {"msgtype": df.attrs["msgtype"], "messages": len(df),
                                  "decoder": df.attrs["decoder"]}
         info["warnings"] += [w for w in df.attrs["warnings"] if w not in info["warnings"]]
+    required = {s.tick} | {m.topic for m in s.map if m.topic and not m.is_optional}
+    for topic in sorted(required & set(frames)):
+        skipped = [c["what"] for c in (src.lost or {}).get("damaged_chunks", [])
+                   if c.get("messages", {}).get(topic)]
+        if len(frames[topic]) == 0 and skipped:
+            more = f" and {len(skipped) - 3} more" if len(skipped) > 3 else ""
+            raise InputError(f"{path}: topic '{topic}': every message of it lay in the "
+                             f"damaged parts that --recover skipped ({', '.join(skipped[:3])}"
+                             f"{more}); nothing of it is left to ingest")
 
     def clock_of(topic: str, clock: str) -> np.ndarray:
         key = (topic, clock)
