@@ -20,11 +20,14 @@ from __future__ import annotations
 import re
 from collections.abc import Iterable
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-import pandas as pd
 
 from .errors import InputError
+
+if TYPE_CHECKING:  # pandas only in annotations: importing the schema stays light
+    import pandas as pd
 
 __all__ = ["COLUMNS", "MODES", "ORDER", "PATTERNS", "ColumnSpec", "check_table", "check_times",
            "column_spec", "require", "unit_of"]

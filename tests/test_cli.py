@@ -335,3 +335,36 @@ def test_ingest_then_identify_and_report_on_a_log_with_gaps(tmp_path, simbot):
         assert d["combined"][n]["value"] == pytest.approx(v, rel=0.03), n
     _ok(["report", str(parquet), "--robot", "simbot", "--params", str(tmp_path / "p.json"),
          "--out", str(tmp_path / "rep")])
+
+
+def test_the_command_table_is_the_commands():
+    """``ballbot --help`` lists the commands from a table without importing them: each
+    entry must name the command's module and the first paragraph of its own help."""
+    from ballbot_analysis.cli.app import COMMANDS, load_command
+
+    for name, (_module, first) in COMMANDS.items():
+        cmd = load_command(name)
+        assert cmd.name == name
+        own = " ".join((cmd.help or "").split("\n\n")[0].split())
+        assert own == first, f"{name}: the table says {first!r}, the command {own!r}"
+    listed = _ok(["--help"]).output
+    assert all(name in listed for name in COMMANDS)
+
+
+HEAVY = ("pandas", "scipy", "sklearn", "matplotlib", "pyarrow", "numba", "mujoco")
+
+
+@pytest.mark.parametrize("args", [["--help"], ["--version"], ["profile", "list"]])
+def test_the_quick_commands_import_no_heavy_library(args):
+    """The root help, the version and the profile list start at once: nothing of pandas,
+    scipy, scikit-learn, matplotlib, pyarrow, numba or MuJoCo is imported (a fresh
+    interpreter, as the console script runs)."""
+    import subprocess
+    import sys
+
+    code = ("import sys\nfrom ballbot_analysis.cli import app\n"
+            "try:\n    app(" + repr(args) + ")\nexcept SystemExit:\n    pass\n"
+            f"print(sorted({{m.split('.')[0] for m in sys.modules}} & set({HEAVY!r})))")
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True, cwd=ROOT)
+    assert res.stdout.strip().splitlines()[-1] == "[]", res.stdout[-500:]

@@ -58,6 +58,78 @@ class _Group(TyperGroup):
             raise typer.Exit(code=2) from err
 
 
+#: every command, in the order of ``ballbot --help``: name -> (its module, the first
+#: paragraph of its help). A command's module (and the libraries it needs) is imported
+#: only when the command is run or its own help is asked for, so ``ballbot --help`` and
+#: ``--version`` start at once; tests/test_cli.py checks this table against the commands.
+COMMANDS: dict[str, tuple[str, str]] = {
+    "simulate": ("simulate_cmd", "Simulate SCENARIO in closed loop and write the synthetic "
+                 "log with ground truth."),
+    "export": ("export_cmd", "Export one topic, one row per message, fields flattened "
+               "(dotted names)."),
+    "inspect": ("inspect_cmd", "Topics or columns, types, counts, rates, time range, gaps "
+                "and clock offsets."),
+    "ingest": ("ingest_cmd", "Ingest logs into canonical Parquet files plus manifest.json."),
+    "reconstruct": ("reconstruct_cmd", "Global position of the ball from odometry and "
+                    "orientation."),
+    "identify": ("identify_cmd", "Identify the planar model's constants from logs, with "
+                 "intervals and a verdict."),
+    "report": ("report_cmd", "Balancing / station-keeping / trajectory report, log beside "
+               "simulation."),
+    "run": ("run_cmd", "Run a pipeline over many logs, re-running only what changed."),
+    "demo": ("demo_cmd", "Run the main job on the shipped sample data and compare it with "
+             "the truth."),
+    "sample-data": ("sample_data_cmd", "Regenerate the sample data (byte-identical for the "
+                    "same package versions)."),
+    "validate-model": ("validate_cmd", "Linear and nonlinear planar models against a 3-D "
+                       "rigid-body model in MuJoCo."),
+    "tune": ("tune_cmd", "Tune a controller's gains by Bayesian optimisation (a Gaussian "
+             "process with a Matérn kernel, expected improvement, bounds that widen when the "
+             "optimum sits on one)."),
+    "profile": ("profile_cmd", "Robot profiles: list, show (with derived quantities) and "
+                "check."),
+    "calibrate": ("calibrate_cmd", "Mouse-sensor calibration."),
+}
+
+
+def load_command(name: str) -> Any:
+    """The click command ``name``, its module imported now (see :data:`COMMANDS`)."""
+    import importlib
+
+    module = importlib.import_module(f".{COMMANDS[name][0]}", __package__)
+    holder = typer.Typer()
+    module.register(holder)
+    return typer.main.get_group(holder).commands[name]
+
+
+class _Lazy(_Group):
+    """The root group: commands from :data:`COMMANDS`, each loaded when first needed. While
+    the root's own help is drawn, a command not loaded yet is shown by its name and the
+    help in the table (nothing is imported for it)."""
+
+    _listing = False
+
+    def list_commands(self, ctx: Any) -> list[str]:
+        return [*COMMANDS, *(n for n in self.commands if n not in COMMANDS)]
+
+    def get_command(self, ctx: Any, cmd_name: str) -> Any:
+        cmd = self.commands.get(cmd_name)
+        if cmd is None and cmd_name in COMMANDS:
+            if self._listing:
+                import click
+
+                return click.Command(cmd_name, help=COMMANDS[cmd_name][1])
+            cmd = self.commands[cmd_name] = load_command(cmd_name)
+        return cmd
+
+    def format_help(self, ctx: Any, formatter: Any) -> None:
+        self._listing = True
+        try:
+            super().format_help(ctx, formatter)
+        finally:
+            self._listing = False
+
+
 def _version(value: bool) -> None:
     if value:
         from .. import __version__
@@ -66,7 +138,7 @@ def _version(value: bool) -> None:
         raise typer.Exit()
 
 
-app = typer.Typer(cls=_Group, no_args_is_help=True, add_completion=False,
+app = typer.Typer(cls=_Lazy, no_args_is_help=True, add_completion=False,
                   help="Ballbot logs to calibrations, trajectories, parameters and reports.\n\n"
                        "Examples:\n\n  ballbot demo\n\n  ballbot profile show simbot\n\n"
                        "  ballbot simulate station-keeping --robot simbot --out sk.mcap "
@@ -77,33 +149,6 @@ app = typer.Typer(cls=_Group, no_args_is_help=True, add_completion=False,
 def _root(version: bool = typer.Option(False, "--version", callback=_version, is_eager=True,
                                        help="Print the version and exit.")) -> None:
     """Ballbot analysis."""
-
-
-def _register() -> None:
-    from . import (
-        calibrate_cmd,
-        demo_cmd,
-        export_cmd,
-        identify_cmd,
-        ingest_cmd,
-        inspect_cmd,
-        profile_cmd,
-        reconstruct_cmd,
-        report_cmd,
-        run_cmd,
-        sample_data_cmd,
-        simulate_cmd,
-        tune_cmd,
-        validate_cmd,
-    )
-
-    for module in (profile_cmd, simulate_cmd, export_cmd, inspect_cmd, ingest_cmd,
-                   calibrate_cmd, reconstruct_cmd, identify_cmd, report_cmd, run_cmd, demo_cmd,
-                   sample_data_cmd, validate_cmd, tune_cmd):
-        module.register(app)
-
-
-_register()
 
 
 def main() -> None:  # console-script entry point

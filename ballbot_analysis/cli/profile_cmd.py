@@ -6,11 +6,9 @@ import json
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import typer
 
 from .. import profiles
-from ..derived import derived
 from ..errors import ConfigError
 
 app = typer.Typer(no_args_is_help=True, help="Robot profiles: list, show (with derived "
@@ -43,6 +41,8 @@ def list_() -> None:
 
 
 def _fmt(a: object) -> str:
+    import numpy as np
+
     return np.array2string(np.asarray(a, float), precision=5, suppress_small=True,
                            max_line_width=100)
 
@@ -51,6 +51,8 @@ def _fmt(a: object) -> str:
 def show(name_or_path: str = typer.Argument(..., metavar="NAME|PATH"),
          as_json: bool = typer.Option(False, "--json", help="Machine-readable output.")) -> None:
     """Print the resolved profile with derived quantities (α, β, γ, ε, poles, LQR, S⁺)."""
+    from ..derived import derived
+
     prof = profiles.load(name_or_path)
     data: dict[str, Any] = {"profile": prof.model_dump(mode="json", by_alias=True),
             "source": profiles.source_of(prof), "derived": derived(prof)}
