@@ -1,5 +1,6 @@
-"""The ``ballbot`` application: the error boundary, the root options and the commands'
-registration (one module per command, ``NAME_cmd.py``, each with a ``register``)."""
+"""The ``ballbot`` application: the error boundary, the root options and the commands
+(one module per command, ``NAME_cmd.py``, each with a ``register``, listed in
+:data:`COMMANDS` and imported only when its command is used)."""
 
 from __future__ import annotations
 
