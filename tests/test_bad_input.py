@@ -1081,3 +1081,22 @@ def test_recover_names_the_damaged_chunk_that_held_all_of_a_topic(tmp_path):
                     "--recover"],
                    f"every message of it lay in the damaged parts that --recover skipped "
                    f"(chunk at byte {ci.chunk_start_offset})", out, [bad_file])
+
+
+def test_a_summary_pointing_at_another_channels_message_index_is_refused(tmp_path):
+    """A chunk index in the MCAP summary (no CRC over it) that lists channel A's message
+    index for channel B would read A's messages as B's topic: refused, naming both."""
+    import struct
+
+    data, s = _mcap_summary()
+    ci = s.chunk_indexes[0]
+    (a, off_a), (b, off_b) = list(ci.message_index_offsets.items())[:2]
+    key = struct.pack("<HQ", b, off_b)
+    at = data.find(key, s.chunk_indexes[0].chunk_start_offset + ci.chunk_length)
+    assert at > 0
+    bad_file = tmp_path / "swap.mcap"
+    bad_file.write_bytes(data[:at] + struct.pack("<HQ", b, off_a) + data[at + 10:])
+    out = tmp_path / "ing"
+    _check_refused(["ingest", str(bad_file), "--robot", "simbot", "--out", str(out)],
+                   f"the message index at byte {off_a} is channel {a}'s, the summary lists "
+                   f"it for channel {b}", out, [bad_file])

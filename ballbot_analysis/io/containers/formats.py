@@ -241,8 +241,10 @@ def _check_chunk_counts(ci: Any, counts: dict[int, int], ids: set[int], topic: s
 _INDEX_ENTRY = np.dtype([("t", "<u8"), ("o", "<u8")])
 
 
-def _message_index(fh: Any, at: int) -> tuple[np.ndarray, np.ndarray]:
-    """A message index record at byte ``at``: its entries' log times and offsets."""
+def _message_index(fh: Any, at: int, channel: int | None = None
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """A message index record at byte ``at`` (of ``channel``, when given): its entries'
+    log times and offsets."""
     size = fh.seek(0, 2)
     if not 0 <= at <= size - 15:
         raise ValueError(f"its message index at byte {at} lies outside the file ({size} "
@@ -254,6 +256,10 @@ def _message_index(fh: Any, at: int) -> tuple[np.ndarray, np.ndarray]:
                          "expected 0x07)")
     body_len, n_bytes = struct.unpack_from("<Q", head, 1)[0], struct.unpack_from(
         "<I", head, 11)[0]
+    own = struct.unpack_from("<H", head, 9)[0]
+    if channel is not None and own != channel:
+        raise ValueError(f"the message index at byte {at} is channel {own}'s, the summary "
+                         f"lists it for channel {channel}")
     if body_len > size - at - 9 or n_bytes + 6 > body_len or n_bytes % 16:
         raise ValueError(f"the message index at byte {at} says it holds {n_bytes} bytes of "
                          f"entries in a {body_len}-byte record, with {size - at - 9} bytes "
@@ -422,7 +428,7 @@ class McapContainer(Container):
                         raise ValueError(f"its records claim {dlen} bytes, the record "
                                          f"leaves {rec_len - 32 - clen - 8}")
                     records_at = ci.chunk_start_offset + 9 + 40 + clen
-                    index = {cid: _message_index(fh, ci.message_index_offsets[cid])
+                    index = {cid: _message_index(fh, ci.message_index_offsets[cid], cid)
                              for cid in mine}
                     ends = None
                     sparse = self._sparse(fh, ci, index, records_at, usize) \
@@ -492,7 +498,7 @@ class McapContainer(Container):
         it: only their records' spans (each to the next message of any channel), packed.
         Returns (data, (wanted offsets sorted, their offsets in data), span ends in
         data), or None to read the chunk whole."""
-        every = [index[cid][1] if cid in index else _message_index(fh, at)[1]
+        every = [index[cid][1] if cid in index else _message_index(fh, at, cid)[1]
                  for cid, at in ci.message_index_offsets.items()]
         wanted = np.concatenate([o for _, o in index.values()])
         out = read_spans(fh, records_at, size, wanted, every)
@@ -510,8 +516,8 @@ class McapContainer(Container):
                 fh.seek(ci.message_index_offsets[cid])
                 head = fh.read(15)
                 n = struct.unpack_from("<I", head, 11)[0] // 16
-            except (OSError, struct.error):
-                continue
+            except (OSError, struct.error, ValueError, OverflowError):
+                continue  # a damaged offset: the count is unknown
             out[name] = out.get(name, 0) + n
         return out
 
