@@ -246,3 +246,28 @@ def test_rosbag2_mcap_chunks_carry_crcs_and_a_flipped_bit_is_caught(log, tmp_pat
     (flipped / storage.name).write_bytes(bytes(d))
     with pytest.raises(FormatError, match=r"CRC|damaged"):
         read_log(flipped, "simbot")
+
+
+@pytest.mark.parametrize("fmt,name", [("mcap", "g.mcap"), ("ros1", "g.bag"),
+                                      ("ros2-sqlite3", "g_sqlite"), ("ros2-mcap", "g_mcap")])
+def test_a_log_with_gaps_reads_back_with_the_same_gaps(tmp_path, fmt, name):
+    """NaN in a canonical log is a sample the log does not have: its message is left out,
+    so the project reads back its own ROS output of a log with gaps (a NaN count had been
+    cast to -2147483648, a NaN lean written as a NaN quaternion)."""
+    from ballbot_analysis.io import read_log
+
+    log = sim.simulate("station-keeping", "simbot", seed=3, duration=2.0)
+    log = log.astype({c: float for c in log.columns if c.startswith("mouse")})
+    log.loc[100:104, "mouse1_y"] = np.nan
+    log.loc[200:202, "lean_x"] = np.nan
+    back = read_log(write_log(log, tmp_path / name, fmt), "simbot")
+    t = np.round(log["t"].to_numpy() - log["t"].iloc[0], 6)
+    t_back = np.round(back["t"].to_numpy(), 6)
+    assert sorted(set(t) - set(t_back)) == list(t[200:203])  # no IMU message: no tick
+    b = back.set_index(t_back)
+    for c in ("mouse0_x", "mouse1_y", "mouse2_x"):   # one message carries every sensor
+        assert b.loc[t[100:105], c].isna().all()
+    keep = np.setdiff1d(np.arange(len(log)), np.r_[100:105, 200:203])
+    for c in ("mouse1_y", "lean_y", "rate_x"):
+        np.testing.assert_allclose(b.loc[t[keep], c].to_numpy(), log[c].to_numpy()[keep],
+                                   atol=1e-9)

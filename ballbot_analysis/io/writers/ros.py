@@ -92,10 +92,33 @@ def topic_messages(df: pd.DataFrame, ros: Literal[1, 2]) -> tuple[Any, list[tupl
         return Header(stamp=t, frame_id=FRAME_ID)
 
     cols = {c: df[c].to_numpy() for c in df.columns if c != "mode"}
-    mouse_x = np.stack([cols[f"mouse{i}_x"] for i in range(n_mouse)], 1).astype(np.int32) \
-        if n_mouse else None
-    mouse_y = np.stack([cols[f"mouse{i}_y"] for i in range(n_mouse)], 1).astype(np.int32) \
-        if n_mouse else None
+
+    def finite(*names: str) -> np.ndarray:
+        """Rows where every one of ``names`` is a number: a NaN is a sample the log does
+        not have, so its message is left out (a gap when read back), never written as
+        NaN or as a cast integer."""
+        ok = np.ones(len(df), bool)
+        for n in names:
+            ok &= np.isfinite(np.asarray(cols[n], float))
+        return ok
+
+    mice = [f"mouse{i}_{a}" for i in range(n_mouse) for a in "xy"]
+    ok = {"/imu/data": finite("rate_x", "rate_y", "rate_z") & np.isfinite(q).all(axis=1),
+          "/ballbot/mouse": finite(*mice),
+          "/ballbot/wheels": finite(*(f"wheel{i}" for i in range(n_wheels))),
+          "/ballbot/torque_cmd": finite("tau_x", "tau_y", "tau_z") if has["torque"] else None,
+          "/ballbot/push": finite("force_x", "force_y") if has["push"] else None,
+          "/ballbot/lean_ref": finite("lean_x_ref", "lean_y_ref") if has["lean_ref"] else None,
+          "/ballbot/position_ref": finite("x_ref", "y_ref") if has["position_ref"] else None,
+          "/ballbot/truth": finite(*(f"true_{f}" for f in TRUTH_FIELDS)) if has_truth
+          else None}
+
+    def counts(axis: str) -> np.ndarray:
+        v = np.stack([cols[f"mouse{i}_{axis}"] for i in range(n_mouse)], 1).astype(float)
+        return np.where(np.isfinite(v), v, 0.0).astype(np.int32)  # the 0s are never written
+
+    mouse_x = counts("x") if n_mouse else None
+    mouse_y = counts("y") if n_mouse else None
     wheels = np.stack([cols[f"wheel{i}"] for i in range(n_wheels)], 1) if n_wheels else None
 
     def vec(x: float, y: float, z: float) -> Any:
@@ -105,33 +128,35 @@ def topic_messages(df: pd.DataFrame, ros: Literal[1, 2]) -> tuple[Any, list[tupl
         for i, stamp in enumerate(stamps):
             h = header(i, int(stamp))
             log = int(stamp) + LATENCY_NS
-            yield stamp, log, "/imu/data", T["sensor_msgs/msg/Imu"](
-                header=h, orientation=Quat(x=q[i, 0], y=q[i, 1], z=q[i, 2], w=q[i, 3]),
-                orientation_covariance=cov,
-                angular_velocity=vec(cols["rate_x"][i], cols["rate_y"][i], cols["rate_z"][i]),
-                angular_velocity_covariance=cov,
-                linear_acceleration=vec(*g_body[i]), linear_acceleration_covariance=cov)
-            if mouse_x is not None and mouse_y is not None:
+            if ok["/imu/data"][i]:
+                yield stamp, log, "/imu/data", T["sensor_msgs/msg/Imu"](
+                    header=h, orientation=Quat(x=q[i, 0], y=q[i, 1], z=q[i, 2], w=q[i, 3]),
+                    orientation_covariance=cov,
+                    angular_velocity=vec(cols["rate_x"][i], cols["rate_y"][i],
+                                         cols["rate_z"][i]),
+                    angular_velocity_covariance=cov,
+                    linear_acceleration=vec(*g_body[i]), linear_acceleration_covariance=cov)
+            if mouse_x is not None and mouse_y is not None and ok["/ballbot/mouse"][i]:
                 yield stamp, log, "/ballbot/mouse", T[MOUSE_TYPE](
                     header=h, dx=mouse_x[i], dy=mouse_y[i])
-            if wheels is not None:
+            if wheels is not None and ok["/ballbot/wheels"][i]:
                 yield stamp, log, "/ballbot/wheels", T[WHEELS_TYPE](header=h, angle=wheels[i])
             v3s = T["geometry_msgs/msg/Vector3Stamped"]
-            if has["torque"]:
+            if has["torque"] and ok["/ballbot/torque_cmd"][i]:
                 yield stamp, log, "/ballbot/torque_cmd", v3s(
                     header=h, vector=vec(cols["tau_x"][i], cols["tau_y"][i], cols["tau_z"][i]))
-            if has["push"]:
+            if has["push"] and ok["/ballbot/push"][i]:
                 yield stamp, log, "/ballbot/push", T["geometry_msgs/msg/WrenchStamped"](
                     header=h, wrench=T["geometry_msgs/msg/Wrench"](
                         force=vec(cols["force_x"][i], cols["force_y"][i], 0.0),
                         torque=vec(0.0, 0.0, 0.0)))
-            if has["lean_ref"]:
+            if has["lean_ref"] and ok["/ballbot/lean_ref"][i]:
                 yield stamp, log, "/ballbot/lean_ref", v3s(
                     header=h, vector=vec(cols["lean_x_ref"][i], cols["lean_y_ref"][i], 0.0))
-            if has["position_ref"]:
+            if has["position_ref"] and ok["/ballbot/position_ref"][i]:
                 yield stamp, log, "/ballbot/position_ref", v3s(
                     header=h, vector=vec(cols["x_ref"][i], cols["y_ref"][i], 0.0))
-            if has_truth:
+            if has_truth and ok["/ballbot/truth"][i]:
                 yield stamp, log, "/ballbot/truth", T[TRUTH_TYPE](
                     header=h, **{f: float(cols[f"true_{f}"][i]) for f in TRUTH_FIELDS})
 
