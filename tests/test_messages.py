@@ -209,3 +209,21 @@ def test_a_field_the_profile_maps_that_cannot_be_that_column(tmp_path, old, new,
     for w in words:
         assert w in text, text
     assert not (tmp_path / "o").exists()
+
+
+def test_a_parquet_log_with_a_column_twice(tmp_path):
+    """Parquet allows two columns of one name (a flipped byte in the schema can make
+    one): the column is named, not an AttributeError traceback."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    t = np.arange(5) * 0.005
+    table = pa.table([pa.array(t), pa.array(np.zeros(5)), pa.array(np.ones(5))],
+                     names=["t", "rate_z", "rate_z"])
+    p = tmp_path / "twice.parquet"
+    pq.write_table(table, p)
+    res = runner.invoke(app, ["ingest", str(p), "--robot", "simbot", "--out",
+                              str(tmp_path / "o")])
+    assert res.exit_code == 2, res.output
+    text = " ".join(res.output.split())
+    assert "twice.parquet: column(s) rate_z appear more than once" in text, text

@@ -149,9 +149,10 @@ def read_container_topic(src: Container, topic: str, definitions: Mapping[str, s
                                                              seg.lengths.tolist(), strict=True)]
             try:
                 cols = decode_slow(store, msgtype, info.serialization, payloads, lv)
-            except Exception as err:
+            except Exception as err:  # rosbags' SerdeError, from a struct error
                 raise FormatError(f"{src.path}: topic '{topic}': a {info.msgtype} message "
-                                  f"does not deserialise ({why(err)})") from err
+                                  f"does not deserialise ({why(err.__cause__ or err)}); the "
+                                  "file is damaged or the message is of another type") from err
         acc.add(seg.log_time, cols)
     data = acc.result()
     df = pd.DataFrame(data, copy=False)

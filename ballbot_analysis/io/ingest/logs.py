@@ -479,11 +479,19 @@ def numeric_column(table: pd.DataFrame, name: str, path: Path) -> np.ndarray:
 STEP_MIN_S = 1e-6  # a canonical log stepping faster than 1 MHz has its time in another unit
 
 
+def _each_column_once(names: list[Any], path: Path) -> None:
+    twice = sorted({str(c) for i, c in enumerate(names) if c in names[:i]})
+    if twice:
+        raise InputError(f"{path}: column(s) {', '.join(twice[:6])} appear more than once; "
+                         "expected each column once (a damaged or hand-merged file?)")
+
+
 def _canonical_table(table: pd.DataFrame, path: Path,
                      info: dict[str, Any] | None = None) -> pd.DataFrame:
     """A table whose columns already carry canonical names: validate and pass through.
 
     NaN (an empty cell) is a gap, counted in ``info["gaps"]``; inf and text are errors."""
+    _each_column_once(list(table.columns), path)
     if "t" not in table.columns:
         raise InputError(f"{path}: no column 't' (a canonical log needs it; otherwise the "
                          "robot profile's 'source.map' must map the columns)")
@@ -560,6 +568,13 @@ def _read_log(p: Path, prof: Profile, recover: bool, digest: BackgroundHash) -> 
     if kind == "parquet":
         from ..writers.canonical import read_parquet
 
+        try:
+            import pyarrow.parquet as pq
+
+            names = pq.read_schema(p).names
+        except Exception as err:
+            raise FormatError(f"{p}: not a readable Parquet file ({err})") from err
+        _each_column_once(names, p)  # in these words, not pyarrow's
         try:
             df = read_parquet(p)
         except Exception as err:

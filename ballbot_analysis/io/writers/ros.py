@@ -25,6 +25,7 @@ from typing import Any, Literal
 import numpy as np
 import pandas as pd
 
+from ...errors import InputError
 from ...frames import rotation
 from ..provenance.atomic import atomic_path
 from .canonical import attrs_json, sidecar_path, write_json
@@ -94,12 +95,12 @@ def topic_messages(df: pd.DataFrame, ros: Literal[1, 2]) -> tuple[Any, list[tupl
     cols = {c: df[c].to_numpy() for c in df.columns if c != "mode"}
 
     def finite(*names: str) -> np.ndarray:
-        """Rows where every one of ``names`` is a number: a NaN is a sample the log does
-        not have, so its message is left out (a gap when read back), never written as
-        NaN or as a cast integer."""
+        """Rows where none of ``names`` is NaN: a NaN is a sample the log does not have,
+        so its message is left out (a gap when read back), never written as NaN or as a
+        cast integer (an inf is written as it is, for the reader to refuse)."""
         ok = np.ones(len(df), bool)
         for n in names:
-            ok &= np.isfinite(np.asarray(cols[n], float))
+            ok &= ~np.isnan(np.asarray(cols[n], float))
         return ok
 
     mice = [f"mouse{i}_{a}" for i in range(n_mouse) for a in "xy"]
@@ -117,7 +118,11 @@ def topic_messages(df: pd.DataFrame, ros: Literal[1, 2]) -> tuple[Any, list[tupl
 
     def counts(axis: str) -> np.ndarray:
         v = np.stack([cols[f"mouse{i}_{axis}"] for i in range(n_mouse)], 1).astype(float)
-        return np.where(np.isfinite(v), v, 0.0).astype(np.int32)  # the 0s are never written
+        if np.isinf(v).any():
+            row, k = np.argwhere(np.isinf(v))[0]
+            raise InputError(f"column 'mouse{k}_{axis}': {v[row, k]} at row {row}; expected "
+                             "whole counts (NaN for a missing sample)")
+        return np.where(np.isnan(v), 0.0, v).astype(np.int32)  # the 0s are never written
 
     mouse_x = counts("x") if n_mouse else None
     mouse_y = counts("y") if n_mouse else None
