@@ -227,3 +227,95 @@ def test_a_parquet_log_with_a_column_twice(tmp_path):
     assert res.exit_code == 2, res.output
     text = " ".join(res.output.split())
     assert "twice.parquet: column(s) rate_z appear more than once" in text, text
+
+
+SIMBOT_TOML = ROOT / "ballbot_analysis/profiles/robots/simbot.toml"
+RIDER_TOML = ROOT / "ballbot_analysis/profiles/robots/ball_rider.toml"
+
+# (id, profile file, text replaced, by, the words the message must hold)
+PROFILE_MESSAGES = [
+    ("wheel signs, too few", RIDER_TOML, "signs = [1, 1, 1]", "signs = [1, 1]",
+     ["drive", "signs: expected 3 entries (one per wheel), found 2"]),
+    ("wheel signs, not unit", RIDER_TOML, "signs = [1, 1, 1]", "signs = [1, 2, 1]",
+     ["signs: expected +1 or -1 per wheel, found [1, 2, 1]"]),
+    ("back-EMF on a torque drive", RIDER_TOML, "signs = [1, 1, 1]",
+     'signs = [1, 1, 1]\nback_emf = "0.1 N*m*s/rad"',
+     ["back_emf: a torque drive (command = 'torque') has no back-EMF"]),
+    ("sensor direction not unit", SIMBOT_TOML, "direction = [1.0, 0.0, 0.0]",
+     "direction = [2.0, 0.0, 0.0]", ["direction: expected a unit vector, found norm 2"]),
+    ("LQR weights of the wrong shape", SIMBOT_TOML, "q = [10.0, 100.0, 1.0, 1000.0]",
+     "q = [10.0, 100.0, 1.0]",
+     ["controller.lqr.q", "expected 4 diagonal weights or a 4x4 matrix, found shape (3,)"]),
+    ("LQR weights not positive", SIMBOT_TOML, "q = [10.0, 100.0, 1.0, 1000.0]",
+     "q = [10.0, -100.0, 1.0, 1000.0]",
+     ["controller.lqr.q", "expected a symmetric positive semi-definite weight"]),
+    ("a map scale of zero", SIMBOT_TOML, 'field = "angular_velocity.x"',
+     'field = "angular_velocity.x"\nscale = 0.0',
+     ["source.map", "scale: column 'rate_x' would be all zeros"]),
+    ("a map to a column that is not canonical", SIMBOT_TOML, 'column = "rate_x"',
+     'column = "speed"', ["source.map", "column: 'speed' is not a canonical column"]),
+    ("'not' onto a column other than enabled", SIMBOT_TOML, 'field = "angular_velocity.x"',
+     'field = "angular_velocity.x"\ntransform = "not"',
+     ["transform: 'not' inverts a flag and maps only to 'enabled', found column 'rate_x'"]),
+    ("a quaternion transform in degrees", SIMBOT_TOML, 'transform = "quat_lean_x"',
+     'transform = "quat_lean_x"\nunit = "deg"',
+     ["unit: a quaternion transform gives radians, found 'deg'"]),
+]
+
+
+@pytest.mark.parametrize("path,old,new,words", [c[1:] for c in PROFILE_MESSAGES],
+                         ids=[c[0] for c in PROFILE_MESSAGES])
+def test_each_profile_message(tmp_path, path, old, new, words):
+    text = path.read_text()
+    assert old in text
+    p = tmp_path / "robot.toml"
+    p.write_text(text.replace(old, new, 1))
+    res = runner.invoke(app, ["profile", "check", str(p)])
+    assert res.exit_code == 2, res.output
+    out = " ".join(res.output.split())
+    assert "Traceback" not in out and "robot.toml" in out, out
+    for w in words:
+        assert w in out, f"{w!r} not in: {out}"
+
+
+# library calls: (id, call, the words; none of them names a command-line option)
+def _sim(**kw):
+    return lambda: sim.simulate("balancing", "simbot", **{"duration": 0.1, **kw})
+
+
+def _batch(**kw):
+    return lambda: sim.simulate_batch(kw.pop("scenario", "balancing"), "simbot",
+                                      duration=0.1, **kw)
+
+
+LIBRARY_MESSAGES = [
+    ("unknown scenario", lambda: sim.simulate("juggling", "simbot"),
+     ["scenario 'juggling': expected one of", "station-keeping"]),
+    ("negative seed", _sim(seed=-1), ["seed: expected a non-negative integer, found -1"]),
+    ("zero duration", _sim(duration=0.0), ["duration (seconds)", "expected a positive"]),
+    ("negative body mass", _sim(params={"m_b": -3.0}), ["params['m_b']", "-3"]),
+    ("an unknown parameter", _sim(params={"m_q": 3.0}), ["params / param_scale", "m_q"]),
+    ("zero scale", _sim(param_scale={"m_b": 0.0}), ["param_scale['m_b']"]),
+    ("a delay past a second", _sim(actuation_delay=2.0),
+     ["actuation_delay: expected 0 to 1 s, found 2.0"]),
+    ("no substeps", _sim(substeps=0), ["substeps: expected an integer from 1 to 1000, found 0"]),
+    ("an unknown integrator", _sim(integrator="euler"),
+     ["integrator: expected 'rk4' or 'dop853', found 'euler'"]),
+    ("a batch of nothing", _batch(params=[]),
+     ["simulate_batch: expected at least one parameter set, found none"]),
+    ("a batch with too many gain sets", _batch(size=2, gains=[{}, {}, {}]),
+     ["simulate_batch: 'gains' has 3 entries, expected 2"]),
+    ("a batch of a kinematic scenario", _batch(scenario="cpi-series"),
+     ["scenario 'cpi-series' is kinematic; use simulate() per run"]),
+]
+
+
+@pytest.mark.parametrize("call,words", [c[1:] for c in LIBRARY_MESSAGES],
+                         ids=[c[0] for c in LIBRARY_MESSAGES])
+def test_each_library_message(call, words):
+    with pytest.raises(BallbotError) as info:
+        call()
+    text = str(info.value)
+    for w in words:
+        assert w in text, f"{w!r} not in: {text}"
+    assert "option --" not in text  # the library's words, not the command line's

@@ -33,11 +33,11 @@ def true_params(profile: Profile, params: Mapping[str, float] | None = None,
     base = PlanarParams.from_profile(profile)
     for k, v in (params or {}).items():
         if k in ("mu_v", "mu_c"):
-            finite_number(v, f"option --param {k}", minimum=0.0)
+            finite_number(v, f"params[{k!r}]", minimum=0.0)
         else:  # masses, lengths, inertias, gravity, smoothing
-            finite_number(v, f"option --param {k}", positive=True)
+            finite_number(v, f"params[{k!r}]", positive=True)
     for k, v in (param_scale or {}).items():
-        finite_number(v, f"option --param-scale {k}", positive=True)
+        finite_number(v, f"param_scale[{k!r}]", positive=True)
     try:
         if params:
             base = base.scaled(**{k: 1.0 for k in params})  # validates the names
@@ -45,7 +45,7 @@ def true_params(profile: Profile, params: Mapping[str, float] | None = None,
         if param_scale:
             base = base.scaled(**{k: float(v) for k, v in param_scale.items()})
     except (TypeError, ValueError) as err:
-        raise ConfigError(f"option --param/--param-scale: {err}") from err
+        raise ConfigError(f"params / param_scale: {err}") from err
     return base
 
 
@@ -55,11 +55,11 @@ def _setup(scenario: str, profile: Profile, seed: int, duration: float | None, b
     if scenario not in SCENARIOS:
         raise ConfigError(f"scenario '{scenario}': expected one of {', '.join(SCENARIOS)}")
     if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
-        raise ConfigError(f"option --seed: expected a non-negative integer, found {seed!r}")
+        raise ConfigError(f"seed: expected a non-negative integer, found {seed!r}")
     rng = np.random.default_rng(seed)
     dt = 1.0 / profile.controller.rate
     dur = _scn.DEFAULT_DURATION[scenario] if duration is None else finite_number(
-        duration, "option --duration (seconds)", positive=True)
+        duration, "duration (seconds)", positive=True)
     ticks = round(dur / dt) + 1
     # the engine keeps ~60 float64 traces per member and tick, the log as many again
     check_memory(ticks * batch * 120 * 8.0, f"simulating {dur:g} s at "
@@ -79,17 +79,17 @@ def _loop_config(profile: Profile, dt: float, integrator: str, substeps: int,
                  yaw_rate: bool, delay: float = 0.0) -> LoopConfig:
     c = profile.controller
     if not (isinstance(delay, int | float) and np.isfinite(delay) and 0 <= delay <= 1.0):
-        raise ConfigError(f"option 'actuation_delay': expected 0 to 1 s, found {delay!r}")
+        raise ConfigError(f"actuation_delay: expected 0 to 1 s, found {delay!r}")
     ticks = delay / dt
     if abs(ticks - round(ticks)) > 1e-6:
-        raise ConfigError(f"option 'actuation_delay': expected a whole number of control "
+        raise ConfigError(f"actuation_delay: expected a whole number of control "
                           f"ticks ({dt:g} s each), found {delay:g} s ({ticks:.3g} ticks)")
     if isinstance(substeps, bool) or not isinstance(substeps, int | np.integer) \
             or not 1 <= substeps <= 1000:
-        raise ConfigError(f"option 'substeps': expected an integer from 1 to 1000, "
+        raise ConfigError(f"substeps: expected an integer from 1 to 1000, "
                           f"found {substeps!r}")
     if integrator not in ("rk4", "dop853"):
-        raise ConfigError(f"option 'integrator': expected 'rk4' or 'dop853', found {integrator!r}")
+        raise ConfigError(f"integrator: expected 'rk4' or 'dop853', found {integrator!r}")
     return LoopConfig(dt=dt, torque_max=c.torque_max, drive=drive_from_profile(profile),
                       yaw_control=c.yaw.enabled or yaw_rate, yaw_kp=c.yaw.kp, yaw_kd=c.yaw.kd,
                       n_sub=int(substeps), integrator=integrator,  # type: ignore[arg-type]
