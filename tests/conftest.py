@@ -26,3 +26,23 @@ def simbot_params(simbot):
     from ballbot_analysis.model import PlanarParams
 
     return PlanarParams.from_profile(simbot)
+
+
+# numpy's scalar repr (``np.float64(1.0)``) or an empty part ("damaged ()") in one of
+# the project's messages is a message that does not say what it found: every error the
+# suite provokes is checked as it is made
+_NOT_WORDS = ("np.float64(", "np.int64(", "np.float32(", "np.int32(", "np.bool(",
+              "np.str_(", " ()", "(: ", ": ;")
+
+
+@pytest.fixture(autouse=True)
+def _messages_in_words(monkeypatch):
+    from ballbot_analysis.errors import BallbotError
+
+    def init(self, *args):
+        text = str(args[0]) if args else ""
+        bad = [w for w in _NOT_WORDS if w in text]
+        assert not bad, f"a message with {bad}: {text}"
+        Exception.__init__(self, *args)
+
+    monkeypatch.setattr(BallbotError, "__init__", init)

@@ -319,3 +319,72 @@ def test_each_library_message(call, words):
     for w in words:
         assert w in text, f"{w!r} not in: {text}"
     assert "option --" not in text  # the library's words, not the command line's
+
+
+STATES = ["i", "t_now", "theta_x", "theta_y", "theta_z", "abort"]
+EFFORT = ["i", "Tx", "Ty", "Tz"]
+
+
+def _run_files(tmp: Path, states: list[str] = STATES, effort: list[str] = EFFORT,
+               effort_rows: list[int] | None = None) -> None:
+    n = 40
+    rows = {"i": np.arange(n), "t_now": np.arange(n) * 0.005, "abort": np.zeros(n)}
+
+    def table(cols: list[str], order: list[int]) -> str:
+        lines = [" ".join(cols)]
+        for k in order:
+            lines.append(" ".join(repr(float(rows[c][k] if c in rows else 0.01 * k))
+                                  for c in cols))
+        return "\n".join(lines) + "\n"
+
+    (tmp / "run_states.txt").write_text(table(states, list(range(n))))
+    (tmp / "run_effort.txt").write_text(table(effort, effort_rows or list(range(n))[::-1]))
+
+
+JOINED = 'suffix = "_states.txt"\n\n[[source.files]]\nsuffix = "_effort.txt"\njoin = "i"'
+
+
+@pytest.mark.parametrize("make,main,words", [
+    (lambda t: (_run_files(t), (t / "run_effort.txt").unlink()), "run_states.txt",
+     ["run_effort.txt: no such file, which", "key 'source.files[0]' (suffix '_effort.txt') "
+      "joins to run_states.txt"]),
+    (lambda t: _run_files(t, effort=["j", "Tx", "Ty", "Tz"]), "run_states.txt",
+     ["run_effort.txt: no column 'i' to join on", "columns: j, Tx, Ty, Tz"]),
+    (lambda t: _run_files(t, effort_rows=[0, 1, 1, *range(3, 40)]), "run_states.txt",
+     ["run_effort.txt: column 'i' repeats the value 1.0"]),
+    (lambda t: _run_files(t, effort=["i", "Tx", "Ty", "Tz", "theta_x"]), "run_states.txt",
+     ["run_effort.txt: columns theta_x are in run_states.txt too"]),
+    (lambda t: (_run_files(t), (t / "run_states.txt").rename(t / "run.txt")), "run.txt",
+     ["key 'source.suffix': the main file run.txt does not end with '_states.txt'"]),
+], ids=["companion missing", "no join column", "join value twice", "a column in both",
+        "main file of another name"])
+def test_each_joined_files_message(tmp_path, make, main, words):
+    import rob_logs
+
+    make(tmp_path)
+    prof = rob_logs.profile(tmp_path / "two.toml", source_extra=JOINED)
+    res = runner.invoke(app, ["ingest", str(tmp_path / main), "--robot", str(prof), "--out",
+                              str(tmp_path / "o")])
+    assert res.exit_code == 2, res.output
+    text = " ".join(res.output.split())
+    assert "Traceback" not in text
+    for w in words:
+        assert w in text, f"{w!r} not in: {text}"
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("name,words", [
+    ("x" * 252 + ".parquet", ["the file name is 260 bytes long; at most 255 are allowed"]),
+    ("folder.parquet", ["folder.parquet: is an existing folder that is not a previous output "
+                        "of this command; it is not replaced"]),
+])
+def test_each_output_path_message(tmp_path, name, words):
+    (tmp_path / "folder.parquet").mkdir()
+    out = tmp_path / name
+    res = runner.invoke(app, ["simulate", "balancing", "--robot", "simbot", "--duration",
+                              "0.1", "--out", str(out)])
+    assert res.exit_code == 2, res.output
+    text = " ".join(res.output.split())
+    for w in words:
+        assert w in text, f"{w!r} not in: {text}"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["folder.parquet"]

@@ -134,7 +134,7 @@ def as_counts(v: np.ndarray, where: str) -> np.ndarray:
     ok = ~np.isnan(f)
     if np.any(f[ok] != np.round(f[ok])):
         i = int(np.nonzero(ok & (f != np.round(f)))[0][0])
-        raise InputError(f"{where}: expected integer count increments, found {f[i]!r} at "
+        raise InputError(f"{where}: expected integer count increments, found {float(f[i])!r} at "
                          f"row {i}")
     if np.any(np.abs(f[ok]) > COUNT_LIMIT):
         i = int(np.nonzero(ok & (np.abs(f) > COUNT_LIMIT))[0][0])

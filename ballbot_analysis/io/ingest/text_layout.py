@@ -140,6 +140,11 @@ def read_table(path: Path, delimiter: str, comment: str, header: str,
     return frame
 
 
+def _value(v: Any) -> str:
+    """A cell as the file has it (``1.0``, ``'a'``), not numpy's ``np.float64(1.0)``."""
+    return repr(v.item() if hasattr(v, "item") else v)
+
+
 def companion_path(path: Path, source: LogSource, f: SourceFile, where: str) -> Path:
     """The file of ``f`` beside the main file ``path``: its name with the main suffix
     (``source.suffix``, default the extension) replaced by ``f.suffix``."""
@@ -172,16 +177,17 @@ def join_files(path: Path, table: pd.DataFrame, source: LogSource, where: str
         for name, v in ((path, a), (other, b)):
             dup = v[v.duplicated()]
             if len(dup):
-                raise InputError(f"{name}: column '{f.join}' repeats the value {dup.iloc[0]!r} "
-                                 "(a join column must name each row once)")
+                raise InputError(f"{name}: column '{f.join}' repeats the value "
+                                 f"{_value(dup.iloc[0])} (a join column must name each row "
+                                 "once)")
         only_a, only_b = a[~a.isin(b)], b[~b.isin(a)]
         if len(only_a) or len(only_b):
             raise InputError(
                 f"{path} and {other}: their rows disagree on '{f.join}': {len(only_a)} rows "
                 f"of the first have no partner in the second"
-                + (f" (first: {only_a.iloc[0]!r})" if len(only_a) else "")
+                + (f" (first: {_value(only_a.iloc[0])})" if len(only_a) else "")
                 + f", {len(only_b)} of the second none in the first"
-                + (f" (first: {only_b.iloc[0]!r})" if len(only_b) else ""))
+                + (f" (first: {_value(only_b.iloc[0])})" if len(only_b) else ""))
         clash = sorted((set(extra.columns) & set(table.columns)) - {f.join})
         if clash:
             raise InputError(f"{other}: columns {', '.join(map(str, clash))} are in {path.name} "
