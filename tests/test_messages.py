@@ -310,6 +310,60 @@ LIBRARY_MESSAGES = [
 ]
 
 
+def _identify(**kw):
+    from ballbot_analysis.identify import PlanarIdentifier
+
+    log = sim.simulate("identification", "simbot", seed=1, duration=2.0)
+    return lambda: PlanarIdentifier("simbot", **kw).fit([log])
+
+
+def _no_logs():
+    from ballbot_analysis.identify import PlanarIdentifier
+
+    PlanarIdentifier("simbot").fit([])
+
+
+def _bayes(**kw):
+    from ballbot_analysis.tuning.bayesopt import BayesOpt
+
+    return lambda: BayesOpt(**{"names": ("kp", "kd"), "lower": [1.0, 1.0],
+                               "upper": [2.0, 2.0], **kw})
+
+
+def _table(**cols):
+    import pandas as pd
+
+    from ballbot_analysis.schema import check_table
+
+    return lambda: check_table(pd.DataFrame(cols), "tbl")
+
+
+LIBRARY_MESSAGES += [
+    ("identify: too few replicates", _identify(bootstrap=3),
+     ["bootstrap: expected 50 to", "replicates, found 3"]),
+    ("identify: a negative seed", _identify(seed=-2),
+     ["seed: expected a whole number of at least 0, found -2"]),
+    ("identify: segments too long", _identify(segment_s=500.0),
+     ["segment_s: expected at most", "found 500"]),
+    ("identify: a zero segment", _identify(segment_s=0.0), ["segment_s (seconds)"]),
+    ("identify: noise levels of the wrong shape", _identify(sigma=[1.0, 2.0]),
+     ["sigma: expected three positive noise levels", "found [1.0, 2.0]"]),
+    ("identify: no logs", lambda: _no_logs(),
+     ["identification: expected at least one log, found none"]),
+    ("tuning: bounds of the wrong length", _bayes(lower=[1.0]),
+     ["bounds: expected 2 lower and upper values"]),
+    ("tuning: a negative seed", _bayes(seed=-1), ["seed: expected an integer >= 0, found -1"]),
+    ("tuning: no evaluation yet", lambda: _bayes()().best(),
+     ["the optimiser has no evaluations yet"]),
+    ("table: no time column", _table(lean_x=[0.0]),
+     ["tbl: no column 't' (every canonical log needs it)"]),
+    ("table: time in text", _table(t=["a", "b"]),
+     ["tbl: column 't': non-numeric cells", "expected seconds"]),
+]
+
+
+
+
 @pytest.mark.parametrize("call,words", [c[1:] for c in LIBRARY_MESSAGES],
                          ids=[c[0] for c in LIBRARY_MESSAGES])
 def test_each_library_message(call, words):

@@ -173,26 +173,26 @@ class PlanarIdentifier(Estimator):
             raise ConfigError("sigma: expected three positive noise levels (wheel angle rad, "
                               f"lean rad, lean rate rad/s), found {sigma.tolist()}")
         if not 50 <= self.bootstrap <= BOOTSTRAP_MAX:
-            raise ConfigError(f"bootstrap (option --bootstrap): expected 50 to "
+            raise ConfigError(f"bootstrap: expected 50 to "
                               f"{BOOTSTRAP_MAX} replicates, found {self.bootstrap}")
         if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) \
                 or self.seed < 0:
-            raise ConfigError(f"seed (option --seed): expected a whole number of at least 0, "
+            raise ConfigError(f"seed: expected a whole number of at least 0, "
                               f"found {self.seed!r}")
         if self.segment_s is not None:
-            seg_s = finite_number(self.segment_s, "segment_s (option --segment, seconds)",
+            seg_s = finite_number(self.segment_s, "segment_s (seconds)",
                                   positive=True)
         else:
             seg_s = SEGMENT_AUTO_MIN_S
         if seg_s > SEGMENT_MAX_S:
-            raise ConfigError(f"segment_s (option --segment): expected at most {SEGMENT_MAX_S} "
+            raise ConfigError(f"segment_s: expected at most {SEGMENT_MAX_S} "
                               f"s (the model drifts over longer open-loop segments), found "
                               f"{seg_s:g}")
         ticks = sum(len(log) for log in logs)
         # each replicate keeps a weight per segment and a few constants per plane
         check_memory(self.bootstrap * (ticks / max(seg_s * 50, 1) + 16) * 8.0 * 4,
                      f"{self.bootstrap} bootstrap replicates over {ticks} ticks",
-                     "use fewer replicates (--bootstrap)")
+                     "use fewer bootstrap replicates")
         per_plane: dict[str, list[PlaneData]] = {"x": [], "y": []}
         for log in logs:
             for k, d in plane_data(log, prof, calibration).items():
