@@ -967,6 +967,19 @@ def test_the_ingest_manifest_says_what_the_data_was_checksummed_with(tmp_path):
         assert e["checksums"].startswith(want[Path(e["input"]).name]), e
 
 
+def _spliced(tmp_path: Path, name: str, data: bytes, at: int, new: bytes) -> Path:
+    """A copy of ``data`` with ``new`` written over it at byte ``at``."""
+    path = tmp_path / name
+    path.write_bytes(data[:at] + new + data[at + len(new):])
+    return path
+
+
+def _ingest_refused(path: Path, tmp_path: Path, match: str, *extra: str) -> str:
+    out = tmp_path / "ing"
+    return _check_refused(["ingest", str(path), "--robot", "simbot", "--out", str(out),
+                           *extra], match, out, [path])
+
+
 def _mcap_summary():
     from mcap.reader import make_reader
 
@@ -986,11 +999,7 @@ def test_a_damaged_message_definition_is_named(tmp_path, old, new, match):
     data, _ = _mcap_summary()
     at = data.rfind(old)
     assert at > 0
-    bad_file = tmp_path / "schema.mcap"
-    bad_file.write_bytes(data[:at] + new + data[at + len(new):])
-    out = tmp_path / "ing"
-    text = _check_refused(["ingest", str(bad_file), "--robot", "simbot", "--out", str(out)],
-                          match, out, [bad_file])
+    text = _ingest_refused(_spliced(tmp_path, "schema.mcap", data, at, new), tmp_path, match)
     assert "ballbot_msgs/msg/Truth" in text
 
 
@@ -1006,12 +1015,10 @@ def test_an_index_that_promises_other_counts_is_refused_or_reported(tmp_path):
     at = data.find(key, data.find(struct.pack("<Q", s.statistics.message_count),
                                   len(data) // 2))
     assert at > 0
-    bad_file = tmp_path / "stats.mcap"
-    bad_file.write_bytes(data[:at] + struct.pack("<HQ", cid, n + 1) + data[at + 10:])
+    bad_file = _spliced(tmp_path, "stats.mcap", data, at, struct.pack("<HQ", cid, n + 1))
+    _ingest_refused(bad_file, tmp_path, f"topic '{topic}': the file's index promises {n + 1} "
+                    f"messages, {n} were read")
     out = tmp_path / "ing"
-    _check_refused(["ingest", str(bad_file), "--robot", "simbot", "--out", str(out)],
-                   f"topic '{topic}': the file's index promises {n + 1} messages, {n} were "
-                   "read", out, [bad_file])
     res = runner.invoke(app, ["ingest", str(bad_file), "--robot", "simbot", "--out", str(out),
                               "--recover"])
     assert res.exit_code == 0, res.output
@@ -1048,12 +1055,10 @@ def test_a_bags_index_data_must_agree_with_its_message_records(long_bag, tmp_pat
         new = b"conn=" + struct.pack("<I", other)
     at = data.find(old, ci.data_pos + ci.size)
     assert at > 0
-    bad_bag = tmp_path / "idx.bag"
-    bad_bag.write_bytes(data[:at] + new + data[at + len(new):])
-    out = tmp_path / "ing"
-    text = _check_refused(["ingest", str(bad_bag), "--robot", "simbot", "--out", str(out)],
-                          match, out, [bad_bag])
+    bad_bag = _spliced(tmp_path, "idx.bag", data, at, new)
+    text = _ingest_refused(bad_bag, tmp_path, match)
     assert f"chunk at byte {pos}" in text
+    out = tmp_path / "ing"
     res = runner.invoke(app, ["ingest", str(bad_bag), "--robot", "simbot", "--out", str(out),
                               "--recover"])
     assert res.exit_code == 0, res.output
@@ -1094,9 +1099,6 @@ def test_a_summary_pointing_at_another_channels_message_index_is_refused(tmp_pat
     key = struct.pack("<HQ", b, off_b)
     at = data.find(key, s.chunk_indexes[0].chunk_start_offset + ci.chunk_length)
     assert at > 0
-    bad_file = tmp_path / "swap.mcap"
-    bad_file.write_bytes(data[:at] + struct.pack("<HQ", b, off_a) + data[at + 10:])
-    out = tmp_path / "ing"
-    _check_refused(["ingest", str(bad_file), "--robot", "simbot", "--out", str(out)],
-                   f"the message index at byte {off_a} is channel {a}'s, the summary lists "
-                   f"it for channel {b}", out, [bad_file])
+    _ingest_refused(_spliced(tmp_path, "swap.mcap", data, at, struct.pack("<HQ", b, off_a)),
+                    tmp_path, f"the message index at byte {off_a} is channel {a}'s, the "
+                    f"summary lists it for channel {b}")

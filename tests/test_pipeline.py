@@ -83,6 +83,15 @@ def _drop_table(text: str, head: str) -> str:
     return text[:start] + text[end + 1:]
 
 
+def _small(simulate: bool) -> str:
+    """The pipeline without identification (the slowest stage), on one log."""
+    small = _drop_table(_drop_table(PIPELINE, "[inputs.id]"), "[steps.identify]")
+    return (small.replace('inputs = ["sk", "id"]', 'inputs = ["sk"]')
+            .replace('params = "identify"\nsimulate = false\n',
+                     "" if simulate else "simulate = false\n")
+            .replace('logs = ["sk_*.parquet"]', 'logs = ["sk_push.parquet"]'))
+
+
 def _tree(root: Path) -> dict[str, str]:
     """Every file's hash under ``root`` but the run's log (the one file with times)."""
     return {p.relative_to(root).as_posix(): sha256_path(p) for p in sorted(root.rglob("*"))
@@ -422,12 +431,7 @@ def test_the_three_executors_write_the_same_bytes(archive, tmp_path):
     """In this process, two local processes and a two-worker Dask LocalCluster."""
     distributed = pytest.importorskip("distributed")
     lab = _copy(archive, tmp_path)
-    # no identification (the slowest stage); the report re-simulated this time
-    small = _drop_table(_drop_table(PIPELINE, "[inputs.id]"), "[steps.identify]")
-    small = (small.replace('inputs = ["sk", "id"]', 'inputs = ["sk"]')
-             .replace('params = "identify"\nsimulate = false\n', "")
-             .replace('logs = ["sk_*.parquet"]', 'logs = ["sk_push.parquet"]'))
-    (lab / "small.toml").write_text(small)
+    (lab / "small.toml").write_text(_small(simulate=True))  # the report re-simulated
     _run([lab / "small.toml", "--out", tmp_path / "one", "--workers", "1"])
     _run([lab / "small.toml", "--out", tmp_path / "two", "--workers", "2"])
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
@@ -514,35 +518,6 @@ def test_pipeline_errors_never_dump_the_parsed_file(archive, tmp_path, edit, mat
     assert len(res.output) < 400
 
 
-CACHE_FUZZ = """\
-schema = "ballbot.pipeline/1"
-name = "fuzz"
-inputs_root = "archive"
-output = "out"
-
-[inputs.sk]
-robot = "simbot"
-logs = ["sk_*.parquet"]
-
-[inputs.cpi]
-robot = "simbot"
-logs = ["cpi/*.parquet"]
-
-[steps.ingest]
-stage = "ingest"
-inputs = ["sk"]
-
-[steps.cpi]
-stage = "calibrate-cpi"
-inputs = ["cpi"]
-ref_distance = "30 cm"
-
-[steps.report]
-stage = "report"
-inputs = ["sk"]
-calibration = ["cpi"]
-simulate = false
-"""
 
 
 @pytest.fixture(scope="module")
@@ -550,8 +525,7 @@ def fuzz_lab(archive, tmp_path_factory):
     """The archive with one station-keeping log, run once; its tree kept aside."""
     lab = tmp_path_factory.mktemp("fuzz") / "lab"
     shutil.copytree(archive, lab)
-    (lab / "archive/sk_still.parquet").unlink()
-    (lab / "fuzz.toml").write_text(CACHE_FUZZ, encoding="utf-8")
+    (lab / "fuzz.toml").write_text(_small(simulate=False), encoding="utf-8")
     _run([lab / "fuzz.toml", "--workers", "1"])
     shutil.copytree(lab / "out", lab.parent / "pristine")
     return lab, _tree(lab / "out")
