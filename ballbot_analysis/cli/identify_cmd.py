@@ -21,6 +21,7 @@ from .options import (
     calibration_option,
     input_paths,
     load_calibrations,
+    options_named,
     overwrite_option,
     recover_option,
     robot_option,
@@ -101,7 +102,8 @@ def identify(logs: list[Path] = typer.Argument(...),
                         overwrite=overwrite) as stage:
         cal = load_calibrations(calibration, prof)
         dfs = [read_log(p, prof, recover=recover) for p in logs]
-        with stage_progress("identify") as say:
+        with stage_progress("identify") as say, options_named(
+                {"segment_s": "--segment", "bootstrap": "--bootstrap", "seed": "--seed"}):
             res = PlanarIdentifier(profile=prof, friction=friction, segment_s=segment,
                                    bootstrap=bootstrap, seed=seed, sensor_bias=sensor_bias,
                                    delay=delay).fit(dfs, calibration=cal, progress=say).result_

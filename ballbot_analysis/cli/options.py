@@ -3,10 +3,27 @@
 from __future__ import annotations
 
 import json
+from collections.abc import Iterator, Mapping
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
 from ..errors import ConfigError
+
+
+@contextmanager
+def options_named(names: Mapping[str, str]) -> Iterator[None]:
+    """The library's errors about its parameters (``segment_s: expected ...``) said with
+    the command-line option that set them: ``{"segment_s": "--segment"}`` turns that
+    message into ``option --segment: segment_s: expected ...``."""
+    try:
+        yield
+    except ConfigError as err:
+        text = str(err)
+        for param, option in names.items():
+            if text.startswith((f"{param}:", f"{param} (", f"{param}[")):
+                raise ConfigError(f"option {option}: {text}") from err
+        raise
 
 
 def parse_value(text: str) -> Any:

@@ -14,7 +14,14 @@ from ..io import FORMATS, write_log
 from ..io.provenance.atomic import staged_outputs
 from ..io.writers.canonical import sidecar_path
 from ..sim import SCENARIOS, simulate
-from .options import input_paths, overwrite_option, parse_pairs, parse_push, robot_option
+from .options import (
+    input_paths,
+    options_named,
+    overwrite_option,
+    parse_pairs,
+    parse_push,
+    robot_option,
+)
 from .progress import progress_bar
 
 Scenario = StrEnum("Scenario", {s.replace("-", "_"): s for s in SCENARIOS})  # type: ignore[misc]
@@ -84,7 +91,9 @@ def simulate_(
     files = [out] if fmt_ == "parquet" else [out, sidecar_path(out)]
     with staged_outputs("simulate", files, inputs=input_paths(prof),
                         overwrite=overwrite) as stage, \
-            progress_bar(f"simulating {scenario}") as bar:
+            progress_bar(f"simulating {scenario}") as bar, options_named(
+                {"seed": "--seed", "duration": "--duration", "params": "--param",
+                 "param_scale": "--param-scale"}):
         df = simulate(scenario.value, prof, seed=seed, duration=duration,
                       controller=controller.value if controller else None,  # type: ignore[arg-type]
                       noise=noise, params=parse_pairs(param, "--param"),
