@@ -356,9 +356,31 @@ def read_spans(fh: BinaryIO, base: int, size: int, wanted: np.ndarray,
     return w, b"".join(pieces), new_off, new_end
 
 
-_OP_MSG_FIELD = np.frombuffer(b"\x04\x00\x00\x00op=\x02", np.uint8)
-_CONN_FIELD = np.frombuffer(b"\x09\x00\x00\x00conn=", np.uint8)
-_TIME_FIELD = np.frombuffer(b"\x0d\x00\x00\x00time=", np.uint8)
+
+
+def _same_layout(head: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """For message-record headers of 38 bytes (one per row of ``head``): whether each has
+    the first row's layout (the op, conn and time fields at the same places, op = 2), and
+    then its conn and time (ns) fields."""
+    n = head.shape[0]
+    none = np.zeros(n, bool), np.full(n, -1, np.int64), np.full(n, -1, np.int64)
+    at: dict[bytes, int] = {}
+    pos = 0
+    first = head[0].tobytes()
+    while pos + 4 <= 38:
+        size = int.from_bytes(first[pos:pos + 4], "little")
+        name = first[pos + 4:pos + 4 + size].partition(b"=")[0]
+        at[name] = pos
+        pos += 4 + size
+    if pos != 38 or {b"op", b"conn", b"time"} - set(at) or \
+            first[at[b"op"] + 7] != OP_MSG or len(at) != 3:
+        return none
+    names = np.concatenate([np.arange(k, k + 4 + len(name) + 1) for name, k in at.items()])
+    same = np.all(head[:, names] == head[0, names], axis=1) & (head[:, at[b"op"] + 7] == OP_MSG)
+    c, t = at[b"conn"] + 9, at[b"time"] + 9
+    conn = head[:, c:c + 4].copy().view("<u4").ravel().astype(np.int64)
+    secs = head[:, t:t + 8].copy().view("<u4").astype(np.int64)
+    return same, conn, secs[:, 0] * 1_000_000_000 + secs[:, 1]
 
 
 def payloads(chunk: ChunkMessages, path: Path) -> tuple[np.ndarray, np.ndarray]:
@@ -382,18 +404,9 @@ def payloads(chunk: ChunkMessages, path: Path) -> tuple[np.ndarray, np.ndarray]:
         if std.any():
             o = off[std]
             head = u8[o[:, None] + 4 + np.arange(38)]
-            has_op = np.zeros(o.size, bool)
-            conn = np.full(o.size, -1, np.int64)
-            stamp = np.full(o.size, -1, np.int64)
-            for k in (0, 8, 13, 17, 21, 30):  # where a field can start in 38 bytes
-                has_op |= np.all(head[:, k:k + 8] == _OP_MSG_FIELD, axis=1)
-                if k + 13 <= 38:
-                    at = np.all(head[:, k:k + 9] == _CONN_FIELD, axis=1)
-                    conn[at] = head[at, k + 9:k + 13].copy().view("<u4").ravel()
-                if k + 17 <= 38:
-                    at = np.all(head[:, k:k + 9] == _TIME_FIELD, axis=1)
-                    secs = head[at, k + 9:k + 17].copy().view("<u4")
-                    stamp[at] = secs[:, 0].astype(np.int64) * 1_000_000_000 + secs[:, 1]
+            # the writer's field order, from the first record: every record with the same
+            # names at the same places is read at once, any other one by one (below)
+            has_op, conn, stamp = _same_layout(head)
             dpos = o + 4 + 38
             dl = u8[dpos[:, None] + np.arange(4)].copy().view("<u4").ravel().astype(np.int64)
             idx = np.nonzero(std)[0][has_op]
