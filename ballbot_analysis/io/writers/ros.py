@@ -106,15 +106,15 @@ def topic_messages(df: pd.DataFrame, ros: Literal[1, 2]) -> tuple[Any, list[tupl
     mice = [f"mouse{i}_{a}" for i in range(n_mouse) for a in "xy"]
     none = np.zeros(len(df), bool)  # a topic the log has no columns for
     ok: dict[str, np.ndarray] = {
-          "/imu/data": finite("rate_x", "rate_y", "rate_z") & np.isfinite(q).all(axis=1),
-          "/ballbot/mouse": finite(*mice),
-          "/ballbot/wheels": finite(*(f"wheel{i}" for i in range(n_wheels))),
-          "/ballbot/torque_cmd": finite("tau_x", "tau_y", "tau_z") if has["torque"] else none,
-          "/ballbot/push": finite("force_x", "force_y") if has["push"] else none,
-          "/ballbot/lean_ref": finite("lean_x_ref", "lean_y_ref") if has["lean_ref"] else none,
-          "/ballbot/position_ref": finite("x_ref", "y_ref") if has["position_ref"] else none,
-          "/ballbot/truth": finite(*(f"true_{f}" for f in TRUTH_FIELDS)) if has_truth
-          else none}
+        "/imu/data": finite("rate_x", "rate_y", "rate_z") & np.isfinite(q).all(axis=1),
+        "/ballbot/mouse": finite(*mice),
+        "/ballbot/wheels": finite(*(f"wheel{i}" for i in range(n_wheels))),
+        "/ballbot/torque_cmd": finite("tau_x", "tau_y", "tau_z") if has["torque"] else none,
+        "/ballbot/push": finite("force_x", "force_y") if has["push"] else none,
+        "/ballbot/lean_ref": finite("lean_x_ref", "lean_y_ref") if has["lean_ref"] else none,
+        "/ballbot/position_ref": finite("x_ref", "y_ref") if has["position_ref"] else none,
+        "/ballbot/truth": finite(*(f"true_{f}" for f in TRUTH_FIELDS)) if has_truth
+        else none}
 
     def counts(axis: str) -> np.ndarray:
         v = np.stack([cols[f"mouse{i}_{axis}"] for i in range(n_mouse)], 1).astype(float)
