@@ -330,6 +330,30 @@ def _bayes(**kw):
                                "upper": [2.0, 2.0], **kw})
 
 
+def _tune(controller, evaluations):
+    from ballbot_analysis.tuning import tune
+
+    tune(_shipped("simbot"), controller, evaluations)
+
+
+def _control(kind):
+    from ballbot_analysis.control.runtime import control_law_from_profile
+
+    control_law_from_profile(_shipped("simbot"), kind)
+
+
+def _checks(checks):
+    from ballbot_analysis.report import parse_checks
+
+    parse_checks(checks)
+
+
+def _shipped(name):
+    from ballbot_analysis import profiles
+
+    return profiles.load(name)
+
+
 def _table(**cols):
     import pandas as pd
 
@@ -355,6 +379,14 @@ LIBRARY_MESSAGES += [
     ("tuning: a negative seed", _bayes(seed=-1), ["seed: expected an integer >= 0, found -1"]),
     ("tuning: no evaluation yet", lambda: _bayes()().best(),
      ["the optimiser has no evaluations yet"]),
+    ("tuning: an unknown controller", lambda: _tune("mpc", 4),
+     ["controller: expected pid or lqr, found 'mpc'"]),
+    ("tuning: one evaluation", lambda: _tune("pid", 1),
+     ["evaluations: expected 2 to 500 gain sets, found 1"]),
+    ("control: an unknown controller", lambda: _control("mpc"),
+     ["controller: expected 'pid', 'lqr' or 'lqr_reduced', found 'mpc'"]),
+    ("report: a malformed check", lambda: _checks(["lean<=e"]),
+     ["check 'lean<=e': expected NAME<=NUMBER"]),
     ("table: no time column", _table(lean_x=[0.0]),
      ["tbl: no column 't' (every canonical log needs it)"]),
     ("table: time in text", _table(t=["a", "b"]),

@@ -21,7 +21,7 @@ def options_named(names: Mapping[str, str]) -> Iterator[None]:
     except ConfigError as err:
         text = str(err)
         for param, option in names.items():
-            if text.startswith((f"{param}:", f"{param} (", f"{param}[")):
+            if text.startswith((f"{param}:", f"{param} (", f"{param}[", f"{param} '")):
                 raise ConfigError(f"option {option}: {text}") from err
         raise
 

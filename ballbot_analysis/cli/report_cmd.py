@@ -17,6 +17,7 @@ from .options import (
     calibration_option,
     input_paths,
     load_calibrations,
+    options_named,
     overwrite_option,
     plant_of,
     recover_option,
@@ -80,7 +81,8 @@ def report(log: Path = typer.Argument(...),
     from ..report import build_report, parse_checks, write_report_files
 
     checks = list(check or [])
-    parse_checks(checks)  # a malformed --check fails before any work
+    with options_named({"check": "--check"}):
+        parse_checks(checks)  # a malformed --check fails before any work
     prof = profiles.load(robot)
     with staged_outputs("report", folder=out,
                         inputs=input_paths(prof, log, calibration, params),

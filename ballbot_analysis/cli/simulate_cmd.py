@@ -93,7 +93,7 @@ def simulate_(
                         overwrite=overwrite) as stage, \
             progress_bar(f"simulating {scenario}") as bar, options_named(
                 {"seed": "--seed", "duration": "--duration", "params": "--param",
-                 "param_scale": "--param-scale"}):
+                 "param_scale": "--param-scale", "controller": "--controller"}):
         df = simulate(scenario.value, prof, seed=seed, duration=duration,
                       controller=controller.value if controller else None,  # type: ignore[arg-type]
                       noise=noise, params=parse_pairs(param, "--param"),

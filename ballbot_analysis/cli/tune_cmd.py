@@ -12,7 +12,7 @@ from .. import profiles
 from ..errors import ConfigError, InputError
 from ..io.provenance.atomic import staged_outputs
 from ..io.provenance.manifest import input_entry, manifest
-from .options import input_paths, overwrite_option, plant_of, robot_option
+from .options import input_paths, options_named, overwrite_option, plant_of, robot_option
 
 
 def tune(robot: str = robot_option(),
@@ -59,10 +59,12 @@ def tune(robot: str = robot_option(),
     if ask and tell:
         raise ConfigError("options --ask and --tell: give one (ask for gains, then tell "
                           "the trial's logs)")
-    if ask or tell:
-        _ask_tell(prof, out, controller, seed, cfg, ask, list(tell or []), overwrite)
-        return
-    _simulated(prof, out, controller, trials, seed, params, cfg, write_profile, overwrite)
+    with options_named({"controller": "--controller", "evaluations": "--trials",
+                         "seed": "--seed"}):
+        if ask or tell:
+            _ask_tell(prof, out, controller, seed, cfg, ask, list(tell or []), overwrite)
+            return
+        _simulated(prof, out, controller, trials, seed, params, cfg, write_profile, overwrite)
 
 
 def _simulated(prof: Any, out: Path, controller: str, trials: int, seed: int,

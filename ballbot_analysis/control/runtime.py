@@ -117,6 +117,6 @@ def control_law_from_profile(profile: Profile, kind: Kind | None = None,
     elif kind == "lqr_reduced":
         d = design_lqr_reduced(params, c.lqr_reduced.q_matrix(), c.lqr_reduced.r)
     else:
-        raise ConfigError(f"controller (option --controller): expected 'pid', 'lqr' or "
+        raise ConfigError(f"controller: expected 'pid', 'lqr' or "
                           f"'lqr_reduced', found {kind!r}")
     return ControlLaw(kind, params, gains, K=d.K.ravel(), V=d.V)

@@ -108,7 +108,7 @@ def parse_check(expr: str) -> tuple[str, str, float]:
         except ValueError:
             limit = None
     if m is None or limit is None or not math.isfinite(limit):
-        raise ConfigError(f"option --check {expr!r}: expected NAME<=NUMBER (or <, >=, >, ==) "
+        raise ConfigError(f"check {expr!r}: expected NAME<=NUMBER (or <, >=, >, ==) "
                           "with a finite number, e.g. lean_max_deg<=0.15")
     return m.group(1), m.group(2), limit
 

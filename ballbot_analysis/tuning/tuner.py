@@ -56,7 +56,7 @@ def search_space(profile: Profile, controller: str, cfg: CostConfig
         q = np.diag(c.lqr.q_matrix())
         base = dict(zip(LQR_NAMES, q.tolist(), strict=True))
     else:
-        raise ConfigError(f"controller (option --controller): expected "
+        raise ConfigError(f"controller: expected "
                           f"{' or '.join(CONTROLLERS)}, found {controller!r}")
     names = tuple(base)
     lo, hi = [], []
@@ -230,7 +230,7 @@ def tune(profile: Profile, controller: str = "pid", evaluations: int = 30,
     """Bayesian optimisation of ``controller``'s gains over ``evaluations`` gain sets."""
     cfg = cfg or CostConfig()
     if not 2 <= evaluations <= 500:
-        raise ConfigError(f"trials (option --trials): expected 2 to 500 gain sets, found "
+        raise ConfigError(f"evaluations: expected 2 to 500 gain sets, found "
                           f"{evaluations}")
     names, base, lo, hi = search_space(profile, controller, cfg)
     opt = BayesOpt(names, lo, hi, seed=seed, start=base)
