@@ -474,3 +474,22 @@ def test_each_output_path_message(tmp_path, name, words):
     for w in words:
         assert w in text, f"{w!r} not in: {text}"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["folder.parquet"]
+
+
+@pytest.mark.parametrize("kw,words", [
+    ({"workers": 0}, ["workers: expected at least 1, found 0"]),
+    ({"workers": 2, "scheduler": "tcp://127.0.0.1:9"},
+     ["workers and scheduler: give one; the cluster's workers run the tasks"]),
+    ({"inputs": "no_such_archive"}, ["inputs 'no_such_archive': no such folder"]),
+])
+def test_each_pipeline_run_message(tmp_path, monkeypatch, kw, words):
+    """``pipeline.run``'s own words (the CLI adds the option: 'option --workers: ...')."""
+    from ballbot_analysis import pipeline
+
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(BallbotError) as info:
+        pipeline.run(ROOT / "pipelines" / "demo.toml", tmp_path / "out", **kw)
+    text = str(info.value)
+    for w in words:
+        assert w in text, f"{w!r} not in: {text}"
+    assert "option --" not in text and not (tmp_path / "out").exists()

@@ -76,10 +76,15 @@ def run(pipeline: Path = typer.Argument(..., help="Pipeline file (ballbot.pipeli
     Exit code 0 when every task passed, 1 when a check failed, 2 when an input or a
     stage failed (the other logs are processed all the same)."""
     from ..pipeline import run as run_pipeline
+    from .options import options_named
 
-    report_run(run_pipeline(pipeline, out, inputs=inputs, workers=workers,
-                            scheduler=scheduler, fail_fast=not keep_going, force=force,
-                            dry_run=dry_run))
+    with options_named({"scheduler": "--scheduler", "workers and scheduler":
+                        "--workers/--scheduler", "workers": "--workers",
+                        "inputs": "--inputs"}):
+        res = run_pipeline(pipeline, out, inputs=inputs, workers=workers,
+                           scheduler=scheduler, fail_fast=not keep_going, force=force,
+                           dry_run=dry_run)
+    report_run(res)
 
 
 def register(root: typer.Typer) -> None:

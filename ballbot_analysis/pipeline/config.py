@@ -242,5 +242,5 @@ def load(path: str | os.PathLike[str],
     if inputs_root is not None:
         root = Path(inputs_root)
         if not root.is_dir():
-            raise ConfigError(f"option --inputs {root}: no such folder")
+            raise ConfigError(f"inputs {str(root)!r}: no such folder")
     return LoadedPipeline(cfg, p, hashlib.sha256(text.encode()).hexdigest(), root)

@@ -102,12 +102,12 @@ class Dask:
         try:
             from distributed import Client
         except ImportError as err:
-            raise ConfigError("option --scheduler: needs dask.distributed; install it with "
+            raise ConfigError("scheduler: needs dask.distributed; install it with "
                               "pip install 'ballbot-analysis[dask]'") from err
         try:
             self._client = Client(address, timeout="10s", set_as_default=False)
         except (OSError, TimeoutError, ValueError) as err:
-            raise ConfigError(f"option --scheduler {address}: cannot connect ({err})") from err
+            raise ConfigError(f"scheduler {address!r}: cannot connect ({err})") from err
         self.name = f"Dask scheduler {address}"
         self._check_versions(address)
         self._futures: list[Any] = []
@@ -120,18 +120,18 @@ class Dask:
             theirs = self._client.run(_worker_versions)
         except Exception as err:
             self.close()
-            raise ConfigError(f"option --scheduler {address}: a worker cannot import "
+            raise ConfigError(f"scheduler {address!r}: a worker cannot import "
                               f"ballbot_analysis ({err}); install the package on every "
                               "worker") from err
         if not theirs:
             self.close()
-            raise ConfigError(f"option --scheduler {address}: the cluster has no workers")
+            raise ConfigError(f"scheduler {address!r}: the cluster has no workers")
         for worker, v in sorted(theirs.items()):
             diff = sorted(k for k in mine if v.get(k) != mine[k])
             if diff:
                 self.close()
                 raise ConfigError(
-                    f"option --scheduler {address}: worker {worker} runs different versions "
+                    f"scheduler {address!r}: worker {worker} runs different versions "
                     "(" + ", ".join(f"{k} {v.get(k)} here {mine[k]}" for k in diff[:4])
                     + "); outputs would not match a local run — install the same versions")
 
@@ -173,10 +173,10 @@ def _worker_versions() -> dict[str, str | None]:
 def check_executor(workers: int | None, scheduler: str | None) -> None:
     """Conflicting or impossible options, before any work."""
     if scheduler is not None and workers is not None:
-        raise ConfigError("options --workers and --scheduler conflict: the cluster's "
+        raise ConfigError("workers and scheduler: give one; the cluster's "
                           "workers run the tasks")
     if workers is not None and workers < 1:
-        raise ConfigError(f"option --workers: expected at least 1, found {workers}")
+        raise ConfigError(f"workers: expected at least 1, found {workers}")
 
 
 def executor(workers: int | None, scheduler: str | None) -> Executor:
