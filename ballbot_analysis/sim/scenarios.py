@@ -157,7 +157,7 @@ def _station_keeping(inp: ScenarioInputs, pushes: Any = None, yaw_rate_deg_s: fl
         if p.t >= inp.t[-1]:
             raise ConfigError(f"option 'pushes[{i}]': 't' = {p.t:g} s is after the run ends "
                               f"({inp.t[-1]:g} s): it would never act; push earlier or set a "
-                              "longer --duration")
+                              "longer duration")
     inp.push_force, inp.push_height = push_forces(inp.t, plist)
     inp.meta["pushes"] = [p.to_dict() for p in plist]
     _yaw(inp, yaw_rate_deg_s, 0.0)

@@ -64,7 +64,7 @@ def _setup(scenario: str, profile: Profile, seed: int, duration: float | None, b
     # the engine keeps ~60 float64 traces per member and tick, the log as many again
     check_memory(ticks * batch * 120 * 8.0, f"simulating {dur:g} s at "
                  f"{profile.controller.rate:g} Hz for {batch} run(s) ({ticks} ticks each)",
-                 "shorten --duration or lower the batch size")
+                 "shorten the duration or lower the batch size")
     t = np.arange(ticks) * dt
     i = profile.imu
     imu = ImuModel.draw(rng, batch, i.lean_noise * noise, i.yaw_noise * noise,
