@@ -160,7 +160,7 @@ def plan(tasks: list[Task], root: Path, force: bool = False) -> list[Planned]:
     runs: set[str] = set()
     out = []
     for t in tasks:
-        m = _manifest(t, root)  # read once: for the reason, and the cached result
+        m = read_manifest(root / t.unit)  # read once: for the reason, and the cached result
         reason = "--force" if force else _stale(t, root, m)
         cached = None if reason else _outcome(m)
         if not reason and cached is None:
@@ -177,10 +177,10 @@ def plan(tasks: list[Task], root: Path, force: bool = False) -> list[Planned]:
     return out
 
 
-def _manifest(t: Task, root: Path) -> dict[str, Any] | None:
-    f = root / t.unit / "manifest.json"
+def read_manifest(folder: Path) -> dict[str, Any] | None:
+    """A task's or the root's ``manifest.json`` as a table (None if it cannot be read)."""
     try:
-        d = json.loads(f.read_text(encoding="utf-8"))
+        d = json.loads((folder / "manifest.json").read_text(encoding="utf-8"))
     except (OSError, ValueError):
         return None
     return d if isinstance(d, dict) else None
@@ -195,11 +195,9 @@ def _outcome(m: dict[str, Any] | None) -> Outcome | None:
     return out if out.status in STATUS else None
 
 
-def _changed_output(folder: Path, m: dict[str, Any]) -> str:
-    """Why a cached task's outputs cannot be reused ("" when every one still has the hash
-    its manifest recorded): an output edited, damaged or replaced since it was written."""
-    from ..io.provenance.hashing import sha256_path
-
+def changed_output(folder: Path, m: dict[str, Any]) -> str:
+    """Why a folder's outputs cannot be reused ("" when every one still has the hash its
+    manifest ``m`` recorded): an output edited, damaged or replaced since it was written."""
     hashes = m.get("output_sha256")
     if not isinstance(hashes, dict):
         return "its manifest records no output hashes (written by an older version)"
@@ -221,7 +219,7 @@ def _stale(t: Task, root: Path, m: dict[str, Any] | None) -> str:
         missing = [o for o in m.get("outputs", []) if not (root / t.unit / o).exists()]
         if missing:
             return f"output {missing[0]} is missing"
-        return _changed_output(root / t.unit, m)
+        return changed_output(root / t.unit, m)
     c = m.get("cache")
     old: dict[str, Any] = c if isinstance(c, dict) else {}
     new = t.cache

@@ -8,7 +8,6 @@ run goes. A root that exists must be empty or a previous output of ``ballbot run
 
 from __future__ import annotations
 
-import json
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -19,7 +18,7 @@ from ..io.provenance.hashing import sha256_path
 from . import config as C
 from . import index as X
 from .execute import Executor, Progress, check_executor, executor
-from .plan import Planned, build, plan
+from .plan import Planned, build, changed_output, plan, read_manifest
 from .tasks import Outcome
 
 COMMAND = "pipeline"
@@ -68,21 +67,12 @@ def _claim(root: Path, inputs: list[Path], dry_run: bool) -> None:
                           "choose another --out, or empty it") from err
     if dry_run:
         return
-    if not _readable_manifest(root):
+    if read_manifest(root) is None:
         from ..io import write_json
         from ..io.provenance.manifest import manifest
 
         root.mkdir(parents=True, exist_ok=True)
         write_json(root / MANIFEST, manifest(COMMAND, [], outputs=[], status="running"))
-
-
-def _readable_manifest(root: Path) -> bool:
-    import json
-
-    try:
-        return isinstance(json.loads((root / MANIFEST).read_text(encoding="utf-8")), dict)
-    except (OSError, ValueError):
-        return False
 
 
 def _remove_stale(root: Path, planned: list[Planned], outcomes: dict[str, Outcome]
@@ -91,7 +81,6 @@ def _remove_stale(root: Path, planned: list[Planned], outcomes: dict[str, Outcom
     when it failed this run or its input did (its inputs changed, so the old output is
     not of them), and folders of tasks the pipeline no longer has (a log gone or no longer
     matched). Only folders a pipeline task wrote (their manifest says so) are touched."""
-    import json
     import shutil
 
     units = {p.task.unit for p in planned}
@@ -112,10 +101,7 @@ def _remove_stale(root: Path, planned: list[Planned], outcomes: dict[str, Outcom
         unit = d.relative_to(root).as_posix()
         if unit in units or any(u.startswith(unit + "/") for u in units):
             continue
-        try:
-            cmd = json.loads(m.read_text(encoding="utf-8")).get("command", "")
-        except (OSError, ValueError, AttributeError):
-            continue
+        cmd = (read_manifest(d) or {}).get("command", "")
         if isinstance(cmd, str) and cmd.startswith("pipeline "):
             shutil.rmtree(d, ignore_errors=True)
             removed.append({"unit": unit, "why": "the pipeline no longer has this task (its "
@@ -238,10 +224,12 @@ def _current(root: Path, s: dict[str, Any]) -> bool:
 
     try:
         same = (root / "summary.json").read_bytes() == json_bytes(s)
-        written = json.loads((root / MANIFEST).read_text(encoding="utf-8"))["output_sha256"]
-        return same and all(sha256_path(root / f) == written[f] for f in OVERVIEW)
-    except (OSError, ValueError, KeyError, TypeError):
+    except OSError:
         return False
+    m = read_manifest(root)
+    hashed = m.get("output_sha256") if m is not None else None
+    return (same and m is not None and isinstance(hashed, dict) and set(OVERVIEW) <= set(hashed)
+            and not changed_output(root, m))
 
 
 def _write_overview(root: Path, s: dict[str, Any], planned: list[Planned],
