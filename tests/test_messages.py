@@ -222,11 +222,12 @@ def test_a_parquet_log_with_a_column_twice(tmp_path):
                      names=["t", "rate_z", "rate_z"])
     p = tmp_path / "twice.parquet"
     pq.write_table(table, p)
-    res = runner.invoke(app, ["ingest", str(p), "--robot", "simbot", "--out",
-                              str(tmp_path / "o")])
-    assert res.exit_code == 2, res.output
-    text = " ".join(res.output.split())
-    assert "twice.parquet: column(s) rate_z appear more than once" in text, text
+    for args in (["ingest", str(p), "--robot", "simbot", "--out", str(tmp_path / "o")],
+                 ["inspect", str(p)]):  # inspect checks what ingest checks, in its words
+        res = runner.invoke(app, args)
+        assert res.exit_code == 2, res.output
+        text = " ".join(res.output.split())
+        assert "twice.parquet: column(s) rate_z appear more than once" in text, text
 
 
 SIMBOT_TOML = ROOT / "ballbot_analysis/profiles/robots/simbot.toml"

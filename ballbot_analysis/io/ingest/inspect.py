@@ -15,7 +15,7 @@ from ...profiles import Profile
 from ..containers.formats import open_container
 from ..containers.read import read_container_topic
 from ..provenance.inputs import check_input
-from .logs import _canonical_table, _read_text_table, detect, find_gaps
+from .logs import _canonical_table, _read_text_table, detect, find_gaps, read_parquet_log
 
 
 def _times(t_ns: np.ndarray) -> dict[str, Any]:
@@ -81,12 +81,7 @@ def inspect_log(path: str | os.PathLike[str], profile: Profile | str | None = No
         out["columns"] = [str(c) for c in table.columns]
         fields = {None: set(out["columns"])}
     else:
-        from ..writers.canonical import read_parquet
-
-        try:  # the whole file, its page checksums verified, as ingest reads it
-            table = read_parquet(p)
-        except Exception as err:  # pyarrow raises ArrowInvalid, OSError...
-            raise FormatError(f"{p}: not a readable Parquet file ({err})") from err
+        table = read_parquet_log(p)  # the whole file, as ingest reads it
         _canonical_table(table, p, {"warnings": [], "gaps": [], "skipped": []})
         out["rows"] = len(table)
         out["columns"] = [str(c) for c in table.columns]

@@ -486,6 +486,24 @@ def _each_column_once(names: list[Any], path: Path) -> None:
                          "expected each column once (a damaged or hand-merged file?)")
 
 
+def read_parquet_log(p: Path) -> pd.DataFrame:
+    """A Parquet log read whole (its page checksums verified), each column named once;
+    pyarrow's errors as the file's."""
+    import pyarrow.parquet as pq
+
+    from ..writers.canonical import read_parquet
+
+    try:
+        names = pq.read_schema(p).names
+    except Exception as err:  # pyarrow raises ArrowInvalid, OSError...
+        raise FormatError(f"{p}: not a readable Parquet file ({err})") from err
+    _each_column_once(names, p)  # in these words, not pyarrow's
+    try:
+        return read_parquet(p)
+    except Exception as err:
+        raise FormatError(f"{p}: not a readable Parquet file ({err})") from err
+
+
 def _canonical_table(table: pd.DataFrame, path: Path,
                      info: dict[str, Any] | None = None) -> pd.DataFrame:
     """A table whose columns already carry canonical names: validate and pass through.
@@ -566,19 +584,7 @@ def read_log(path: str | os.PathLike[str], profile: Profile | str, *,
 def _read_log(p: Path, prof: Profile, recover: bool, digest: BackgroundHash) -> pd.DataFrame:
     kind = detect(p)
     if kind == "parquet":
-        from ..writers.canonical import read_parquet
-
-        try:
-            import pyarrow.parquet as pq
-
-            names = pq.read_schema(p).names
-        except Exception as err:
-            raise FormatError(f"{p}: not a readable Parquet file ({err})") from err
-        _each_column_once(names, p)  # in these words, not pyarrow's
-        try:
-            df = read_parquet(p)
-        except Exception as err:
-            raise FormatError(f"{p}: not a readable Parquet file ({err})") from err
+        df = read_parquet_log(p)
         base_attrs = dict(df.attrs)
         info: dict[str, Any] = {"warnings": [], "gaps": [], "skipped": [],
                                 "clock": base_attrs.get("clock", "file")}
