@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import bz2
 import struct
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import BinaryIO
@@ -29,17 +30,21 @@ _INDEX = np.dtype([("sec", "<u4"), ("nsec", "<u4"), ("offset", "<u4")])
 MESSAGE_BYTES_MIN = 12
 
 
-def fields(header: bytes) -> dict[str, bytes]:
-    out, pos, n = {}, 0, len(header)
+def _field_spans(header: bytes) -> Iterator[tuple[str, int, int, bytes]]:
+    """Each ``len name=value`` field of a record header: (name, where it starts, where
+    it ends, value); ValueError for a field that is not one."""
+    pos, n = 0, len(header)
     while pos + 4 <= n:
         size = _U32.unpack_from(header, pos)[0]
-        pos += 4
-        name, sep, value = header[pos:pos + size].partition(b"=")
-        if not sep or pos + size > n:
+        name, sep, value = header[pos + 4:pos + 4 + size].partition(b"=")
+        if not sep or pos + 4 + size > n:
             raise ValueError("bad header field")
-        out[name.decode("ascii", "replace")] = value
-        pos += size
-    return out
+        yield name.decode("ascii", "replace"), pos, pos + 4 + size, value
+        pos += 4 + size
+
+
+def fields(header: bytes) -> dict[str, bytes]:
+    return {name: value for name, _, _, value in _field_spans(header)}
 
 
 def why(err: BaseException) -> str:
@@ -364,20 +369,18 @@ def _same_layout(head: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     then its conn and time (ns) fields."""
     n = head.shape[0]
     none = np.zeros(n, bool), np.full(n, -1, np.int64), np.full(n, -1, np.int64)
-    at: dict[bytes, int] = {}
-    pos = 0
     first = head[0].tobytes()
-    while pos + 4 <= 38:
-        size = int.from_bytes(first[pos:pos + 4], "little")
-        name = first[pos + 4:pos + 4 + size].partition(b"=")[0]
-        at[name] = pos
-        pos += 4 + size
-    if pos != 38 or {b"op", b"conn", b"time"} - set(at) or \
-            first[at[b"op"] + 7] != OP_MSG or len(at) != 3:
+    try:
+        spans = list(_field_spans(first))
+    except ValueError:
+        return none
+    at = {name: start for name, start, _, _ in spans}
+    if not spans or spans[-1][2] != 38 or set(at) != {"op", "conn", "time"} or \
+            first[at["op"] + 7] != OP_MSG:
         return none
     names = np.concatenate([np.arange(k, k + 4 + len(name) + 1) for name, k in at.items()])
-    same = np.all(head[:, names] == head[0, names], axis=1) & (head[:, at[b"op"] + 7] == OP_MSG)
-    c, t = at[b"conn"] + 9, at[b"time"] + 9
+    same = np.all(head[:, names] == head[0, names], axis=1) & (head[:, at["op"] + 7] == OP_MSG)
+    c, t = at["conn"] + 9, at["time"] + 9
     conn = head[:, c:c + 4].copy().view("<u4").ravel().astype(np.int64)
     secs = head[:, t:t + 8].copy().view("<u4").astype(np.int64)
     return same, conn, secs[:, 0] * 1_000_000_000 + secs[:, 1]
