@@ -41,6 +41,15 @@ CHUNK_BYTES = 64 * 1024  # small chunks: a damaged file loses little, readers st
 RosFormat = Literal["mcap", "ros1", "ros2-sqlite3", "ros2-mcap"]
 
 
+#: the optional signals' topics: (topic, message type, the columns it carries)
+OPTIONAL_TOPICS = (
+    ("/ballbot/torque_cmd", "geometry_msgs/msg/Vector3Stamped", ("tau_x", "tau_y", "tau_z")),
+    ("/ballbot/push", "geometry_msgs/msg/WrenchStamped", ("force_x", "force_y")),
+    ("/ballbot/lean_ref", "geometry_msgs/msg/Vector3Stamped", ("lean_x_ref", "lean_y_ref")),
+    ("/ballbot/position_ref", "geometry_msgs/msg/Vector3Stamped", ("x_ref", "y_ref")),
+)
+
+
 def _count(df: pd.DataFrame, prefix: str, suffix: str = "") -> int:
     n = 0
     while f"{prefix}{n}{suffix}" in df.columns:
@@ -62,16 +71,8 @@ def topic_messages(df: pd.DataFrame, ros: Literal[1, 2]) -> tuple[Any, list[tupl
     if n_wheels:
         topics.append(("/ballbot/wheels", WHEELS_TYPE))
     # optional signals: a topic only when the log has its columns
-    has = {name: set(need) <= set(df.columns) for name, need in (
-        ("torque", ("tau_x", "tau_y", "tau_z")), ("push", ("force_x", "force_y")),
-        ("lean_ref", ("lean_x_ref", "lean_y_ref")), ("position_ref", ("x_ref", "y_ref")))}
-    for name, topic, msgtype in (
-            ("torque", "/ballbot/torque_cmd", "geometry_msgs/msg/Vector3Stamped"),
-            ("push", "/ballbot/push", "geometry_msgs/msg/WrenchStamped"),
-            ("lean_ref", "/ballbot/lean_ref", "geometry_msgs/msg/Vector3Stamped"),
-            ("position_ref", "/ballbot/position_ref", "geometry_msgs/msg/Vector3Stamped")):
-        if has[name]:
-            topics.append((topic, msgtype))
+    has = {topic: set(need) <= set(df.columns) for topic, _, need in OPTIONAL_TOPICS}
+    topics += [(topic, msgtype) for topic, msgtype, _ in OPTIONAL_TOPICS if has[topic]]
     has_truth = "true_x" in df.columns
     if has_truth:
         topics.append(("/ballbot/truth", TRUTH_TYPE))
@@ -109,10 +110,7 @@ def topic_messages(df: pd.DataFrame, ros: Literal[1, 2]) -> tuple[Any, list[tupl
         "/imu/data": finite("rate_x", "rate_y", "rate_z") & np.isfinite(q).all(axis=1),
         "/ballbot/mouse": finite(*mice),
         "/ballbot/wheels": finite(*(f"wheel{i}" for i in range(n_wheels))),
-        "/ballbot/torque_cmd": finite("tau_x", "tau_y", "tau_z") if has["torque"] else none,
-        "/ballbot/push": finite("force_x", "force_y") if has["push"] else none,
-        "/ballbot/lean_ref": finite("lean_x_ref", "lean_y_ref") if has["lean_ref"] else none,
-        "/ballbot/position_ref": finite("x_ref", "y_ref") if has["position_ref"] else none,
+        **{topic: finite(*need) if has[topic] else none for topic, _, need in OPTIONAL_TOPICS},
         "/ballbot/truth": finite(*(f"true_{f}" for f in TRUTH_FIELDS)) if has_truth
         else none}
 
@@ -149,18 +147,18 @@ def topic_messages(df: pd.DataFrame, ros: Literal[1, 2]) -> tuple[Any, list[tupl
             if wheels is not None and ok["/ballbot/wheels"][i]:
                 yield stamp, log, "/ballbot/wheels", T[WHEELS_TYPE](header=h, angle=wheels[i])
             v3s = T["geometry_msgs/msg/Vector3Stamped"]
-            if has["torque"] and ok["/ballbot/torque_cmd"][i]:
+            if ok["/ballbot/torque_cmd"][i]:
                 yield stamp, log, "/ballbot/torque_cmd", v3s(
                     header=h, vector=vec(cols["tau_x"][i], cols["tau_y"][i], cols["tau_z"][i]))
-            if has["push"] and ok["/ballbot/push"][i]:
+            if ok["/ballbot/push"][i]:
                 yield stamp, log, "/ballbot/push", T["geometry_msgs/msg/WrenchStamped"](
                     header=h, wrench=T["geometry_msgs/msg/Wrench"](
                         force=vec(cols["force_x"][i], cols["force_y"][i], 0.0),
                         torque=vec(0.0, 0.0, 0.0)))
-            if has["lean_ref"] and ok["/ballbot/lean_ref"][i]:
+            if ok["/ballbot/lean_ref"][i]:
                 yield stamp, log, "/ballbot/lean_ref", v3s(
                     header=h, vector=vec(cols["lean_x_ref"][i], cols["lean_y_ref"][i], 0.0))
-            if has["position_ref"] and ok["/ballbot/position_ref"][i]:
+            if ok["/ballbot/position_ref"][i]:
                 yield stamp, log, "/ballbot/position_ref", v3s(
                     header=h, vector=vec(cols["x_ref"][i], cols["y_ref"][i], 0.0))
             if has_truth and ok["/ballbot/truth"][i]:
