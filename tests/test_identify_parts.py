@@ -592,3 +592,46 @@ def test_no_logs_is_said_as_such():
 
     with pytest.raises(InputError, match="expected at least one log, found none"):
         PlanarIdentifier().fit([])
+
+
+def _plane(params, cov, boot, cov_naive=None):
+    from types import SimpleNamespace
+    return SimpleNamespace(params=np.asarray(params, float), cov=np.asarray(cov, float),
+                           boot=np.asarray(boot, float),
+                           cov_naive=np.asarray(cov if cov_naive is None else cov_naive, float))
+
+
+def test_a_plane_whose_bootstrap_diverged_carries_no_weight_in_the_combination():
+    from ballbot_analysis.identify.identifier import combine_planes
+    rng = np.random.default_rng(0)
+    boot = rng.normal([1.0, 2.0, 3.0, 4.0], 0.1, (50, 4))
+    good = _plane([1.0, 2.0, 3.0, 4.0], np.cov(boot.T), boot)
+    lost = _plane([9.0, 9.0, 9.0, 9.0], np.full((4, 4), np.nan), np.full((50, 4), np.nan))
+    value, reps, naive = combine_planes([good, lost])
+    np.testing.assert_allclose(value, good.params)
+    np.testing.assert_allclose(reps, boot)
+    np.testing.assert_allclose(naive, good.cov)
+    # neither plane usable: the plain mean, and no replicates to give an interval
+    value, reps, naive = combine_planes([lost, _plane([1.0] * 4, lost.cov, lost.boot)])
+    np.testing.assert_allclose(value, [5.0] * 4)
+    assert np.isnan(reps).all() and np.isnan(naive).all()
+    # two usable planes: the inverse-covariance weighted mean (here equal weights)
+    value, _, _ = combine_planes([good, _plane([3.0, 2.0, 1.0, 0.0], good.cov, boot)])
+    np.testing.assert_allclose(value, [2.0, 2.0, 2.0, 2.0])
+
+
+def test_a_singular_curvature_is_an_unknown_interval_not_a_crash():
+    from ballbot_analysis.identify.shooting import _jacobian_covariances, _one_step_bootstrap
+    J = np.zeros((6, 5, 2))
+    J[:, :, 0] = np.arange(30.0).reshape(6, 5)   # the second constant has no effect
+    A = np.matmul(J.swapaxes(1, 2), J)
+    u = np.ones((6, 2))
+    naive, sandwich = _jacobian_covariances(A, u, 1.0)
+    assert np.isnan(naive).all() and np.isnan(sandwich).all()
+    reps = _one_step_bootstrap(A, u, np.zeros(2), 20, seed=1)
+    assert reps.shape == (20, 2) and np.isnan(reps).all()
+    # a regular one is solved as before
+    J[:, :, 1] = 1.0
+    A = np.matmul(J.swapaxes(1, 2), J)
+    naive, _ = _jacobian_covariances(A, u, 1.0)
+    np.testing.assert_allclose(naive, np.linalg.inv(A.sum(0)))

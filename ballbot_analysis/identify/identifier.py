@@ -77,6 +77,27 @@ SEGMENT_SHORTER = 0.7    # the fitted model's length replaces the profile's belo
 SNR_NO_GYRO = 4.0
 
 
+
+def combine_planes(fits: list[ShootingFit]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The planes' inverse-covariance weighted mean (independent data): value,
+    replicates (the same mean of the planes' independent replicates) and Jacobian
+    covariance. A plane whose bootstrap left the finite numbers (replicates that
+    diverged) carries no weight; when no plane has a finite one, the plain mean, with
+    replicates of not-a-number (the constants are then not identified)."""
+    usable = [f for f in fits if np.all(np.isfinite(f.cov)) and np.all(np.isfinite(f.boot))]
+    if not usable:
+        value = np.mean([f.params for f in fits], axis=0)
+        return value, np.full_like(fits[0].boot, np.nan), np.full_like(fits[0].cov, np.nan)
+    infos = [np.linalg.pinv(f.cov) for f in usable]
+    cov_mean = np.linalg.pinv(sum(infos))
+    mats = [cov_mean @ i for i in infos]
+    value = sum(m @ f.params for m, f in zip(mats, usable, strict=True))
+    boot = sum(f.boot @ m.T for m, f in zip(mats, usable, strict=True))
+    naive = [f.cov_naive for f in usable if np.all(np.isfinite(f.cov_naive))]
+    cov_naive = (np.linalg.pinv(sum(np.linalg.pinv(c) for c in naive)) if naive
+                 else np.full_like(usable[0].cov, np.nan))
+    return np.asarray(value), np.asarray(boot), cov_naive
+
 class PlanarIdentifier(Estimator):
     """Estimate the planar model's lumped constants (α, β, γ, ε) per plane and combined,
     with bootstrap intervals and a verdict (scikit-learn style).
@@ -316,14 +337,7 @@ class PlanarIdentifier(Estimator):
                               f.n_segments, skipped[k], f.condition, starts[k],
                               self._bias_entries(f, per_plane[k]), seg_used[k])
                   for k, f in fits.items()}
-        # combined: inverse-covariance weighted mean of the two planes (independent data);
-        # its replicates are the same mean of the planes' independent replicates
-        infos = [np.linalg.pinv(f.cov) for f in fits.values()]
-        cov_mean = np.linalg.pinv(sum(infos))
-        mats = [cov_mean @ i for i in infos]
-        value = sum(m @ f.params for m, f in zip(mats, fits.values(), strict=True))
-        boot = sum(f.boot @ m.T for m, f in zip(mats, fits.values(), strict=True))
-        naive = np.linalg.pinv(sum(np.linalg.pinv(f.cov_naive) for f in fits.values()))
+        value, boot, naive = combine_planes(list(fits.values()))
         cov = np.cov(np.asarray(boot).T)
         combined = constant_estimates(names, np.asarray(value), np.asarray(boot), naive,
                                       sum(f.dof for f in fits.values()))
@@ -634,9 +648,10 @@ class PlanarIdentifier(Estimator):
         res, meas = fixed_constant_residuals(held, params, r_w, sigma, bias)
         res, meas = res[:, 1:], meas[:, 1:]
         ratio = {n: float(np.sqrt(np.mean(res[..., i] ** 2)))
-                 for i, n in enumerate(("wheel", "lean", "gyro"))}
+                 for i, n in enumerate(("wheel", "lean", "gyro"))
+                 if np.isfinite(sigma[i])}  # a rate derived from the angles is not fitted
         feature = None
-        if max(ratio["lean"], ratio["gyro"]) > RESIDUAL_MAX:
+        if max(ratio["lean"], ratio.get("gyro", 0.0)) > RESIDUAL_MAX:
             st = [(d.torque[s[:, None] + np.arange(held.n)[None, :]], d.t[s])
                   for d, s in zip(held.data, held.starts, strict=True)]
             feature = residual_feature(res[..., 1], np.concatenate([a for a, _ in st]),

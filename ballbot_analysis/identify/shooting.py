@@ -362,10 +362,12 @@ def fit(seg: Segments, p0: np.ndarray, r_w: float, sigma: np.ndarray,
         boot, cov = np.zeros((0, n_p)), sandwich
     # condition of the constants with the states and biases projected out
     H = A.sum(0)
-    S = H[:n_p, :n_p] - H[:n_p, n_p:] @ np.linalg.solve(H[n_p:, n_p:], H[n_p:, :n_p]) \
+    S = H[:n_p, :n_p] - H[:n_p, n_p:] @ _solve(H[n_p:, n_p:], H[n_p:, :n_p]) \
         if n_b else H
-    Sn = np.sqrt(np.diag(S))
-    ev = np.linalg.eigvalsh(S / np.outer(Sn, Sn))
+    with np.errstate(all="ignore"):
+        Sn = np.sqrt(np.diag(S))
+        C = S / np.outer(Sn, Sn)
+    ev = np.linalg.eigvalsh(C) if np.all(np.isfinite(C)) else np.array([0.0, 1.0])
     return ShootingFit(prob.params(z[:n_p]), cache["x"], cov, sandwich,
                        cov_z_naive[:n_p, :n_p] * np.outer(d, d), boot,
                        0.5 * float(np.sum(r**2)), r.size, prob.K,
@@ -396,8 +398,29 @@ def _jacobian_covariances(A: np.ndarray, u: np.ndarray, s2: float
                           ) -> tuple[np.ndarray, np.ndarray]:
     """Naive ``s² (J'J)^-1`` and the segment-cluster sandwich (fit-variable units)."""
     K = A.shape[0]
-    bread = np.linalg.inv(A.sum(0))
+    bread = _solve(A.sum(0), np.eye(A.shape[1]))
     return s2 * bread, bread @ (u.T @ u) @ bread * (K / max(K - 1, 1))
+
+
+def _solve(H: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``H⁻¹ b`` for one system or a batch (H (..., n, n), b (..., n, m)); a singular
+    system gives not-a-number rows rather than an exception: a curvature with a zero
+    direction is a constant the data do not determine (its interval is then unknown,
+    which the verdict reports), not a crash."""
+    try:
+        return np.linalg.solve(H, b)
+    except np.linalg.LinAlgError:
+        pass
+    if H.ndim == 2:
+        return np.full(np.broadcast_shapes(H.shape[:-1], b.shape[-2:]), np.nan)
+    out = np.full(np.broadcast_shapes(H.shape[:-1], b.shape[-2:]) if b.ndim == 2
+                  else b.shape, np.nan)
+    for i in range(H.shape[0]):
+        try:
+            out[i] = np.linalg.solve(H[i], b[i] if b.ndim == H.ndim else b)
+        except np.linalg.LinAlgError:
+            continue
+    return out
 
 
 def stratified_weights(groups: np.ndarray, B: int, rng: np.random.Generator) -> np.ndarray:
@@ -422,7 +445,7 @@ def _one_step_bootstrap(A: np.ndarray, u: np.ndarray, z: np.ndarray, B: int, see
                            np.random.default_rng(seed))
     H = (W @ A.reshape(K, -1)).reshape(B, *A.shape[1:])
     g = W @ u
-    return z - np.linalg.solve(H, g[..., None])[..., 0]
+    return z - _solve(H, g[..., None])[..., 0]
 
 
 def refit_weighted(seg: Segments, p0: np.ndarray, r_w: float, sigma: np.ndarray,
