@@ -214,6 +214,12 @@ def test_verdict_checks_fail_where_the_fit_cannot_be_trusted():
         "consistent", "cannot tell", "not consistent"]
     assert eps_beta(4.8, 0.96).to_dict()["result"] == "not consistent"
     assert "95.8 std off" in verdict({"x": plane()}, body(), eps_beta(4.8, 0.96)).reasons[0]
+    # a log without a gyro whose lean barely moves above its noise: the closed loop's
+    # noise feedback biases the fit, so it is not trusted; well above it, it may be
+    quiet = verdict({"x": plane()}, body(), eps_beta(), lean_snr=1.8)
+    assert not quiet.trustworthy and len(quiet.reasons) == 1
+    assert "1.8x its noise" in quiet.reasons[0] and "log the gyro" in quiet.reasons[0]
+    assert verdict({"x": plane()}, body(), eps_beta(), lean_snr=6.0).trustworthy
     for what, (planes, b, checks) in cases.items():
         v = verdict(planes, b, checks)
         assert not v.trustworthy and len(v.reasons) == 1, (what, v.reasons)

@@ -74,6 +74,32 @@ def test_identification_runs_without_a_gyro_and_says_how_far_to_trust_it():
     assert any("derived from the angles" in w for w in res.warnings)
 
 
+def test_a_quiet_log_without_a_gyro_is_not_trusted():
+    """simbot's identification log leans about 0.09 deg RMS against 0.05 deg of noise:
+    without a gyro, the controller's feedback of that noise biases the constants (1-2.5
+    std on 30-120 s logs), so the verdict fails it and says why; the same log with its
+    gyro has no such check."""
+    from ballbot_analysis.identify import PlanarIdentifier
+    from ballbot_analysis.io.ingest.logs import with_derived_rates
+
+    simbot = profiles.load("simbot")
+    log = identification_log(simbot, seed=4, duration=12.0, cpi_true=simbot.odometry.cpi())
+    lean = log[["lean_x", "lean_y"]].to_numpy()   # rad
+    snr = float(np.min(np.std(lean, axis=0))) / simbot.imu.lean_noise
+    assert snr < 4.0   # the truth of the premise, from the raw columns
+    nog = log.drop(columns=["rate_x", "rate_y", "rate_z"])
+    nog.attrs = dict(log.attrs)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        res = PlanarIdentifier(profile=simbot, bootstrap=100).fit(
+            [with_derived_rates(nog)]).result_
+        with_gyro = PlanarIdentifier(profile=simbot, bootstrap=100).fit([log]).result_
+    failed = [c for c in res.verdict.checks if not c.passed]
+    assert "without a gyro, the lean moves well above its noise" in [c.check for c in failed]
+    assert not res.trustworthy
+    assert all("without a gyro" not in c.check for c in with_gyro.verdict.checks)
+
+
 def test_pushes_are_found_without_a_gyro(tmp_path):
     """Station keeping, noisy sensors, no gyro and no force sensor: the push comes out
     of the momentum balance on the derived rates, when and where it was applied."""

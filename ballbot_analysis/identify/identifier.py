@@ -35,6 +35,7 @@ from .result import (
     FRICTION_NAMES,
     NAMES,
     RESIDUAL_MAX,
+    SNR_NO_GYRO,
     Body,
     EpsBetaCheck,
     IdentificationResult,
@@ -74,7 +75,6 @@ SEGMENT_SHORTER = 0.7    # the fitted model's length replaces the profile's belo
 
 
 # the lean's motion over its noise above which fits without a gyro held (tests)
-SNR_NO_GYRO = 4.0
 
 
 
@@ -361,8 +361,9 @@ class PlanarIdentifier(Estimator):
                     "command unit is known, declare it as source.command_scale")
         k_val = scale.value if scale else 1.0
         warnings += self._plausibility_warnings(np.asarray(value) * k_val, p0_si, prof)
-        if gains:
-            warnings.append(self._derived_rates_warning(per_plane, lean_sigma))
+        snr = self._lean_snr(per_plane, lean_sigma) if gains else None
+        if snr is not None:
+            warnings.append(self._derived_rates_warning(snr, lean_sigma))
         for log in logs:
             rate = log.attrs.get("measured_rate_hz")
             want = prof.controller.rate
@@ -380,7 +381,7 @@ class PlanarIdentifier(Estimator):
                      f"only with {why}; pass a CPI calibration of these "
                      "sensors (ballbot calibrate cpi)" for src, why in odometry.items() if why]
         self.result_ = IdentificationResult(planes, combined, physical, checks, val,
-                                            verdict(planes, physical, checks, val, odometry),
+                                            verdict(planes, physical, checks, val, odometry, snr),
                                             warnings, delay=self._delay_estimates(
                                                 scans, per_plane))
         say(total, total, "planes combined, verdict made")
@@ -508,12 +509,15 @@ class PlanarIdentifier(Estimator):
         return max(SEGMENT_AUTO_MIN_S, min(seg, usable / SEGMENTS_MIN))
 
     @staticmethod
-    def _derived_rates_warning(per_plane: dict[str, list[PlaneData]], lean_sigma: float
-                               ) -> str:
+    def _lean_snr(per_plane: dict[str, list[PlaneData]], lean_sigma: float) -> float:
+        """The lean's spread over its noise level in the weaker plane."""
+        return min(float(np.nanstd(np.concatenate([d.phi[d.usable()] for d in data])))
+                   for data in per_plane.values()) / lean_sigma
+
+    @staticmethod
+    def _derived_rates_warning(snr: float, lean_sigma: float) -> str:
         """How far to trust a fit whose rates were differentiated from the angles: by how
         much the lean moves above its noise (the fit then rests on the lean alone)."""
-        snr = min(float(np.nanstd(np.concatenate([d.phi[d.usable()] for d in data])))
-                  for data in per_plane.values()) / lean_sigma
         head = (f"lean rates derived from the angles (the log has no gyro): they are not "
                 "fitted as a measurement, so the fit rests on the lean alone, which moves "
                 f"{snr:.1f}× its noise ({np.rad2deg(lean_sigma):.3g}° from the profile) in "
@@ -521,9 +525,10 @@ class PlanarIdentifier(Estimator):
         if snr >= SNR_NO_GYRO:
             return head + ("the intervals are wider for it (on synthetic logs without a gyro "
                            "they held the truth as often as with one)")
-        return head + (f"below {SNR_NO_GYRO:g}× the lean barely shows the dynamics: expect "
-                       "wide intervals; excite the robot more (torque dither, pushes), or "
-                       "log the gyro")
+        return head + (f"below {SNR_NO_GYRO:g}× the lean barely shows the dynamics and "
+                       "the controller's feedback of its noise biases the constants, so the "
+                       "fit is not trusted; excite the robot more (torque dither, pushes), "
+                       "or log the gyro")
 
     def _start(self, data: list[PlaneData], train: Any, p0: np.ndarray, r_w: float,
                sigma: np.ndarray) -> tuple[np.ndarray, StartChoice]:

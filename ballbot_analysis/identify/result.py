@@ -319,6 +319,8 @@ class Validation:
                    d.get("residual_feature"))
 
 
+#: without a gyro, the least spread of the lean over its noise a trusted fit needs
+SNR_NO_GYRO = 4.0
 DEADBAND_FRACTION = 0.1  # a command this small of its limit may not turn a geared motor
 FEATURE_RATIO = 3.0   # a feature stands out when its part of the residual is 3x the rest
 
@@ -452,7 +454,8 @@ def lopsided(e: Estimate) -> bool:
 
 def verdict(planes: dict[str, PlaneFit], physical: Body, checks: EpsBetaCheck,
             validation: dict[str, Validation] | None = None,
-            odometry: dict[str, str] | None = None) -> Verdict:
+            odometry: dict[str, str] | None = None,
+            lean_snr: float | None = None) -> Verdict:
     """Whether an identification can be trusted, check by check.
 
     Per plane: the fit moved from its start by more than MOVED_MIN_STD of a standard
@@ -465,7 +468,11 @@ def verdict(planes: dict[str, PlaneFit], physical: Body, checks: EpsBetaCheck,
     g/r_w by a test a huge interval cannot pass (the interval must also be tighter than
     ±10 %). ``odometry``: per log of a mouse robot whose motion pins its sensors'
     relative scales, the axes whose CPIs do not fit it ("" when all fit); a mismatched
-    CPI set biases every constant, so it fails the verdict."""
+    CPI set biases every constant, so it fails the verdict. ``lean_snr``: for a log
+    without a gyro, the lean's spread over its noise in the weaker plane; below
+    SNR_NO_GYRO the controller's feedback of the lean noise into the torque biases the
+    constants by more than their intervals show (on synthetic logs 1-2.5 std low at
+    30-120 s), so it fails the verdict."""
     items: list[VerdictCheck] = []
 
     def check(name: str, ok: bool, why: str) -> None:
@@ -517,6 +524,13 @@ def verdict(planes: dict[str, PlaneFit], physical: Body, checks: EpsBetaCheck,
                         for src, why in off.items())
               + ": a calibration made from other sensors, or none for uncalibrated ones "
               "(the wheel angle is then scaled wrong and biases every constant)")
+    if lean_snr is not None:
+        check("without a gyro, the lean moves well above its noise", lean_snr >= SNR_NO_GYRO,
+              f"the lean moves {lean_snr:.2g}x its noise in the weaker plane (at least "
+              f"{SNR_NO_GYRO:g}x without a gyro): the controller feeds the lean's noise "
+              "into the torque, and with rates derived from the noisy lean that biases the "
+              "constants beyond their intervals; log the gyro, or excite the robot more "
+              "(a larger torque dither, pushes)")
     body = physical.values()
     bad = [n for n, v in body.items() if not (np.isfinite(v) and v > 0)]
     check("physically valid body", not bad,
