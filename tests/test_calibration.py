@@ -260,3 +260,26 @@ def test_identification_with_cpis_from_other_sensors_is_not_trustworthy():
                         cpi_true=simbot.odometry.cpi())
     ok = PlanarIdentifier(profile=simbot, bootstrap=200).fit([same]).result_
     assert [c.passed for c in ok.verdict.checks if "odometry" in c.check] == [True]
+
+
+def test_a_strokes_end_is_the_plateaus_median_not_its_noisiest_sample():
+    """Ten stopper plateaus at known positions, each 400 noisy samples, joined by ramps:
+    the median over a plateau is within a small part of the noise of its true position,
+    where its extremum (the turning point itself) is some three noise std outward and any
+    single sample about one."""
+    from ballbot_analysis.calibration.cpi import end_values
+
+    rng = np.random.default_rng(7)
+    sigma, hold, ramp = 3e-5, 400, 200
+    ends = 0.15 * np.where(np.arange(10) % 2 == 0, 1.0, -1.0) + rng.uniform(-0.01, 0.01, 10)
+    parts, prev = [], 0.0
+    for e in ends:
+        parts += [np.linspace(prev, e, ramp, endpoint=False), np.full(hold, e)]
+        prev = e
+    truth = np.concatenate(parts)
+    s = truth + rng.normal(0.0, sigma, truth.size)
+    turns = turning_points(s)
+    assert turns.size == ends.size
+    got = end_values(s, turns, 10 * sigma)
+    assert np.max(np.abs(got - ends)) < 0.3 * sigma
+    assert np.min(np.abs(s[turns] - ends)) > 1.5 * sigma   # what a single sample gives

@@ -615,9 +615,16 @@ def test_a_plane_whose_bootstrap_diverged_carries_no_weight_in_the_combination()
     value, reps, naive = combine_planes([lost, _plane([1.0] * 4, lost.cov, lost.boot)])
     np.testing.assert_allclose(value, [5.0] * 4)
     assert np.isnan(reps).all() and np.isnan(naive).all()
-    # two usable planes: the inverse-covariance weighted mean (here equal weights)
-    value, _, _ = combine_planes([good, _plane([3.0, 2.0, 1.0, 0.0], good.cov, boot)])
-    np.testing.assert_allclose(value, [2.0, 2.0, 2.0, 2.0])
+    # two usable planes: the inverse-covariance weighted mean; with independent
+    # constants each one's weights are 1/var, worked here by hand
+    cov_a, cov_b = np.diag([1.0, 4.0, 1.0, 9.0]), np.diag([4.0, 1.0, 1.0, 1.0])
+    a = _plane([0.0, 0.0, 0.0, 0.0], cov_a, rng.normal(0.0, 1.0, (50, 4)))
+    b = _plane([10.0, 10.0, 10.0, 10.0], cov_b, rng.normal(10.0, 1.0, (50, 4)))
+    value, reps, naive = combine_planes([a, b])
+    w_b = (1 / np.diag(cov_b)) / (1 / np.diag(cov_a) + 1 / np.diag(cov_b))
+    np.testing.assert_allclose(value, 10.0 * w_b)   # [2, 8, 5, 9]
+    np.testing.assert_allclose(reps, a.boot * (1 - w_b) + b.boot * w_b)
+    np.testing.assert_allclose(np.diag(naive), 1 / (1 / np.diag(cov_a) + 1 / np.diag(cov_b)))
 
 
 def test_a_singular_curvature_is_an_unknown_interval_not_a_crash():
