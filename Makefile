@@ -43,6 +43,7 @@ clean:
 
 docs: $(STAMP)  # the documentation site, warnings are errors
 	$(BIN)/python -m sphinx -W --keep-going -q -b html docs build/docs
+	$(BIN)/python docs/check_api.py build/docs  # every exported name is on the site
 
 unit-fast: $(STAMP)  # a quicker loop while developing: the tests not marked slow
 	MPLBACKEND=Agg $(BIN)/python -m pytest -q -n auto --dist loadfile -m "not slow"

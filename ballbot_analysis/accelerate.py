@@ -21,6 +21,7 @@ __all__ = ["ENV", "OFF", "compiled", "requested"]
 
 #: the environment variable that switches the compiled paths off
 ENV = "BALLBOT_NUMBA"
+#: the values of that variable (in any case) that switch them off
 OFF = ("0", "false", "no", "off")
 
 

@@ -72,6 +72,7 @@ def _c(name: str, unit: str, description: str, dtype: str = "float64",
     return ColumnSpec(name, unit, dtype, required, nan_allowed, description, optional)
 
 
+#: every named canonical column by name (the indexed ones are in :data:`PATTERNS`)
 COLUMNS: dict[str, ColumnSpec] = {c.name: c for c in (
     _c("t", "s", "time of the tick from the log's start, strictly increasing",
        required=True, nan_allowed=False, optional=False),

@@ -1,6 +1,7 @@
 """Do the identification's 95 % intervals cover the truth?
 
     python benchmarks/interval_coverage.py [--logs 240] [--workers 2] [--bootstrap 400]
+                                           [--count-noise C]
 
 A study over seeded synthetic logs whose ground truth the identifier never sees: each
 case draws a robot (``simbot``, mouse odometry, calibrated; ``ball_rider``, wheel
@@ -14,6 +15,9 @@ For every constant, length and condition the table gives the coverage (share of 
 cases whose 95 % interval holds the truth), the mean error in standard deviations
 (bias / std), the spread of those z-scores (1 when the std is honest) and the count of
 "trustworthy" verdicts whose truth lies more than 3 std away (false trust).
+``--count-noise C`` sets the mouse sensors' count noise (counts per tick; ``simbot``'s
+profile has 0.3): with 0 the loop's only noise is the IMU's, the case where the
+controller's feedback of the lean noise biases a fit without a gyro most.
 Record the output in ``benchmarks/README.md``. (Not named ``coverage.py``: run as a
 script, this folder comes first on the path, and that name would shadow the coverage
 package numba imports, for every script here.)
@@ -58,13 +62,16 @@ def cases(n: int, seed: int = 0, lengths: tuple[float, ...] = LENGTHS) -> list[C
     return out
 
 
-def run_case(case: Case, bootstrap: int = 400) -> dict:
+def run_case(case: Case, bootstrap: int = 400, count_noise: float | None = None) -> dict:
     """Simulate, identify, compare with the truth: one row of the study."""
     from ballbot_analysis import profiles, sim
     from ballbot_analysis.identify import PlanarIdentifier
     from ballbot_analysis.io.ingest.logs import with_derived_rates
 
     prof = profiles.load(case.robot)
+    if count_noise is not None and prof.odometry.type == "mouse":
+        prof = prof.model_copy(update={"mouse_noise": prof.mouse_noise.model_copy(
+            update={"count_noise": count_noise})})
     scale = dict(zip(("m_b", "l_b", "I_b"), case.body, strict=True))
     kw: dict = {}
     if prof.odometry.type == "mouse":   # a calibrated robot: true CPI = nominal
@@ -95,11 +102,13 @@ def run_case(case: Case, bootstrap: int = 400) -> dict:
             "trustworthy": bool(res.trustworthy), "seconds": time.perf_counter() - t0}
 
 
-def study(all_cases: list[Case], workers: int = 2, bootstrap: int = 400) -> list[dict]:
+def study(all_cases: list[Case], workers: int = 2, bootstrap: int = 400,
+          count_noise: float | None = None) -> list[dict]:
     if workers <= 1:
-        return [run_case(c, bootstrap) for c in all_cases]
+        return [run_case(c, bootstrap, count_noise) for c in all_cases]
+    n = len(all_cases)
     with ProcessPoolExecutor(workers) as pool:
-        return list(pool.map(run_case, all_cases, [bootstrap] * len(all_cases),
+        return list(pool.map(run_case, all_cases, [bootstrap] * n, [count_noise] * n,
                              chunksize=1))
 
 
@@ -135,9 +144,12 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--bootstrap", type=int, default=400)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--count-noise", type=float, default=None,
+                    help="the mouse sensors' count noise, counts per tick (default: the "
+                         "profile's)")
     a = ap.parse_args()
     t0 = time.perf_counter()
-    rows = study(cases(a.logs, a.seed), a.workers, a.bootstrap)
+    rows = study(cases(a.logs, a.seed), a.workers, a.bootstrap, a.count_noise)
     print(table(rows))
     for r in rows:
         if "error" in r:

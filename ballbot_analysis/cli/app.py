@@ -54,7 +54,9 @@ class _Group(TyperGroup):
             raise typer.Exit(code=2) from err
         except MemoryError as err:
             typer.echo("error: the machine ran out of memory for this run; use a shorter or "
-                       "smaller configuration (see docs/errors.md, 'resource limits')",
+                       "smaller configuration (fewer logs, batch members or bootstrap "
+                       "replicates, a shorter duration), or set BALLBOT_MEMORY_BUDGET (bytes, "
+                       "or e.g. '4 GiB') so that the run is refused before it starts",
                        err=True)
             raise typer.Exit(code=2) from err
 

@@ -25,6 +25,7 @@ import pandas as pd
 from ..errors import ConfigError
 from ..results.base import Estimate, Result
 
+#: the ``schema`` of an identification result file
 SCHEMA = "ballbot.params/1"
 NAMES = ("alpha", "beta", "gamma", "eps")
 FRICTION_NAMES = ("mu_v", "mu_c")

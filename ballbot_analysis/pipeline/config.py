@@ -20,6 +20,7 @@ from ..errors import ConfigError
 from ..profiles import format_validation_error, parse_toml, read_config_text
 from ..profiles.schema import Length, Strict
 
+#: the ``schema`` a pipeline file declares
 SCHEMA = "ballbot.pipeline/1"
 NAME = r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$"  # a group's or step's name: also a folder name
 

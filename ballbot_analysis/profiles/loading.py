@@ -14,10 +14,12 @@ from pydantic import ValidationError
 from ..errors import ConfigError
 from .schema import SCHEMA, Profile
 
+#: the environment variable of extra profile folders (``os.pathsep``-separated)
 ENV_VAR = "BALLBOT_PROFILE_PATH"
 
 
-PROFILE_BYTES_MAX = 1 << 20  # a profile larger than 1 MiB is not a profile
+#: the largest profile file read (a larger one is not a profile)
+PROFILE_BYTES_MAX = 1 << 20
 
 
 def shipped_dir() -> Path:

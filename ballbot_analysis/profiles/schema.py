@@ -26,6 +26,7 @@ from .units import (
     quantity,
 )
 
+#: the ``schema`` a robot profile declares
 SCHEMA = "ballbot.robot/1"
 
 Vec3 = Annotated[list[float], Field(min_length=3, max_length=3)]

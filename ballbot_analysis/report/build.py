@@ -35,6 +35,7 @@ from .result import CheckOutcome, Report
 if TYPE_CHECKING:
     from ..identify.result import IdentificationResult
 
+#: the report kinds
 KINDS = ("balancing", "station-keeping", "trajectory")
 _OPS = {"<=": operator.le, ">=": operator.ge, "<": operator.lt, ">": operator.gt,
         "==": operator.eq}

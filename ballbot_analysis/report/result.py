@@ -27,6 +27,7 @@ import pandas as pd
 from .. import __version__
 from ..results.base import Result
 
+#: the ``schema`` of a report's metrics file
 SCHEMA = "ballbot.metrics/1"
 MANIFEST = "manifest.json"
 

@@ -16,7 +16,9 @@ from ..errors import ConfigError, InputError
 from ..profiles import Profile
 from .base import Result
 
+#: the ``schema`` of a CPI calibration file
 CPI_SCHEMA = "ballbot.cpi/1"
+#: the ``schema`` of a yaw calibration file
 YAW_SCHEMA = "ballbot.yaw/1"
 
 

@@ -28,6 +28,7 @@ from .base import Result
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
+#: the ``schema`` of a trajectory result file
 TRAJECTORY_SCHEMA = "ballbot.trajectory/1"
 PATH_COLUMNS = ("t", "x", "y")
 

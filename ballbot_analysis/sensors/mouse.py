@@ -17,6 +17,7 @@ if TYPE_CHECKING:
     from ..profiles import Profile
     from ..profiles.schema import MouseOdometry
 
+#: metres per inch (a CPI is counts per inch)
 INCH = 0.0254
 
 

@@ -18,6 +18,7 @@ from ..control.planning import MinJerkPlan, plan_point_to_point
 from ..errors import ConfigError
 from ..limits import finite_number
 
+#: the scenarios the simulator runs
 SCENARIOS = ("balancing", "station-keeping", "trajectory", "cpi-series", "yaw-turns",
              "identification", "fall", "step")
 

@@ -33,7 +33,9 @@ from .cost import CostConfig, trial_cost
 if TYPE_CHECKING:
     from ..profiles import Profile
 
+#: the ``schema`` of a tuning result file
 SCHEMA = "ballbot.tuning/1"
+#: the controllers the tuner tunes
 CONTROLLERS = ("pid", "lqr")
 HELD_OUT = 1_000_003  # added to the seed for the held-out trials
 PID_NAMES = ("kp", "ki", "kd")

@@ -22,7 +22,8 @@ from ..model import PlanarParams, accelerations, discretize, linearize, mass_mat
 if TYPE_CHECKING:
     from ..profiles import Profile
 
-CROSSINGS = (5.0, 10.0, 45.0)   # degrees of nonlinear planar lean
+#: the leans (degrees, nonlinear planar model) whose crossing times are compared
+CROSSINGS = (5.0, 10.0, 45.0)
 STOP_DEG = 60.0
 
 

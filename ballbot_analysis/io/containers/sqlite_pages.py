@@ -21,7 +21,12 @@ import numpy as np
 
 __all__ = ["OK", "TOO_MANY", "UNEXPECTED", "messages"]
 
-OK, UNEXPECTED, TOO_MANY = 0, 1, 3
+#: status: every page read as its header says
+OK = 0
+#: status: a page of a kind or size its place does not allow
+UNEXPECTED = 1
+#: status: more cells than the pages can hold
+TOO_MANY = 3
 INTERIOR, LEAF = 0x05, 0x0D
 LEAF_BATCH = 4096  # leaf pages decoded together
 _INT_SIZE = np.array([0, 1, 2, 3, 4, 6, 8, 8, 0, 0], np.int64)  # by serial type 0-9

@@ -11,6 +11,7 @@ from ...errors import ConfigError
 from .canonical import write_csv, write_parquet
 from .ros import write_ros
 
+#: the formats :func:`write_log` writes
 FORMATS = ("csv", "parquet", "mcap", "ros1", "ros2-sqlite3", "ros2-mcap")
 _SUFFIX = {"csv": ".csv", "parquet": ".parquet", "mcap": ".mcap", "ros1": ".bag",
            "ros2-sqlite3": "", "ros2-mcap": ""}
