@@ -1,17 +1,49 @@
-"""Reading and writing logs: canonical CSV / Parquet and ROS formats."""
+"""Reading and writing logs: canonical CSV / Parquet and ROS formats.
 
-from .writers.canonical import read_csv, read_parquet, write_csv, write_json, write_parquet
-from .writers.logs import FORMATS, default_suffix, write_log
-from .writers.ros import write_mcap, write_ros, write_ros1, write_rosbag2
+The names load their submodules on first use (a module ``__getattr__``, the
+scientific-Python convention): importing one of ``io``'s subpackages does not load the
+others, so the layers of the package hold at run time, not only on paper.
+"""
 
-__all__ = ["FORMATS", "default_suffix", "read_csv", "read_parquet", "write_csv", "write_json",
-           "write_log", "write_mcap", "write_parquet", "write_ros", "write_ros1",
-           "write_rosbag2"]
+from __future__ import annotations
 
-from .containers.formats import open_container
-from .containers.read import read_topic
+import importlib
+from typing import TYPE_CHECKING, Any
 
-__all__ += ["open_container", "read_topic"]
-from .ingest.logs import read_log, read_logs  # noqa: E402
+#: each exported name -> the submodule that defines it
+_HOME = {
+    "read_csv": "writers.canonical", "read_parquet": "writers.canonical",
+    "write_csv": "writers.canonical", "write_json": "writers.canonical",
+    "write_parquet": "writers.canonical",
+    "FORMATS": "writers.logs", "default_suffix": "writers.logs", "write_log": "writers.logs",
+    "write_mcap": "writers.ros", "write_ros": "writers.ros", "write_ros1": "writers.ros",
+    "write_rosbag2": "writers.ros",
+    "open_container": "containers.formats", "read_topic": "containers.read",
+    "read_log": "ingest.logs", "read_logs": "ingest.logs",
+}
 
-__all__ += ["read_log", "read_logs"]
+__all__ = ["FORMATS", "default_suffix", "open_container", "read_csv", "read_log", "read_logs",
+           "read_parquet", "read_topic", "write_csv", "write_json", "write_log", "write_mcap",
+           "write_parquet", "write_ros", "write_ros1", "write_rosbag2"]
+
+
+def __getattr__(name: str) -> Any:
+    home = _HOME.get(name)
+    if home is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"{__name__}.{home}"), name)
+    globals()[name] = value   # later look-ups skip this function
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *__all__})
+
+
+if TYPE_CHECKING:  # what the names are, for type checkers and editors
+    from .containers.formats import open_container
+    from .containers.read import read_topic
+    from .ingest.logs import read_log, read_logs
+    from .writers.canonical import read_csv, read_parquet, write_csv, write_json, write_parquet
+    from .writers.logs import FORMATS, default_suffix, write_log
+    from .writers.ros import write_mcap, write_ros, write_ros1, write_rosbag2

@@ -15,6 +15,7 @@ import numpy as np
 from ..errors import ConfigError, InputError
 from ..profiles import Profile
 from .base import Result
+from .calibration_figures import calibration_figures
 
 #: the ``schema`` of a CPI calibration file
 CPI_SCHEMA = "ballbot.cpi/1"
@@ -154,8 +155,6 @@ class Calibration(Result):
 
     def plot(self) -> list[Any]:
         """The calibration's figures (matplotlib, one per view)."""
-        from .calibration_figures import calibration_figures
-
         return calibration_figures(self)
 
 

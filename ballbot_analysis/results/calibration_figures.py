@@ -3,11 +3,12 @@ per-sensor results with their uncertainty."""
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .calibration import Calibration
+if TYPE_CHECKING:  # for the annotation only: calibration.py imports this module
+    from .calibration import Calibration
 
 
 def calibration_figures(cal: Calibration) -> list[Any]:
