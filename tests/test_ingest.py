@@ -19,7 +19,7 @@ from ballbot_analysis.io.ingest.logs import align
 
 ROOT = Path(__file__).resolve().parents[1]
 SAMPLE = ROOT / "sample_data"
-EXAMPLE = ROOT / "pipelines" / "robots" / "omniwheel_text_example.toml"
+EXAMPLE = profiles.shipped_dir() / "omniwheel_text_example.toml"
 
 
 @pytest.mark.parametrize("name", ["station_keeping_simbot.mcap", "station_keeping_simbot.bag",

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from ballbot_analysis import sim
+from ballbot_analysis import profiles, sim
 from ballbot_analysis.cli import app
 from ballbot_analysis.errors import BallbotError
 from ballbot_analysis.io import read_log, write_log
@@ -24,7 +24,7 @@ from ballbot_analysis.io.provenance.hashing import sha256_path
 
 ROOT = Path(__file__).resolve().parents[1]
 SAMPLES = ROOT / "sample_data"
-EXAMPLE = ROOT / "pipelines" / "robots" / "omniwheel_text_example.toml"
+EXAMPLE = profiles.shipped_dir() / "omniwheel_text_example.toml"
 DB3_BAG = SAMPLES / "station_keeping_simbot_ros2_sqlite3"
 runner = CliRunner()
 

@@ -344,7 +344,8 @@ def test_a_failed_check_exits_1_and_is_a_junit_failure(ran, tmp_path):
     assert tree.get("failures") == "1" and tree.get("errors") == "0"
     failed = [c for c in tree.iter("testcase") if c.find("failure") is not None]
     assert failed[0].get("name") == "lean_max_deg<=0.01"
-    assert failed[0].get("classname") == "lab.report.sk_still.parquet"
+    # the file's extension is not a class for JUnit viewers, which split at the last dot
+    assert failed[0].get("classname") == "lab.report.sk_still_parquet"
 
 
 BAD_CONFIGS = [

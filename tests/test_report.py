@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -174,10 +173,7 @@ def test_third_party_log_without_torque_or_mouse(tmp_path):
     from ballbot_analysis.io import read_log
 
     omniwheel_text_log(tmp_path / "run.txt", duration=2.0)
-    example = Path(__file__).resolve().parents[1] / "pipelines/robots/omniwheel_text_example.toml"
-    from ballbot_analysis import profiles
-
-    prof = profiles.load(example)
+    prof = profiles.load("omniwheel_text_example")   # shipped in the wheel
     log = read_log(tmp_path / "run.txt", prof)
     rep = build_report(log, prof, simulate=False)
     m = rep.metrics["balancing"]

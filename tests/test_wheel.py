@@ -54,6 +54,8 @@ def test_the_wheel_carries_the_profiles(installed):
     names = zipfile.ZipFile(installed["wheel"]).namelist()
     assert "ballbot_analysis/profiles/robots/simbot.toml" in names
     assert "ballbot_analysis/profiles/robots/ball_rider.toml" in names
+    # the example of a third-party text-log robot the docs point to
+    assert "ballbot_analysis/profiles/robots/omniwheel_text_example.toml" in names
     assert "ballbot_analysis/pipelines/demo.toml" in names  # the demo runs when installed
     assert not any(n.startswith(("tests/", "sample_data/", "pipelines/")) for n in names)
 
@@ -65,6 +67,9 @@ def test_installed_cli_runs_from_anywhere(installed):
     assert str(installed["site"]) in where and str(ROOT) not in where  # not the source tree
     listing = _run([str(b / "ballbot"), "profile", "list"], work, env).stdout
     assert "simbot" in listing and "ball_rider" in listing and str(ROOT) not in listing
+    _run([str(b / "ballbot"), "profile", "copy", "omniwheel_text_example", "mine.toml"], work,
+         env)
+    _run([str(b / "ballbot"), "profile", "check", "mine.toml"], work, env)
     _run([str(b / "ballbot"), "profile", "show", "simbot", "--json"], work, env)
     _run([str(b / "ballbot"), "sample-data", "--out", "samples"], work, env)
     res = _run([str(b / "ballbot"), "demo", "--samples", "samples", "--out", "demo"], work, env)

@@ -34,6 +34,14 @@ def summary(name: str, config_sha256: str, tasks: list[dict[str, Any]]) -> dict[
 
 # -- JUnit ------------------------------------------------------------------------------
 
+def junit_classname(pipeline: str, unit: str) -> str:
+    """``pipeline.step.file``: JUnit viewers split a class name at its last dot, so the
+    dots inside a unit's parts (a file's extension) become underscores
+    (``lab.ingest.sk_01_mcap``, not a class ``mcap`` in ``lab.ingest.sk_01``)."""
+    return ".".join([pipeline.replace(".", "_"),
+                     *(part.replace(".", "_") for part in unit.split("/"))])
+
+
 def junit(s: dict[str, Any]) -> str:
     """JUnit XML: a suite per step; per task a ``run`` case (an error when the stage
     failed, skipped when an upstream failed) and a case per check (a failure when it
@@ -43,7 +51,7 @@ def junit(s: dict[str, Any]) -> str:
     for t in s["tasks"]:
         cases = suites.setdefault(t["step"], [])
         st = stats.setdefault(t["step"], [0, 0, 0, 0])  # tests, failures, errors, skipped
-        cls = quoteattr(f"{s['pipeline']}.{t['unit'].replace('/', '.')}")
+        cls = quoteattr(junit_classname(s["pipeline"], t["unit"]))
         body = ""
         if t["status"] == "failed":
             body = f"<error message={quoteattr(t['reason'])}/>"
