@@ -271,3 +271,21 @@ def test_a_log_with_gaps_reads_back_with_the_same_gaps(tmp_path, fmt, name):
     for c in ("mouse1_y", "lean_y", "rate_x"):
         np.testing.assert_allclose(b.loc[t[keep], c].to_numpy(), log[c].to_numpy()[keep],
                                    atol=1e-9)
+
+
+@pytest.mark.parametrize("fmt,name", [("mcap", "b.mcap"), ("ros1", "b.bag"),
+                                      ("ros2-sqlite3", "b_db3"), ("ros2-mcap", "b_mcap")])
+def test_each_robots_simulated_ros_log_reads_back_with_its_own_profile(tmp_path, fmt, name):
+    """simbot (mouse counts) and ball_rider (wheel encoder angles): what the simulator
+    writes, the shipped profile reads, to the canonical columns it came from."""
+    from ballbot_analysis import profiles
+    from ballbot_analysis.io import read_log
+
+    for robot, odometry in (("simbot", "mouse0_x"), ("ball_rider", "wheel0")):
+        prof = profiles.load(robot)
+        log = sim.simulate("station-keeping", prof, seed=2, duration=0.5)
+        back = read_log(write_log(log, tmp_path / f"{robot}_{name}", fmt), prof)
+        assert len(back) == len(log), robot
+        for col in ("lean_x", "lean_y", "yaw", "tau_x", odometry, "true_x"):
+            np.testing.assert_allclose(back[col].to_numpy(), log[col].to_numpy(),
+                                       atol=1e-9, err_msg=f"{robot} {col}")
