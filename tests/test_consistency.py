@@ -119,15 +119,23 @@ def omni():
     return prof, sim.simulate("station-keeping", prof, seed=1, duration=12.0, pushes=PUSHES)
 
 
-def _apply_torque_fix(log, warning):
+def _column(prof, name, topic):
+    """The canonical column a fix names: a column itself, or a field of ``topic`` that
+    the profile's source.map maps to one (its ROS logs' advice names the fields)."""
+    fields = {m.field: m.column for m in prof.source.map if m.topic == topic}
+    return fields.get(name, name)
+
+
+def _apply_torque_fix(log, warning, prof):
     """The fix the warning names, applied to the log's columns as the profile would."""
     import re
 
-    m = re.search(r"map tau_x from '(\w+)' with sign = (-?1) and tau_y from '(\w+)' with "
-                  r"sign = (-?1)", warning)
+    m = re.search(r"map tau_x from '([^']+)' with sign = (-?1) and tau_y from '([^']+)' "
+                  r"with sign = (-?1)", warning)
     assert m, warning
-    return log.assign(tau_x=int(m.group(2)) * log[m.group(1)],
-                      tau_y=int(m.group(4)) * log[m.group(3)])
+    src_x = _column(prof, m.group(1), "/ballbot/torque_cmd")
+    src_y = _column(prof, m.group(3), "/ballbot/torque_cmd")
+    return log.assign(tau_x=int(m.group(2)) * log[src_x], tau_y=int(m.group(4)) * log[src_y])
 
 
 @pytest.mark.parametrize("broken", [
@@ -145,7 +153,7 @@ def test_a_wrong_torque_mapping_is_blamed_on_the_torque_not_the_imu(omni, broken
     assert r["checks"]["ball acceleration"]["result"] == "consistent"
     (w,) = r["warnings"]
     assert "suspect is the torque's mapping, not the IMU" in w and "mounting" not in w
-    fixed = _apply_torque_fix(bad, w)
+    fixed = _apply_torque_fix(bad, w, prof)
     fixed.attrs = dict(log.attrs)
     assert frame_consistency(fixed, prof)["warnings"] == []
 
@@ -163,8 +171,9 @@ def test_wheels_in_another_order_or_reversed_are_named(omni, perm, signs):
     (w,) = r["warnings"]
     assert "suspect is the odometry" in w and "mounting" not in w, w
     # the named fix, applied, makes the ball accelerate toward the lean again
-    order = re.findall(r"wheel(\d) from 'wheel(\d)'", w)
-    fixed = bad.assign(**{f"wheel{a}": bad[f"wheel{b}"] for a, b in order})
+    order = re.findall(r"wheel(\d) from '([^']+)'", w)
+    fixed = bad.assign(**{f"wheel{a}": bad[_column(prof, b, "/ballbot/wheels")]
+                          for a, b in order})
     s = re.search(r"drive.signs = \[(.*?)\]", w)
     if s:
         for i, v in enumerate(int(x) for x in s.group(1).split(",")):
