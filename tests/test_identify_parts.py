@@ -642,3 +642,16 @@ def test_a_singular_curvature_is_an_unknown_interval_not_a_crash():
     A = np.matmul(J.swapaxes(1, 2), J)
     naive, _ = _jacobian_covariances(A, u, 1.0)
     np.testing.assert_allclose(naive, np.linalg.inv(A.sum(0)))
+
+
+def test_a_batch_of_systems_with_one_singular_solves_the_others():
+    from ballbot_analysis.identify.shooting import _solve
+
+    H = np.array([[[2.0, 0.0], [0.0, 4.0]], [[1.0, 1.0], [1.0, 1.0]], [[1.0, 0.0], [0.0, 1.0]]])
+    b = np.array([[[2.0], [8.0]], [[1.0], [1.0]], [[3.0], [5.0]]])
+    x = _solve(H, b)
+    assert x.shape == (3, 2, 1)
+    np.testing.assert_allclose(x[[0, 2], :, 0], [[1.0, 2.0], [3.0, 5.0]])
+    assert np.isnan(x[1]).all()
+    one = _solve(H[1], np.ones((2, 3)))   # a single singular system, several columns
+    assert one.shape == (2, 3) and np.isnan(one).all()

@@ -74,10 +74,6 @@ SEGMENTS_MIN = 12
 SEGMENT_SHORTER = 0.7    # the fitted model's length replaces the profile's below this
 
 
-# the lean's motion over its noise above which fits without a gyro held (tests)
-
-
-
 def combine_planes(fits: list[ShootingFit]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The planes' inverse-covariance weighted mean (independent data): value,
     replicates (the same mean of the planes' independent replicates) and Jacobian
@@ -97,6 +93,7 @@ def combine_planes(fits: list[ShootingFit]) -> tuple[np.ndarray, np.ndarray, np.
     cov_naive = (np.linalg.pinv(sum(np.linalg.pinv(c) for c in naive)) if naive
                  else np.full_like(usable[0].cov, np.nan))
     return np.asarray(value), np.asarray(boot), cov_naive
+
 
 class PlanarIdentifier(Estimator):
     """Estimate the planar model's lumped constants (α, β, γ, ε) per plane and combined,

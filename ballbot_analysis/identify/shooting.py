@@ -411,10 +411,9 @@ def _solve(H: np.ndarray, b: np.ndarray) -> np.ndarray:
         return np.linalg.solve(H, b)
     except np.linalg.LinAlgError:
         pass
+    out = np.full(np.broadcast_shapes(H.shape[:-2], b.shape[:-2]) + b.shape[-2:], np.nan)
     if H.ndim == 2:
-        return np.full(np.broadcast_shapes(H.shape[:-1], b.shape[-2:]), np.nan)
-    out = np.full(np.broadcast_shapes(H.shape[:-1], b.shape[-2:]) if b.ndim == 2
-                  else b.shape, np.nan)
+        return out
     for i in range(H.shape[0]):
         try:
             out[i] = np.linalg.solve(H[i], b[i] if b.ndim == H.ndim else b)
