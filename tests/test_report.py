@@ -286,3 +286,26 @@ def test_a_report_loads_from_its_folder_and_a_folder_is_never_a_traceback(tmp_pa
         Report.load(tmp_path)
     with pytest.raises(InputError, match="is a folder; expected a file"):
         IdentificationResult.load(out)
+
+
+def test_a_notebook_shows_a_result_as_its_table():
+    """Jupyter shows ``_repr_html_``: each result's kind and its own table (to_frame),
+    cut to pandas' display rows, not the dataclass's dump of every field."""
+    import pandas as pd
+
+    from ballbot_analysis.identify import PlanarIdentifier
+    from ballbot_analysis.reconstruct import reconstruct
+
+    simbot = profiles.load("simbot")
+    log = sim.simulate("identification", simbot, seed=3, duration=8.0,
+                       cpi_true=simbot.odometry.cpi())
+    results = [build_report(log, simbot, "balancing", simulate=False),
+               reconstruct(log, simbot),
+               PlanarIdentifier(profile=simbot, bootstrap=60).fit([log]).result_]
+    with pd.option_context("display.max_rows", 20):
+        for res in results:
+            page = res._repr_html_()
+            assert page.startswith(f"<p><b>{type(res).__name__} (") and "<table" in page
+            frame = res.to_frame()
+            assert str(frame.columns[0]) in page
+            assert page.count("<tr") <= 20 + 3, type(res).__name__   # rows cut, a header

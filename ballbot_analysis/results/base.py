@@ -11,6 +11,7 @@
 from __future__ import annotations
 
 import dataclasses
+import html
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -85,6 +86,17 @@ class Result:
             raise ConfigError(f"key 'schema': expected {cls.schema}, found "
                               f"{d.get('schema')!r}")
         return cls._from_dict(d)
+
+    def to_frame(self) -> Any:
+        """The result as a table (each subclass defines its own)."""
+        raise NotImplementedError
+
+    def _repr_html_(self) -> str:
+        """How a notebook shows the result: its kind and its table (:meth:`to_frame`,
+        which pandas cuts to its display rows), not the dataclass's field dump."""
+        head = html.escape(f"{type(self).__name__} ({self.schema})" if self.schema
+                           else type(self).__name__)
+        return f"<p><b>{head}</b></p>\n" + self.to_frame()._repr_html_()
 
     def with_manifest(self, manifest: dict[str, Any] | None, **fields: Any) -> Self:
         """A copy carrying ``manifest`` (and other provenance fields, e.g. ``inputs``)."""
