@@ -7,6 +7,8 @@ import importlib
 import inspect
 import pkgutil
 import re
+import subprocess
+import sys
 from pathlib import Path
 
 import ballbot_analysis
@@ -110,3 +112,79 @@ def test_the_profile_key_reference_is_current_and_complete():
     for key in ("safety.fall_test", "source.columns", "source.header", "source.extra_values",
                 "source.files[].join", "source.command_limit", "controller.gain_unit"):
         assert key in documented, key
+
+
+CI = ROOT / "docs" / "ci"
+
+
+def _ci_jobs():
+    """(the GitHub workflow's run lines, the GitLab job's script lines)."""
+    from ruamel.yaml import YAML
+
+    yaml = YAML(typ="safe")
+    gh = yaml.load((CI / "github-logs.yml").read_text())
+    gl = yaml.load((CI / "gitlab-ci.yml").read_text())
+    steps = gh["jobs"]["analyse"]["steps"]
+    return [s["run"] for s in steps if "run" in s], list(gl["analyse-logs"]["script"])
+
+
+def test_the_ci_recipes_are_valid_workflows_of_their_ci_systems():
+    """Both files against the GitHub-workflow and GitLab-CI schemas (the validator's own
+    copies, no network)."""
+    exe = Path(sys.executable).with_name("check-jsonschema")
+    for schema, name in (("vendor.github-workflows", "github-logs.yml"),
+                         ("vendor.gitlab-ci", "gitlab-ci.yml")):
+        run = subprocess.run([str(exe), "--builtin-schema", schema, str(CI / name)],
+                             capture_output=True, text=True, timeout=120)
+        assert run.returncode == 0, run.stdout + run.stderr
+
+
+def test_the_ci_recipes_run_the_documented_commands_and_save_a_red_runs_cache():
+    """The jobs install pinned and run the lines the suite runs (docs/ci.md's
+    ci-commands block, executed by tests/test_cli.py); the cache is saved when the run
+    fails too; the JUnit action has its permission; no Parquet table is uploaded."""
+    import re
+
+    from ruamel.yaml import YAML
+
+    doc = (ROOT / "docs" / "ci.md").read_text()
+    block = re.search(r"<!-- ci-commands -->\s*```sh\n(.*?)```", doc, re.S).group(1)
+    runs = [ln for ln in block.splitlines() if ln.startswith("ballbot ")]
+    install = "pip install . -c docs/ci/constraints.txt"
+    for lines in _ci_jobs():
+        assert [ln for ln in lines if ln.startswith("ballbot ")] == runs
+        assert install in lines and lines.index(install) < lines.index(runs[0])
+    yaml = YAML(typ="safe")
+    gh = yaml.load((CI / "github-logs.yml").read_text())
+    assert gh["permissions"]["checks"] == "write"
+    steps = gh["jobs"]["analyse"]["steps"]
+    save = next(s for s in steps if s.get("uses", "").startswith("actions/cache/save"))
+    assert save["if"] == "always()" and "hashFiles('docs/ci/constraints.txt')" in save[
+        "with"]["key"] and "demo.toml" not in save["with"]["key"]
+    upload = next(s for s in steps if s.get("uses", "").startswith("actions/upload-artifact"))
+    assert "!reports/ci/**/*.parquet" in upload["with"]["path"]
+    gl = yaml.load((CI / "gitlab-ci.yml").read_text())["analyse-logs"]
+    assert any(c.get("when") == "always" and "reports/ci" in c["paths"] for c in gl["cache"])
+    assert "reports/ci/**/*.parquet" in gl["artifacts"]["exclude"]
+
+
+def test_the_ci_constraints_pin_every_dependency_within_its_declared_range():
+    """Every runtime dependency of pyproject.toml is pinned, inside its declared range,
+    and at most once."""
+    import tomllib
+
+    from packaging.requirements import Requirement
+    from packaging.utils import canonicalize_name
+
+    pins: dict[str, str] = {}
+    for line in (CI / "constraints.txt").read_text().splitlines():
+        if line.strip() and not line.startswith("#"):
+            name, version = line.split("==")
+            assert canonicalize_name(name) not in pins, name
+            pins[canonicalize_name(name)] = version.strip()
+    declared = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["dependencies"]
+    for text in declared:
+        req = Requirement(text)
+        got = pins.get(canonicalize_name(req.name))
+        assert got is not None, f"{req.name} is not pinned in docs/ci/constraints.txt"
+        assert req.specifier.contains(got, prereleases=True), (req.name, got, str(req))
