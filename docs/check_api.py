@@ -20,7 +20,9 @@ from pathlib import Path
 from types import ModuleType
 
 
-def _modules() -> Iterator[ModuleType]:
+def package_modules() -> Iterator[ModuleType]:
+    """The package's modules, imported, but the command line (its help texts are its
+    documentation) and ``__main__`` (which runs it)."""
     import ballbot_analysis
 
     for m in pkgutil.walk_packages(ballbot_analysis.__path__, "ballbot_analysis."):
@@ -33,7 +35,7 @@ def exported() -> Iterator[tuple[str, set[str]]]:
     """(exported name, the dotted names it may be documented under) per export: the
     exporting module, the defining module of a class or function, and for a constant
     any module of the package that holds the same object under that name."""
-    modules = list(_modules())
+    modules = list(package_modules())
     for mod in modules:
         for name in getattr(mod, "__all__", []):
             obj = getattr(mod, name)

@@ -3,25 +3,30 @@ covers every public module, and the user's documents point only at each other.""
 
 from __future__ import annotations
 
-import importlib
 import inspect
-import pkgutil
 import re
 import subprocess
 import sys
 from pathlib import Path
 
-import ballbot_analysis
-
 ROOT = Path(__file__).resolve().parents[1]
 
 
+def _docs_script(name: str):
+    """A script of docs/ loaded as a module."""
+    import importlib.util
+    import types
+
+    spec = importlib.util.spec_from_file_location(name, ROOT / "docs" / f"{name}.py")
+    assert spec and spec.loader
+    mod = types.ModuleType(name)
+    spec.loader.exec_module(mod)
+    return mod
+
+
 def _modules():
-    """The package's modules, but the command line (its help texts are its documentation)."""
-    for m in pkgutil.walk_packages(ballbot_analysis.__path__, "ballbot_analysis."):
-        if m.name.endswith("__main__") or m.name.startswith("ballbot_analysis.cli"):
-            continue
-        yield importlib.import_module(m.name)
+    """The package's modules, but the command line: the ones the API site must cover."""
+    return _docs_script("check_api").package_modules()
 
 
 def _public():
@@ -75,18 +80,12 @@ def test_user_documents_refer_only_to_documents_in_the_repository():
 def test_the_profile_key_reference_is_current_and_complete():
     """docs/profile-keys.md is what docs/make_profile_keys.py writes now, and it names
     every key the loader accepts: each is tried in a profile and found in the table."""
-    import importlib.util
     import tomllib
-    import types
 
     from ballbot_analysis.profiles import shipped_dir
 
-    root = Path(__file__).resolve().parents[1]
-    spec = importlib.util.spec_from_file_location("make_keys", root / "docs" /
-                                                  "make_profile_keys.py")
-    assert spec and spec.loader
-    mod = types.ModuleType("make_keys")
-    spec.loader.exec_module(mod)
+    root = ROOT
+    mod = _docs_script("make_profile_keys")
     assert (root / "docs" / "profile-keys.md").read_text(encoding="utf-8") == mod.text(), \
         "docs/profile-keys.md is stale: run python docs/make_profile_keys.py"
     table = (root / "docs" / "profile-keys.md").read_text(encoding="utf-8")

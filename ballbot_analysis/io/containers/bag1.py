@@ -361,8 +361,6 @@ def read_spans(fh: BinaryIO, base: int, size: int, wanted: np.ndarray,
     return w, b"".join(pieces), new_off, new_end
 
 
-
-
 def _same_layout(head: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """For message-record headers of 38 bytes (one per row of ``head``): whether each has
     the first row's layout (the op, conn and time fields at the same places, op = 2), and
