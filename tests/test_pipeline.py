@@ -447,6 +447,58 @@ def test_the_three_executors_write_the_same_bytes(archive, tmp_path):
     assert _tree(tmp_path / "dask") == one
 
 
+def test_the_bytes_do_not_depend_on_how_the_paths_are_spelled(archive, tmp_path, monkeypatch):
+    """The same archive given as a relative and as an absolute path (the pipeline file,
+    --inputs and --out alike) gives the same files: outputs name logs relative to the
+    inputs' root; the sources inside the tables and calibrations too."""
+    lab = _copy(archive, tmp_path)
+    (lab / "small.toml").write_text(_small(simulate=False))
+    monkeypatch.chdir(lab)
+    _run(["small.toml", "--inputs", "archive", "--out", "rel", "--workers", "1"])
+    monkeypatch.chdir(tmp_path)
+    _run([lab.resolve() / "small.toml", "--inputs", (lab / "archive").resolve(), "--out",
+          (lab / "abs").resolve(), "--workers", "1"])
+    rel, ab = _tree(lab / "rel"), _tree(lab / "abs")
+    assert len(rel) > 10 and rel == ab
+    for p in (lab / "rel").rglob("*"):
+        if p.is_file() and p.suffix in {".json", ".parquet", ".html", ".xml"}:
+            assert str(tmp_path).encode() not in p.read_bytes(), p
+
+
+@pytest.mark.slow
+def test_dask_workers_in_another_folder_read_a_relative_inputs_root(archive, tmp_path,
+                                                                     monkeypatch):
+    """Workers started in a folder of their own get absolute paths: a pipeline whose
+    inputs_root, file and output are all relative to the submitting process's folder
+    runs on them as it does in this process, byte for byte."""
+    distributed = pytest.importorskip("distributed")
+    lab = _copy(archive, tmp_path)
+    (lab / "small.toml").write_text(_small(simulate=False))
+    elsewhere = tmp_path / "workers"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)  # the worker processes start (and stay) here
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster:
+        monkeypatch.chdir(lab)
+        res = _run(["small.toml", "--out", "dask", "--scheduler", cluster.scheduler_address])
+    assert "3 passed, 0 with a failed check, 0 failed" in res.output, res.output
+    _run(["small.toml", "--out", "local", "--workers", "1"])
+    assert _tree(lab / "dask") == _tree(lab / "local")
+    assert not [p for p in elsewhere.rglob("*") if p.name in ("log.parquet", "cal.json",
+                                                              "manifest.json")]
+
+
+def test_a_failed_task_names_its_log_as_the_summary_does():
+    from ballbot_analysis.pipeline.tasks import Task, named_as_shown
+
+    t = Task(step="ingest", stage="ingest", unit="ingest/a.bag", robot="simbot",
+             logs=("/data/lab/archive/a.bag", "/data/lab/archive/a.bag.x"),
+             names=("a.bag", "a.bag.x"), options={})
+    assert named_as_shown("/data/lab/archive/a.bag.x: truncated; "
+                          "/data/lab/archive/a.bag: no topic", t) == \
+        "a.bag.x: truncated; a.bag: no topic"
+
+
 def test_progress_bar_on_a_terminal_and_lines_in_ci():
     import io
 

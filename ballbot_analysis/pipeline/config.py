@@ -168,10 +168,12 @@ class LoadedPipeline:
 
     @property
     def inputs_root(self) -> Path:
-        """Where the input globs start (``--inputs`` overrides the file's key)."""
+        """Where the input globs start (``--inputs`` overrides the file's key), absolute:
+        the tasks carry absolute paths, so a worker started in another folder (a Dask
+        worker) reads the same files."""
         if self.inputs_override is not None:
-            return self.inputs_override
-        return Path(os.path.normpath(self.base / self.config.inputs_root))
+            return Path(os.path.abspath(self.inputs_override))
+        return Path(os.path.abspath(self.base / self.config.inputs_root))
 
     def output_root(self, override: str | os.PathLike[str] | None = None) -> Path:
         """The output root: ``override`` when given, else the file's ``output`` relative to the
@@ -183,7 +185,7 @@ class LoadedPipeline:
         resolved against the pipeline's folder."""
         r = self.config.inputs[group].robot
         if r.endswith(".toml") or "/" in r or os.sep in r:
-            return os.path.normpath(self.base / r)
+            return os.path.abspath(self.base / r)
         return r
 
     def logs(self, group: str, outputs: Path | None = None) -> list[Path]:

@@ -129,7 +129,8 @@ def run(path: str | os.PathLike[str], out: str | os.PathLike[str] | None = None,
         res.exit_code, res.summary["counts"]
     """
     pipe = C.load(path, inputs)
-    root = pipe.output_root(out)
+    # absolute, like the inputs: a worker in another folder writes where this process reads
+    root = Path(os.path.abspath(pipe.output_root(out)))
     tasks = build(pipe, root)
     planned = plan(tasks, root, force=force)
     reads = sorted({Path(p) for t in tasks for p in t.logs} | {pipe.path})

@@ -87,7 +87,16 @@ def run_task(task: Task, root: str) -> Outcome:
         out = Outcome("failed", f"internal error ({type(err).__name__}: {err}); please report "
                       "it with the log file", detail=traceback.format_exc())
     out.seconds = time.perf_counter() - t0
+    out.reason = named_as_shown(out.reason, task)
     return out
+
+
+def named_as_shown(text: str, task: Task) -> str:
+    """``text`` with the task's log paths (absolute, as the workers read them) replaced
+    by the logs' names relative to the inputs' root, as the summary shows them."""
+    for path, name in sorted(zip(task.logs, task.names, strict=True), key=lambda x: -len(x[0])):
+        text = text.replace(path, name)
+    return text
 
 
 def _one_line(err: BaseException) -> str:
@@ -131,7 +140,14 @@ def _publish(task: Task, root: Path, write: Callable[[Path], Outcome], profile: 
 def _read(task: Task, profile: Any) -> list[Any]:
     from ..io import read_log
 
-    return [read_log(p, profile, recover=bool(task.options.get("recover"))) for p in task.logs]
+    logs = []
+    for path, name in zip(task.logs, task.names, strict=True):
+        df = read_log(path, profile, recover=bool(task.options.get("recover")))
+        # outputs name a log as the manifests do (relative to the inputs' root), so the
+        # bytes do not depend on where the archive is or how its path was spelled
+        df.attrs["source"] = name
+        logs.append(df)
+    return logs
 
 
 def _load(task: Task) -> tuple[Any, list[Any] | None]:
