@@ -93,8 +93,17 @@ def _small(simulate: bool) -> str:
 
 
 def _tree(root: Path) -> dict[str, str]:
-    """Every file's hash under ``root`` but the run's log (the one file with times)."""
-    return {p.relative_to(root).as_posix(): sha256_path(p) for p in sorted(root.rglob("*"))
+    """Every file's hash under ``root`` but the run's log, and JUnit's without its
+    ``time`` attributes (the two files with this run's times)."""
+    import hashlib
+    import re
+
+    def digest(p: Path) -> str:
+        if p.name == "junit.xml":
+            return hashlib.sha256(re.sub(rb' time="[0-9.]+"', b"", p.read_bytes())).hexdigest()
+        return sha256_path(p)
+
+    return {p.relative_to(root).as_posix(): digest(p) for p in sorted(root.rglob("*"))
             if p.is_file() and p.name != "pipeline.log"}
 
 
@@ -189,6 +198,16 @@ def test_junit_and_index(ran):
     assert tree.get("failures") == "0" and tree.get("errors") == "0"
     assert {s.get("name") for s in tree.findall("testsuite")} == {"ingest", "cpi", "identify",
                                                                   "report"}
+    # every task ran in this run: its 'run' case took time, its checks none, and the
+    # suites and the whole sum their cases
+    for suite in tree.findall("testsuite"):
+        runs = [float(c.get("time")) for c in suite.findall("testcase[@name='run']")]
+        checks = [float(c.get("time")) for c in suite.findall("testcase")
+                  if c.get("name") != "run"]
+        assert runs and all(t > 0 for t in runs) and all(t == 0 for t in checks)
+        assert float(suite.get("time")) == pytest.approx(sum(runs), abs=0.002 * len(runs))
+    assert float(tree.get("time")) == pytest.approx(
+        sum(float(s.get("time")) for s in tree.findall("testsuite")), abs=0.01)
     page = (out / "index.html").read_text()
     assert "http://" not in page and "https://" not in page and "<script src" not in page
     for link in ("report/sk_push.parquet/report.html", "report/sk_still.parquet/report.html"):
@@ -200,9 +219,11 @@ def test_junit_and_index(ran):
 def test_a_cached_rerun_runs_nothing_and_changes_no_byte(ran, tmp_path):
     lab, _ = ran
     before = _tree(lab / "out")
+    junit = (lab / "out" / "junit.xml").read_bytes()
     res = _run([lab / "lab.toml", "--workers", "1"])
     assert "(0 ran, 7 cached)" in res.output
     assert _tree(lab / "out") == before
+    assert (lab / "out" / "junit.xml").read_bytes() == junit  # its times too: not rewritten
     # the archive copied elsewhere (--inputs) and its files touched: still all cached
     moved = tmp_path / "elsewhere"
     shutil.copytree(lab / "archive", moved)

@@ -42,16 +42,23 @@ def junit_classname(pipeline: str, unit: str) -> str:
                      *(part.replace(".", "_") for part in unit.split("/"))])
 
 
-def junit(s: dict[str, Any]) -> str:
+def junit(s: dict[str, Any], seconds: dict[str, float] | None = None) -> str:
     """JUnit XML: a suite per step; per task a ``run`` case (an error when the stage
     failed, skipped when an upstream failed) and a case per check (a failure when it
-    failed)."""
+    failed). ``seconds``: each task's wall time in this run, by unit (a cached task
+    took none), the ``time`` of its ``run`` case and, summed, of its suite and of all;
+    the checks are judged within the task, so their cases take 0 s."""
+    seconds = seconds or {}
     suites: dict[str, list[str]] = {}
     stats: dict[str, list[int]] = {}
+    times: dict[str, float] = {}
     for t in s["tasks"]:
         cases = suites.setdefault(t["step"], [])
         st = stats.setdefault(t["step"], [0, 0, 0, 0])  # tests, failures, errors, skipped
         cls = quoteattr(junit_classname(s["pipeline"], t["unit"]))
+        sec = float(seconds.get(t["unit"], 0.0))
+        times[t["step"]] = times.get(t["step"], 0.0) + sec
+        run = f'classname={cls} name="run" time="{sec:.3f}"'
         body = ""
         if t["status"] == "failed":
             body = f"<error message={quoteattr(t['reason'])}/>"
@@ -59,26 +66,27 @@ def junit(s: dict[str, Any]) -> str:
         elif t["status"] == "skipped":
             body = f"<skipped message={quoteattr(t['reason'])}/>"
             st[3] += 1
-        cases.append(f'    <testcase classname={cls} name="run">{body}</testcase>'
-                     if body else f'    <testcase classname={cls} name="run"/>')
+        cases.append(f"    <testcase {run}>{body}</testcase>" if body
+                     else f"    <testcase {run}/>")
         st[0] += 1
         for c in t["checks"]:
             st[0] += 1
+            check = f'classname={cls} name={quoteattr(c["check"])} time="0.000"'
             if c["passed"]:
-                cases.append(f"    <testcase classname={cls} name={quoteattr(c['check'])}/>")
+                cases.append(f"    <testcase {check}/>")
             else:
                 st[1] += 1
                 msg = quoteattr("value " + _fmt(c["value"]))
-                cases.append(f"    <testcase classname={cls} name={quoteattr(c['check'])}>"
-                             f"<failure message={msg}/></testcase>")
+                cases.append(f"    <testcase {check}><failure message={msg}/></testcase>")
     tot = [sum(v[i] for v in stats.values()) for i in range(4)]
     out = ['<?xml version="1.0" encoding="utf-8"?>',
            f"<testsuites name={quoteattr('ballbot ' + s['pipeline'])} tests=\"{tot[0]}\" "
-           f'failures="{tot[1]}" errors="{tot[2]}" skipped="{tot[3]}">']
+           f'failures="{tot[1]}" errors="{tot[2]}" skipped="{tot[3]}" '
+           f'time="{sum(times.values()):.3f}">']
     for step, cases in suites.items():
         n = stats[step]
         out.append(f"  <testsuite name={quoteattr(step)} tests=\"{n[0]}\" failures=\"{n[1]}\" "
-                   f'errors="{n[2]}" skipped="{n[3]}">')
+                   f'errors="{n[2]}" skipped="{n[3]}" time="{times[step]:.3f}">')
         out += cases
         out.append("  </testsuite>")
     out.append("</testsuites>")

@@ -22,8 +22,11 @@ from .plan import Planned, build, changed_output, plan, read_manifest
 from .tasks import Outcome
 
 COMMAND = "pipeline"
-OVERVIEW = ("summary.json", "junit.xml", "index.html")  # hashed in the root manifest
-ROOT_FILES = (*OVERVIEW, MANIFEST)
+# the overview files; the root manifest hashes those that are a function of the summary
+# (the same inputs give the same bytes): JUnit also carries this run's wall times
+OVERVIEW = ("summary.json", "index.html")
+TIMED = ("junit.xml",)
+ROOT_FILES = (*OVERVIEW, *TIMED, MANIFEST)
 
 
 @dataclass
@@ -166,7 +169,8 @@ def run(path: str | os.PathLike[str], out: str | os.PathLike[str] | None = None,
         if removed:
             res.summary["removed"] = removed
         if todo or removed or not _current(root, res.summary):
-            _write_overview(root, res.summary, planned, reads)
+            _write_overview(root, res.summary, planned, reads,
+                            {u: o.seconds for u, o in outcomes.items()})
         c = res.summary["counts"]
         progress.line(f"done: {c['passed']} passed, {c['check-failed']} with a failed check, "
                       f"{c['failed']} failed, {c['skipped']} skipped; {root / 'index.html'}")
@@ -230,18 +234,18 @@ def _current(root: Path, s: dict[str, Any]) -> bool:
     m = read_manifest(root)
     hashed = m.get("output_sha256") if m is not None else None
     return (same and m is not None and isinstance(hashed, dict) and set(OVERVIEW) <= set(hashed)
-            and not changed_output(root, m))
+            and all((root / f).is_file() for f in TIMED) and not changed_output(root, m))
 
 
 def _write_overview(root: Path, s: dict[str, Any], planned: list[Planned],
-                    inputs: list[Path]) -> None:
+                    inputs: list[Path], seconds: dict[str, float]) -> None:
     from ..io import write_json
     from ..io.provenance.manifest import manifest
 
     logs = {i["path"]: i for p in planned for i in p.task.cache["inputs"]}
     with staged_outputs(COMMAND, folder=root, inputs=inputs) as stage:
         write_json(stage.dir / "summary.json", s)
-        (stage.dir / "junit.xml").write_text(X.junit(s), encoding="utf-8")
+        (stage.dir / "junit.xml").write_text(X.junit(s, seconds), encoding="utf-8")
         (stage.dir / "index.html").write_text(X.page(s), encoding="utf-8")
         write_json(stage.dir / MANIFEST, manifest(
             COMMAND, [logs[k] for k in sorted(logs)], outputs=list(ROOT_FILES),
