@@ -214,6 +214,30 @@ def test_junit_and_index(ran):
         assert f"href='{link}'" in page and (out / link).is_file()
     assert page.count("data:image/png;base64,") == 2  # lean RMS and constants trends
     assert "identified constants" in page and "sortable" in page
+    assert "kg·m²" in page and " N·m" in page  # the constants' units (a torque in N·m)
+    assert "::after{content:' \\25B2'}" in page  # the sorted column's arrow
+    assert page.count("<div class='wide'><table") == page.count("<table")
+
+
+def test_the_log_table_as_csv(ran):
+    import csv
+
+    lab, _ = ran
+    out = lab / "out"
+    rows = list(csv.DictReader((out / "logs.csv").open(encoding="utf-8")))
+    summary = json.loads((out / "summary.json").read_text())
+    reports = {t["logs"][0]: t for t in summary["tasks"] if t["stage"] == "report"}
+    assert sorted(r["log"] for r in rows) == sorted(
+        {t["logs"][0] for t in summary["tasks"] if len(t["logs"]) == 1})
+    assert "logs.csv" in (out / "index.html").read_text()
+    for r in rows:
+        rep = reports.get(r["log"])
+        assert r["report"] == (rep["status"] if rep else "")
+        for k in ("lean_x_rms_deg", "displacement_max_m"):
+            want = rep["metrics"].get(k) if rep else None
+            assert (r[k] == "") if want is None else float(r[k]) == want  # full precision
+    root = json.loads((out / "manifest.json").read_text())
+    assert root["output_sha256"]["logs.csv"] == sha256_path(out / "logs.csv")
 
 
 def test_a_cached_rerun_runs_nothing_and_changes_no_byte(ran, tmp_path):

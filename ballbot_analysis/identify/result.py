@@ -29,6 +29,15 @@ from ..results.base import Estimate, Result
 SCHEMA = "ballbot.params/1"
 NAMES = ("alpha", "beta", "gamma", "eps")
 FRICTION_NAMES = ("mu_v", "mu_c")
+
+
+def constant_units(command: bool = False) -> dict[str, str]:
+    """The lumped constants' units: the torque's unit times s² per radian for alpha,
+    beta and gamma (kg·m² when the torque is in N·m), the torque's unit for eps (its
+    lean's gravity torque); ``command``: a torque logged in command units ("unit")."""
+    t = "unit" if command else "N·m"
+    inertia = "unit·s²" if command else "kg·m²"
+    return {"alpha": inertia, "beta": inertia, "gamma": inertia, "eps": t}
 BODY_NAMES = ("m_b", "l_b", "I_b")
 
 CONDITION_MAX = 1e8       # the reduced curvature's condition number

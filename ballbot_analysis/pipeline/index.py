@@ -122,7 +122,7 @@ document.querySelectorAll('table.sortable th').forEach(function (th, i) {
       if (x === null || y === null) { return (x === null) - (y === null); }
       return (x < y ? -1 : x > y ? 1 : 0) * (up ? 1 : -1); });
     rows.forEach(function (r) { body.appendChild(r); });
-    th.parentNode.querySelectorAll('th').forEach(function (h) { h.dataset.up = ''; });
+    th.parentNode.querySelectorAll('th').forEach(function (h) { delete h.dataset.up; });
     th.dataset.up = up ? '1' : '0';
   });
 });
@@ -141,10 +141,46 @@ if (m) {
 
 
 def _table(head: list[str], rows: list[list[str]], sortable: bool = True) -> str:
+    """A table in a box that scrolls sideways when it is wider than the page."""
     cls = " class='sortable'" if sortable else ""
-    return (f"<table{cls}><thead><tr>" + "".join(f"<th>{html.escape(h)}</th>" for h in head)
+    return (f"<div class='wide'><table{cls}><thead><tr>"
+            + "".join(f"<th>{html.escape(h)}</th>" for h in head)
             + "</tr></thead><tbody>" + "".join("<tr>" + "".join(r) + "</tr>" for r in rows)
-            + "</tbody></table>")
+            + "</tbody></table></div>")
+
+
+def log_table(s: dict[str, Any]) -> tuple[list[str], list[list[Any]]]:
+    """The log table's header and rows as values (what the index shows and
+    ``logs.csv`` holds): per log its robot, each per-log step's status, the report's
+    kind, key metrics, fidelity and the log's start date (UTC, when its clock is one)."""
+    steps = list(dict.fromkeys(t["step"] for t in s["tasks"]))
+    rows = logs_view(s)
+    per_log_steps = [st for st in steps if any(st in r["tasks"] for r in rows)]
+    head = ["log", "robot", *per_log_steps, "kind", *KEY_METRICS, "fidelity", "date"]
+    values = []
+    for r in rows:
+        rep = next((t for t in r["tasks"].values() if t["stage"] == "report"), None)
+        m = rep["metrics"] if rep else {}
+        values.append([r["log"], r["robot"],
+                       *(r["tasks"][st] if st in r["tasks"] else None for st in per_log_steps),
+                       m.get("kind"), *(m.get(k) for k in KEY_METRICS), m.get("fidelity"),
+                       _date(m.get("start_unix_s"))])
+    return head, values
+
+
+def logs_csv(s: dict[str, Any]) -> str:
+    """The log table as CSV (a step's column holds its status; numbers in full)."""
+    import csv
+    import io
+
+    head, rows = log_table(s)
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(head)
+    for r in rows:
+        w.writerow(["" if v is None else v["status"] if isinstance(v, dict) else
+                    repr(v) if isinstance(v, float) else v for v in r])
+    return buf.getvalue()
 
 
 def _status(t: dict[str, Any], link: str | None = None) -> str:
@@ -172,15 +208,16 @@ def _num(v: Any, fmt: str) -> str:
 
 
 def constant_cell(e: dict[str, Any] | None, error: float | None = None,
-                  z: float | None = None) -> str:
-    """An identified constant's table cell: value ± std [95 % interval], and, when the
-    logs carry the truth, the error and its z-score (red beyond 3 std). Missing or
-    non-finite parts show as -, never as an error."""
+                  z: float | None = None, unit: str = "") -> str:
+    """An identified constant's table cell: value ± std [95 % interval] and its unit,
+    and, when the logs carry the truth, the error and its z-score (red beyond 3 std).
+    Missing or non-finite parts show as -, never as an error."""
     e = e or {}
     v = e.get("value")
     ci = e.get("ci95") or [None, None]
     text = (f"{_num(v, '.5g')} ± {_num(e.get('std'), '.2g')} "
-            f"[{_num(ci[0], '.5g')}, {_num(ci[1], '.5g')}]")
+            f"[{_num(ci[0], '.5g')}, {_num(ci[1], '.5g')}]"
+            + (f" {html.escape(unit)}" if unit else ""))
     if isinstance(error, int | float) and math.isfinite(error):
         far = isinstance(z, int | float) and math.isfinite(z) and abs(z) > 3
         text += (f"<br><span class='{'fail' if far else 'truth'}'>truth: "
@@ -195,28 +232,18 @@ def _report_link(t: dict[str, Any]) -> str | None:
 
 def page(s: dict[str, Any]) -> str:
     """The self-contained index page."""
-    steps = list(dict.fromkeys(t["step"] for t in s["tasks"]))
-    rows = logs_view(s)
-    per_log_steps = [st for st in steps if any(st in r["tasks"] for r in rows)]
-    head = ["log", "robot", *per_log_steps, "kind", *KEY_METRICS, "fidelity", "date"]
-    body = []
-    for r in rows:
-        rep = next((t for t in r["tasks"].values() if t["stage"] == "report"), None)
-        m = rep["metrics"] if rep else {}
-        date = _date(m.get("start_unix_s"))
-        body.append([_cell(r["log"]), _cell(r["robot"]),
-                     *(_status(r["tasks"][st], _report_link(r["tasks"][st]))
-                       if st in r["tasks"] else "<td></td>" for st in per_log_steps),
-                     _cell(m.get("kind")), *(_cell(m.get(k)) for k in KEY_METRICS),
-                     _cell(m.get("fidelity")), _cell(date)])
+    head, values = log_table(s)
+    body = [[_status(v, _report_link(v)) if isinstance(v, dict) else _cell(v) for v in r]
+            for r in values]
     ident = [t for t in s["tasks"] if t["stage"] == "identify" and t["metrics"].get("constants")]
     ident_rows = []
     for t in ident:
         c = t["metrics"]["constants"]
         err = t["metrics"].get("relative_error") or [None] * len(CONSTANTS)
         z = t["metrics"].get("error_over_std") or [None] * len(CONSTANTS)
+        units = t["metrics"].get("units") or {}
         ident_rows.append([_cell(t["unit"]), _cell(", ".join(t["logs"])), _status(t),
-                           *(constant_cell(c.get(n), err[j], z[j])
+                           *(constant_cell(c.get(n), err[j], z[j], units.get(n, ""))
                              for j, n in enumerate(CONSTANTS))])
     cals = [t for t in s["tasks"] if t["stage"].startswith("calibrate")]
     cal_rows = [[_cell(t["unit"]), _status(t), _cell(", ".join(
@@ -234,7 +261,9 @@ def page(s: dict[str, Any]) -> str:
         "font-size:90%}td,th{padding:2px 8px;border-bottom:1px solid #ddd;text-align:left}"
         "th{cursor:pointer;background:#f4f6f8}.failed,.skipped{color:#b00}"
         ".check-failed{color:#b60}.passed{color:#070}.fail{color:#b00}.truth{color:#555}"
-        "img{max-width:100%}</style></head><body>",
+        "img{max-width:100%}.wide{overflow-x:auto;max-width:100%}"
+        "th[data-up='1']::after{content:' \\25B2'}th[data-up='0']::after{content:' \\25BC'}"
+        "</style></head><body>",
         f"<h1>pipeline {html.escape(s['pipeline'])}: "
         f"<span class='{s['status']}'>{html.escape(s['status'])}</span></h1>",
         f"<p>{c['tasks']} tasks: {c['passed']} passed, {c['check-failed']} with a failed "
@@ -244,7 +273,8 @@ def page(s: dict[str, Any]) -> str:
         "its report.</p>",
         f"<h2>failures</h2><ul>{fails}</ul>" if fails else "",
         f"<h2>failed checks</h2><ul>{cf}</ul>" if cf else "",
-        "<h2>logs</h2>", _table(head, body),
+        "<h2>logs</h2><p>The same table as CSV: <a href='logs.csv'>logs.csv</a>.</p>",
+        _table(head, body),
         ("<h2>identified constants</h2><p>value ± standard deviation [95 % interval]; where "
          "the logs carry the truth, the error and its z-score</p>"
          + _table(["task", "logs", "status", *CONSTANTS], ident_rows)) if ident_rows else "",

@@ -24,7 +24,7 @@ from .tasks import Outcome
 COMMAND = "pipeline"
 # the overview files; the root manifest hashes those that are a function of the summary
 # (the same inputs give the same bytes): JUnit also carries this run's wall times
-OVERVIEW = ("summary.json", "index.html")
+OVERVIEW = ("summary.json", "index.html", "logs.csv")
 TIMED = ("junit.xml",)
 ROOT_FILES = (*OVERVIEW, *TIMED, MANIFEST)
 
@@ -247,6 +247,7 @@ def _write_overview(root: Path, s: dict[str, Any], planned: list[Planned],
         write_json(stage.dir / "summary.json", s)
         (stage.dir / "junit.xml").write_text(X.junit(s, seconds), encoding="utf-8")
         (stage.dir / "index.html").write_text(X.page(s), encoding="utf-8")
+        (stage.dir / "logs.csv").write_text(X.logs_csv(s), encoding="utf-8")
         write_json(stage.dir / MANIFEST, manifest(
             COMMAND, [logs[k] for k in sorted(logs)], outputs=list(ROOT_FILES),
             output_sha256={f: sha256_path(stage.dir / f) for f in OVERVIEW},

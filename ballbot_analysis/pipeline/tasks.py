@@ -235,7 +235,7 @@ def _reconstruct(task: Task, root: Path) -> Outcome:
 def _identify(task: Task, root: Path) -> Outcome:
 
     from ..identify import PlanarIdentifier
-    from ..identify.result import logs_truth
+    from ..identify.result import constant_units, logs_truth
     from ..io.provenance.manifest import input_entry
     from ..io.writers.figures import write_png
 
@@ -248,9 +248,10 @@ def _identify(task: Task, root: Path) -> Outcome:
                            ).fit(dfs, calibration=cal).result_
     res = res.with_manifest(None, inputs=[{**input_entry(n, df), "path": n}
                                           for n, df in zip(task.names, dfs, strict=True)])
-    metrics: dict[str, Any] = {"constants": {n: res.combined[n].to_dict() for n in CONSTANTS},
-                               "warnings": list(res.warnings)}
     ts = res.physical.torque_scale
+    metrics: dict[str, Any] = {"constants": {n: res.combined[n].to_dict() for n in CONSTANTS},
+                               "units": constant_units(command=ts is not None),
+                               "warnings": list(res.warnings)}
     if ts is not None:
         metrics["torque_scale"] = ts.to_dict()
     truth = logs_truth(dfs)
