@@ -1,7 +1,7 @@
 """Do the identification's 95 % intervals cover the truth?
 
     python benchmarks/interval_coverage.py [--logs 240] [--workers 2] [--bootstrap 400]
-                                           [--count-noise C]
+                                           [--count-noise C] [--cpis exact|drawn]
 
 A study over seeded synthetic logs whose ground truth the identifier never sees: each
 case draws a robot (``simbot``, mouse odometry, calibrated; ``ball_rider``, wheel
@@ -18,6 +18,11 @@ cases whose 95 % interval holds the truth), the mean error in standard deviation
 ``--count-noise C`` sets the mouse sensors' count noise (counts per tick; ``simbot``'s
 profile has 0.3): with 0 the loop's only noise is the IMU's, the case where the
 controller's feedback of the lean noise biases a fit without a gyro most.
+``--cpis drawn``: ``simbot``'s true CPIs are drawn about the profile's (its simulator
+spread, 3 % per axis) and identified without a calibration, the profile's
+``odometry.cpi_tolerance`` (3 %) standing for what is not known; the default, ``exact``,
+gives the sensors the profile's CPIs and tells the identifier so (tolerance 0), as a
+calibrated robot's would be.
 Record the output in ``benchmarks/README.md``. (Not named ``coverage.py``: run as a
 script, this folder comes first on the path, and that name would shadow the coverage
 package numba imports, for every script here.)
@@ -62,7 +67,8 @@ def cases(n: int, seed: int = 0, lengths: tuple[float, ...] = LENGTHS) -> list[C
     return out
 
 
-def run_case(case: Case, bootstrap: int = 400, count_noise: float | None = None) -> dict:
+def run_case(case: Case, bootstrap: int = 400, count_noise: float | None = None,
+             cpis: str = "exact") -> dict:
     """Simulate, identify, compare with the truth: one row of the study."""
     from ballbot_analysis import profiles, sim
     from ballbot_analysis.identify import PlanarIdentifier
@@ -74,8 +80,11 @@ def run_case(case: Case, bootstrap: int = 400, count_noise: float | None = None)
             update={"count_noise": count_noise})})
     scale = dict(zip(("m_b", "l_b", "I_b"), case.body, strict=True))
     kw: dict = {}
-    if prof.odometry.type == "mouse":   # a calibrated robot: true CPI = nominal
+    if prof.odometry.type == "mouse" and cpis == "exact":
+        # a calibrated robot: the true CPIs are the profile's, and the profile says so
         kw["cpi_true"] = prof.odometry.cpi()
+        prof = prof.model_copy(update={"odometry": prof.odometry.model_copy(
+            update={"cpi_tolerance": 0.0})})
     log = sim.simulate("identification", prof, seed=case.seed, duration=case.length,
                        substeps=SUBSTEPS, param_scale=scale, **kw)
     truth = np.array([log.attrs["truth"]["lumped"][k] for k in NAMES])
@@ -103,13 +112,13 @@ def run_case(case: Case, bootstrap: int = 400, count_noise: float | None = None)
 
 
 def study(all_cases: list[Case], workers: int = 2, bootstrap: int = 400,
-          count_noise: float | None = None) -> list[dict]:
+          count_noise: float | None = None, cpis: str = "exact") -> list[dict]:
     if workers <= 1:
-        return [run_case(c, bootstrap, count_noise) for c in all_cases]
+        return [run_case(c, bootstrap, count_noise, cpis) for c in all_cases]
     n = len(all_cases)
     with ProcessPoolExecutor(workers) as pool:
         return list(pool.map(run_case, all_cases, [bootstrap] * n, [count_noise] * n,
-                             chunksize=1))
+                             [cpis] * n, chunksize=1))
 
 
 def table(rows: list[dict]) -> str:
@@ -147,9 +156,12 @@ def main() -> None:
     ap.add_argument("--count-noise", type=float, default=None,
                     help="the mouse sensors' count noise, counts per tick (default: the "
                          "profile's)")
+    ap.add_argument("--cpis", choices=("exact", "drawn"), default="exact",
+                    help="simbot's true CPIs: the profile's, declared exact (default), or "
+                         "drawn about them and left to the profile's cpi_tolerance")
     a = ap.parse_args()
     t0 = time.perf_counter()
-    rows = study(cases(a.logs, a.seed), a.workers, a.bootstrap, a.count_noise)
+    rows = study(cases(a.logs, a.seed), a.workers, a.bootstrap, a.count_noise, a.cpis)
     print(table(rows))
     for r in rows:
         if "error" in r:

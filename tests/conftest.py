@@ -22,6 +22,18 @@ def ball_rider():
 
 
 @pytest.fixture(scope="session")
+def simbot_exact_cpi():
+    """``simbot`` whose profile states its mouse CPIs as exact (``cpi_tolerance`` 0): the
+    profile to identify with when the logs are simulated with its CPIs as the sensors'
+    true ones (``cpi_true=simbot.odometry.cpi()``)."""
+    from ballbot_analysis import profiles
+
+    p = profiles.load("simbot")
+    return p.model_copy(update={"odometry": p.odometry.model_copy(
+        update={"cpi_tolerance": 0.0})})
+
+
+@pytest.fixture(scope="session")
 def simbot_params(simbot):
     from ballbot_analysis.model import PlanarParams
 

@@ -135,6 +135,8 @@ def bad(tmp_path_factory):
     enc = SIMBOT.read_text().replace('type = "mouse"\nresolution_register = 0x44',
                                      'type = "encoders"\nticks_per_rev = 4096')
     enc = enc[:enc.index("[[odometry.sensors]]")] + enc[enc.index("[imu]"):]
+    enc = "".join(ln for ln in enc.splitlines(keepends=True)  # a mouse key
+                  if not ln.startswith("cpi_tolerance"))
     (d / "enc_sim.toml").write_text(enc)
     text = SIMBOT.read_text()
     (d / "deep.toml").write_text(text + "\n[deep]\nx = " + "[" * 3000 + "]" * 3000 + "\n")

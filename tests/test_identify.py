@@ -18,6 +18,14 @@ from ballbot_analysis.io import write_log
 SCALE = {"m_b": 1.25, "I_b": 0.75, "l_b": 1.2}  # the true robot is 20-30 % off its profile
 
 
+@pytest.fixture(scope="module")
+def simbot(simbot_exact_cpi):
+    """This module's logs are simulated with the profile's CPIs as the sensors' true ones
+    (unless a test says otherwise), so the profile it identifies with states them as
+    exact; the CPIs' own uncertainty has its tests apart."""
+    return simbot_exact_cpi
+
+
 @pytest.mark.slow
 def test_sixty_second_log_within_one_percent(simbot):
     log = identification_log(simbot, seed=3, duration=60, param_scale=SCALE,
@@ -136,7 +144,7 @@ def test_identify_command_and_profile(tmp_path, simbot):
     mine = profiles.load(tmp_path / "mine.toml")
     truth = log.attrs["truth"]["params"]
     assert mine.body.mass == pytest.approx(truth["m_b"], rel=0.03)
-    assert mine.odometry == simbot.odometry  # only the body changed
+    assert mine.odometry == profiles.load("simbot").odometry  # only the body changed
     res = runner.invoke(app, ["identify", str(path), "--robot", "simbot", "--friction",
                               "--bootstrap", "200", "--out", str(tmp_path / "pf.json"),
                               "--write-profile", str(tmp_path / "mine_f.toml")])

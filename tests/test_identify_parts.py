@@ -23,6 +23,14 @@ SCALE = {"m_b": 1.25, "I_b": 0.75, "l_b": 1.2}
 
 
 @pytest.fixture(scope="module")
+def simbot(simbot_exact_cpi):
+    """This module's logs are simulated with the profile's CPIs as the sensors' true ones
+    (unless a test says otherwise), so the profile it identifies with states them as
+    exact; the CPIs' own uncertainty has its tests apart."""
+    return simbot_exact_cpi
+
+
+@pytest.fixture(scope="module")
 def clean_log(simbot):
     return identification_log(simbot, seed=3, duration=10, noise=False,
                         param_scale=SCALE, cpi_true=simbot.odometry.cpi())
@@ -655,3 +663,82 @@ def test_a_batch_of_systems_with_one_singular_solves_the_others():
     assert np.isnan(x[1]).all()
     one = _solve(H[1], np.ones((2, 3)))   # a single singular system, several columns
     assert one.shape == (2, 3) and np.isnan(one).all()
+
+
+def test_uncalibrated_mouse_sensors_that_break_eps_over_beta_are_named(simbot):
+    """Sensors 8 % off their nominal CPIs, identified without a calibration: ε/β fails
+    and a warning names the missing calibration as the likely cause; with the true CPIs
+    (what a calibration gives) neither."""
+    from ballbot_analysis.identify import PlanarIdentifier
+
+    cause = "no CPI calibration was given"
+    off = identification_log(simbot, seed=3, duration=20, param_scale=SCALE,
+                             cpi_true=simbot.odometry.cpi() * 1.08)
+    res = PlanarIdentifier(profile=simbot, bootstrap=300).fit([off]).result_
+    assert not res.checks.consistent and not res.trustworthy
+    assert sum(cause in w for w in res.warnings) == 1
+    good = identification_log(simbot, seed=3, duration=20, param_scale=SCALE,
+                              cpi_true=simbot.odometry.cpi())
+    res = PlanarIdentifier(profile=simbot, bootstrap=300).fit([good]).result_
+    assert res.checks.consistent and not any(cause in w for w in res.warnings)
+
+
+def _with_cpi(profile, axis: int, factor: float):
+    """``profile`` with mouse axis ``axis`` (x0, y0, x1, ...)'s CPI times ``factor``."""
+    sensors = list(profile.odometry.sensors)
+    i, key = divmod(axis, 2)
+    cpi = profile.odometry.cpi()[axis] * factor
+    sensors[i] = sensors[i].model_copy(update={("cpi_x", "cpi_y")[key]: cpi})
+    return profile.model_copy(update={"odometry": profile.odometry.model_copy(
+        update={"sensors": sensors})})
+
+
+def test_the_cpi_uncertainty_is_what_a_cpi_error_does_to_the_fit(simbot):
+    """The intervals' CPI part is the fit's linear response to each axis's CPI error:
+    per axis, against two full fits whose odometry counts with that CPI 1 % apart (the
+    sensitivity the data's own central difference gives, not the code's)."""
+    log = identification_log(simbot, seed=8, duration=20, param_scale=SCALE,
+                             cpi_true=simbot.odometry.cpi())
+    p0 = np.array(PlanarParams.from_profile(simbot).lumped())
+    step = 0.01
+    for axis in (0, 2, 3):   # rolling axes (x) and a yaw axis (y)
+        tol = np.zeros(simbot.odometry.cpi().size)
+        tol[axis] = step
+        seg = segments([plane_data(log, simbot)["x"]], 0.5)
+        f = fit(seg, p0, simbot.ball.radius, SIGMA, bootstrap=0, cpi_tolerance=tol)
+        moved = [fit(segments([plane_data(log, _with_cpi(simbot, axis, 1 + s))["x"]], 0.5),
+                     p0, simbot.ball.radius, SIGMA, bootstrap=0).params for s in (-step / 2,
+                                                                                   step / 2)]
+        want = np.abs(moved[1] - moved[0])        # per 1 % of this axis's CPI
+        got = np.sqrt(np.diag(f.cov_cpi))
+        np.testing.assert_allclose(got, want, rtol=0.1, atol=1e-3 * np.max(want))
+        # the sampling part is that of a fit without the CPIs' uncertainty
+        np.testing.assert_allclose(f.cov - f.cov_cpi, fit(seg, p0, simbot.ball.radius, SIGMA,
+                                                          bootstrap=0).cov, rtol=1e-9)
+
+
+@pytest.mark.slow
+def test_uncalibrated_cpis_widen_the_intervals_to_cover_the_truth(simbot):
+    """The sensors' true CPIs drawn 3 % about the profile's per axis (the simulator's
+    spread; here up to 7.7 % off) and identified without a calibration: from a profile
+    that says its CPIs are exact, some constants come out 3.4-20 std off, one of them
+    trusted; from the shipped profile (known to 3 %), every truth is inside its interval
+    and within 3 std, and the warning says why they widened."""
+    from ballbot_analysis import profiles
+    from ballbot_analysis.identify import PlanarIdentifier
+    from ballbot_analysis.identify.result import logs_truth
+
+    tolerant = profiles.load("simbot")
+    assert tolerant.odometry.cpi_tolerance == tolerant.mouse_noise.cpi_spread == 0.03
+    worst_exact = 0.0
+    for seed in (1, 3, 7):
+        log = identification_log(tolerant, seed=seed, duration=20, param_scale=SCALE)
+        truth = logs_truth([log])
+        exact = PlanarIdentifier(profile=simbot, bootstrap=400).fit([log]).result_
+        worst_exact = max(worst_exact, max(abs(v["z"]) for v in
+                                           exact.against_truth(truth).values()))
+        res = PlanarIdentifier(profile=tolerant, bootstrap=400).fit([log]).result_
+        for n, v in res.against_truth(truth).items():
+            assert res.combined[n].contains(truth[n]) and abs(v["z"]) < 3, (seed, n, v)
+        assert any("odometry.cpi_tolerance" in w for w in res.warnings)
+    assert worst_exact > 3.3  # the case the widening is for

@@ -104,9 +104,16 @@ def test_advice_fits_the_robot_and_a_vague_constant_is_not_identified():
     (w,) = ident._residual_warnings("x", val, profiles.load("simbot"))
     assert "pass the CPI calibration" in w and "voltage" not in w
     fit = SimpleNamespace(condition=1.0, params=np.array([1.0, 1.0, 1.0, 1.0]), n_segments=20,
-                          cov=np.diag([1e-6, 1e-6, 1e-6, (5.4e93) ** 2]))
+                          cov=np.diag([1e-6, 1e-6, 1e-6, (5.4e93) ** 2]),
+                          cov_cpi=np.zeros((4, 4)))
     (w,) = ident._excitation_warnings("y", fit, 0.5)
     assert "eps is not identified" in w and "e+" not in w and "%" not in w.split("(")[0]
+    # the part the uncalibrated CPIs make is said apart, and is not taken for too little
+    # excitation: a 3 % part of a 3.2 % spread leaves the excitation warning out
+    fit = SimpleNamespace(condition=1.0, params=np.ones(4), n_segments=20,
+                          cov=np.diag([0.032**2] * 4), cov_cpi=np.diag([0.03**2] * 4))
+    (w,) = ident._excitation_warnings("y", fit, 0.5)
+    assert "odometry.cpi_tolerance" in w and "alpha ±3.0%" in w
 
 
 def test_identify_says_where_it_is_off_a_terminal(fitted, tmp_path):

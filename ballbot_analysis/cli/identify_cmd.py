@@ -88,7 +88,7 @@ def identify(logs: list[Path] = typer.Argument(...),
     prediction explaining the data, a physical body, ε/β consistent); a fit
     that fails it exits with code 1 and writes nothing unless --write-failed."""
     from ..identify import PlanarIdentifier
-    from ..identify.result import EPS_BETA_STD_MAX, logs_truth
+    from ..identify.result import EPS_BETA_STD_MAX, constant_units, logs_truth
     from ..io.writers.figures import write_png
 
     if out.suffix != ".json":
@@ -123,12 +123,15 @@ def identify(logs: list[Path] = typer.Argument(...),
         write_png(res.plot(), stage.path(png), dpi=90)
     truth = logs_truth(dfs)
     against = res.against_truth(truth) if truth is not None else {}
+    units = constant_units(command=res.physical.torque_scale is not None)
     for n, e in res.combined.items():
         cmp = against.get(n)
         beside = "" if cmp is None else (
             f"  truth {cmp['truth']:.6g}: error {100 * (cmp['relative_error'] or 0):+.2f} %"
             + (f" ({cmp['z']:+.1f} std)" if cmp["z"] is not None else ""))
-        typer.echo(f"{n:<6} {e.value:.6g} ± {e.std:.3g}  95% {_interval(e, '.6g')}{beside}")
+        unit = f" {units[n]}" if n in units else ""
+        typer.echo(f"{n:<6} {e.value:.6g} ± {e.std:.3g}{unit}  95% {_interval(e, '.6g')}"
+                   f"{beside}")
     for plane, v in res.planes.items():
         for b in v.sensor_bias:
             gyro = ("no gyro (rates derived from the angles)" if b.gyro_bias_deg_s is None

@@ -44,6 +44,9 @@ class PlaneData:
     #: friction known and held, not fitted: (mu_v, mu_c) in the torque's unit, e.g. a
     #: voltage drive's back-EMF from the profile
     known_friction: tuple[float, float] = (0.0, 0.0)
+    #: mouse odometry: how theta moves per relative change of each axis's CPI,
+    #: d theta / d ln(cpi_a), (axes, ticks); None for encoders
+    theta_cpi: np.ndarray | None = None
 
     def usable(self) -> np.ndarray:
         """The ticks the estimators may use (all of them when no validity mask is set)."""
@@ -77,7 +80,7 @@ def plane_data(log: pd.DataFrame, profile: Profile, calibration: Any = None,
     cpi = None
     if profile.odometry.type == "mouse":
         cpi = effective_cpi(profile, calibration)
-    d_theta = plane_rotation_increments(log, relative_rotation_increments(log, profile, cpi))
+    d_theta = _plane_increments(log, profile, cpi)
     t = log["t"].to_numpy(float)
     dt = np.diff(t)
     finite = np.all(np.isfinite(log[need].to_numpy(float)), axis=1)
@@ -110,12 +113,39 @@ def plane_data(log: pd.DataFrame, profile: Profile, calibration: Any = None,
     w_z = log["rate_z"].to_numpy(float) if "rate_z" in log.columns else np.zeros(t.size)
     d_lx, d_ly = lean_rates(log["lean_x"].to_numpy(float), log["lean_y"].to_numpy(float),
                             np.column_stack([w, np.nan_to_num(w_z)]))
-    for plane, inc, lean, rate, tq in (
+    sens = _cpi_sensitivity(log, profile, cpi, d_theta) if cpi is not None else None
+    for j, (plane, inc, lean, rate, tq) in enumerate((
             ("x", d_theta[:, 0], log["lean_x"], d_lx, tau_y),
-            ("y", d_theta[:, 1], log["lean_y"], d_ly, -tau_x)):
+            ("y", d_theta[:, 1], log["lean_y"], d_ly, -tau_x))):
         theta = np.cumsum(inc)
         rate_mean = np.r_[0.0, inc[1:] / dt]  # mean over (t_k-1, t_k]
         dtheta = 0.5 * (rate_mean + np.r_[rate_mean[1:], rate_mean[-1]])
         out[plane] = PlaneData(plane, t, theta, lean.to_numpy(float), dtheta,
-                               np.asarray(rate, float), np.asarray(tq, float), src, valid)
+                               np.asarray(rate, float), np.asarray(tq, float), src, valid,
+                               theta_cpi=None if sens is None else sens[:, :, j])
+    return out
+
+
+def _plane_increments(log: pd.DataFrame, profile: Profile, cpi: np.ndarray | None
+                      ) -> np.ndarray:
+    """Per tick the rolling rotation increments of both planes (ticks, 2)."""
+    return plane_rotation_increments(log, relative_rotation_increments(log, profile, cpi))
+
+
+CPI_STEP = 1e-4  # relative CPI change of the sensitivity's central difference
+
+
+def _cpi_sensitivity(log: pd.DataFrame, profile: Profile, cpi: np.ndarray,
+                     d_theta: np.ndarray) -> np.ndarray:
+    """d theta / d ln(cpi_a) per mouse axis a, per tick and plane (axes, ticks, 2), by a
+    central difference (the increments are counts over CPIs, then turned through the
+    lean: smooth in each CPI); NaN ticks count as no motion, like theta's own."""
+    out = np.empty((cpi.size, len(log), 2))
+    for a in range(cpi.size):
+        up, down = cpi.copy(), cpi.copy()
+        up[a] *= 1 + CPI_STEP
+        down[a] *= 1 - CPI_STEP
+        diff = (np.nan_to_num(_plane_increments(log, profile, up))
+                - np.nan_to_num(_plane_increments(log, profile, down)))
+        out[a] = np.cumsum(diff, axis=0) / (2 * CPI_STEP)
     return out

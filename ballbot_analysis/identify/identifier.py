@@ -26,6 +26,7 @@ from ..limits import check_memory, finite_number
 from ..model import PlanarParams, body_from_lumped, kernels
 from ..profiles import Profile, resolve_profile
 from ..results.base import Estimate
+from ..results.calibration import cpi_uncertainty
 from .data import PlaneData, plane_data
 from .delay import MAX_TICKS as DELAY_MAX_TICKS
 from .delay import DelayScan, scan, shifted
@@ -258,6 +259,10 @@ class PlanarIdentifier(Estimator):
             p0 = p0 / k_prior
         if self.segment_s is None:
             seg_s = self._auto_segment(p0, per_plane)
+        # what the mouse sensors' CPIs are not known to (a calibrated axis its own std):
+        # a systematic error of the wheel angle the intervals carry
+        cpi_tol = (cpi_uncertainty(prof, calibration) if prof.odometry.type == "mouse"
+                   else np.zeros(0))
         # the torque's limit in the logs' unit (the saturation diagnosis)
         limit = (prof.source.command_limit if command else prof.controller.torque_max) or None
 
@@ -306,7 +311,8 @@ class PlanarIdentifier(Estimator):
                 data = [shifted(d, scans[k].ticks, prepared=True) for d in data]
                 train = segments(data, seg_k, keep)
             f = fit(train, start, prof.ball.radius, sigma, friction=self._fric,
-                    bootstrap=self.bootstrap, seed=self.seed + i, sensor_bias=self.sensor_bias)
+                    bootstrap=self.bootstrap, seed=self.seed + i, sensor_bias=self.sensor_bias,
+                    cpi_tolerance=cpi_tol, cpi_seed=self.seed)
             stage.append(k)
             say(len(stage), total, f"plane {k}: fitted; validating on held-out segments")
             held = segments(data, seg_k, [~m for m in keep])
@@ -377,6 +383,15 @@ class PlanarIdentifier(Estimator):
         warnings += [f"{src}: the odometry does not fit the CPIs used: the sensors agree "
                      f"only with {why}; pass a CPI calibration of these "
                      "sensors (ballbot calibrate cpi)" for src, why in odometry.items() if why]
+        if prof.odometry.type == "mouse" and calibration is None and not checks.consistent:
+            # the symptom a CPI error leaves: it scales the wheel angle, so alpha, beta and
+            # gamma, and not eps (the lean's gravity torque)
+            warnings.append("eps/beta does not match g/r_w, and no CPI calibration was "
+                            "given: the mouse odometry counted with the profile's CPIs; "
+                            "if they are the sensors' nominal values, a CPI off by x % "
+                            "scales the wheel angle and biases the constants by about as "
+                            "much (alpha, beta and gamma most); calibrate these sensors "
+                            "(ballbot calibrate cpi) and pass the calibration")
         self.result_ = IdentificationResult(planes, combined, physical, checks, val,
                                             verdict(planes, physical, checks, val, odometry, snr),
                                             warnings, delay=self._delay_estimates(
@@ -621,7 +636,17 @@ class PlanarIdentifier(Estimator):
             out.append(f"plane {plane}: condition number {f.condition:.3g} > "
                        f"{self.condition_warn:g}: the constants are nearly collinear in this "
                        "log; excite it more (torque dither, pushes)")
-        rel = np.sqrt(np.diag(f.cov))[:4] / np.abs(f.params[:4])
+        # the sampling part alone (what more data of this excitation shrinks); the CPIs'
+        # share is said apart, since only a calibration shrinks it
+        var = np.diag(f.cov)[:4]
+        cpi = np.clip(np.diag(f.cov_cpi)[:4], 0.0, None)
+        rel = np.sqrt(np.clip(var - cpi, 0.0, None)) / np.abs(f.params[:4])
+        rel_cpi = np.sqrt(cpi) / np.abs(f.params[:4])
+        if np.max(rel_cpi) > 0.1 * self.rel_std_warn:
+            parts = ", ".join(f"{n} ±{r:.1%}" for n, r in zip(NAMES, rel_cpi, strict=True))
+            out.append(f"plane {plane}: the mouse sensors' CPIs that no calibration measured "
+                       f"(odometry.cpi_tolerance) alone make {parts}; a CPI calibration of "
+                       "these sensors (ballbot calibrate cpi) removes this part")
         if np.max(rel) > self.rel_std_warn:
             worst = NAMES[int(np.argmax(rel))]
             how = (f"is known only to ±{np.max(rel):.1%}" if np.max(rel) <= 1.0 else

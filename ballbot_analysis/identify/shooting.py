@@ -25,7 +25,7 @@ to check it).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -110,10 +110,13 @@ class _Stack:
     torque: np.ndarray   # (K, n)
     dt: np.ndarray       # (K, n): each tick's actual step (they may jitter)
     log: np.ndarray      # (K,) index of the segment's log in ``seg.data``
+    #: (axes, K, n+1): how the measured theta - theta(start) moves per relative change
+    #: of each mouse axis's CPI (None: encoders, or logs without it)
+    theta_cpi: np.ndarray | None = None
 
     @classmethod
     def of(cls, seg: Segments) -> _Stack:
-        meas, xm, tq, dts, logs = [], [], [], [], []
+        meas, xm, tq, dts, logs, sens = [], [], [], [], [], []
         for i, (d, s) in enumerate(zip(seg.data, seg.starts, strict=True)):
             logs.append(np.full(s.size, i))
             steps = s[:, None] + np.arange(seg.n + 1)[None, :]
@@ -122,8 +125,12 @@ class _Stack:
             xm.append(np.column_stack([np.zeros(s.size), d.phi[s], d.dtheta[s], d.dphi[s]]))
             tq.append(d.torque[steps[:, :-1]])
             dts.append(np.diff(d.t[steps], axis=1))
+            if d.theta_cpi is not None:
+                sens.append(d.theta_cpi[:, steps] - d.theta_cpi[:, s][:, :, None])
+        same = len(sens) == len(seg.data) and len({x.shape[0] for x in sens}) == 1
         return cls(np.concatenate(meas), np.concatenate(xm), np.concatenate(tq),
-                   np.concatenate(dts), np.concatenate(logs).astype(int))
+                   np.concatenate(dts), np.concatenate(logs).astype(int),
+                   np.concatenate(sens, axis=1) if same and sens else None)
 
 
 class _Problem:
@@ -281,6 +288,12 @@ class ShootingFit:
     bias_std: np.ndarray     # (logs, 2)
 
     dof: float = np.inf      # segments less the fitted constants and biases
+    #: the part of ``cov`` from the CPIs no calibration measured (zeros: none)
+    cov_cpi: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+
+    def __post_init__(self) -> None:
+        if self.cov_cpi.shape != self.cov.shape:
+            object.__setattr__(self, "cov_cpi", np.zeros_like(self.cov))
 
     def ci95(self) -> np.ndarray:
         """Percentile 95 % intervals (n_p, 2) from the bootstrap replicates."""
@@ -290,12 +303,21 @@ class ShootingFit:
 def fit(seg: Segments, p0: np.ndarray, r_w: float, sigma: np.ndarray,
         friction: Friction = False, bootstrap: int = 2000,
         seed: int = 0, weights: np.ndarray | None = None, sensor_bias: bool = False,
-        bias: np.ndarray | None = None) -> ShootingFit:
+        bias: np.ndarray | None = None, cpi_tolerance: float | np.ndarray = 0.0,
+        cpi_seed: int = 0) -> ShootingFit:
     """Fit the constants (log-scaled about ``p0``; viscous and Coulomb friction too with
     ``friction``) and every segment's state; with ``sensor_bias`` also every log's
     constant lean offset and gyro bias (a tilted IMU, an uncalibrated gyro), starting
     from ``bias``. ``weights`` multiply the segments' squared residuals (bootstrap
-    refits)."""
+    refits).
+
+    ``cpi_tolerance``: the mouse sensors' CPIs are known only to this relative standard
+    deviation (one for all axes, or one per axis: 0 where a calibration measured it).
+    Such an error scales the measured wheel angle in every segment alike, so it is a
+    systematic error the bootstrap over segments cannot see: each replicate also draws
+    every axis's CPI error (from ``cpi_seed``, so that both planes, which share the
+    sensors, draw the same) and moves by the fit's linear response to it
+    (:func:`cpi_response`)."""
     prob = _Problem(seg, p0, r_w, sigma, friction, weights, sensor_bias, bias)
     n_p, n_b = prob.n_p, prob.n_b
     n_z = n_p + n_b
@@ -351,15 +373,25 @@ def fit(seg: Segments, p0: np.ndarray, r_w: float, sigma: np.ndarray,
     d = _dp_dz(prob, z[:n_p])
     sandwich = cov_z_sand[:n_p, :n_p] * np.outer(d, d)
     bias_std = prob.bias_of(np.sqrt(np.diag(cov_z_sand)[n_p:]))
+    tol = np.zeros(0)
+    dz_cpi = np.zeros((0, n_z))
+    if prob.st.theta_cpi is not None and np.any(np.asarray(cpi_tolerance) > 0):
+        tol = np.broadcast_to(np.asarray(cpi_tolerance, float),
+                              (prob.st.theta_cpi.shape[0],)).copy()
+        dz_cpi = cpi_response(prob, z, cache["x"]) * tol[:, None]   # per unit normal draw
+    cov_cpi = dz_cpi[:, :n_p].T @ dz_cpi[:, :n_p] * np.outer(d, d)
     if bootstrap > 0:
         boot_z = z + (_one_step_bootstrap(A, u, z, bootstrap, seed, prob.st.log) - z) * np.sqrt(
             prob.K / dof)
+        if dz_cpi.size:
+            draws = np.random.default_rng(cpi_seed).standard_normal((bootstrap, tol.size))
+            boot_z = boot_z + draws @ dz_cpi
         boot = prob.params(boot_z[:, :n_p])
         cov = np.cov(boot.T).reshape(n_p, n_p)
         if n_b:
             bias_std = prob.bias_of(np.std(boot_z[:, n_p:], axis=0, ddof=1))
     else:
-        boot, cov = np.zeros((0, n_p)), sandwich
+        boot, cov = np.zeros((0, n_p)), sandwich + cov_cpi
     # condition of the constants with the states and biases projected out
     H = A.sum(0)
     S = H[:n_p, :n_p] - H[:n_p, n_p:] @ _solve(H[n_p:, n_p:], H[n_p:, :n_p]) \
@@ -372,7 +404,53 @@ def fit(seg: Segments, p0: np.ndarray, r_w: float, sigma: np.ndarray,
                        cov_z_naive[:n_p, :n_p] * np.outer(d, d), boot,
                        0.5 * float(np.sum(r**2)), r.size, prob.K,
                        float(np.sqrt(ev[-1] / max(ev[0], 1e-300))), int(sol.nfev), (A, u, z),
-                       prob.bias.copy(), bias_std, dof)
+                       prob.bias.copy(), bias_std, dof, cov_cpi)
+
+
+CPI_STEP = 0.01      # relative CPI change of the response's central difference
+CPI_ITERATIONS = 3   # Gauss-Newton steps of each perturbed refit (from the estimate)
+
+
+def cpi_response(prob: _Problem, z: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """The fit variables' change (axes, n_z) per relative CPI change of each mouse axis,
+    by a central difference of refits: the measured wheel angle moved by ``theta_cpi``
+    times ±CPI_STEP, a few Gauss-Newton steps on it from the estimate ``z`` (the
+    segments' states ``x``), each step's states solved again. (A single linear step
+    misses up to a fifth of some responses: the fit is not quite linear in the data.)"""
+    sens = prob.st.theta_cpi
+    assert sens is not None
+    n_p = prob.n_p
+    base = prob.meas
+    out = []
+    try:
+        for a in range(sens.shape[0]):
+            ends = []
+            for sign in (1.0, -1.0):
+                prob.meas = base.copy()
+                prob.meas[..., 0] += sign * CPI_STEP * sens[a]
+                za, xa = z.copy(), x.copy()
+                for _ in range(CPI_ITERATIONS):
+                    if prob.n_b:
+                        prob.set_bias(prob.bias_of(za[n_p:]))
+                        prob.meas[..., 0] += sign * CPI_STEP * sens[a]
+                    xa, r, Js = prob.solve_states(prob.params(za[:n_p]), xa)
+                    Jp = prob.param_jacobian(za[:n_p], xa)
+                    if prob.n_b:
+                        Jp = np.concatenate([Jp, prob.bias_jacobian()], -1)
+                    J = prob.project(Jp, Js) * prob.sqrt_w[:, None, None]
+                    r = r * prob.sqrt_w[:, None]
+                    H = _gram(J, J).sum(0)
+                    g = _gram(J, r[..., None])[..., 0].sum(0)
+                    za = za - _solve(H, g[:, None])[:, 0]
+                ends.append(za)
+            out.append((ends[0] - ends[1]) / (2 * CPI_STEP))
+    except _Diverged:
+        return np.full((sens.shape[0], z.size), np.nan)
+    finally:
+        prob.meas = base
+        if prob.n_b:
+            prob.set_bias(prob.bias_of(z[n_p:]))
+    return np.array(out)
 
 
 def profiled_cost(seg: Segments, p: np.ndarray, r_w: float, sigma: np.ndarray) -> float:

@@ -147,6 +147,12 @@ class MouseOdometry(Strict):
     resolution_register: int = Field(default=0x44, gt=0, le=0xFFFF,
                                      description="nominal CPI = 50 * rv (a 16-bit register)")
     sensors: list[MouseSensor] = Field(min_length=2, max_length=16)
+    cpi_tolerance: float = Field(
+        default=0.05, ge=0, le=0.5,
+        description="relative standard deviation of each axis's true CPI about the "
+        "profile's (cpi_x, cpi_y or the register's nominal) where no calibration measured "
+        "it: the identification widens its intervals by what such an error does to the "
+        "constants; 0 when the profile's CPIs are measured values")
 
     @property
     def nominal_cpi(self) -> float:

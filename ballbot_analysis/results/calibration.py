@@ -250,6 +250,22 @@ def effective_cpi(profile: Profile, calibration: Any = None) -> np.ndarray:
     return cpi
 
 
+def cpi_uncertainty(profile: Profile, calibration: Any = None) -> np.ndarray:
+    """Relative standard deviation of each mouse axis's CPI (x0, y0, x1, …) as
+    :func:`effective_cpi` gives it: a calibrated axis's own (its ``cpi_effective_std``,
+    0 when the calibration has none), else the profile's ``odometry.cpi_tolerance``."""
+    odo = profile.odometry
+    if odo.type != "mouse":
+        raise ConfigError(f"robot profile '{profile.name}' has no mouse sensors")
+    tol = np.full(odo.cpi().size, float(odo.cpi_tolerance))
+    for cal, _source in as_calibrations(calibration):
+        for s in getattr(cal, "sensors", []):
+            std = s.cpi_effective_std
+            tol[2 * s.sensor + (0 if s.axis == "x" else 1)] = (
+                abs(std / s.cpi_effective) if std is not None and s.cpi_effective else 0.0)
+    return tol
+
+
 def check_calibration(cal: Calibration, profile: Profile, source: str) -> None:
     """A calibration applies to this robot: its sensor layout, and every CPI entry names
     one of its sensors and axes (the CPI itself is checked when the calibration is
