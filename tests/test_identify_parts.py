@@ -701,23 +701,26 @@ def test_the_cpi_uncertainty_is_what_a_cpi_error_does_to_the_fit(simbot):
                              cpi_true=simbot.odometry.cpi())
     p0 = np.array(PlanarParams.from_profile(simbot).lumped())
     step = 0.01
+    seg = segments([plane_data(log, simbot)["x"]], 0.5)
+    plain = fit(seg, p0, simbot.ball.radius, SIGMA, bootstrap=0)
+    got, want = {}, {}
     for axis in (0, 2, 3):   # rolling axes (x) and a yaw axis (y)
         tol = np.zeros(simbot.odometry.cpi().size)
         tol[axis] = step
-        seg = segments([plane_data(log, simbot)["x"]], 0.5)
         f = fit(seg, p0, simbot.ball.radius, SIGMA, bootstrap=0, cpi_tolerance=tol)
         moved = [fit(segments([plane_data(log, _with_cpi(simbot, axis, 1 + s))["x"]], 0.5),
                      p0, simbot.ball.radius, SIGMA, bootstrap=0).params for s in (-step / 2,
                                                                                    step / 2)]
-        want = np.abs(moved[1] - moved[0])        # per 1 % of this axis's CPI
-        got = np.sqrt(np.diag(f.cov_cpi))
-        np.testing.assert_allclose(got, want, rtol=0.1, atol=1e-3 * np.max(want))
+        want[axis] = np.abs(moved[1] - moved[0])        # per 1 % of this axis's CPI
+        got[axis] = np.sqrt(np.diag(f.cov_cpi))
         # the sampling part is that of a fit without the CPIs' uncertainty
-        np.testing.assert_allclose(f.cov - f.cov_cpi, fit(seg, p0, simbot.ball.radius, SIGMA,
-                                                          bootstrap=0).cov, rtol=1e-9)
+        np.testing.assert_allclose(f.cov - f.cov_cpi, plain.cov, rtol=1e-9)
+    scale = np.max([w for w in want.values()], axis=0)
+    for axis in got:  # a yaw axis barely moves the wheel angle: left out, as negligible
+        assert np.all(np.abs(got[axis] - want[axis]) <= 0.02 * want[axis] + 1e-4 * scale), (
+            axis, got[axis], want[axis])
 
 
-@pytest.mark.slow
 def test_uncalibrated_cpis_widen_the_intervals_to_cover_the_truth(simbot):
     """The sensors' true CPIs drawn 3 % about the profile's per axis (the simulator's
     spread; here up to 7.7 % off) and identified without a calibration: from a profile

@@ -402,6 +402,8 @@ BAD_CONFIGS = [
      "params 'cpi' is not an identify step", "steps"),
     ('[steps.report]\nstage = "report"\ninputs = ["sk"]\ncheck = ["lean<<1"]', "lean<<1",
      "steps"),
+    ('[steps.report]\nstage = "report"\ninputs = ["sk"]\nfigures = ["lean", "wobble"]',
+     "'wobble'", "steps.report.figures"),
     ('[steps.cpi]\nstage = "calibrate-cpi"\ninputs = ["cpi"]\nref_distance = 0.3',
      "bare number", "steps.cpi"),
     ('[steps.cpi]\nstage = "calibrate-cpi"\ninputs = ["cpi"]\nref_distance = "-3 cm"',
@@ -531,6 +533,15 @@ def test_dask_workers_in_another_folder_read_a_relative_inputs_root(archive, tmp
     assert _tree(lab / "dask") == _tree(lab / "local")
     assert not [p for p in elsewhere.rglob("*") if p.name in ("log.parquet", "cal.json",
                                                               "manifest.json")]
+
+
+def test_a_report_step_draws_only_the_figures_it_names(archive, tmp_path):
+    lab = _copy(archive, tmp_path)
+    (lab / "small.toml").write_text(_small(simulate=False).replace(
+        "[steps.report]\n", "[steps.report]\nfigures = []\n"))
+    _run([lab / "small.toml", "--workers", "1"])
+    rep = lab / "out" / "report" / "sk_push.parquet"
+    assert (rep / "report.html").is_file() and not list(rep.glob("*.png"))
 
 
 def test_a_failed_task_names_its_log_as_the_summary_does():

@@ -97,3 +97,29 @@ def test_user_profile_on_search_path(tmp_path, monkeypatch):
     _write(tmp_path, _simbot_text().replace('name = "simbot"', 'name = "mine"'), "mine.toml")
     monkeypatch.setenv(profiles.ENV_VAR, str(tmp_path))
     assert profiles.load("mine").name == "mine"
+
+
+def test_the_common_unit_spellings_convert_as_pint_does(monkeypatch):
+    """The quick conversions of the common spellings (no pint registry at start) give
+    pint's floats bit for bit, for random values of every spelling and for every shipped
+    profile as a whole; any other spelling still goes through pint."""
+    import numpy as np
+
+    from ballbot_analysis.profiles import units
+
+    ureg = units._registry()
+    rng = np.random.default_rng(1)
+    for unit, spellings in units._FAST.items():
+        for spelling in spellings:
+            for v in [*rng.uniform(-500, 500, 200), 0.05, 45.0, 1e-3]:
+                text = f"{float(v)!r} {spelling}"
+                want = float(ureg.Quantity(text).to(unit).magnitude)
+                assert units._fast(text, unit) == want, (text, unit)
+    assert units._fast("1 kg*m**2", "kg*m**2") == 1.0
+    assert units._fast("10cm", "m") is None and units._fast("1 inch", "m") is None
+    assert units._fast("2 deg", "m") is None        # a wrong dimension: pint says why
+    with pytest.raises(ValueError, match="dimension"):
+        units.to_si("2 deg", "m")
+    fast = {n: profiles.load(n).model_dump() for n in profiles.available()}
+    monkeypatch.setattr(units, "_FAST", {})
+    assert {n: profiles.load(n).model_dump() for n in profiles.available()} == fast

@@ -10,6 +10,7 @@ from typer.testing import CliRunner
 
 from ballbot_analysis import profiles, sim
 from ballbot_analysis.cli import app
+from ballbot_analysis.errors import ConfigError
 from ballbot_analysis.io import write_log
 from ballbot_analysis.report import build_report, detect_pushes, write_report
 
@@ -309,3 +310,31 @@ def test_a_notebook_shows_a_result_as_its_table():
             frame = res.to_frame()
             assert str(frame.columns[0]) in page
             assert page.count("<tr") <= 20 + 3, type(res).__name__   # rows cut, a header
+
+
+def test_only_the_figures_asked_for_are_drawn(sk_log, tmp_path):
+    """--figures chooses the figures (none at all for batch runs) and leaves every number
+    as it was; a name that is not a figure is refused before any work, naming the
+    option and the names it takes."""
+    path = write_log(sk_log.iloc[:2000].copy(), tmp_path / "sk.parquet", "parquet")
+    runner = CliRunner()
+    outs = {}
+    for name, extra in (("all", []), ("two", ["--figures", "lean,torque"]),
+                        ("none", ["--figures", "none"])):
+        res = runner.invoke(app, ["report", str(path), "--robot", "simbot", "--out",
+                                  str(tmp_path / name), "--no-sim", *extra])
+        assert res.exit_code == 0, res.output
+        outs[name] = sorted(p.name for p in (tmp_path / name).glob("*.png"))
+    assert {"lean.png", "torque.png", "position.png"} <= set(outs["all"])
+    assert outs["two"] == ["lean.png", "torque.png"] and outs["none"] == []
+    metrics = [json.loads((tmp_path / n / "metrics.json").read_text())["metrics"]
+               for n in ("all", "two", "none")]
+    assert metrics[0] == metrics[1] == metrics[2]
+    assert "<img" not in (tmp_path / "none" / "report.html").read_text()
+    bad = runner.invoke(app, ["report", str(path), "--robot", "simbot", "--out",
+                              str(tmp_path / "bad"), "--figures", "lean,bogus"])
+    assert bad.exit_code == 2 and "option --figures" in bad.output and "'bogus'" in \
+        bad.output and "push_force" in bad.output
+    assert not (tmp_path / "bad").exists()
+    with pytest.raises(ConfigError, match="figures: expected a list"):
+        build_report(sk_log.iloc[:2000], profiles.load("simbot"), figures="lean")

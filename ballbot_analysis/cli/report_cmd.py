@@ -60,6 +60,11 @@ def report(log: Path = typer.Argument(...),
                                                   help="NAME<=NUMBER; failing checks "
                                                        "exit with code 1"),
            no_sim: bool = typer.Option(False, "--no-sim", help="Skip the re-simulation."),
+           figures: str | None = typer.Option(
+               None, "--figures", help="Comma-separated figures to draw (default: all the "
+               "log has data for: lean, gains, lean_spectrum, torque, position, "
+               "displacement, push_force, fidelity); 'none' draws none, the fastest for "
+               "batch runs."),
            start: float | None = typer.Option(None, "--start", help="Analyse the log from "
                                               "this time on (s, the log's t); default: "
                                               "the episodes found in it."),
@@ -79,10 +84,14 @@ def report(log: Path = typer.Argument(...),
     if start is not None and end is not None and not start < end:
         raise ConfigError(f"options --start {start} and --end {end}: expected start < end")
     from ..report import build_report, parse_checks, write_report_files
+    from ..report.figures import figure_selection
 
     checks = list(check or [])
-    with options_named({"check": "--check"}):
+    chosen = None if figures is None else [] if figures.strip() == "none" else [
+        f.strip() for f in figures.split(",") if f.strip()]
+    with options_named({"check": "--check", "figures": "--figures"}):
         parse_checks(checks)  # a malformed --check fails before any work
+        figure_selection(chosen)
     prof = profiles.load(robot)
     with staged_outputs("report", folder=out,
                         inputs=input_paths(prof, log, calibration, params),
@@ -99,13 +108,13 @@ def report(log: Path = typer.Argument(...),
         if start is not None or end is not None:
             df = time_window(df, start, end, log)
         rep = build_report(df, prof, kind.value, cal, par, checks, simulate=not no_sim,
-                           source=str(log))
+                           source=str(log), figures=chosen)
         inputs = [input_entry(log, df),
                   *(input_entry(p) for p in [*(calibration or []),
                                              *([params] if params else [])])]
         rep = rep.with_manifest(manifest("report", inputs, prof, {
             "kind": kind.value, "check": checks, "simulate": not no_sim,
-            "start_s": start, "end_s": end, "recover": recover}))
+            "start_s": start, "end_s": end, "recover": recover, "figures": chosen}))
         files = write_report_files(rep, stage.dir)
     typer.echo(f"{rep.kind} report: wrote {', '.join(files)} in {out}")
     for c in rep.checks:
@@ -119,4 +128,5 @@ def register(root: typer.Typer) -> None:
     root.command(epilog="Examples:\n\n  ballbot report sk.bag --robot simbot --out reports/sk"
                     "\n\n  ballbot report run.mcap --robot simbot --params params.json "
                     "--out reports/run --check 'lean_max_deg<=0.5' --check "
-                    "'pushes_detected>=1'")(report)
+                    "'pushes_detected>=1'\n\n  ballbot report sk.bag --robot simbot --out "
+                    "reports/sk --figures lean,torque")(report)

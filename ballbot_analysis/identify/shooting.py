@@ -407,23 +407,31 @@ def fit(seg: Segments, p0: np.ndarray, r_w: float, sigma: np.ndarray,
                        prob.bias.copy(), bias_std, dof, cov_cpi)
 
 
-CPI_STEP = 0.01      # relative CPI change of the response's central difference
-CPI_ITERATIONS = 3   # Gauss-Newton steps of each perturbed refit (from the estimate)
+CPI_STEP = 0.01      # relative CPI change of the response's difference
+CPI_ITERATIONS = 2   # Gauss-Newton steps of each perturbed refit (from the estimate)
+CPI_NEGLIGIBLE = 1e-3  # an axis moving theta this little of the most moving one is left out
 
 
 def cpi_response(prob: _Problem, z: np.ndarray, x: np.ndarray) -> np.ndarray:
     """The fit variables' change (axes, n_z) per relative CPI change of each mouse axis,
     by a central difference of refits: the measured wheel angle moved by ``theta_cpi``
-    times ±CPI_STEP, a few Gauss-Newton steps on it from the estimate ``z`` (the
+    times ±CPI_STEP, a few Gauss-Newton steps on each from the estimate ``z`` (the
     segments' states ``x``), each step's states solved again. (A single linear step
-    misses up to a fifth of some responses: the fit is not quite linear in the data.)"""
+    misses up to a fifth of some responses: the segments' states move with the data, and
+    their sensitivities with them; and a one-sided difference takes in how far the
+    Gauss-Newton steps would move the estimate on the data as they are.) An axis that
+    hardly moves this plane's wheel angle (a yaw axis) responds with zeros."""
     sens = prob.st.theta_cpi
     assert sens is not None
     n_p = prob.n_p
     base = prob.meas
+    size = np.max(np.abs(sens), axis=(1, 2))
     out = []
     try:
         for a in range(sens.shape[0]):
+            if not size[a] > CPI_NEGLIGIBLE * np.max(size):
+                out.append(np.zeros(z.size))
+                continue
             ends = []
             for sign in (1.0, -1.0):
                 prob.meas = base.copy()

@@ -80,6 +80,20 @@ class ReportStep(_UsesCalibration):
     params: str | None = Field(default=None, description="an identify step")
     simulate: bool = True
     check: list[str] = Field(default_factory=list, max_length=200)
+    figures: list[str] | None = Field(
+        default=None, max_length=20, description="the figures to draw (default all; [] "
+        "none, the fastest)")
+
+    @field_validator("figures")
+    @classmethod
+    def _figures(cls, v: list[str] | None) -> list[str] | None:
+        from ..report.figures import figure_selection
+
+        try:
+            figure_selection(v)
+        except ConfigError as err:
+            raise ValueError(str(err).removeprefix("figures: ")) from err
+        return v
 
 
 Step = Annotated[IngestStep | CpiStep | YawStep | ReconstructStep | IdentifyStep | ReportStep,

@@ -285,7 +285,7 @@ def _report(task: Task, root: Path) -> Outcome:
     kind = detect_kind(df, prof, par, cal) if o["kind"] == "auto" else o["kind"]
     checks = [*o["check"], *o["kind_checks"].get(kind, [])]
     rep = build_report(df, prof, kind, cal, par, checks, simulate=o["simulate"],
-                       source=task.names[0])
+                       source=task.names[0], figures=o.get("figures"))
     values = {k: v for g in rep.metrics.values() for k, v in g.items()
               if k in KEY_METRICS and _number(v)}
     metrics: dict[str, Any] = {"kind": kind, **values}

@@ -9,6 +9,7 @@ NaN and infinity are errors that say what was expected and what was found.
 from __future__ import annotations
 
 import math
+import re
 from functools import lru_cache
 from typing import Annotated, Any
 
@@ -20,6 +21,37 @@ def _registry() -> Any:
     import pint  # imported lazily: only string quantities need it
 
     return pint.UnitRegistry()
+
+
+_DEG = math.pi / 180
+#: the common spellings of each stored unit, converted without pint (whose registry
+#: takes most of a second to build, at every command's start): the same factors pint
+#: applies, as ``value * factor`` (bit for bit the same floats); any other spelling goes
+#: through pint
+_FAST: dict[str, dict[str, float]] = {
+    "kg": {"kg": 1.0, "g": 1e-3},
+    "m": {"m": 1.0, "cm": 1e-2, "mm": 1e-3},
+    "s": {"s": 1.0, "ms": 1e-3},
+    "kg*m**2": {"kg*m^2": 1.0},
+    "m/s**2": {"m/s^2": 1.0},
+    "rad": {"rad": 1.0, "deg": _DEG},
+    "rad/s": {"rad/s": 1.0, "deg/s": _DEG},
+    "rad/m": {"rad/m": 1.0, "deg/m": _DEG},
+    "rad*s/m": {"rad*s/m": 1.0, "deg*s/m": _DEG},
+    "N": {"N": 1.0},
+    "N*m": {"N*m": 1.0},
+    "N*m*s/rad": {"N*m*s/rad": 1.0},
+    "Hz": {"Hz": 1.0},
+}
+_SIMPLE = re.compile(r"\s*([+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?)\s+([A-Za-z*/^0-9]+)\s*")
+
+
+def _fast(value: str, unit: str) -> float | None:
+    """``value`` in ``unit`` when it is a plain ``"<number> <unit>"`` in one of the
+    spellings of :data:`_FAST`, else None (pint decides)."""
+    m = _SIMPLE.fullmatch(value)
+    factor = _FAST.get(unit, {}).get(m.group(2).replace("**", "^")) if m else None
+    return None if factor is None or m is None else float(m.group(1)) * factor
 
 
 def _finite(v: float, value: Any, unit: str) -> float:
@@ -48,6 +80,9 @@ def to_si(value: Any, unit: str, *, require_unit: bool = False) -> float:
             f"expected a number in {unit} or a string like '1.0 {unit}', "
             f"found {type(value).__name__}"
         )
+    fast = _fast(value, unit)
+    if fast is not None:
+        return _finite(fast, value, unit)
     import pint
 
     ureg = _registry()

@@ -14,6 +14,7 @@ import math
 import operator
 import re
 import warnings
+from collections.abc import Collection
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, cast, get_args
 
@@ -392,14 +393,19 @@ def _unstable_controller(profile: Profile, controller: str, torque_scale: float 
 def build_report(log: pd.DataFrame, profile: Profile, kind: str = "auto",
                  calibration: Any = None, params: IdentificationResult | None = None,
                  checks: list[str] | None = None, simulate: bool = True,
-                 source: str | None = None) -> Report:
+                 source: str | None = None, figures: Collection[str] | None = None) -> Report:
     """Metrics, figures and checks of one log: the kind detected (or given), the log
     re-simulated beside it (``simulate``) on the identified plant (``params``, the result of
     :class:`~ballbot_analysis.identify.PlanarIdentifier`) or the profile's, the checks
     evaluated. ``source`` names the log in the report (default: its ``attrs["source"]``).
+    ``figures``: which of :data:`~ballbot_analysis.report.figures.FIGURES` to draw
+    (default all, those the log has data for; empty: none, the fastest for batch runs).
     """
+    from .figures import figure_selection, report_figures
+
     if kind != "auto" and kind not in KINDS:
         raise ConfigError(f"kind: expected auto or one of {', '.join(KINDS)}, found {kind!r}")
+    only = figure_selection(figures)
     eps = episodes(log, profile)
     if kind == "auto":  # nothing balanced: no pushes to find either
         kind = detect_kind(log, profile, params, calibration, eps) if eps else "balancing"
@@ -414,16 +420,14 @@ def build_report(log: pd.DataFrame, profile: Profile, kind: str = "auto",
     elif simulate:
         setup = {"skipped": "no balancing found in the log"}
     sim_metrics = compute_metrics(sim_log, profile, kind) if sim_log is not None else None
-    from .figures import report_figures
-
-    figures = report_figures(log, sim_log, profile, position[0], calibration, params,
-                             metrics.get("station_keeping"), eps=eps)
-    if setup and setup.get("fidelity"):
-        figures["fidelity"] = F.figure(setup["fidelity"])
+    drawn = report_figures(log, sim_log, profile, position[0], calibration, params,
+                           metrics.get("station_keeping"), eps=eps, only=only)
+    if setup and setup.get("fidelity") and (only is None or "fidelity" in only):
+        drawn["fidelity"] = F.figure(setup["fidelity"])
     return Report(kind, metrics, sim_metrics, evaluate_checks(checks or [], metrics),
                   simulation_setup=setup,
                   source=str(log.attrs.get("source", "")) if source is None else source,
-                  figures=figures)
+                  figures=drawn)
 
 
 def _table(rows: dict[str, Any], sim_rows: dict[str, Any] | None) -> str:

@@ -2,57 +2,59 @@
 
 from __future__ import annotations
 
+from collections.abc import Collection
 from typing import Any
 
 import numpy as np
 import pandas as pd
 
+from ..errors import ConfigError
 from ..gains import gain_columns, gain_stretches
 from ..identify.momentum import estimate_force
 from ..identify.result import IdentificationResult
 from ..profiles import Profile
 
+#: every figure a report can draw, in the order it shows them
+FIGURES = ("lean", "gains", "lean_spectrum", "torque", "position", "displacement",
+           "push_force", "fidelity")
+
+
+def figure_selection(figures: Collection[str] | None) -> tuple[str, ...] | None:
+    """``figures`` checked against :data:`FIGURES` (None: all of them; empty: none)."""
+    if figures is None:
+        return None
+    if isinstance(figures, str):
+        raise ConfigError(f"figures: expected a list of figure names, found the string "
+                          f"{figures!r}")
+    bad = [f for f in figures if f not in FIGURES]
+    if bad:
+        raise ConfigError(f"figures: expected names among {', '.join(FIGURES)}, found "
+                          f"{', '.join(repr(b) for b in bad)}")
+    return tuple(dict.fromkeys(figures))
+
 
 def report_figures(log: pd.DataFrame, sim_log: pd.DataFrame | None, profile: Profile,
                    pos: pd.DataFrame | None, calibration: Any = None,
                    params: IdentificationResult | None = None,
-                   station: dict[str, Any] | None = None, eps: list[Any] | None = None
-                   ) -> dict[str, Any]:
+                   station: dict[str, Any] | None = None, eps: list[Any] | None = None,
+                   only: Collection[str] | None = None) -> dict[str, Any]:
     """Lean (log and simulation), lean spectrum, torque, position, displacement over
     time (``pos``: the log's reconstructed position, if any) and, for station keeping,
-    the push force with the detected pushes."""
+    the push force with the detected pushes; ``only``: just these of :data:`FIGURES`
+    (each drawn only when asked: a batch run that needs none draws none)."""
     from matplotlib.figure import Figure
 
     from ..episodes import episodes
     from . import metrics as M
 
+    def want(name: str) -> bool:
+        return only is None or name in only
+
     figs: dict[str, Any] = {}
-    fig = Figure(figsize=(10, 5), layout="constrained")
-    axes = fig.subplots(2, 1, sharex=True)
     eps = episodes(log, profile) if eps is None else eps
-    for ax in axes:  # settled parts shaded, ends of episodes marked with why
-        for e in eps:
-            if e.settled_from_s is not None and e.settled_to_s is not None:
-                ax.axvspan(e.settled_from_s, e.settled_to_s, color="tab:green", alpha=0.08,
-                           lw=0)
-            ax.axvline(e.end_s, color="tab:red" if e.end_reason in ("fall", "abort")
-                       else "0.6", lw=0.6, ls=":")
-    if eps:
-        axes[0].set_title("lean (shaded: settled parts of the episodes; dotted: episode ends)",
-                          fontsize=9)
-    for ax, col in zip(axes, ("lean_x", "lean_y"), strict=True):
-        if col in log:
-            ax.plot(log["t"], np.rad2deg(log[col]), lw=0.7, label="log")
-        if sim_log is not None and col in sim_log:
-            t0 = float(sim_log.attrs.get("t0_log_s", log["t"].iloc[0]))
-            ax.plot(sim_log["t"] + t0, np.rad2deg(sim_log[col]), lw=0.7, label="simulation")
-        ax.set(ylabel=f"{col} [°]")
-        ax.legend(fontsize=8, loc="upper right")
-    off = log.attrs.get("time_offset_s")
-    axes[-1].set_xlabel(f"t [s] (file time = t + {off:.6g} s)" if isinstance(off, float)
-                        and off != 0.0 else "t [s]")
-    figs["lean"] = fig
-    stretches = gain_stretches(log)
+    if want("lean"):
+        figs["lean"] = _lean_figure(log, sim_log, eps)
+    stretches = gain_stretches(log) if want("gains") else []
     if len(stretches) > 1:  # the gains changed: which lean went with which gains
         kinds = [k for k in ("kp", "ki", "kd") if any(c.startswith(k) for c in
                                                       gain_columns(log))]
@@ -77,7 +79,7 @@ def report_figures(log: pd.DataFrame, sim_log: pd.DataFrame | None, profile: Pro
         axes[-1].set(xlabel="t [s]")
         figs["gains"] = fig
     t = log["t"].to_numpy(float)
-    if {"lean_x", "lean_y"} <= set(log.columns) and t.size > 64:
+    if {"lean_x", "lean_y"} <= set(log.columns) and t.size > 64 and want("lean_spectrum"):
         fig = Figure(figsize=(7, 4), layout="constrained")
         ax = fig.subplots()
         for name, src in (("log", log), ("simulation", sim_log)):
@@ -90,7 +92,7 @@ def report_figures(log: pd.DataFrame, sim_log: pd.DataFrame | None, profile: Pro
         ax.set(xlabel="frequency [Hz]", ylabel="PSD [deg²/Hz]", title="lean spectrum")
         ax.legend(fontsize=8)
         figs["lean_spectrum"] = fig
-    if {"tau_x", "tau_y"} <= set(log.columns):
+    if {"tau_x", "tau_y"} <= set(log.columns) and want("torque"):
         fig = Figure(figsize=(10, 3), layout="constrained")
         ax = fig.subplots()
         ax.plot(log["t"], log["tau_x"], lw=0.6, label="tau_x")
@@ -102,7 +104,7 @@ def report_figures(log: pd.DataFrame, sim_log: pd.DataFrame | None, profile: Pro
         ax.set(xlabel="t [s]", ylabel=f"torque [{unit}]")
         ax.legend(fontsize=8)
         figs["torque"] = fig
-    if pos is not None:
+    if pos is not None and want("position"):
         fig = Figure(figsize=(6, 5.5), layout="constrained")
         ax = fig.subplots()
         sc = ax.scatter(pos["x"], pos["y"], c=pos["t"], s=2, cmap="viridis", label="log")
@@ -113,6 +115,7 @@ def report_figures(log: pd.DataFrame, sim_log: pd.DataFrame | None, profile: Pro
         ax.set_aspect("equal", adjustable="datalim")
         ax.legend(fontsize=8)
         figs["position"] = fig
+    if pos is not None and want("displacement"):
         fig = Figure(figsize=(10, 3), layout="constrained")
         ax = fig.subplots()
         ax.plot(pos["t"], np.hypot(pos["x"] - pos["x"].iloc[0], pos["y"] - pos["y"].iloc[0]),
@@ -125,9 +128,39 @@ def report_figures(log: pd.DataFrame, sim_log: pd.DataFrame | None, profile: Pro
         ax.set(xlabel="t [s]", ylabel="distance from start [m]")
         ax.legend(fontsize=8)
         figs["displacement"] = fig
-    if station is not None:
+    if station is not None and want("push_force"):
         figs.update(_push_figure(log, profile, calibration, params, station))
     return figs
+
+
+def _lean_figure(log: pd.DataFrame, sim_log: pd.DataFrame | None, eps: list[Any]) -> Any:
+    """Both leans, log and simulation, with the episodes' settled parts and ends."""
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(10, 5), layout="constrained")
+    axes = fig.subplots(2, 1, sharex=True)
+    for ax in axes:  # settled parts shaded, ends of episodes marked with why
+        for e in eps:
+            if e.settled_from_s is not None and e.settled_to_s is not None:
+                ax.axvspan(e.settled_from_s, e.settled_to_s, color="tab:green", alpha=0.08,
+                           lw=0)
+            ax.axvline(e.end_s, color="tab:red" if e.end_reason in ("fall", "abort")
+                       else "0.6", lw=0.6, ls=":")
+    if eps:
+        axes[0].set_title("lean (shaded: settled parts of the episodes; dotted: episode ends)",
+                          fontsize=9)
+    for ax, col in zip(axes, ("lean_x", "lean_y"), strict=True):
+        if col in log:
+            ax.plot(log["t"], np.rad2deg(log[col]), lw=0.7, label="log")
+        if sim_log is not None and col in sim_log:
+            t0 = float(sim_log.attrs.get("t0_log_s", log["t"].iloc[0]))
+            ax.plot(sim_log["t"] + t0, np.rad2deg(sim_log[col]), lw=0.7, label="simulation")
+        ax.set(ylabel=f"{col} [°]")
+        ax.legend(fontsize=8, loc="upper right")
+    off = log.attrs.get("time_offset_s")
+    axes[-1].set_xlabel(f"t [s] (file time = t + {off:.6g} s)" if isinstance(off, float)
+                        and off != 0.0 else "t [s]")
+    return fig
 
 
 def _push_figure(log: pd.DataFrame, profile: Profile, calibration: Any,
