@@ -441,3 +441,32 @@ def test_a_second_topic_of_an_open_bag_reuses_the_chunk_indexes(tmp_path, monkey
             df = read_container_topic(src, topic)
             _compare_with_rosbags(df, *_rosbags_rows(path, topic))
         assert calls["n"] == per_chunk * n_chunks
+
+
+def test_containers_close_what_they_hold(tmp_path):
+    """A container is a context manager: leaving it closes a rosbag2 sqlite3 file's
+    database and removes the scratch folder of a zstd-compressed bag; closing twice is
+    harmless, and the readers leave nothing open behind them."""
+    import sqlite3
+
+    import tempfile
+
+    from ballbot_analysis.io.containers.formats import open_container
+    from ballbot_analysis.io.containers.read import read_container_topic
+
+    plain = write_rosbag2(tmp_path / "plain")
+    with open_container(plain) as bag:
+        assert len(read_container_topic(bag, "/imu")) == 300
+        (db,) = [p._db for p in bag._parts]
+    with pytest.raises(sqlite3.ProgrammingError):
+        db.execute("SELECT 1")
+    bag.close()
+    packed = write_rosbag2(tmp_path / "packed", compression="file")
+    with open_container(packed) as bag:
+        assert len(read_container_topic(bag, "/imu")) == 300
+        scratch = Path(bag._scratch.name)
+        assert any(scratch.iterdir())
+    assert not scratch.exists()
+    before = set(Path(tempfile.gettempdir()).glob("ballbot-rosbag2-*"))
+    assert len(read_topic(packed, "/imu")) == 300
+    assert set(Path(tempfile.gettempdir()).glob("ballbot-rosbag2-*")) == before

@@ -101,6 +101,16 @@ class Container:
         self.warnings.append(f"{self.path}: {what} is damaged and was skipped{span}: "
                              f"{why(err)[:120]}")
 
+    def close(self) -> None:
+        """Let go of what the container holds open (a database connection, scratch
+        files); a closed container reads nothing more. Closing twice is harmless."""
+
+    def __enter__(self) -> Container:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
     def topic(self, name: str) -> TopicInfo:
         if name not in self.topics:
             have = ", ".join(sorted(self.topics)) or "none"
@@ -551,6 +561,15 @@ BATCH = 20_000  # rows per segment from the page reader (bounds the gathered cop
 
 
 class Db3Container(Container):
+    """A rosbag2 sqlite3 storage file, opened read-only (its connection until
+    :meth:`close`)."""
+
+    def close(self) -> None:
+        """Close the database connection."""
+        db = getattr(self, "_db", None)
+        if db is not None:
+            db.close()
+
     def __init__(self, path: Path, kind: str = "db3", recover: bool = False) -> None:
         super().__init__(path, kind, recover=recover)
         from urllib.parse import quote
@@ -714,6 +733,18 @@ MESSAGE_MAX = 1 << 30  # bytes one decompressed message may take (a zstd frame m
 
 
 class Rosbag2Container(Container):
+    """A rosbag2 folder: its metadata and storage files (sqlite3 or MCAP), zstd files
+    decompressed into a scratch folder that :meth:`close` removes."""
+
+    def close(self) -> None:
+        """Close every storage file and remove the scratch folder."""
+        for part in getattr(self, "_parts", []):
+            part.close()
+        scratch: tempfile.TemporaryDirectory[str] | None = getattr(self, "_scratch", None)
+        if scratch is not None:
+            scratch.cleanup()
+            setattr(self, "_scratch", None)  # noqa: B010 - typed in __init__
+
     def __init__(self, path: Path, recover: bool = False) -> None:
         super().__init__(path, "rosbag2", recover=recover)
         from ruamel.yaml import YAML

@@ -189,4 +189,5 @@ def read_topic(path: str | os.PathLike[str], topic: str, *, recover: bool = Fals
     arrays. ``recover=True`` reads what is intact of a damaged file (``attrs["lost"]``
     says how much was not); ``definitions`` adds .msg texts for types the file lacks.
     """
-    return read_container_topic(open_container(path, recover), topic, definitions, bulk)
+    with open_container(path, recover) as src:
+        return read_container_topic(src, topic, definitions, bulk)

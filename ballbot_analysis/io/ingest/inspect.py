@@ -35,39 +35,8 @@ def inspect_log(path: str | os.PathLike[str], profile: Profile | str | None = No
     prof = _profiles.load(profile) if profile is not None else None
     out: dict[str, Any] = {"path": str(p), "format": detect(p)}
     if out["format"] == "ros":
-        src = open_container(p, recover)
-        out["container"] = src.kind
-        if src.compression:
-            out["compression"] = src.compression
-        topics = []
-        for name, info in sorted(src.topics.items()):
-            row: dict[str, Any] = {"topic": name, "type": info.msgtype,
-                                   "count_reported": info.count}
-            if info.problem:
-                row["problem"] = info.problem
-                topics.append(row)
-                continue
-            try:
-                df = read_container_topic(src, name, prof.source.definitions if prof else None)
-            except FormatError:
-                raise  # a damaged file: refused (with a pointer to --recover), not listed
-            except BallbotError as err:
-                row["problem"] = str(err)
-                topics.append(row)
-                continue
-            row["count_read"] = len(df)
-            row["fields"] = [c for c in df.columns if c not in ("log_time_ns",)]
-            row["log_time"] = _times(df["log_time_ns"].to_numpy(np.int64))
-            if "stamp_ns" in df.columns:
-                off = (df["log_time_ns"] - df["stamp_ns"]).to_numpy(float) / 1e9
-                row["stamp_to_log_offset_s"] = {"median": float(np.median(off)),
-                                                "min": float(off.min()), "max": float(off.max())}
-                row["header_time"] = _times(df["stamp_ns"].to_numpy(np.int64))
-            topics.append(row)
-        out["topics"] = topics
-        out["warnings"] = src.warnings
-        if src.lost:
-            out["lost"] = src.lost
+        with open_container(p, recover) as src:
+            topics = _ros_topics(src, prof, out)
         fields = {t["topic"]: set(t.get("fields", [])) for t in topics}
     elif out["format"] == "text":
         table, lost, _ = _read_text_table(p, prof or _profiles.load("simbot"), recover)
@@ -174,3 +143,41 @@ def format_inspection(info: dict[str, Any]) -> str:
         for w in fr.get("warnings", []):
             lines.append(f"    warning: {w}")
     return "\n".join(lines)
+
+
+def _ros_topics(src: Any, prof: Any, out: dict[str, Any]) -> list[dict[str, Any]]:
+    """Every topic of an open container as ``inspect`` lists it (``out`` gets the
+    container's kind, compression, warnings and losses)."""
+    out["container"] = src.kind
+    if src.compression:
+        out["compression"] = src.compression
+    topics = []
+    for name, info in sorted(src.topics.items()):
+        row: dict[str, Any] = {"topic": name, "type": info.msgtype,
+                               "count_reported": info.count}
+        if info.problem:
+            row["problem"] = info.problem
+            topics.append(row)
+            continue
+        try:
+            df = read_container_topic(src, name, prof.source.definitions if prof else None)
+        except FormatError:
+            raise  # a damaged file: refused (with a pointer to --recover), not listed
+        except BallbotError as err:
+            row["problem"] = str(err)
+            topics.append(row)
+            continue
+        row["count_read"] = len(df)
+        row["fields"] = [c for c in df.columns if c not in ("log_time_ns",)]
+        row["log_time"] = _times(df["log_time_ns"].to_numpy(np.int64))
+        if "stamp_ns" in df.columns:
+            off = (df["log_time_ns"] - df["stamp_ns"]).to_numpy(float) / 1e9
+            row["stamp_to_log_offset_s"] = {"median": float(np.median(off)),
+                                            "min": float(off.min()), "max": float(off.max())}
+            row["header_time"] = _times(df["stamp_ns"].to_numpy(np.int64))
+        topics.append(row)
+    out["topics"] = topics
+    out["warnings"] = src.warnings
+    if src.lost:
+        out["lost"] = src.lost
+    return topics

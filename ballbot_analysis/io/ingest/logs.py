@@ -270,7 +270,12 @@ def _finish(cols: dict[str, np.ndarray], t_ns_or_s: np.ndarray, seconds: bool) -
 
 # --------------------------------------------------------------------------- ROS
 def _read_ros(path: Path, profile: Profile, recover: bool) -> tuple[pd.DataFrame, dict[str, Any]]:
-    src = open_container(path, recover)
+    with open_container(path, recover) as src:
+        return _read_ros_from(src, path, profile, recover)
+
+
+def _read_ros_from(src: Any, path: Path, profile: Profile, recover: bool
+                   ) -> tuple[pd.DataFrame, dict[str, Any]]:
     s = profile.source
     where_prof = f"robot profile {_profiles.source_of(profile)}"
     if not s.map or not s.tick:
