@@ -368,3 +368,28 @@ def test_the_quick_commands_import_no_heavy_library(args):
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True, cwd=ROOT)
     assert res.stdout.strip().splitlines()[-1] == "[]", res.stdout[-500:]
+
+
+def test_help_fits_80_columns_without_breaking_words():
+    """Every command's help at 80 columns: no line wider, no metavar of choices broken
+    inside it (the choices go to the help text), and a docstring paragraph is one
+    paragraph (not its source lines wrapped again into orphan words)."""
+    import re
+
+    from ballbot_analysis.cli.app import COMMANDS, reflow
+
+    runner = CliRunner()
+    names = [[c] for c in COMMANDS if c not in ("calibrate", "profile")]
+    names += [["calibrate", "cpi"], ["calibrate", "yaw"], ["profile", "show"]]
+    for args in names:
+        res = runner.invoke(app, [*args, "--help"], env={"COLUMNS": "80"})
+        assert res.exit_code == 0, (args, res.output)
+        for line in res.output.splitlines():
+            assert len(line) <= 80, (args, line)
+            assert not re.search(r"<[^>\s]*\|[^>]*$", line), (args, line)  # <a|b|... cut
+    res = runner.invoke(app, ["report", "--help"], env={"COLUMNS": "80"})
+    assert "episodes (the idle start" in " ".join(res.output.split())
+    assert "One of: auto, balancing, station-keeping, trajectory." in " ".join(
+        res.output.replace("│", " ").split())
+    text = "a b\nc d\n\n  ex 1\n  ex 2\n\n- x\n- y"
+    assert reflow(text) == "a b c d\n\n  ex 1\n  ex 2\n\n- x\n- y"

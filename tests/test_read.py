@@ -448,7 +448,6 @@ def test_containers_close_what_they_hold(tmp_path):
     database and removes the scratch folder of a zstd-compressed bag; closing twice is
     harmless, and the readers leave nothing open behind them."""
     import sqlite3
-
     import tempfile
 
     from ballbot_analysis.io.containers.formats import open_container

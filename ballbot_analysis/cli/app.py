@@ -102,7 +102,48 @@ def load_command(name: str) -> Any:
     module = importlib.import_module(f".{COMMANDS[name][0]}", __package__)
     holder = typer.Typer()
     module.register(holder)
-    return typer.main.get_group(holder).commands[name]
+    return tidy_help(typer.main.get_group(holder).commands[name])
+
+
+def reflow(text: str | None) -> str | None:
+    """A docstring's paragraphs as single lines (the help renderer keeps its line
+    breaks, so a paragraph wrapped at 88 columns broke again at 80 into orphan words);
+    indented lines (examples) and list items keep theirs."""
+    if not text:
+        return text
+    out = []
+    for para in text.split("\n\n"):
+        lines = para.split("\n")
+        keep = any(ln.startswith((" ", "\t", "- ", "* ")) for ln in lines[1:])
+        out.append(para if keep else " ".join(ln.strip() for ln in lines))
+    return "\n\n".join(out)
+
+
+def _choices(annotation: Any) -> list[str]:
+    """The values of an Enum annotation (or of the Enum in ``Enum | None``)."""
+    import enum
+    import typing
+
+    for a in (annotation, *typing.get_args(annotation)):
+        if isinstance(a, type) and issubclass(a, enum.Enum):
+            return [str(e.value) for e in a]
+    return []
+
+
+def tidy_help(cmd: Any) -> Any:
+    """``cmd`` (and its subcommands) with reflowed help and, for an option or argument
+    of fixed choices, a short metavar (its name) and the choices in its help: a metavar
+    like ``<balancing|station-keeping|...>`` is broken inside a word at 80 columns."""
+    cmd.help = reflow(cmd.help)
+    for p in cmd.params:
+        choices = _choices(getattr(getattr(p, "type_descriptor", None), "annotation", None))
+        if choices and p.metavar is None:
+            p.metavar = p.name.upper()
+            p.show_choices = False
+            p.help = f"{p.help or ''} One of: {', '.join(choices)}.".strip()
+    for sub in getattr(cmd, "commands", {}).values():
+        tidy_help(sub)
+    return cmd
 
 
 class _Lazy(_Group):
