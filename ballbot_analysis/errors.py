@@ -58,3 +58,8 @@ class IdentificationWarning(BallbotWarning):
 
 class NotFittedError(BallbotError, AttributeError):
     """A learned attribute (``name_``) of an estimator was read before ``fit``."""
+
+
+#: how a message about a damaged file says to read what is intact, for the command line
+#: and for Python alike
+RECOVER_HINT = "read it with recover (--recover, or recover=True in Python)"

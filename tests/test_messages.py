@@ -494,3 +494,22 @@ def test_each_pipeline_run_message(tmp_path, monkeypatch, kw, words):
     for w in words:
         assert w in text, f"{w!r} not in: {text}"
     assert "option --" not in text and not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("name, cut", [("station_keeping_simbot.mcap", 0.6),
+                                       ("station_keeping_simbot.bag", 0.97),
+                                       ("station_keeping_simbot.csv", None)])
+def test_a_damaged_file_says_how_to_read_what_is_intact_in_python_too(tmp_path, name, cut):
+    """Read from Python, a damaged file's message gives the keyword (recover=True) beside
+    the command line's option, and reading it so works."""
+    data = (SAMPLES / name).read_bytes()
+    bad = tmp_path / name
+    bad.write_bytes(data[:int(cut * len(data))] if cut else data.rstrip(b"\n"))
+    if name.endswith(".csv"):
+        shutil.copy(SAMPLES / f"{name}.meta.json", tmp_path / f"{name}.meta.json")
+    prof = profiles.load("simbot")
+    with pytest.raises(BallbotError) as err:
+        read_log(bad, prof)
+    assert "recover=True" in str(err.value) and "--recover" in str(err.value), err.value
+    with pytest.warns(Warning):
+        assert len(read_log(bad, prof, recover=True)) > 100

@@ -18,7 +18,7 @@ from typing import BinaryIO
 
 import numpy as np
 
-from ...errors import FormatError
+from ...errors import RECOVER_HINT, FormatError
 
 MAGIC = b"#ROSBAG V2.0\n"
 OP_MSG, OP_BAGHEADER, OP_INDEX, OP_CHUNK, OP_CHUNKINFO, OP_CONN = 2, 3, 4, 5, 6, 7
@@ -213,7 +213,7 @@ def read_index(path: Path) -> BagIndex:
                                  f"{n_chunk} chunk-info records the header counts")
         except (EOFError, ValueError, KeyError, struct.error) as err:
             raise FormatError(f"{path}: the bag's index is damaged ({why(err)}); "
-                              "use --recover to read the intact chunks") from err
+                              f"{RECOVER_HINT} to get the intact chunks") from err
     return idx
 
 

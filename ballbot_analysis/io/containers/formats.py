@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from ...errors import FormatError, InputError
+from ...errors import RECOVER_HINT, FormatError, InputError
 from ..provenance.inputs import check_input, read_bytes
 from . import bag1, sqlite_pages
 from .bag1 import read_spans, why
@@ -83,8 +83,8 @@ class Container:
         """A damaged part of the file: an error without ``recover``, else recorded in
         :attr:`lost` (chunk, byte offset, messages per topic, time range) and skipped."""
         if not self.recover:
-            raise FormatError(f"{self.path}: {what} is damaged ({why(err)}); use --recover to "
-                              "read the intact part (what is lost is reported)") from err
+            raise FormatError(f"{self.path}: {what} is damaged ({why(err)}); {RECOVER_HINT} to "
+                              "get the intact part (what is lost is reported)") from err
         lost: dict[str, Any] = self.lost if self.lost is not None else {
             "reason": "damaged chunks skipped"}
         self.lost = lost
@@ -317,7 +317,7 @@ class McapContainer(Container):
             if not recover:
                 raise FormatError(
                     f"{path}: MCAP file is truncated or its summary is damaged ({why(err)}); "
-                    "use --recover to read the intact part") from err
+                    f"{RECOVER_HINT} to get the intact part") from err
         if self._summary is None:
             self._scan_stream()
         else:
@@ -370,8 +370,8 @@ class McapContainer(Container):
                         yield schemas.get(ch.schema_id) if ch else None, ch, rec
             except Exception as err:
                 if not self._recover:
-                    raise FormatError(f"{self.path}: MCAP data is damaged ({why(err)}); use "
-                                      "--recover to read the intact part") from err
+                    raise FormatError(f"{self.path}: MCAP data is damaged ({why(err)}); "
+                                      f"{RECOVER_HINT} to get the intact part") from err
                 size = os.path.getsize(self.path)
                 self.lost = {"reason": str(err), "file_bytes": size,
                              "bytes_read_before_damage": fh.tell()}

@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from ...errors import FormatError, InputError
+from ...errors import RECOVER_HINT, FormatError, InputError
 from .bag1 import why
 from .formats import Container, TopicInfo, open_container
 from .layout import column_names, decode_bulk, decode_slow, leaves
@@ -170,8 +170,8 @@ def read_container_topic(src: Container, topic: str, definitions: Mapping[str, s
         promised = (f"{src.path}: topic '{topic}': the file's index promises {info.count} "
                     f"messages, {len(df)} were read")
         if not src.recover:
-            raise FormatError(f"{promised}; the index or the data is damaged; use --recover "
-                              "to read what is there (what is lost is reported)")
+            raise FormatError(f"{promised}; the index or the data is damaged; {RECOVER_HINT} "
+                              "to get what is there (what is lost is reported)")
         src.lost = {"reason": "the index and the data disagree",
                     "messages_promised": {topic: info.count}, "messages_read": {topic: len(df)}}
         df.attrs["warnings"].append(promised)

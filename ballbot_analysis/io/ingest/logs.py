@@ -19,7 +19,7 @@ import pandas as pd
 
 from ... import __version__
 from ... import profiles as _profiles
-from ...errors import ConfigError, FormatError, InputError
+from ...errors import RECOVER_HINT, ConfigError, FormatError, InputError
 from ...frames import euler_from_rotation
 from ...profiles import Profile
 from ...profiles.schema import SourceMap
@@ -382,7 +382,7 @@ def _check_text_file(path: Path, recover: bool) -> dict[str, Any] | None:
         return None
     if not recover:
         raise FormatError(f"{path}: the last line has no line break, so the file may have been "
-                          "cut in the middle of a row; use --recover to drop that line")
+                          f"cut in the middle of a row; {RECOVER_HINT} to drop that line")
     return {"reason": "the last line had no line break (file cut?); it was dropped",
             "file_bytes": size, "rows_dropped": 1}
 
