@@ -12,7 +12,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import pandas as pd
 
 from . import profiles
@@ -32,13 +31,12 @@ class Sample:
     note: str = ""
 
 
-def _cpi_true_simbot(seed: int = 7) -> list[float]:
-    """One robot's true CPI (shared by its three calibration series)."""
-    odometry = profiles.load("simbot").odometry
-    assert odometry.type == "mouse"
-    nominal = odometry.cpi()
-    rng = np.random.default_rng(seed)
-    return [float(round(c, 3)) for c in nominal * (1.0 + 0.03 * rng.standard_normal(nominal.size))]
+def _cpi_true_simbot() -> list[float]:
+    """The shipped simbot's true CPIs (its own sensors, which every simulated run of it
+    has: the calibration series calibrate the other logs)."""
+    from .sensors.mouse import robot_cpi
+
+    return [float(c) for c in robot_cpi(profiles.load("simbot"))]
 
 
 _PUSH = [{"t": 0.5, "duration": 1.0, "force": 10.0, "direction_deg": 0.0, "height": 0.5}]

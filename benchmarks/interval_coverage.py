@@ -19,7 +19,8 @@ cases whose 95 % interval holds the truth), the mean error in standard deviation
 profile has 0.3): with 0 the loop's only noise is the IMU's, the case where the
 controller's feedback of the lean noise biases a fit without a gyro most.
 ``--cpis drawn``: ``simbot``'s true CPIs are drawn about the profile's (its simulator
-spread, 3 % per axis) and identified without a calibration, the profile's
+spread, 3 % per axis; each case another unit of the robot) and identified without a
+calibration, the profile's
 ``odometry.cpi_tolerance`` (3 %) standing for what is not known; the default, ``exact``,
 gives the sensors the profile's CPIs and tells the identifier so (tolerance 0), as a
 calibrated robot's would be.
@@ -85,6 +86,11 @@ def run_case(case: Case, bootstrap: int = 400, count_noise: float | None = None,
         kw["cpi_true"] = prof.odometry.cpi()
         prof = prof.model_copy(update={"odometry": prof.odometry.model_copy(
             update={"cpi_tolerance": 0.0})})
+    elif prof.odometry.type == "mouse":
+        # drawn: each case another unit of the robot (the sensors belong to the robot, so
+        # the seed alone would give every case the same CPIs)
+        prof = prof.model_copy(update={"mouse_noise": prof.mouse_noise.model_copy(
+            update={"unit": case.seed})})
     log = sim.simulate("identification", prof, seed=case.seed, duration=case.length,
                        substeps=SUBSTEPS, param_scale=scale, **kw)
     truth = np.array([log.attrs["truth"]["lumped"][k] for k in NAMES])

@@ -722,11 +722,11 @@ def test_the_cpi_uncertainty_is_what_a_cpi_error_does_to_the_fit(simbot):
 
 
 def test_uncalibrated_cpis_widen_the_intervals_to_cover_the_truth(simbot):
-    """The sensors' true CPIs drawn 3 % about the profile's per axis (the simulator's
-    spread; here up to 7.7 % off) and identified without a calibration: from a profile
-    that says its CPIs are exact, some constants come out 3.4-20 std off, one of them
-    trusted; from the shipped profile (known to 3 %), every truth is inside its interval
-    and within 3 std, and the warning says why they widened."""
+    """Three units of the robot, their sensors' true CPIs drawn 3 % about the profile's
+    per axis (the simulator's spread; up to 7.5 % off), identified without a
+    calibration: from a profile that says its CPIs are exact, some constants come out
+    more than 3.3 std off; from the shipped profile (known to 3 %), every truth is
+    inside its interval and within 3 std, and the warning says why they widened."""
     from ballbot_analysis import profiles
     from ballbot_analysis.identify import PlanarIdentifier
     from ballbot_analysis.identify.result import logs_truth
@@ -735,7 +735,9 @@ def test_uncalibrated_cpis_widen_the_intervals_to_cover_the_truth(simbot):
     assert tolerant.odometry.cpi_tolerance == tolerant.mouse_noise.cpi_spread == 0.03
     worst_exact = 0.0
     for seed in (1, 3, 7):
-        log = identification_log(tolerant, seed=seed, duration=20, param_scale=SCALE)
+        unit = tolerant.model_copy(update={"mouse_noise": tolerant.mouse_noise.model_copy(
+            update={"unit": seed})})
+        log = identification_log(unit, seed=seed, duration=20, param_scale=SCALE)
         truth = logs_truth([log])
         exact = PlanarIdentifier(profile=simbot, bootstrap=400).fit([log]).result_
         worst_exact = max(worst_exact, max(abs(v["z"]) for v in

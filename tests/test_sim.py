@@ -91,7 +91,10 @@ def test_same_seed_same_log_other_seed_other_log(simbot):
 
 
 def test_trajectory_reaches_goal(simbot):
-    df = sim.simulate("trajectory", simbot, seed=2, duration=14, goal=[0.7, 0.0])
+    # true CPI = nominal: simbot's own sensors read 5 % short on one axis, and the robot
+    # would stop where its odometry says the goal is
+    df = sim.simulate("trajectory", simbot, seed=2, duration=14, goal=[0.7, 0.0],
+                      cpi_true=simbot.odometry.cpi())
     end = df[["true_x", "true_y"]].iloc[-1].to_numpy()
     assert np.hypot(*(end - [0.7, 0.0])) < 0.05
     assert df["x_ref"].iloc[-1] == pytest.approx(0.7)
@@ -320,3 +323,23 @@ def test_per_member_pid_gains_in_a_batch_are_each_members_own(simbot, monkeypatc
     if len(runs) == 2:
         np.testing.assert_allclose(runs["1"].signals["state"], runs["0"].signals["state"],
                                    rtol=1e-12, atol=1e-13)
+
+
+def test_the_sensors_belong_to_the_robot_not_to_the_run(simbot):
+    """Every seed of a robot has the same true CPIs (drawn from its name and unit, about
+    cpi_spread off nominal); another unit is another robot; an explicit cpi_true wins."""
+    from ballbot_analysis.sensors.mouse import robot_cpi
+
+    cpis = {seed: np.array(sim.simulate("balancing", simbot, seed=seed, duration=0.5)
+                           .attrs["truth"]["cpi_true"]) for seed in (0, 1, 7)}
+    np.testing.assert_array_equal(cpis[0], cpis[1])
+    np.testing.assert_array_equal(cpis[0], cpis[7])
+    np.testing.assert_array_equal(cpis[0], robot_cpi(simbot))
+    rel = cpis[0] / simbot.odometry.cpi() - 1
+    assert 0.005 < np.std(rel) < 0.1  # cpi_spread 3 %: off nominal, by a few per cent
+    other = simbot.model_copy(update={"mouse_noise": simbot.mouse_noise.model_copy(
+        update={"unit": 1})})
+    assert not np.allclose(robot_cpi(other), cpis[0])
+    given = simbot.odometry.cpi() * 1.01
+    log = sim.simulate("balancing", simbot, seed=0, duration=0.5, cpi_true=given)
+    np.testing.assert_allclose(log.attrs["truth"]["cpi_true"], given)

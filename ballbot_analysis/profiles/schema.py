@@ -217,7 +217,12 @@ class MouseNoise(Strict):
 
     count_noise: float = Field(default=0.0, ge=0, description="white noise std, counts per tick")
     cpi_spread: float = Field(default=0.0, ge=0,
-                              description="relative std of true CPI vs nominal, per axis")
+                              description="relative std of true CPI vs nominal, per axis; "
+                              "drawn once per robot (its name and unit), the same in every "
+                              "run and seed")
+    unit: int = Field(default=0, ge=0, le=2**31,
+                      description="which unit of this robot model: its mouse sensors' true "
+                      "CPIs are drawn from the robot's name and this number")
     slip: float = Field(default=0.0, ge=0, lt=1, description="fraction of travel lost to slip")
 
 

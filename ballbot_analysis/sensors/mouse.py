@@ -31,6 +31,25 @@ def sensor_matrix(odometry: MouseOdometry, radius: float) -> np.ndarray:
     return np.asarray(rows)
 
 
+def robot_cpi(profile: Profile) -> np.ndarray:
+    """A simulated robot's true CPI per axis (x0, y0, x1, ...): the nominal ones, each
+    off by ``mouse_noise.cpi_spread`` (relative std) drawn from the robot's name and
+    ``mouse_noise.unit``. The sensors belong to the robot, not to the run: every seed
+    of a robot (a calibration series and the logs it calibrates) has the same sensors.
+    Rounded to 0.001 count per inch, so that a value written out reads back the same."""
+    import hashlib
+
+    odo = profile.odometry
+    assert odo.type == "mouse"
+    nominal = odo.cpi()
+    spread = profile.mouse_noise.cpi_spread
+    if not spread:
+        return nominal
+    key = f"{profile.name}/{profile.mouse_noise.unit}".encode()
+    rng = np.random.default_rng(int.from_bytes(hashlib.sha256(key).digest()[:8], "little"))
+    return np.round(nominal * (1.0 + spread * rng.standard_normal(nominal.size)), 3)
+
+
 @dataclass
 class MouseArray:
     """Simulated mouse sensors; integer increments with the remainder carried.
@@ -53,10 +72,12 @@ class MouseArray:
         assert odo.type == "mouse"
         S = sensor_matrix(odo, profile.ball.radius)
         nominal = odo.cpi()
-        if cpi_true is None:
-            spread = profile.mouse_noise.cpi_spread
-            factor = 1.0 + rng.normal(0.0, spread, (batch, nominal.size)) if spread else 1.0
-            cpi_true = np.broadcast_to(nominal * factor, (batch, nominal.size)).copy()
+        if cpi_true is None:  # the robot's own sensors, whatever the run's seed
+            if profile.mouse_noise.cpi_spread:
+                # the run's generator still draws what it drew for the CPIs when they
+                # were the run's: every seed's noise stays the realisation it was
+                rng.normal(0.0, 1.0, (batch, nominal.size))
+            cpi_true = np.broadcast_to(robot_cpi(profile), (batch, nominal.size)).copy()
         else:
             cpi_true = np.broadcast_to(np.asarray(cpi_true, float), (batch, nominal.size)).copy()
         return cls(S, nominal, cpi_true, profile.mouse_noise.count_noise, profile.mouse_noise.slip)

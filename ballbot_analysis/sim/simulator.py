@@ -110,14 +110,17 @@ def simulate(scenario: str, profile: Profile | str, seed: int = 0, duration: flo
     ----------
     scenario : one of :data:`SCENARIOS`.
     profile : a loaded profile or a profile name / path.
-    seed : seeds every random draw (noise, true CPI, excitation); same seed, same log.
+    seed : seeds the run's random draws (noise, excitation); same seed, same log. The
+        mouse sensors' true CPIs belong to the robot, not the run: drawn from its name
+        and ``mouse_noise.unit`` (:func:`~ballbot_analysis.sensors.mouse.robot_cpi`).
     duration : seconds (scenario default if omitted).
     controller : override the profile's controller type (``pid``, ``lqr``, ``lqr_reduced``).
     noise : ``False`` turns off IMU and count noise (true CPI still differs from nominal
         unless ``cpi_true`` is given).
     params, param_scale : the true plant's physical parameters (overrides, then factors),
         e.g. ``param_scale={"m_b": 1.25}``; the controller keeps the profile's values.
-    cpi_true : true CPI per axis (x0, y0, x1, y1, …), mouse robots only.
+    cpi_true : true CPI per axis (x0, y0, x1, y1, …), mouse robots only (default: the
+        robot's own).
     integrator : ``rk4`` (default, ``substeps`` per tick) or ``dop853`` (adaptive reference).
     torque_scale : N·m per command unit, for PID gains given in command units
         (``controller.gain_unit = "command"``); default the profile's ``source.command_scale``.
