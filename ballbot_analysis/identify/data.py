@@ -71,8 +71,10 @@ def engaged_ticks(log: pd.DataFrame, profile: Profile | None = None) -> np.ndarr
 
 
 def plane_data(log: pd.DataFrame, profile: Profile, calibration: Any = None,
-               torque: bool = True) -> dict[str, PlaneData]:
-    """Both planes' signals; ``torque=False`` for logs without it (torque left NaN)."""
+               torque: bool = True, cpi_sensitivity: bool = True) -> dict[str, PlaneData]:
+    """Both planes' signals; ``torque=False`` for logs without it (torque left NaN);
+    ``cpi_sensitivity=False`` leaves out ``theta_cpi`` (what only the identification's
+    intervals need)."""
     src = str(log.attrs.get("source", "log"))
     need = ["t", "lean_x", "lean_y", "rate_x", "rate_y"] + (["tau_x", "tau_y"] if torque
                                                               else [])
@@ -113,7 +115,8 @@ def plane_data(log: pd.DataFrame, profile: Profile, calibration: Any = None,
     w_z = log["rate_z"].to_numpy(float) if "rate_z" in log.columns else np.zeros(t.size)
     d_lx, d_ly = lean_rates(log["lean_x"].to_numpy(float), log["lean_y"].to_numpy(float),
                             np.column_stack([w, np.nan_to_num(w_z)]))
-    sens = _cpi_sensitivity(log, profile, cpi, d_theta) if cpi is not None else None
+    sens = _cpi_sensitivity(log, profile, cpi) if cpi is not None and cpi_sensitivity \
+        else None
     for j, (plane, inc, lean, rate, tq) in enumerate((
             ("x", d_theta[:, 0], log["lean_x"], d_lx, tau_y),
             ("y", d_theta[:, 1], log["lean_y"], d_ly, -tau_x))):
@@ -135,8 +138,7 @@ def _plane_increments(log: pd.DataFrame, profile: Profile, cpi: np.ndarray | Non
 CPI_STEP = 1e-4  # relative CPI change of the sensitivity's central difference
 
 
-def _cpi_sensitivity(log: pd.DataFrame, profile: Profile, cpi: np.ndarray,
-                     d_theta: np.ndarray) -> np.ndarray:
+def _cpi_sensitivity(log: pd.DataFrame, profile: Profile, cpi: np.ndarray) -> np.ndarray:
     """d theta / d ln(cpi_a) per mouse axis a, per tick and plane (axes, ticks, 2), by a
     central difference (the increments are counts over CPIs, then turned through the
     lean: smooth in each CPI); NaN ticks count as no motion, like theta's own."""

@@ -214,7 +214,9 @@ class PlanarIdentifier(Estimator):
                      "use fewer bootstrap replicates")
         per_plane: dict[str, list[PlaneData]] = {"x": [], "y": []}
         for log in logs:
-            for k, d in plane_data(log, prof, calibration).items():
+            for k, d in plane_data(log, prof, calibration, cpi_sensitivity=bool(
+                    prof.odometry.type == "mouse"
+                    and np.any(cpi_uncertainty(prof, calibration) > 0))).items():
                 per_plane[k].append(d)
         units = {str(log.attrs.get("torque_unit", "N*m")) for log in logs}
         if len(units) > 1:

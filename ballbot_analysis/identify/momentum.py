@@ -44,7 +44,9 @@ def estimate_force(log: pd.DataFrame, profile: Profile, params: IdentificationRe
     r_w = profile.ball.radius
     out = {"t": log["t"].to_numpy(float)}
     derived = set(log.attrs.get("derived") or {})
-    for k, d in plane_data(log, profile, calibration, torque=equation == "ball").items():
+    planes = plane_data(log, profile, calibration, torque=equation == "ball",
+                        cpi_sensitivity=False)
+    for k, d in planes.items():
         dt = d.dt
         n = max(5, round(smooth_s / dt) | 1)
         th_d = savgol_filter(d.theta, n, 3, deriv=1, delta=dt)
