@@ -7,6 +7,7 @@ the simulator's attrs, not from the code under test."""
 
 from __future__ import annotations
 
+import io
 import json
 import os
 import shutil
@@ -676,3 +677,27 @@ def test_any_damage_to_the_output_tree_is_mended_by_a_rerun(fuzz_lab, pick, how,
     assert res.exit_code == 0, f"{what}: {res.output}"
     assert "Traceback" not in res.output
     assert _tree(out) == clean, what
+
+
+def test_the_run_result_is_a_table_and_cannot_be_changed(archive, tmp_path):
+    """``pipeline.run`` returns a frozen result; its table has a row per task with how
+    it went in this run (ran and why, or cached), as a notebook shows it."""
+    import dataclasses
+
+    from ballbot_analysis import pipeline
+
+    lab = _copy(archive, tmp_path)
+    (lab / "small.toml").write_text(_small(simulate=False))
+    first = pipeline.run(lab / "small.toml", workers=1, stream=io.StringIO())
+    again = pipeline.run(lab / "small.toml", workers=1, stream=io.StringIO())
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        first.root = tmp_path  # type: ignore[misc]
+    frame = first.to_frame()
+    assert list(frame["unit"]) == [t["unit"] for t in first.summary["tasks"]]
+    assert set(frame["status"]) == {"passed"} and "no previous output" in set(frame["ran"])
+    assert set(again.to_frame()["ran"]) == {"cached"}
+    rep = frame[frame["step"] == "report"].iloc[0]
+    want = next(t for t in first.summary["tasks"] if t["step"] == "report")["metrics"]
+    assert rep["lean_max_deg"] == want["lean_max_deg"]
+    page = first._repr_html_()
+    assert page.startswith("<p><b>RunResult: pipeline lab, passed") and "<table" in page

@@ -29,15 +29,42 @@ TIMED = ("junit.xml",)
 ROOT_FILES = (*OVERVIEW, *TIMED, MANIFEST)
 
 
-@dataclass
+@dataclass(frozen=True)
 class RunResult:
     """What ``ballbot run`` reports: the summary (as written to ``summary.json``), the
-    plan (which tasks ran and why) and where the outputs are."""
+    plan (which tasks ran and why) and where the outputs are. In a notebook it shows as
+    its table of tasks (:meth:`to_frame`)."""
 
     summary: dict[str, Any]
-    planned: list[Planned]
+    planned: tuple[Planned, ...]
     root: Path
     dry_run: bool = False
+
+    def to_frame(self) -> Any:
+        """One row per task: step, unit, robot, status, whether it ran in this run (and
+        why, or ``cached``), the reason of a failure and the task's metrics that are
+        numbers."""
+        import pandas as pd
+
+        why = {p.task.unit: (p.reason if p.run else "cached") for p in self.planned}
+        rows = []
+        for t in self.summary["tasks"]:
+            nums = {k: v for k, v in t["metrics"].items()
+                    if isinstance(v, int | float) and not isinstance(v, bool)}
+            rows.append({"step": t["step"], "unit": t["unit"], "robot": t["robot"],
+                         "status": t["status"], "ran": why.get(t["unit"], ""),
+                         "reason": t["reason"], **nums})
+        return pd.DataFrame(rows)
+
+    def _repr_html_(self) -> str:
+        import html
+
+        c = self.summary["counts"]
+        head = html.escape(f"RunResult: pipeline {self.summary['pipeline']}, "
+                           f"{self.summary['status']} ({c['passed']} passed, "
+                           f"{c['check-failed']} with a failed check, {c['failed']} failed, "
+                           f"{c['skipped']} skipped); {self.root}")
+        return f"<p><b>{head}</b></p>\n" + self.to_frame()._repr_html_()
 
     @property
     def exit_code(self) -> int:
@@ -140,7 +167,7 @@ def run(path: str | os.PathLike[str], out: str | os.PathLike[str] | None = None,
     check_executor(workers, scheduler)  # before anything is written: a refusal leaves none
     if dry_run:
         _claim(root, reads, dry_run)
-        return RunResult(_summary(pipe, planned, {}), planned, root, dry_run=True)
+        return RunResult(_summary(pipe, planned, {}), tuple(planned), root, dry_run=True)
     outcomes: dict[str, Outcome] = {p.task.unit: p.cached for p in planned
                                     if p.cached is not None}
     todo = sum(p.run for p in planned)
@@ -165,9 +192,10 @@ def run(path: str | os.PathLike[str], out: str | os.PathLike[str] | None = None,
         removed = _remove_stale(root, planned, outcomes)
         for r in removed:
             progress.line(f"removed {r['unit']}: {r['why']}")
-        res = RunResult(_summary(pipe, planned, outcomes), planned, root)
+        summary = _summary(pipe, planned, outcomes)
         if removed:
-            res.summary["removed"] = removed
+            summary["removed"] = removed
+        res = RunResult(summary, tuple(planned), root)
         if todo or removed or not _current(root, res.summary):
             _write_overview(root, res.summary, planned, reads,
                             {u: o.seconds for u, o in outcomes.items()})
