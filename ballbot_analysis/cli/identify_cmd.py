@@ -88,7 +88,7 @@ def identify(logs: list[Path] = typer.Argument(...),
     prediction explaining the data, a physical body, ε/β consistent); a fit
     that fails it exits with code 1 and writes nothing unless --write-failed."""
     from ..identify import PlanarIdentifier
-    from ..identify.result import EPS_BETA_STD_MAX, constant_units, logs_truth
+    from ..identify.result import EPS_BETA_STD_MAX, logs_truth
     from ..io.writers.figures import write_png
 
     if out.suffix != ".json":
@@ -123,7 +123,7 @@ def identify(logs: list[Path] = typer.Argument(...),
         write_png(res.plot(), stage.path(png), dpi=90)
     truth = logs_truth(dfs)
     against = res.against_truth(truth) if truth is not None else {}
-    units = constant_units(command=res.physical.torque_scale is not None)
+    units = res.units
     for n, e in res.combined.items():
         cmp = against.get(n)
         beside = "" if cmp is None else (

@@ -212,11 +212,14 @@ class PlanarIdentifier(Estimator):
         check_memory(self.bootstrap * (ticks / max(seg_s * 50, 1) + 16) * 8.0 * 4,
                      f"{self.bootstrap} bootstrap replicates over {ticks} ticks",
                      "use fewer bootstrap replicates")
+        # what the mouse sensors' CPIs are not known to (a calibrated axis its own std):
+        # a systematic error of the wheel angle the intervals carry
+        cpi_tol = (cpi_uncertainty(prof, calibration) if prof.odometry.type == "mouse"
+                   else np.zeros(0))
         per_plane: dict[str, list[PlaneData]] = {"x": [], "y": []}
         for log in logs:
-            for k, d in plane_data(log, prof, calibration, cpi_sensitivity=bool(
-                    prof.odometry.type == "mouse"
-                    and np.any(cpi_uncertainty(prof, calibration) > 0))).items():
+            for k, d in plane_data(log, prof, calibration,
+                                   cpi_sensitivity=bool(np.any(cpi_tol > 0))).items():
                 per_plane[k].append(d)
         units = {str(log.attrs.get("torque_unit", "N*m")) for log in logs}
         if len(units) > 1:
@@ -261,10 +264,6 @@ class PlanarIdentifier(Estimator):
             p0 = p0 / k_prior
         if self.segment_s is None:
             seg_s = self._auto_segment(p0, per_plane)
-        # what the mouse sensors' CPIs are not known to (a calibrated axis its own std):
-        # a systematic error of the wheel angle the intervals carry
-        cpi_tol = (cpi_uncertainty(prof, calibration) if prof.odometry.type == "mouse"
-                   else np.zeros(0))
         # the torque's limit in the logs' unit (the saturation diagnosis)
         limit = (prof.source.command_limit if command else prof.controller.torque_max) or None
 

@@ -29,15 +29,6 @@ from ..results.base import Estimate, Result
 SCHEMA = "ballbot.params/1"
 NAMES = ("alpha", "beta", "gamma", "eps")
 FRICTION_NAMES = ("mu_v", "mu_c")
-
-
-def constant_units(command: bool = False) -> dict[str, str]:
-    """The lumped constants' units: the torque's unit times s² per radian for alpha,
-    beta and gamma (kg·m² when the torque is in N·m), the torque's unit for eps (its
-    lean's gravity torque); ``command``: a torque logged in command units ("unit")."""
-    t = "unit" if command else "N·m"
-    inertia = "unit·s²" if command else "kg·m²"
-    return {"alpha": inertia, "beta": inertia, "gamma": inertia, "eps": t}
 BODY_NAMES = ("m_b", "l_b", "I_b")
 
 CONDITION_MAX = 1e8       # the reduced curvature's condition number
@@ -556,6 +547,15 @@ def verdict(planes: dict[str, PlaneFit], physical: Body, checks: EpsBetaCheck,
     return Verdict(tuple(items))
 
 
+def constant_units(command: bool = False) -> dict[str, str]:
+    """The lumped constants' units: the torque's unit times s² per radian for alpha,
+    beta and gamma (kg·m² when the torque is in N·m), the torque's unit for eps (its
+    lean's gravity torque); ``command``: a torque logged in command units ("unit")."""
+    t = "unit" if command else "N·m"
+    inertia = "unit·s²" if command else "kg·m²"
+    return {"alpha": inertia, "beta": inertia, "gamma": inertia, "eps": t}
+
+
 @dataclass(frozen=True)
 class IdentificationResult(Result):
     """The identified constants (``ballbot.params/1``): per plane and combined, the body's
@@ -580,6 +580,12 @@ class IdentificationResult(Result):
     delay: dict[str, Estimate] | None = None
 
     schema = SCHEMA
+
+    @property
+    def units(self) -> dict[str, str]:
+        """The lumped constants' units (:func:`constant_units`): per command unit when
+        the torque was logged in command units (a torque scale was inferred)."""
+        return constant_units(command=self.physical.torque_scale is not None)
 
     def estimate(self, name: str, plane: str | None = None) -> ConstantEstimate:
         """Constant ``name`` (``alpha``, ``mu_v``...) combined, or of ``plane`` (x, y)."""

@@ -25,7 +25,7 @@ to check it).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -162,6 +162,8 @@ class _Problem:
                                  min(sigma[2], 10 * sigma[1]) * 10])
         self.sqrt_w = np.sqrt(weights) if weights is not None else np.ones(self.K)
         self.x = self.st.x_meas.copy()   # warm start of the inner solve
+        #: added to the measured wheel angle (K, n+1): a what-if of the data (a CPI error)
+        self.theta_shift: np.ndarray | float = 0.0
         self.set_bias(np.zeros((self.n_logs, 2)) if bias is None else np.asarray(bias, float))
 
     def set_bias(self, bias: np.ndarray) -> None:
@@ -170,6 +172,15 @@ class _Problem:
         off = np.zeros((self.K, 1, 3))
         off[:, 0, 1:] = self.bias[self.st.log]
         self.meas = self.st.meas - off
+        self.meas[..., 0] += self.theta_shift
+
+    def reduced_jacobian(self, zp: np.ndarray, x: np.ndarray, Js: np.ndarray) -> np.ndarray:
+        """The weighted Jacobian (K, M, n_z) of the residual in the constants ``zp`` and
+        the biases, with the segments' states (at ``x``, Jacobian ``Js``) projected out."""
+        Jp = self.param_jacobian(zp, x)
+        if self.n_b:
+            Jp = np.concatenate([Jp, self.bias_jacobian()], -1)
+        return self.project(Jp, Js) * self.sqrt_w[:, None, None]
 
     def bias_jacobian(self) -> np.ndarray:
         """Exact Jacobian (K, M, n_b) of the residual w.r.t. the scaled biases."""
@@ -287,13 +298,9 @@ class ShootingFit:
     bias: np.ndarray         # (logs, 2) lean offset rad, gyro bias rad/s (zero: not fitted)
     bias_std: np.ndarray     # (logs, 2)
 
-    dof: float = np.inf      # segments less the fitted constants and biases
     #: the part of ``cov`` from the CPIs no calibration measured (zeros: none)
-    cov_cpi: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
-
-    def __post_init__(self) -> None:
-        if self.cov_cpi.shape != self.cov.shape:
-            object.__setattr__(self, "cov_cpi", np.zeros_like(self.cov))
+    cov_cpi: np.ndarray
+    dof: float = np.inf      # segments less the fitted constants and biases
 
     def ci95(self) -> np.ndarray:
         """Percentile 95 % intervals (n_p, 2) from the bootstrap replicates."""
@@ -347,10 +354,7 @@ def fit(seg: Segments, p0: np.ndarray, r_w: float, sigma: np.ndarray,
     def jac(z: np.ndarray) -> np.ndarray:
         if "z" not in cache or not np.array_equal(cache["z"], z):
             f(z)
-        Jp = prob.param_jacobian(z[:n_p], cache["x"])
-        if n_b:
-            Jp = np.concatenate([Jp, prob.bias_jacobian()], -1)
-        return (prob.project(Jp, cache["Js"]) * prob.sqrt_w[:, None, None]).reshape(-1, n_z)
+        return prob.reduced_jacobian(z[:n_p], cache["x"], cache["Js"]).reshape(-1, n_z)
 
     sol = least_squares(f, z0, jac=jac, method="lm", x_scale="jac", xtol=1e-10, ftol=1e-12,
                         gtol=1e-10, max_nfev=200)
@@ -404,7 +408,7 @@ def fit(seg: Segments, p0: np.ndarray, r_w: float, sigma: np.ndarray,
                        cov_z_naive[:n_p, :n_p] * np.outer(d, d), boot,
                        0.5 * float(np.sum(r**2)), r.size, prob.K,
                        float(np.sqrt(ev[-1] / max(ev[0], 1e-300))), int(sol.nfev), (A, u, z),
-                       prob.bias.copy(), bias_std, dof, cov_cpi)
+                       prob.bias.copy(), bias_std, cov_cpi, dof)
 
 
 CPI_STEP = 0.01      # relative CPI change of the response's difference
@@ -424,7 +428,6 @@ def cpi_response(prob: _Problem, z: np.ndarray, x: np.ndarray) -> np.ndarray:
     sens = prob.st.theta_cpi
     assert sens is not None
     n_p = prob.n_p
-    base = prob.meas
     size = np.max(np.abs(sens), axis=(1, 2))
     out = []
     try:
@@ -434,18 +437,13 @@ def cpi_response(prob: _Problem, z: np.ndarray, x: np.ndarray) -> np.ndarray:
                 continue
             ends = []
             for sign in (1.0, -1.0):
-                prob.meas = base.copy()
-                prob.meas[..., 0] += sign * CPI_STEP * sens[a]
+                prob.theta_shift = sign * CPI_STEP * sens[a]
                 za, xa = z.copy(), x.copy()
                 for _ in range(CPI_ITERATIONS):
-                    if prob.n_b:
-                        prob.set_bias(prob.bias_of(za[n_p:]))
-                        prob.meas[..., 0] += sign * CPI_STEP * sens[a]
+                    # the biases as fitted now (those not fitted stay as they are held)
+                    prob.set_bias(prob.bias_of(za[n_p:]) if prob.n_b else prob.bias)
                     xa, r, Js = prob.solve_states(prob.params(za[:n_p]), xa)
-                    Jp = prob.param_jacobian(za[:n_p], xa)
-                    if prob.n_b:
-                        Jp = np.concatenate([Jp, prob.bias_jacobian()], -1)
-                    J = prob.project(Jp, Js) * prob.sqrt_w[:, None, None]
+                    J = prob.reduced_jacobian(za[:n_p], xa, Js)
                     r = r * prob.sqrt_w[:, None]
                     H = _gram(J, J).sum(0)
                     g = _gram(J, r[..., None])[..., 0].sum(0)
@@ -455,9 +453,8 @@ def cpi_response(prob: _Problem, z: np.ndarray, x: np.ndarray) -> np.ndarray:
     except _Diverged:
         return np.full((sens.shape[0], z.size), np.nan)
     finally:
-        prob.meas = base
-        if prob.n_b:
-            prob.set_bias(prob.bias_of(z[n_p:]))
+        prob.theta_shift = 0.0
+        prob.set_bias(prob.bias_of(z[n_p:]) if prob.n_b else prob.bias)
     return np.array(out)
 
 

@@ -235,7 +235,7 @@ def _reconstruct(task: Task, root: Path) -> Outcome:
 def _identify(task: Task, root: Path) -> Outcome:
 
     from ..identify import PlanarIdentifier
-    from ..identify.result import constant_units, logs_truth
+    from ..identify.result import logs_truth
     from ..io.provenance.manifest import input_entry
     from ..io.writers.figures import write_png
 
@@ -250,7 +250,7 @@ def _identify(task: Task, root: Path) -> Outcome:
                                           for n, df in zip(task.names, dfs, strict=True)])
     ts = res.physical.torque_scale
     metrics: dict[str, Any] = {"constants": {n: res.combined[n].to_dict() for n in CONSTANTS},
-                               "units": constant_units(command=ts is not None),
+                               "units": res.units,
                                "warnings": list(res.warnings)}
     if ts is not None:
         metrics["torque_scale"] = ts.to_dict()

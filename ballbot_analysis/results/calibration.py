@@ -243,11 +243,21 @@ def effective_cpi(profile: Profile, calibration: Any = None) -> np.ndarray:
     if odo.type != "mouse":
         raise ConfigError(f"robot profile '{profile.name}' has no mouse sensors")
     cpi = odo.cpi().copy()
+    for axis, s in calibrated_axes(profile, calibration):
+        cpi[axis] = s.cpi_effective
+    return cpi
+
+
+def calibrated_axes(profile: Profile, calibration: Any = None
+                    ) -> list[tuple[int, SensorResult]]:
+    """Each axis a calibration measured, as its index in (x0, y0, x1, …) and its result,
+    every calibration checked against the robot first."""
+    out = []
     for cal, source in as_calibrations(calibration):
         check_calibration(cal, profile, source)
-        for s in getattr(cal, "sensors", []):
-            cpi[2 * s.sensor + (0 if s.axis == "x" else 1)] = s.cpi_effective
-    return cpi
+        out += [(2 * s.sensor + (0 if s.axis == "x" else 1), s)
+                for s in getattr(cal, "sensors", [])]
+    return out
 
 
 def cpi_uncertainty(profile: Profile, calibration: Any = None) -> np.ndarray:
@@ -258,11 +268,9 @@ def cpi_uncertainty(profile: Profile, calibration: Any = None) -> np.ndarray:
     if odo.type != "mouse":
         raise ConfigError(f"robot profile '{profile.name}' has no mouse sensors")
     tol = np.full(odo.cpi().size, float(odo.cpi_tolerance))
-    for cal, _source in as_calibrations(calibration):
-        for s in getattr(cal, "sensors", []):
-            std = s.cpi_effective_std
-            tol[2 * s.sensor + (0 if s.axis == "x" else 1)] = (
-                abs(std / s.cpi_effective) if std is not None and s.cpi_effective else 0.0)
+    for axis, s in calibrated_axes(profile, calibration):
+        std = s.cpi_effective_std
+        tol[axis] = abs(std / s.cpi_effective) if std is not None and s.cpi_effective else 0.0
     return tol
 
 
