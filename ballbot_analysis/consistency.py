@@ -32,6 +32,7 @@ import numpy as np
 import pandas as pd
 
 from .profiles import Profile
+from .signals import zero_phase_bandpass
 
 # below these agreements a check cannot tell: the ball's acceleration is a double
 # derivative of the odometry, much noisier than the torque (spurious fits at 0.37 seen)
@@ -47,11 +48,10 @@ BAND_HZ = (1.0, 5.0)
 
 
 def band(x: np.ndarray, t: np.ndarray) -> np.ndarray:
-    """Columns of ``x`` (on time stamps ``t``) band-passed to :data:`BAND_HZ` (a
-    second-order Butterworth filter run forward and back; gaps bridged linearly, and
+    """Columns of ``x`` (on time stamps ``t``) band-passed to :data:`BAND_HZ` (the gain
+    of a second-order Butterworth filter run forward and back,
+    :func:`~ballbot_analysis.signals.zero_phase_bandpass`; gaps bridged linearly, and
     NaN again afterwards)."""
-    from scipy.signal import butter, sosfiltfilt
-
     x = np.asarray(x, float)
     fs = 1.0 / float(np.median(np.diff(t)))
     hi = min(BAND_HZ[1], 0.4 * fs)
@@ -61,8 +61,7 @@ def band(x: np.ndarray, t: np.ndarray) -> np.ndarray:
     i = np.arange(x.shape[0])
     filled = np.column_stack([np.interp(i, i[~bad[:, j]], x[~bad[:, j], j])
                               for j in range(x.shape[1])])
-    sos = butter(2, [BAND_HZ[0], hi], btype="band", fs=fs, output="sos")
-    out = sosfiltfilt(sos, filled, axis=0)
+    out = zero_phase_bandpass(filled, fs, BAND_HZ[0], hi, order=2)
     out[bad] = np.nan
     return out
 

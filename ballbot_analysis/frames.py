@@ -6,12 +6,19 @@ yaw, pitch = lean_x, roll = -lean_y. Plane x leans about +y, plane y about -x.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
-from scipy.spatial.transform import Rotation
+
+if TYPE_CHECKING:
+    from scipy.spatial.transform import Rotation
 
 
 def rotation(yaw: np.ndarray, lean_x: np.ndarray, lean_y: np.ndarray) -> Rotation:
     """Body orientation(s) in the world frame as a scipy Rotation."""
+    # deferred: scipy.spatial costs a quarter second, and reading a log does without it
+    from scipy.spatial.transform import Rotation
+
     angles = np.stack(np.broadcast_arrays(np.asarray(yaw, float), np.asarray(lean_x, float),
                                           -np.asarray(lean_y, float)), -1)
     return Rotation.from_euler("ZYX", angles)
@@ -75,6 +82,20 @@ def relative_ball_rate(lean_x: np.ndarray, lean_y: np.ndarray, omega_ball_yawfra
     b2 = sp * a0 + cp * a2
     rel = np.stack([b0, cr * a1 + sr * b2, -sr * a1 + cr * b2], -1)
     return rel - np.asarray(w_body, float)
+
+
+def euler_from_quat(q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(yaw, lean_x, lean_y)`` of unit quaternions (N, 4; x, y, z, w), as
+    :func:`euler_from_rotation` gives them, without scipy: with ``R = Rz(yaw) Ry(p)
+    Rx(r)``, ``yaw = atan2(2(wz + xy), 1 - 2(y² + z²))``, ``p = asin(2(wy - xz))``,
+    ``r = atan2(2(wx + yz), 1 - 2(x² + y²))``, ``lean_x = p``, ``lean_y = -r``."""
+    q = np.atleast_2d(np.asarray(q, float))
+    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    x, y, z, w = np.moveaxis(q, -1, 0)
+    yaw = np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    pitch = np.arcsin(np.clip(2.0 * (w * y - x * z), -1.0, 1.0))
+    roll = np.arctan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+    return yaw, pitch, -roll
 
 
 # -- vectorised unit-quaternion helpers (x, y, z, w order, as scipy), for hot paths over

@@ -6,6 +6,10 @@ sample, by least squares on the *actual* time stamps (so jitter does not bias it
 returns the fitted slope at that sample. For a symmetric window the slope's noise is
 ``sigma / sqrt(sum(tau_j**2))`` (``tau_j`` the neighbours' time offsets); that gain is
 returned with the derivative so that a stage can weight the derived signal honestly.
+
+The spectra are Welch's: the signal cut into half-overlapping segments, each with its
+mean removed and a periodic Hann window applied, the periodograms averaged and scaled to
+a one-sided density per hertz (so ``sum(psd) * df`` is the signal's variance).
 """
 
 from __future__ import annotations
@@ -98,3 +102,71 @@ def rates_from_angles(log: pd.DataFrame, window_s: float = DEFAULT_WINDOW_S
             "noise_gain_per_s_median": float(np.median(finite)) if finite.size else None,
             "noise_gain_per_s_max": float(np.max(finite)) if finite.size else None}
     return cols, info
+
+
+def welch_psd(v: np.ndarray, fs: float, nperseg: int) -> tuple[np.ndarray, np.ndarray]:
+    """Welch's one-sided power spectral density of ``v`` sampled at ``fs`` Hz:
+    ``(frequency Hz, PSD per Hz)``, from segments of ``nperseg`` samples (at most the
+    signal's length) overlapping by half, each detrended by its mean and weighted by a
+    periodic Hann window."""
+    v = np.asarray(v, float)
+    n = min(int(nperseg), v.size)
+    if n < 2:
+        return np.zeros(0), np.zeros(0)
+    step = n - n // 2
+    starts = np.arange(0, v.size - n + 1, step)
+    segs = v[starts[:, None] + np.arange(n)]
+    segs = segs - segs.mean(axis=1, keepdims=True)
+    win = 0.5 - 0.5 * np.cos(2.0 * np.pi * np.arange(n) / n)
+    spec = np.abs(np.fft.rfft(segs * win, axis=1)) ** 2
+    psd = spec.mean(axis=0) / (fs * float(np.sum(win ** 2)))
+    psd[1:n // 2 + (n % 2)] *= 2.0  # one-sided: every bin but 0 (and Nyquist) twice
+    return np.fft.rfftfreq(n, 1.0 / fs), psd
+
+
+def zero_phase_bandpass(x: np.ndarray, fs: float, lo: float, hi: float, order: int = 2,
+                        axis: int = 0) -> np.ndarray:
+    """``x`` band-passed to ``lo``-``hi`` Hz with no phase shift: the gain of a
+    Butterworth band-pass of ``order`` (designed by the bilinear transform) applied
+    forward and back, ``1 / (1 + q**(2 order))`` with ``q = (W**2 - W0**2) / (B W)``,
+    ``W = 2 fs tan(pi f / fs)`` the pre-warped frequency, ``W0**2`` the product and
+    ``B`` the difference of the warped edges, applied in the frequency domain to the
+    signal extended at both ends by its odd reflection (so its ends do not ring)."""
+    x = np.moveaxis(np.asarray(x, float), axis, 0)
+    n = x.shape[0]
+    pad = min(n - 1, max(3, int(np.ceil(3.0 * fs / lo))))
+    ext = np.concatenate([2 * x[:1] - x[pad:0:-1], x, 2 * x[-1:] - x[-2:-pad - 2:-1]])
+    m = ext.shape[0]
+    f = np.fft.rfftfreq(m, 1.0 / fs)
+    warp = 2.0 * fs * np.tan(np.pi * np.minimum(f, 0.5 * fs * (1 - 1e-12)) / fs)
+    w1, w2 = (2.0 * fs * np.tan(np.pi * e / fs) for e in (lo, hi))
+    with np.errstate(divide="ignore"):
+        q = (warp ** 2 - w1 * w2) / ((w2 - w1) * warp)
+    gain = 1.0 / (1.0 + q ** (2 * order))
+    shape = (-1,) + (1,) * (ext.ndim - 1)
+    out = np.fft.irfft(np.fft.rfft(ext, axis=0) * gain.reshape(shape), n=m, axis=0)
+    return np.moveaxis(out[pad:pad + n], 0, axis)
+
+
+def savgol_derivative(v: np.ndarray, window: int, polyorder: int, delta: float
+                      ) -> np.ndarray:
+    """The first derivative of ``v`` (samples ``delta`` apart) by Savitzky-Golay: at
+    each sample the slope of the least-squares polynomial of ``polyorder`` through the
+    ``window`` (odd) samples centred on it; within half a window of either end, the
+    slope of the polynomial through the first (last) ``window`` samples."""
+    v = np.asarray(v, float)
+    n, h = v.size, window // 2
+    if window % 2 == 0 or window > n or polyorder >= window:
+        raise ValueError(f"window: expected an odd length above the order {polyorder} "
+                         f"and at most the signal's {n} samples, found {window}")
+    pos = np.arange(window, dtype=float)
+    fit = np.linalg.pinv(np.vander(pos - h, polyorder + 1, increasing=True))
+    out = np.empty(n)
+    out[h:n - h] = np.lib.stride_tricks.sliding_window_view(v, window) @ fit[1]
+    if h:
+        powers = np.arange(1, polyorder + 1)
+        for seg, at, rows in ((v[:window], pos[:h] - h, slice(0, h)),
+                              (v[n - window:], pos[-h:] - h, slice(n - h, n))):
+            a = fit @ seg  # the end window's polynomial, about its centre
+            out[rows] = (powers * a[1:]) @ (at[None, :] ** (powers - 1)[:, None])
+    return out / delta

@@ -5,6 +5,10 @@ import os
 import pytest
 
 os.environ.setdefault("MPLBACKEND", "Agg")
+# a test worker loads numba's code once, so even its short simulations are compiled (the
+# default, short runs in numpy, is tested on its own in test_sim; the two paths agree to
+# rounding, and both are tested)
+os.environ.setdefault("BALLBOT_NUMBA", "always")
 
 
 @pytest.fixture(scope="session")

@@ -8,6 +8,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 LINT = Path(sys.executable).with_name("lint-imports")
 
@@ -159,15 +161,25 @@ def test_the_runtime_import_graph_is_the_layer_graph(tmp_path):
     assert ("ballbot_analysis.io.writers.logs", "ballbot_analysis.io.ingest.logs") in bad
 
 
-def test_the_io_package_loads_its_names_on_first_use():
-    code = ("import sys, ballbot_analysis.io as io\n"
-            "assert not any(m.startswith('ballbot_analysis.io.') for m in sys.modules)\n"
-            "assert sorted(io.__all__) == sorted(io._HOME) and set(io.__all__) <= set(dir(io))\n"
-            "f = io.read_log\n"
-            "assert f.__module__ == 'ballbot_analysis.io.ingest.logs'\n"
-            "assert 'ballbot_analysis.io.ingest.logs' in sys.modules\n"
-            "try:\n    io.no_such_name\nexcept AttributeError as e:\n    print(e)\n")
-    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         timeout=120)
+LAZY_PACKAGES = ("io", "identify", "model", "tuning", "profiles", "report", "pipeline", "sim",
+                 "motor", "sensors", "control", "validation", "results", "calibration")
+
+
+@pytest.mark.parametrize("package", LAZY_PACKAGES)
+def test_a_package_loads_its_names_on_first_use(package):
+    """Importing a package loads none of its submodules; each exported name loads its
+    home on first use; no exported name is also a submodule's (the import system would
+    overwrite the one with the other); an unknown name is an AttributeError."""
+    name = f"ballbot_analysis.{package}"
+    code = (f"import sys, importlib, pkgutil\nP = importlib.import_module({name!r})\n"
+            f"loaded = [m for m in sys.modules if m.startswith({name + '.'!r})]\n"
+            "assert not loaded, loaded\n"
+            "subs = {{m.name for m in pkgutil.iter_modules(P.__path__)}}\n"
+            "assert not subs & set(P.__all__), subs & set(P.__all__)\n"
+            "assert set(P.__all__) <= set(dir(P))\n"
+            "for n in P.__all__:\n    getattr(P, n)\n"
+            "try:\n    P.no_such_name\nexcept AttributeError as e:\n    print(e)\n")
+    run = subprocess.run([sys.executable, "-c", code.replace("{{", "{").replace("}}", "}")],
+                         capture_output=True, text=True, timeout=120)
     assert run.returncode == 0, run.stderr
     assert "has no attribute 'no_such_name'" in run.stdout

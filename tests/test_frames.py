@@ -116,3 +116,15 @@ def test_quaternion_helpers_match_scipy():
     half = R * Rotation.from_rotvec(0.5 * (R.inv() * R2).as_rotvec())
     np.testing.assert_allclose(Rotation.from_quat(mid).as_matrix(), half.as_matrix(),
                                atol=1e-10)
+
+
+def test_euler_from_quat_matches_scipy_everywhere():
+    """The scipy-free conversion the readers use, against scipy's own, on random unit
+    quaternions (either sign; any orientation away from gimbal lock)."""
+    from scipy.spatial.transform import Rotation
+
+    q = np.random.default_rng(7).standard_normal((5000, 4))
+    want = frames.euler_from_rotation(Rotation.from_quat(q))
+    got = frames.euler_from_quat(q)
+    for w, g in zip(want, got, strict=True):
+        assert np.abs(np.angle(np.exp(1j * (w - g)))).max() < 1e-12

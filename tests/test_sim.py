@@ -237,16 +237,37 @@ def test_the_compiled_plant_and_the_numpy_plant_agree(simbot, monkeypatch):
         np.testing.assert_allclose(fast, ref, rtol=1e-12, atol=1e-14)
     push = [{"t": 0.5, "duration": 0.5, "force": 12.0, "direction_deg": 60.0}]
     logs = {}
-    for flag in ("1", "0"):
+    for flag in ("always", "0"):
         monkeypatch.setenv(kernels.ENV, flag)
-        assert kernels.enabled() is (flag == "1")
+        assert kernels.enabled() is (flag == "always")
         logs[flag] = sim.simulate("station-keeping", simbot, seed=2, duration=2.0,
                                   pushes=push, cpi_true=simbot.odometry.cpi())
-    a, b = logs["1"], logs["0"]
+    a, b = logs["always"], logs["0"]
     assert list(a.columns) == list(b.columns)
     num = [c for c in a.columns if a[c].dtype.kind == "f"]
     for c in num:
         np.testing.assert_allclose(a[c], b[c], rtol=1e-12, atol=1e-12, err_msg=c)
+
+
+def test_a_short_run_does_not_load_the_compiled_code(simbot, monkeypatch):
+    """By default a run of fewer than COMPILED_MIN_TICKS ticks stays in numpy (loading
+    numba's code costs more than it saves), a longer one is compiled, and
+    ``BALLBOT_NUMBA=always`` compiles even a short one."""
+    from ballbot_analysis.model import kernels
+    from ballbot_analysis.sim import engine
+
+    pytest.importorskip("numba")
+    used = []
+    real = engine._compiled_tick
+    monkeypatch.setattr(engine, "_compiled_tick",
+                        lambda *a: used.append(real(*a) is not None) or None)
+    rate = simbot.controller.rate
+    for flag, seconds, compiled in (("1", 1.0, False), ("always", 1.0, True),
+                                    ("1", 1.05 * engine.COMPILED_MIN_TICKS / rate, True)):
+        monkeypatch.setenv(kernels.ENV, flag)
+        sim.simulate_batch("balancing", simbot, size=1, seed=1, duration=seconds,
+                           noise=False)
+        assert used.pop() is compiled, (flag, seconds)
 
 
 _PUSH_HIGH = [{"t": 0.4, "duration": 0.4, "force": 15.0, "direction_deg": 60.0, "height": 0.4}]
@@ -275,14 +296,14 @@ def test_the_compiled_loop_and_the_numpy_loop_agree(robot, controller, scenario,
     base = PlanarParams.from_profile(prof)
     plist = [base, base.scaled(m_b=1.3, l_b=0.8), base.scaled(I_b=0.7, r_w=1.05)]
     runs = {}
-    for flag in ("1", "0"):
+    for flag in ("always", "0"):
         monkeypatch.setenv(kernels.ENV, flag)
         with monkeypatch.context() as m:
-            if flag == "1":  # the compiled tick must be the one that runs
+            if flag == "always":  # the compiled tick must be the one that runs
                 m.setattr(engine, "_NumpyTick", None)
             runs[flag] = sim.simulate_batch(scenario, prof, plist, seed=5, duration=1.5,
                                             controller=controller, record=None, **options)
-    fast, ref = runs["1"], runs["0"]
+    fast, ref = runs["always"], runs["0"]
     assert set(fast.signals) == set(ref.signals) and len(fast.signals) == 11
     for name, a in fast.signals.items():
         b = ref.signals[name]
@@ -305,7 +326,7 @@ def test_per_member_pid_gains_in_a_batch_are_each_members_own(simbot, monkeypatc
     gains = [{"kp": 600.0, "kd": 40.0}, {"kp": 750.0}, {"kp": 900.0, "ki": 80.0,
                                                          "kp_s": 0.08, "kd_s": 0.02}]
     push = [{"t": 0.3, "duration": 0.3, "force": 12.0, "direction_deg": 20.0}]
-    flags = ("1", "0") if kernels.kernel("rk4") is not None else ("0",)
+    flags = ("always", "0") if kernels.kernel("rk4") is not None else ("0",)
     runs = {}
     for flag in flags:
         monkeypatch.setenv(kernels.ENV, flag)
@@ -321,7 +342,7 @@ def test_per_member_pid_gains_in_a_batch_are_each_members_own(simbot, monkeypatc
     lean = runs["0"].max_lean_deg()
     assert np.ptp(lean) > 0.01  # the gains made a difference
     if len(runs) == 2:
-        np.testing.assert_allclose(runs["1"].signals["state"], runs["0"].signals["state"],
+        np.testing.assert_allclose(runs["always"].signals["state"], runs["0"].signals["state"],
                                    rtol=1e-12, atol=1e-13)
 
 

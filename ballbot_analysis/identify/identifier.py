@@ -31,7 +31,7 @@ from .data import PlaneData, plane_data
 from .delay import MAX_TICKS as DELAY_MAX_TICKS
 from .delay import DelayScan, scan, shifted
 from .delay import common as delay_common
-from .equation_error import equation_error
+from .equation import equation_error
 from .result import (
     FRICTION_NAMES,
     NAMES,

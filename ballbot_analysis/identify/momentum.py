@@ -12,6 +12,7 @@ import pandas as pd
 
 from ..model import PlanarParams
 from ..profiles import Profile
+from ..signals import savgol_derivative
 from .data import plane_data
 from .result import IdentificationResult
 
@@ -32,8 +33,6 @@ def estimate_force(log: pd.DataFrame, profile: Profile, params: IdentificationRe
     gaps), and so does the lean rate when the log has no gyro (derived rates); the
     constants from ``params`` (an identification result) or the profile.
     """
-    from scipy.signal import savgol_filter
-
     pp = PlanarParams.from_profile(profile)
     a, b, g, e = (float(v) for v in pp.lumped())
     mu_v, mu_c = pp.mu_v, pp.mu_c
@@ -49,12 +48,11 @@ def estimate_force(log: pd.DataFrame, profile: Profile, params: IdentificationRe
     for k, d in planes.items():
         dt = d.dt
         n = max(5, round(smooth_s / dt) | 1)
-        th_d = savgol_filter(d.theta, n, 3, deriv=1, delta=dt)
+        th_d = savgol_derivative(d.theta, n, 3, dt)
         if {"rate_x", "rate_y"} & derived:
             # no gyro: the lean rate from the same smoothing as theta', not from the
             # ingest's short differentiator (its noise would be differentiated again)
-            d = replace(d, dphi=savgol_filter(d.phi, NO_GYRO_SMOOTHING * n | 1, 3, deriv=1,
-                                              delta=dt))
+            d = replace(d, dphi=savgol_derivative(d.phi, NO_GYRO_SMOOTHING * n | 1, 3, dt))
         c, s = np.cos(d.phi), np.sin(d.phi)
         if equation == "ball":
             mom = a * (th_d + d.dphi) + b * c * d.dphi
@@ -69,7 +67,7 @@ def estimate_force(log: pd.DataFrame, profile: Profile, params: IdentificationRe
         # bridge gaps for the filter (the estimate is dropped around them below)
         impulse = np.interp(d.t, d.t[ok], impulse[ok])
         lever = np.interp(d.t, d.t[ok], lever[ok])
-        f = savgol_filter(impulse, n, 3, deriv=1, delta=dt) / lever
+        f = savgol_derivative(impulse, n, 3, dt) / lever
         f[:n // 2] = f[-(n // 2):] = np.nan  # the fit's edges: not an estimate
         near_gap = np.convolve(~ok, np.ones(n), mode="same") > 0
         f[near_gap] = np.nan  # nor within half a window of a gap

@@ -7,38 +7,32 @@ others, so the layers of the package hold at run time, not only on paper.
 
 from __future__ import annotations
 
-import importlib
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
-#: each exported name -> the submodule that defines it
-_HOME = {
-    "read_csv": "writers.canonical", "read_parquet": "writers.canonical",
-    "write_csv": "writers.canonical", "write_json": "writers.canonical",
-    "write_parquet": "writers.canonical",
-    "FORMATS": "writers.logs", "default_suffix": "writers.logs", "write_log": "writers.logs",
-    "write_mcap": "writers.ros", "write_ros": "writers.ros", "write_ros1": "writers.ros",
-    "write_rosbag2": "writers.ros",
-    "open_container": "containers.formats", "read_topic": "containers.read",
-    "read_log": "ingest.logs", "read_logs": "ingest.logs",
-}
+from .._lazy import attach
 
 __all__ = ["FORMATS", "default_suffix", "open_container", "read_csv", "read_log", "read_logs",
            "read_parquet", "read_topic", "write_csv", "write_json", "write_log", "write_mcap",
            "write_parquet", "write_ros", "write_ros1", "write_rosbag2"]
 
-
-def __getattr__(name: str) -> Any:
-    home = _HOME.get(name)
-    if home is None:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    value = getattr(importlib.import_module(f"{__name__}.{home}"), name)
-    globals()[name] = value   # later look-ups skip this function
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted({*globals(), *__all__})
-
+__getattr__, __dir__ = attach(__name__, {
+    "FORMATS": ".writers.logs",
+    "default_suffix": ".writers.logs",
+    "open_container": ".containers.formats",
+    "read_csv": ".writers.canonical",
+    "read_log": ".ingest.logs",
+    "read_logs": ".ingest.logs",
+    "read_parquet": ".writers.canonical",
+    "read_topic": ".containers.read",
+    "write_csv": ".writers.canonical",
+    "write_json": ".writers.canonical",
+    "write_log": ".writers.logs",
+    "write_mcap": ".writers.ros",
+    "write_parquet": ".writers.canonical",
+    "write_ros": ".writers.ros",
+    "write_ros1": ".writers.ros",
+    "write_rosbag2": ".writers.ros",
+})
 
 if TYPE_CHECKING:  # what the names are, for type checkers and editors
     from .containers.formats import open_container

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
-from scipy.signal import cont2discrete
+from scipy.linalg import expm
 
 from .planar import PlanarParams
 
@@ -48,10 +48,14 @@ def is_controllable(A: np.ndarray, B: np.ndarray) -> bool:
 
 
 def discretize(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """Zero-order-hold discretisation at period ``dt``: ``(Ad, Bd)``."""
+    """Zero-order-hold discretisation at period ``dt``: ``(Ad, Bd)``, from the exponential
+    of the input-augmented matrix ``[[A, B], [0, 0]] dt`` (``Ad = e^(A dt)``,
+    ``Bd = int_0^dt e^(A s) ds B``)."""
     n, m = B.shape
-    Ad, Bd, *_ = cont2discrete((A, B, np.eye(n), np.zeros((n, m))), dt, method="zoh")
-    return np.asarray(Ad), np.asarray(Bd)
+    aug = np.zeros((n + m, n + m))
+    aug[:n, :n], aug[:n, n:] = A, B
+    e = expm(aug * dt)
+    return e[:n, :n], e[:n, n:]
 
 
 def reduced_linear(params: PlanarParams) -> tuple[np.ndarray, np.ndarray]:

@@ -26,6 +26,8 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from ..signals import welch_psd
+
 GOOD = {"ratio": 1.5, "spectrum_db": 6.0, "transient_nrmse": 0.25}
 FAIR = {"ratio": 2.0, "spectrum_db": 10.0, "transient_nrmse": 0.6}
 TRANSIENT_S = 1.0
@@ -87,13 +89,11 @@ def fidelity(log: pd.DataFrame, sim: pd.DataFrame, settled_from_s: float | None 
 def _band_powers(v: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
     """Lean power per octave band from 0.5 Hz (Welch, segments of a quarter of the data
     or 256 samples, so every band averages several periodograms)."""
-    from scipy.signal import welch
-
     v = v[np.isfinite(v)]
     if v.size < 64:
         return None
     fs = 1.0 / float(np.median(np.diff(t)))
-    f, p = welch(v - v.mean(), fs=fs, nperseg=max(32, min(256, v.size // 4)))
+    f, p = welch_psd(v - v.mean(), fs, max(32, min(256, v.size // 4)))
     edges = 0.5 * 2.0 ** np.arange(0, 8)
     edges = edges[edges <= min(20.0, fs / 4)]
     bands = [(lo, hi) for lo, hi in pairwise(edges)

@@ -42,6 +42,8 @@ def report_figures(log: pd.DataFrame, sim_log: pd.DataFrame | None, profile: Pro
     time (``pos``: the log's reconstructed position, if any) and, for station keeping,
     the push force with the detected pushes; ``only``: just these of :data:`FIGURES`
     (each drawn only when asked: a batch run that needs none draws none)."""
+    if only is not None and not only:
+        return {}  # not even matplotlib is loaded
     from matplotlib.figure import Figure
 
     from ..episodes import episodes

@@ -11,13 +11,13 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
-from scipy.signal import welch
 
 from ..frames import tilt
 from ..gains import gain_stretches
 from ..identify.momentum import estimate_force
 from ..identify.result import IdentificationResult
 from ..profiles import Profile
+from ..signals import welch_psd
 
 
 def _deg(x: np.ndarray) -> np.ndarray:
@@ -31,7 +31,7 @@ def lean_psd(lean: np.ndarray, fs: float) -> tuple[np.ndarray, np.ndarray]:
     v = v[np.isfinite(v)]
     if v.size < 8 or not (np.isfinite(fs) and fs > 0):  # too short for a spectrum
         return np.zeros(0), np.zeros(0)
-    return welch(v - v.mean(), fs=fs, nperseg=min(1024, v.size))
+    return welch_psd(v - v.mean(), fs, min(1024, v.size))
 
 
 def position(log: pd.DataFrame, profile: Profile, calibration: Any = None

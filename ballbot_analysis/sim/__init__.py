@@ -13,7 +13,30 @@
 (2, False)
 """
 
-from .scenarios import SCENARIOS, Push
-from .simulator import BatchResult, simulate, simulate_batch, true_params
+from __future__ import annotations
 
-__all__ = ["SCENARIOS", "BatchResult", "Push", "simulate", "simulate_batch", "true_params"]
+from typing import TYPE_CHECKING
+
+from .._lazy import attach
+
+__all__ = [
+    "SCENARIOS",
+    "BatchResult",
+    "Push",
+    "simulate",
+    "simulate_batch",
+    "true_params",
+]
+
+__getattr__, __dir__ = attach(__name__, {
+    "BatchResult": ".simulator",
+    "Push": ".scenarios",
+    "SCENARIOS": ".scenarios",
+    "simulate": ".simulator",
+    "simulate_batch": ".simulator",
+    "true_params": ".simulator",
+})
+
+if TYPE_CHECKING:  # what the names are, for type checkers and editors
+    from .scenarios import SCENARIOS, Push
+    from .simulator import BatchResult, simulate, simulate_batch, true_params

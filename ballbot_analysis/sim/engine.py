@@ -8,6 +8,7 @@ hold). A robot whose lean reaches 90° is frozen there and its fall time recorde
 
 from __future__ import annotations
 
+import contextlib
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from types import ModuleType
@@ -15,7 +16,7 @@ from typing import Any, Literal, NamedTuple, Protocol
 
 import numpy as np
 
-from ..accelerate import compiled
+from ..accelerate import compiled, forced, numpy_only
 from ..control.planning import lean_per_acceleration
 from ..control.runtime import ControlLaw, Measurement, Reference
 from ..frames import body_rates
@@ -207,6 +208,11 @@ def _x_ref(inp: ScenarioInputs, k: int, batch: int) -> np.ndarray:
 
 
 _CONTROLLERS = {"pid": 1, "lqr": 2, "lqr_reduced": 3}
+#: runs shorter than this many ticks (and of less work, below) run in numpy: loading the
+#: compiled code costs about a second, some 1,500 ticks of the numpy loop
+COMPILED_MIN_TICKS = 2000
+#: ... and of less than this many robot-ticks (a batch's numpy tick is vectorised)
+COMPILED_MIN_WORK = 100_000
 
 
 def _compiled_tick(plant: PlantBatch, law: ControlLaw | None, inp: ScenarioInputs,
@@ -361,8 +367,20 @@ def run(plant: PlantBatch, law: ControlLaw | None, inp: ScenarioInputs, cfg: Loo
     ``odometry``, ``tau``, ``tau_requested``, ``force``, ``x_ref``, ``lean_ref``,
     ``state``, ``true_rates``. Sensing and control run compiled when numba is installed
     (:class:`_CompiledTick`), else in numpy (:class:`_NumpyTick`); the two agree to
-    rounding.
+    rounding. A run shorter than :data:`COMPILED_MIN_TICKS` ticks (and of less than
+    :data:`COMPILED_MIN_WORK` robot-ticks) runs in numpy, which costs less than loading
+    the compiled code, unless ``BALLBOT_NUMBA=always``.
     """
+    small = (inp.t.size < COMPILED_MIN_TICKS and inp.t.size * plant.size < COMPILED_MIN_WORK
+             and not forced())
+    with numpy_only() if small else contextlib.nullcontext():
+        return _run(plant, law, inp, cfg, imu, odometry, rng, record, progress, plant_step)
+
+
+def _run(plant: PlantBatch, law: ControlLaw | None, inp: ScenarioInputs, cfg: LoopConfig,
+         imu: ImuModel, odometry: MouseArray | EncoderArray, rng: np.random.Generator,
+         record: tuple[str, ...] | None, progress: Callable[[int, int], None] | None,
+         plant_step: PlantStep | None) -> Traces:
     B, n, dt = plant.size, inp.t.size, cfg.dt
     x = initial_state(inp, B, plant.r_w)
     if plant_step is not None:

@@ -7,9 +7,41 @@
 - :func:`tune`: the optimiser over short noisy trials in the batch simulator.
 """
 
-from .bayesopt import BayesOpt
-from .cost import CostConfig, log_cost, trial_cost
-from .tuner import CONTROLLERS, SCHEMA, Tuning, evaluate, loop_analysis, search_space, tune
+from __future__ import annotations
 
-__all__ = ["CONTROLLERS", "SCHEMA", "BayesOpt", "CostConfig", "Tuning", "evaluate",
-           "log_cost", "loop_analysis", "search_space", "trial_cost", "tune"]
+from typing import TYPE_CHECKING
+
+from .._lazy import attach
+
+__all__ = [
+    "CONTROLLERS",
+    "SCHEMA",
+    "BayesOpt",
+    "CostConfig",
+    "Tuning",
+    "evaluate",
+    "log_cost",
+    "loop_analysis",
+    "search_space",
+    "trial_cost",
+    "tune",
+]
+
+__getattr__, __dir__ = attach(__name__, {
+    "BayesOpt": ".bayesopt",
+    "CONTROLLERS": ".tuner",
+    "CostConfig": ".cost",
+    "SCHEMA": ".tuner",
+    "Tuning": ".tuner",
+    "evaluate": ".tuner",
+    "log_cost": ".cost",
+    "loop_analysis": ".tuner",
+    "search_space": ".tuner",
+    "trial_cost": ".cost",
+    "tune": ".tuner",
+})
+
+if TYPE_CHECKING:  # what the names are, for type checkers and editors
+    from .bayesopt import BayesOpt
+    from .cost import CostConfig, log_cost, trial_cost
+    from .tuner import CONTROLLERS, SCHEMA, Tuning, evaluate, loop_analysis, search_space, tune

@@ -12,10 +12,31 @@ model of the same robot in MuJoCo (the ``mujoco`` extra).
   ``validation.html`` by :meth:`Validation.save`.
 """
 
-from .mjcf import mjcf
-from .openloop import CROSSINGS, Scenario, compare, scenarios
-from .plant import MujocoPlant, PlanarState
-from .run import Validation, validate_model
+from __future__ import annotations
 
-__all__ = ["CROSSINGS", "MujocoPlant", "PlanarState", "Scenario", "Validation", "compare",
-           "mjcf", "scenarios", "validate_model"]
+from typing import TYPE_CHECKING
+
+from .._lazy import attach
+
+__all__ = [
+    "CROSSINGS", "MujocoPlant", "PlanarState", "Scenario", "Validation", "compare", "mjcf",
+    "scenarios", "validate_model",
+]
+
+__getattr__, __dir__ = attach(__name__, {
+    "CROSSINGS": ".openloop",
+    "MujocoPlant": ".plant",
+    "PlanarState": ".plant",
+    "Scenario": ".openloop",
+    "Validation": ".run",
+    "compare": ".openloop",
+    "mjcf": ".mjcf_model",
+    "scenarios": ".openloop",
+    "validate_model": ".run",
+})
+
+if TYPE_CHECKING:  # what the names are, for type checkers and editors
+    from .mjcf_model import mjcf
+    from .openloop import CROSSINGS, Scenario, compare, scenarios
+    from .plant import MujocoPlant, PlanarState
+    from .run import Validation, validate_model

@@ -21,7 +21,7 @@ import numpy as np
 from ..errors import ConfigError
 from ..frames import body_rates, euler_from_rotation, rotation
 from ..model import PlanarParams
-from .mjcf import TIMESTEP, mjcf
+from .mjcf_model import TIMESTEP, mjcf
 
 if TYPE_CHECKING:
     from ..profiles import Profile

@@ -139,7 +139,7 @@ class Validation:
         """The ``ballbot.validation/1`` JSON."""
         import mujoco
 
-        from .mjcf import CONTACT_SOLREF, FRICTION, TIMESTEP
+        from .mjcf_model import CONTACT_SOLREF, FRICTION, TIMESTEP
 
         scen: dict[str, Any] = {}
         for name, r in self.open_loop.items():
@@ -217,7 +217,7 @@ def write_files(v: Validation, out: Path, export_mjcf: bool,
 
     from ..io import write_json
     from ..io.writers.figures import embed_figures
-    from .mjcf import mjcf
+    from .mjcf_model import mjcf
 
     data = v.to_dict()
     write_json(out / "validation.json", data)

@@ -20,7 +20,7 @@ import pandas as pd
 from ... import __version__
 from ... import profiles as _profiles
 from ...errors import RECOVER_HINT, ConfigError, FormatError, InputError
-from ...frames import euler_from_rotation
+from ...frames import euler_from_quat, euler_from_rotation
 from ...profiles import Profile
 from ...profiles.schema import SourceMap
 from ...profiles.units import to_si
@@ -84,15 +84,13 @@ def _field(df: pd.DataFrame, m: SourceMap, where: str, key: str) -> np.ndarray:
         if missing:
             raise ConfigError(f"{key}: field '{m.field}' of {where} is not a quaternion "
                               f"(no {', '.join(missing)})")
-        from scipy.spatial.transform import Rotation
-
         q = df[cols].to_numpy(float)
         norm = np.linalg.norm(q, axis=1)
         if np.any(~np.isfinite(norm)) or np.any(norm < 1e-6):
             i = int(np.argmax(~np.isfinite(norm) | (norm < 1e-6)))
             raise InputError(f"{where}: field '{m.field}': invalid quaternion at row {i} "
                              f"({q[i].tolist()})")
-        yaw, lx, ly = euler_from_rotation(Rotation.from_quat(q))
+        yaw, lx, ly = euler_from_quat(q)
         return {"quat_lean_x": lx, "quat_lean_y": ly, "quat_yaw": yaw}[m.transform]
     if m.field not in df.columns:
         near = difflib.get_close_matches(m.field, [c for c in df.columns], n=4, cutoff=0.4)
