@@ -84,12 +84,14 @@ def _drop_table(text: str, head: str) -> str:
     return text[:start] + text[end + 1:]
 
 
-def _small(simulate: bool) -> str:
-    """The pipeline without identification (the slowest stage), on one log."""
+def _small(simulate: bool, png: bool = False) -> str:
+    """The pipeline without identification (the slowest stage), on one log; with
+    ``png`` its reports write their figures as PNGs too."""
     small = _drop_table(_drop_table(PIPELINE, "[inputs.id]"), "[steps.identify]")
     return (small.replace('inputs = ["sk", "id"]', 'inputs = ["sk"]')
             .replace('params = "identify"\nsimulate = false\n',
-                     "" if simulate else "simulate = false\n")
+                     ("png = true\n" if png else "")
+                     + ("" if simulate else "simulate = false\n"))
             .replace('logs = ["sk_*.parquet"]', 'logs = ["sk_push.parquet"]'))
 
 
@@ -480,7 +482,8 @@ def test_the_three_executors_write_the_same_bytes(archive, tmp_path):
     """In this process, two local processes and a two-worker Dask LocalCluster."""
     distributed = pytest.importorskip("distributed")
     lab = _copy(archive, tmp_path)
-    (lab / "small.toml").write_text(_small(simulate=True))  # the report re-simulated
+    # the report re-simulated, its figures as PNGs too
+    (lab / "small.toml").write_text(_small(simulate=True, png=True))
     _run([lab / "small.toml", "--out", tmp_path / "one", "--workers", "1"])
     _run([lab / "small.toml", "--out", tmp_path / "two", "--workers", "2"])
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,

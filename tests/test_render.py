@@ -46,18 +46,26 @@ def report(tmp_path_factory) -> Path:
 
 
 def test_the_report_renders_offline_with_every_figure(report):
+    """The page's script draws every figure (zoom, hover read-out, linked panels and
+    reset work, by synthetic events in the page), with no error and nothing fetched."""
+    import html
+    import json
+
     browser = _browser()
     page = report / "report.html"
-    dom = _run(browser, "--dump-dom", page.as_uri()).stdout
+    dom = _run(browser, "--dump-dom", page.as_uri() + "#bbplot-selftest").stdout
     assert "<h1>balancing report</h1>" in dom
     assert "Re-simulation fidelity good" in dom, "headline with the fidelity verdict"
     assert "lean_max_deg&lt;=20: " in dom and "pass" in dom
-    pngs = sorted(p.stem for p in report.glob("*.png"))
-    assert {"lean", "fidelity", "torque"} <= set(pngs)
-    srcs = re.findall(r"<img [^>]*src=\"([^\"]*)\"", dom)
-    alts = re.findall(r"<img alt=\"([^\"]*)\"", dom)
-    assert sorted(alts) == pngs and len(srcs) == len(pngs)
-    assert all(s.startswith("data:image/png;base64,") for s in srcs)
+    figs = re.findall(r"<div class=\"bbfig\" id=\"fig-(\w+)\"", dom)
+    assert {"lean", "fidelity", "torque", "lean_spectrum"} <= set(figs)
+    assert re.search(r'data-bbplot="(\d+)"', dom).group(1) == str(len(figs))
+    assert re.search(r'data-bberrors="([^"]*)"', dom).group(1) == ""
+    test = json.loads(html.unescape(re.search(r'data-bbselftest="([^"]*)"', dom).group(1)))
+    assert test["zoomed"] == pytest.approx(0.8) and test["linked"] and test["reset"]
+    assert "log: " in test["tip"] and "simulation: " in test["tip"], test
+    assert dom.count("<svg") >= len(figs) and "<path" in dom
+    assert not list(report.glob("*.png")), "PNGs only when asked for"
     assert not re.search(r"(src|href)=\"(https?:)?//", dom), "no network resource"
     # painted, not broken: a tall screenshot holds the plots' blue and orange lines
     shot = report.parent / "shot.png"

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 
 import numpy as np
 import pytest
@@ -101,7 +102,8 @@ def test_report_files_and_checks(sk_log, simbot, tmp_path):
     assert [c.passed for c in rep.checks] == [True, False] and not rep.passed
     files = write_report(rep, tmp_path / "r")
     html = (tmp_path / "r" / "report.html").read_text()
-    assert "data:image/png;base64," in html and "FAIL" in html
+    assert "class='bbfig'" in html and "FAIL" in html and "<script>" in html
+    assert not list((tmp_path / "r").glob("*.png"))  # PNGs only when asked for
     assert json.loads((tmp_path / "r" / "metrics.json").read_text())["schema"] == \
         "ballbot.metrics/1"
     assert all((tmp_path / "r" / f).exists() for f in files)
@@ -319,18 +321,24 @@ def test_only_the_figures_asked_for_are_drawn(sk_log, tmp_path):
     path = write_log(sk_log.iloc[:2000].copy(), tmp_path / "sk.parquet", "parquet")
     runner = CliRunner()
     outs = {}
-    for name, extra in (("all", []), ("two", ["--figures", "lean,torque"]),
-                        ("none", ["--figures", "none"])):
+    pages = {}
+    for name, extra in (("all", ["--png"]), ("two", ["--figures", "lean,torque", "--png"]),
+                        ("none", ["--figures", "none"]), ("page", [])):
         res = runner.invoke(app, ["report", str(path), "--robot", "simbot", "--out",
                                   str(tmp_path / name), "--no-sim", *extra])
         assert res.exit_code == 0, res.output
         outs[name] = sorted(p.name for p in (tmp_path / name).glob("*.png"))
+        pages[name] = re.findall(r"<div class='bbfig' id='fig-(\w+)'",
+                                 (tmp_path / name / "report.html").read_text())
     assert {"lean.png", "torque.png", "position.png"} <= set(outs["all"])
-    assert outs["two"] == ["lean.png", "torque.png"] and outs["none"] == []
+    assert outs["two"] == ["lean.png", "torque.png"] and outs["none"] == outs["page"] == []
+    assert sorted(pages["all"]) == sorted(p.removesuffix(".png") for p in outs["all"])
+    assert pages["page"] == pages["all"] and pages["two"] == ["lean", "torque"]
     metrics = [json.loads((tmp_path / n / "metrics.json").read_text())["metrics"]
                for n in ("all", "two", "none")]
     assert metrics[0] == metrics[1] == metrics[2]
-    assert "<img" not in (tmp_path / "none" / "report.html").read_text()
+    page = (tmp_path / "none" / "report.html").read_text()
+    assert "<img" not in page and "bbfig" not in page and "<script>" not in page
     bad = runner.invoke(app, ["report", str(path), "--robot", "simbot", "--out",
                               str(tmp_path / "bad"), "--figures", "lean,bogus"])
     assert bad.exit_code == 2 and "option --figures" in bad.output and "'bogus'" in \

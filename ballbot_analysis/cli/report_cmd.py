@@ -65,6 +65,9 @@ def report(log: Path = typer.Argument(...),
                "log has data for: lean, gains, lean_spectrum, torque, position, "
                "displacement, push_force, fidelity); 'none' draws none, the fastest for "
                "batch runs."),
+           png: bool = typer.Option(False, "--png", help="Also write each figure as "
+                                    "NAME.png (for a paper; the page's figures are "
+                                    "interactive either way)."),
            start: float | None = typer.Option(None, "--start", help="Analyse the log from "
                                               "this time on (s, the log's t); default: "
                                               "the episodes found in it."),
@@ -114,8 +117,9 @@ def report(log: Path = typer.Argument(...),
                                              *([params] if params else [])])]
         rep = rep.with_manifest(manifest("report", inputs, prof, {
             "kind": kind.value, "check": checks, "simulate": not no_sim,
-            "start_s": start, "end_s": end, "recover": recover, "figures": chosen}))
-        files = write_report_files(rep, stage.dir)
+            "start_s": start, "end_s": end, "recover": recover, "figures": chosen,
+            "png": png}))
+        files = write_report_files(rep, stage.dir, png=png)
     typer.echo(f"{rep.kind} report: wrote {', '.join(files)} in {out}")
     for c in rep.checks:
         typer.echo(f"{c.status} {c.check} " + (f"({c.not_evaluated})" if c.not_evaluated

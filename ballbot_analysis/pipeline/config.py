@@ -83,6 +83,8 @@ class ReportStep(_UsesCalibration):
     figures: list[str] | None = Field(
         default=None, max_length=20, description="the figures to draw (default all; [] "
         "none, the fastest)")
+    png: bool = Field(default=False, description="also write each figure as a PNG (the "
+                      "page's figures are interactive either way)")
 
     @field_validator("figures")
     @classmethod

@@ -13,6 +13,7 @@ from typing import Any
 from xml.sax.saxutils import quoteattr
 
 from .. import __version__
+from ..report.metrics import file_date
 from .tasks import CONSTANTS, KEY_METRICS, STATUS
 
 SCHEMA = "ballbot.pipeline-summary/1"
@@ -164,7 +165,7 @@ def log_table(s: dict[str, Any]) -> tuple[list[str], list[list[Any]]]:
         values.append([r["log"], r["robot"],
                        *(r["tasks"][st] if st in r["tasks"] else None for st in per_log_steps),
                        m.get("kind"), *(m.get(k) for k in KEY_METRICS), m.get("fidelity"),
-                       _date(m.get("start_unix_s"))])
+                       file_date(m.get("start_unix_s"))])
     return head, values
 
 
@@ -285,14 +286,6 @@ def page(s: dict[str, Any]) -> str:
           for title, png in trend_figures(s)),
         _SORT, "</body></html>"]
     return "".join(parts)
-
-
-def _date(unix: Any) -> str | None:
-    if not isinstance(unix, int | float):
-        return None
-    import datetime
-
-    return datetime.datetime.fromtimestamp(unix, datetime.UTC).strftime("%Y-%m-%d %H:%M")
 
 
 def trend_figures(s: dict[str, Any]) -> list[tuple[str, bytes]]:

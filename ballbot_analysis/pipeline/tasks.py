@@ -297,7 +297,7 @@ def _report(task: Task, root: Path) -> Outcome:
         metrics["fidelity"] = fid["verdict"]
 
     def write(d: Path) -> Outcome:
-        write_report_files(rep, d, None)
+        write_report_files(rep, d, None, png=bool(o.get("png")))
         return Outcome("passed" if rep.passed else "check-failed",
                        "" if rep.passed else "a check failed",
                        checks=[c.to_dict() for c in rep.checks],

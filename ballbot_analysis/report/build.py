@@ -360,6 +360,8 @@ def _file_times(metrics: dict[str, Any], offset: Any) -> None:
     if bal is None or not isinstance(offset, int | float) or not math.isfinite(offset):
         return
     bal["time_offset_s"] = float(offset)
+    if (date := M.file_date(offset, seconds=True)) is not None:
+        bal["start_date"] = date
     for e in bal.get("episodes", []):
         e["start_file_s"] = e["start_s"] + offset
         e["end_file_s"] = e["end_s"] + offset
@@ -446,7 +448,7 @@ def _rows_table(rows: list[dict[str, Any]]) -> str:
     head = "".join(f"<th>{html.escape(c)}</th>" for c in cols)
     body = "".join("<tr>" + "".join(f"<td>{_fmt(r.get(c))}</td>" for c in cols) + "</tr>"
                    for r in rows)
-    return f"<table><tr>{head}</tr>{body}</table>"
+    return f"<div class='wide'><table><tr>{head}</tr>{body}</table></div>"
 
 
 def _fmt(v: Any) -> str:
@@ -456,9 +458,10 @@ def _fmt(v: Any) -> str:
 
 
 def write_report(rep: Report, out: str | Path, manifest: dict[str, Any] | None = None,
-                 overwrite: bool = False) -> list[str]:
-    """report.html, metrics.json, one PNG per figure and manifest.json listing them, in
-    the folder ``out``, together; the manifest is ``manifest``
+                 overwrite: bool = False, png: bool = False) -> list[str]:
+    """report.html (its figures interactive: zoom, pan, values on hover), metrics.json,
+    with ``png`` one PNG per figure, and manifest.json listing them, in the folder
+    ``out``, together; the manifest is ``manifest``
     (:func:`ballbot_analysis.io.provenance.manifest.manifest`), else the report's own, else
     a minimal one naming the log."""
     from ..io.provenance.atomic import staged_outputs
@@ -470,7 +473,7 @@ def write_report(rep: Report, out: str | Path, manifest: dict[str, Any] | None =
             "report", [input_entry(rep.source)] if rep.source else [])
     with staged_outputs("report", folder=out, overwrite=overwrite,
                         inputs=[rep.source] if rep.source else []) as stage:
-        return write_report_files(rep, stage.dir, manifest)
+        return write_report_files(rep, stage.dir, manifest, png=png)
 
 
 CAPTIONS = {
@@ -536,8 +539,9 @@ def headline(rep: Report) -> list[str]:
     if nums:
         out.append("Over the settled parts: " + ", ".join(nums) + ".")
     if isinstance(bal.get("time_offset_s"), float) and bal["time_offset_s"] != 0.0:
+        when = bal.get("start_date") or f"{bal['time_offset_s']:.6g} s"
         out.append(f"Times are from the log's first row: t = 0 is the file's time "
-                   f"{bal['time_offset_s']:.6g} s (the episodes table gives both).")
+                   f"{when} (the episodes table gives both).")
     sk = rep.metrics.get("station_keeping")
     if sk:
         out.append(f"{sk.get('pushes_detected', 0)} push(es) found ({sk.get('push_source')}).")
@@ -559,15 +563,21 @@ def headline(rep: Report) -> list[str]:
     return out
 
 
-def write_report_files(rep: Report, out: Path, manifest: dict[str, Any] | None = None
-                       ) -> list[str]:
+def write_report_files(rep: Report, out: Path, manifest: dict[str, Any] | None = None,
+                       png: bool = False) -> list[str]:
     """The report's files, written into the existing folder ``out`` (a staging folder:
     :func:`write_report` publishes them together); the manifest is ``manifest`` or the
-    report's own (none when both are None), its ``outputs`` the files written."""
+    report's own (none when both are None), its ``outputs`` the files written; with
+    ``png``, each figure also as ``NAME.png``."""
     from ..io import write_json
-    from ..io.writers.figures import embed_figures
+    from ..io.writers.figures import png_bytes
+    from .plotspec import html_figure, page_assets, to_matplotlib
 
-    names, imgs = embed_figures(rep.figures, out, lambda name: CAPTIONS.get(name, name))
+    names = []
+    for name, spec in rep.figures.items() if png else ():
+        (out / f"{name}.png").write_bytes(png_bytes(to_matplotlib(spec)))
+        names.append(f"{name}.png")
+    imgs = [html_figure(spec, CAPTIONS.get(name, name)) for name, spec in rep.figures.items()]
     sections = []
     for group, vals in rep.metrics.items():
         scalars = {k: v for k, v in vals.items() if not isinstance(v, dict | list)}
@@ -590,9 +600,10 @@ def write_report_files(rep: Report, out: Path, manifest: dict[str, Any] | None =
     page = ("<!doctype html><html><head><meta charset='utf-8'><title>ballbot report</title>"
             "<style>body{font-family:sans-serif;max-width:1100px;margin:auto}"
             "td,th{padding:2px 10px;border-bottom:1px solid #ddd}.fail{color:#b00}"
-            ".ok{color:#070}.missing{color:#666}img{max-width:100%}"
+            ".ok{color:#070}.missing{color:#666}img{max-width:100%}.wide{overflow-x:auto}"
             ".headline{background:#f4f6f8;padding:4px 14px;border-left:4px solid #468}"
-            "figcaption{color:#444;font-size:90%}</style></head><body>"
+            "figcaption{color:#444;font-size:90%}</style>"
+            + (page_assets() if imgs else "") + "</head><body>"
             f"<h1>{html.escape(rep.kind)} report</h1><p>{html.escape(rep.source)} — "
             f"ballbot-analysis {rep.package_version}</p>"
             + "<div class='headline'>" + "".join(f"<p>{html.escape(x)}</p>"
@@ -608,7 +619,10 @@ def write_report_files(rep: Report, out: Path, manifest: dict[str, Any] | None =
             + (("<h3>each stretch of constant gains re-simulated with its own gains</h3>"
                 + _rows_table((rep.simulation_setup or {})["gain_stretches"]))
                if (rep.simulation_setup or {}).get("gain_stretches") else "")
-            + "".join(sections) + "".join(imgs) + "</body></html>")
+            + "".join(sections)
+            + ("<h2>figures</h2><p class='missing'>Wheel: zoom (Shift: the y axis too); "
+               "drag: pan; double click: reset; hover: values.</p>" if imgs else "")
+            + "".join(imgs) + "</body></html>")
     (out / "report.html").write_text(page, encoding="utf-8")
     write_json(out / "metrics.json", rep.to_dict())
     files = ["report.html", "metrics.json", *names]

@@ -150,25 +150,23 @@ def summary(f: dict[str, Any]) -> str:
                                                        else "")
 
 
-def figure(f: dict[str, Any]) -> Any:
-    """Bars of the RMS ratios (log scale, the good band shaded) and the verdict."""
-    from matplotlib.figure import Figure
+def figure(f: dict[str, Any]) -> dict[str, Any]:
+    """Bars of the RMS ratios (log scale, the good band shaded) and the verdict, as a
+    figure description (:mod:`.plotspec`)."""
+    from . import plotspec as P
 
-    fig = Figure(figsize=(7, 3), layout="constrained")
-    ax = fig.subplots()
     names = list(f["rms_ratio"])
     vals = [f["rms_ratio"][n] for n in names]
     if f.get("transient_nrmse") is not None:
         names.append("transient NRMSE")
         vals.append(f["transient_nrmse"])
-    ax.axhspan(1 / GOOD["ratio"], GOOD["ratio"], color="tab:green", alpha=0.12, lw=0)
-    ax.axhline(1.0, color="0.5", lw=0.6)
-    colors = ["tab:blue"] * len(f["rms_ratio"]) + ["tab:orange"] * (len(names) - len(
+    colors = ["#1f77b4"] * len(f["rms_ratio"]) + ["#ff7f0e"] * (len(names) - len(
         f["rms_ratio"]))
-    ax.bar(range(len(names)), np.maximum(vals, 1e-3), color=colors)
-    ax.set_yscale("log")
-    ax.set_xticks(range(len(names)), [n.replace("_", " ") for n in names], fontsize=8)
-    ax.set(ylabel="sim / log (RMS); NRMSE",
-           title=summary(f).replace("re-simulation fidelity", "fidelity:"))
-    ax.title.set_fontsize(8)
-    return fig
+    return P.figure("fidelity", [P.panel(
+        [P.series(None, names, np.maximum(vals, 1e-3), "bar", colors=colors)],
+        ylabel="sim / log (RMS); NRMSE", ylog=True, height=300,
+        categories=[n.replace("_", " ") for n in names],
+        title=summary(f).replace("re-simulation fidelity", "fidelity:"),
+        hspans=[{"y0": 1 / GOOD["ratio"], "y1": GOOD["ratio"], "color": "#2ca02c",
+                 "alpha": 0.12}], hlines=[{"y": 1.0, "color": "#808080", "dash": False}])],
+        width=720)

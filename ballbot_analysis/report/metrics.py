@@ -19,6 +19,20 @@ from ..identify.result import IdentificationResult
 from ..profiles import Profile
 from ..signals import welch_psd
 
+#: file clocks after this (2000-01-01 UTC) are UNIX times: they are shown as dates
+UNIX_2000 = 946_684_800.0
+
+
+def file_date(unix: Any, seconds: bool = False) -> str | None:
+    """A file clock that is a UNIX time (after 2000) as a UTC date, else None."""
+    if not isinstance(unix, int | float) or isinstance(unix, bool) \
+            or not np.isfinite(unix) or unix < UNIX_2000:
+        return None
+    import datetime
+
+    return datetime.datetime.fromtimestamp(float(unix), datetime.UTC).strftime(
+        "%Y-%m-%d %H:%M:%S UTC" if seconds else "%Y-%m-%d %H:%M")
+
 
 def _deg(x: np.ndarray) -> np.ndarray:
     return np.rad2deg(x)

@@ -77,9 +77,10 @@ class Report(Result):
     ``metrics`` and ``simulated`` (None without a re-simulation) map each group to its
     named values; ``simulation_setup`` says how the re-simulation was set up (plant,
     controller, initial state, pushes replayed, fidelity); ``figures`` are the report's
-    matplotlib figures by name (not part of the JSON); ``manifest`` the provenance the
-    command line writes beside it as ``manifest.json``. :meth:`save` writes the
-    ``metrics.json`` (and that manifest) the command line writes;
+    figures by name, as descriptions (:mod:`~ballbot_analysis.report.plotspec`: the page
+    draws them interactive, :meth:`figure` as matplotlib figures; not part of the JSON);
+    ``manifest`` the provenance the command line writes beside it as ``manifest.json``.
+    :meth:`save` writes the ``metrics.json`` (and that manifest) the command line writes;
     :func:`~ballbot_analysis.report.write_report` the whole report folder.
     """
 
@@ -155,6 +156,15 @@ class Report(Result):
         if beside.is_file():
             rep = rep.with_manifest(read_json(beside, "manifest file"))
         return rep
+
+    def figure(self, name: str) -> Any:
+        """The report's figure ``name`` (one of ``figures``) as a matplotlib figure."""
+        from .plotspec import to_matplotlib
+
+        if name not in self.figures:
+            raise KeyError(f"figure: expected one of {', '.join(self.figures) or '(none)'}, "
+                           f"found {name!r}")
+        return to_matplotlib(self.figures[name])
 
     def values(self, simulated: bool = False) -> dict[str, Any]:
         """The scalar metrics by name, of the log or of the re-simulation."""
