@@ -4,7 +4,7 @@ The simulator's plant and its sensing and control tick, the identifier's predict
 the container readers' payload gather have compiled versions that are used when numba
 is installed, unless ``BALLBOT_NUMBA`` is ``0`` (or ``false``, ``no``, ``off``); every
 compiled path has a numpy twin that gives the same results to rounding. Loading the
-compiled code costs about a second in a new process, so a short simulation (a report's
+compiled code costs about half a second in a new process, so a short simulation (a report's
 re-simulation of a few seconds) runs in numpy (:func:`numpy_only`) unless the variable
 is ``always``.
 

@@ -212,10 +212,14 @@ def test_junit_and_index(ran):
     assert float(tree.get("time")) == pytest.approx(
         sum(float(s.get("time")) for s in tree.findall("testsuite")), abs=0.01)
     page = (out / "index.html").read_text()
-    assert "http://" not in page and "https://" not in page and "<script src" not in page
+    # nothing fetched: no address but the SVG namespace the page script names its elements by
+    bare = page.replace("http://www.w3.org/2000/svg", "")
+    assert "http://" not in bare and "https://" not in bare and "<script src" not in page
     for link in ("report/sk_push.parquet/report.html", "report/sk_still.parquet/report.html"):
         assert f"href='{link}'" in page and (out / link).is_file()
-    assert page.count("data:image/png;base64,") == 2  # lean RMS and constants trends
+    # the lean RMS and constants trends, interactive; the two reports compared
+    assert "id='fig-trend_lean'" in page and "id='fig-trend_constants'" in page
+    assert "comparison of the reports" in page and "id='fig-overlay_lean'" in page
     assert "identified constants" in page and "sortable" in page
     assert "kg·m²" in page and " N·m" in page  # the constants' units (a torque in N·m)
     assert "::after{content:' \\25B2'}" in page  # the sorted column's arrow

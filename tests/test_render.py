@@ -111,6 +111,10 @@ def test_the_index_renders_offline_and_sorts(index):
     page = index / "index.html"
     dom = _run(browser, "--dump-dom", page.as_uri()).stdout
     assert "pipeline render: <span class=\"passed\">passed</span>" in dom
+    figs = re.findall(r"<div class=\"bbfig\" id=\"fig-(\w+)\"", dom)
+    assert "trend_lean" in figs and "overlay_lean" in figs
+    assert re.search(r'data-bbplot="(\d+)"', dom).group(1) == str(len(figs))
+    assert re.search(r'data-bberrors="([^"]*)"', dom).group(1) == ""
     assert not re.search(r"(src|href)=\"(https?:)?//", dom), "no network resource"
     for link in re.findall(r"href=\"([^\"]*report\.html)\"", dom):
         assert (index / link).is_file()
@@ -133,3 +137,22 @@ def test_the_index_renders_offline_and_sorts(index):
     assert order("#sort=-lean_max_deg") == sorted(known, key=known.get,
                                                   reverse=True) + missing
     assert order("#sort=log") == sorted(lean)
+
+
+def test_a_comparison_renders_offline(report, index, tmp_path):
+    """``ballbot compare`` over a report folder and a pipeline's tree: every figure drawn,
+    no error, nothing fetched."""
+    from typer.testing import CliRunner
+
+    from ballbot_analysis.cli import app
+
+    browser = _browser()
+    res = CliRunner().invoke(app, ["compare", str(report), str(index), "--out",
+                                   str(tmp_path / "cmp")])
+    assert res.exit_code == 0, res.output
+    dom = _run(browser, "--dump-dom", (tmp_path / "cmp" / "compare.html").as_uri()).stdout
+    figs = re.findall(r"<div class=\"bbfig\" id=\"fig-(\w+)\"", dom)
+    assert "overlay_lean" in figs and any(f.startswith("box_robot_") for f in figs)
+    assert re.search(r'data-bbplot="(\d+)"', dom).group(1) == str(len(figs))
+    assert re.search(r'data-bberrors="([^"]*)"', dom).group(1) == ""
+    assert not re.search(r"(src|href)=\"(https?:)?//", dom), "no network resource"

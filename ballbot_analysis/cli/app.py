@@ -79,6 +79,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
                  "intervals and a verdict."),
     "report": ("report_cmd", "Balancing / station-keeping / trajectory report, log beside "
                "simulation."),
+    "compare": ("compare_cmd", "Compare reports: a table of their metrics, box plots by "
+                "robot and date, and their lean, torque and path overlaid."),
     "run": ("run_cmd", "Run a pipeline over many logs, re-running only what changed."),
     "demo": ("demo_cmd", "Run the main job on the shipped sample data and compare it with "
              "the truth."),

@@ -5,13 +5,15 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import solve_continuous_are
 
 from ..model import PlanarParams, linearize, reduced_linear
 
 
 def lqr_gain(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray | float) -> np.ndarray:
     """K = R⁻¹ Bᵀ P with P from the continuous algebraic Riccati equation."""
+    # deferred: scipy.linalg costs a fifth of a second at start (a PID robot's report)
+    from scipy.linalg import solve_continuous_are
+
     R = np.atleast_2d(np.asarray(R, float))
     P = solve_continuous_are(A, B, Q, R)
     return np.asarray(np.linalg.solve(R, B.T @ P))

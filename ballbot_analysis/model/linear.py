@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import numpy as np
-from scipy.linalg import expm
 
 from .planar import PlanarParams
 
@@ -51,6 +50,9 @@ def discretize(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.
     """Zero-order-hold discretisation at period ``dt``: ``(Ad, Bd)``, from the exponential
     of the input-augmented matrix ``[[A, B], [0, 0]] dt`` (``Ad = e^(A dt)``,
     ``Bd = int_0^dt e^(A s) ds B``)."""
+    # deferred: scipy.linalg costs a fifth of a second at start; only this needs it here
+    from scipy.linalg import expm
+
     n, m = B.shape
     aug = np.zeros((n + m, n + m))
     aug[:n, :n], aug[:n, n:] = A, B

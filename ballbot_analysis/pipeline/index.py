@@ -6,9 +6,9 @@ machine or how the tasks were run, so the same inputs give the same bytes."""
 
 from __future__ import annotations
 
-import base64
 import html
 import math
+from pathlib import Path
 from typing import Any
 from xml.sax.saxutils import quoteattr
 
@@ -231,8 +231,11 @@ def _report_link(t: dict[str, Any]) -> str | None:
     return f"{t['unit']}/report.html" if "report.html" in t["outputs"] else None
 
 
-def page(s: dict[str, Any]) -> str:
-    """The self-contained index page."""
+def page(s: dict[str, Any], root: Path | None = None) -> str:
+    """The self-contained index page (its figures interactive); ``root``, the output
+    tree, gives the comparison of its reports."""
+    from ..report import plotspec as P
+
     head, values = log_table(s)
     body = [[_status(v, _report_link(v)) if isinstance(v, dict) else _cell(v) for v in r]
             for r in values]
@@ -255,6 +258,8 @@ def page(s: dict[str, Any]) -> str:
     cf = "".join(f"<li><b>{html.escape(t['unit'])}</b>: {html.escape(c['check'])} "
                  f"(value {html.escape(_fmt(c['value']))})</li>" for t, c in checks_failed)
     c = s["counts"]
+    trends = trend_figures(s)
+    compared, _ = comparison(s, root)
     parts = [
         "<!doctype html><html><head><meta charset='utf-8'>",
         f"<title>ballbot pipeline {html.escape(s['pipeline'])}</title>",
@@ -264,7 +269,7 @@ def page(s: dict[str, Any]) -> str:
         ".check-failed{color:#b60}.passed{color:#070}.fail{color:#b00}.truth{color:#555}"
         "img{max-width:100%}.wide{overflow-x:auto;max-width:100%}"
         "th[data-up='1']::after{content:' \\25B2'}th[data-up='0']::after{content:' \\25BC'}"
-        "</style></head><body>",
+        "</style>" + (P.page_assets() if trends or compared else "") + "</head><body>",
         f"<h1>pipeline {html.escape(s['pipeline'])}: "
         f"<span class='{s['status']}'>{html.escape(s['status'])}</span></h1>",
         f"<p>{c['tasks']} tasks: {c['passed']} passed, {c['check-failed']} with a failed "
@@ -281,69 +286,80 @@ def page(s: dict[str, Any]) -> str:
          + _table(["task", "logs", "status", *CONSTANTS], ident_rows)) if ident_rows else "",
         ("<h2>calibrations</h2>" + _table(["task", "status", "effective CPI per sensor"],
                                           cal_rows)) if cal_rows else "",
-        *(f"<h2>{html.escape(title)}</h2><img alt={quoteattr(title)} "
-          f"src='data:image/png;base64,{base64.b64encode(png).decode()}'>"
-          for title, png in trend_figures(s)),
+        *(f"<h2>{html.escape(f['panels'][0]['title'])}</h2>" + P.html_figure(f)
+          for f in trends),
+        ("<h2>comparison of the reports</h2><p>Wheel: zoom; drag: pan; double click: "
+         "reset; hover: values (a point names its log).</p>" + compared) if compared else "",
         _SORT, "</body></html>"]
     return "".join(parts)
 
 
-def trend_figures(s: dict[str, Any]) -> list[tuple[str, bytes]]:
-    """Lean RMS per log and identified constants per identification, by date when every
-    log has one, else in the order of the table; a colour per robot."""
-    from matplotlib.figure import Figure
-
-    from ..io.writers.figures import png_bytes
+def trend_figures(s: dict[str, Any]) -> list[dict[str, Any]]:
+    """Lean RMS per log and identified constants (with their 95 % intervals) per
+    identification, by date when every log has one, else in the order of the table; a
+    colour per robot; as figure descriptions (:mod:`ballbot_analysis.report.plotspec`)."""
+    from ..report import plotspec as P
 
     out = []
     reps = [t for t in s["tasks"] if t["stage"] == "report" and t["status"] != "failed"
             and "lean_x_rms_deg" in t["metrics"]]
     if reps:
-        fig = Figure(figsize=(9, 3.4))
-        ax = fig.add_subplot()
         x, xlabel = _axis(reps)
-        for j, robot in enumerate(sorted({t["robot"] for t in reps})):
+        pts = []
+        for robot in sorted({t["robot"] for t in reps}):
             sel = [i for i, t in enumerate(reps) if t["robot"] == robot]
-            for k, marker in (("lean_x_rms_deg", "o"), ("lean_y_rms_deg", "s")):
-                ax.plot([x[i] for i in sel], [reps[i]["metrics"].get(k, math.nan) for i in sel],
-                        marker, color=f"C{j}", fillstyle="full" if marker == "o" else "none",
-                        label=f"{robot}: {k.split('_')[1]} plane")
-        _labels(ax, reps, x, xlabel)
-        ax.set_ylabel("settled lean RMS [deg]")
-        ax.legend(fontsize=7)
-        fig.tight_layout()
-        out.append(("lean RMS per log", png_bytes(fig)))
+            for k in ("lean_x_rms_deg", "lean_y_rms_deg"):
+                pts.append(P.series(f"{robot}: {k.split('_')[1]} plane", [x[i] for i in sel],
+                                    [reps[i]["metrics"].get(k, math.nan) for i in sel],
+                                    "points", size=3.0,
+                                    names=[reps[i]["logs"][0] for i in sel]))
+        out.append(P.figure("trend_lean", [P.panel(
+            pts, xlabel=xlabel or "log (in the table's order)",
+            ylabel="settled lean RMS [°]", title="lean RMS per log", xdate=bool(xlabel)
+            or None, height=300)]))
     ident = [t for t in s["tasks"] if t["stage"] == "identify"
              and t["metrics"].get("constants")]
     if ident:
-        fig = Figure(figsize=(9, 5.2))
         x, xlabel = _axis(ident)
-        for j, n in enumerate(CONSTANTS):
-            ax = fig.add_subplot(2, 2, j + 1)
-            values: list[float] = []
-            for r, robot in enumerate(sorted({t["robot"] for t in ident})):
+        panels = []
+        for n in CONSTANTS:
+            sers = []
+            for robot in sorted({t["robot"] for t in ident}):
                 sel = [i for i, t in enumerate(ident) if t["robot"] == robot]
                 xs, v, lo, hi = interval_points([x[i] for i in sel], [
                     ident[i]["metrics"]["constants"].get(n) for i in sel])
-                values += v
-                # an interval as a line from its ends: real fits give intervals that are
-                # huge, one-sided or that exclude their own value (marked x)
-                ax.vlines(xs, lo, hi, color=f"C{r}", lw=1.2)
-                ax.plot(xs, v, "o", color=f"C{r}", label=robot)
-                off = [k for k in range(len(v)) if not lo[k] <= v[k] <= hi[k]]
-                if off:
-                    ax.plot([xs[k] for k in off], [v[k] for k in off], "x", color="red",
-                            ms=9, label=f"{robot}: value outside its interval")
-            if values:  # the values set the scale, a huge interval runs off it
-                top, bottom = max(values), min(values)
-                pad = max(top - bottom, 0.05 * max(abs(top), abs(bottom)), 1e-12)
-                ax.set_ylim(bottom - pad, top + pad)
-            ax.set_title(f"{n} (95 % interval)", fontsize=9)
-            _labels(ax, ident, x, xlabel)
-        fig.axes[0].legend(fontsize=7)
-        fig.tight_layout()
-        out.append(("identified constants per log", png_bytes(fig)))
+                names = [ident[i]["unit"] for i in sel
+                         if _finite((ident[i]["metrics"]["constants"].get(n) or {})
+                                    .get("value"))]
+                sers.append(P.series(robot, xs, v, "points", size=3.0, lo=lo, hi=hi,
+                                     names=names))
+            panels.append(P.panel(sers, title=f"{n} (95 % interval)", height=200,
+                                  xdate=bool(xlabel) or None))
+        panels[-1]["xlabel"] = xlabel or "identification (in the table's order)"
+        out.append(P.figure("trend_constants", panels, link_x=True))
     return out
+
+
+def _finite(v: Any) -> bool:
+    return isinstance(v, int | float) and math.isfinite(v)
+
+
+def comparison(s: dict[str, Any], root: Path | None) -> tuple[str, list[dict[str, Any]]]:
+    """The index's comparison of its reports (box plots of each metric by robot and
+    date, the logs' lean, torque and path overlaid), read from the report folders under
+    ``root``: its HTML and its figures."""
+    from ..report.compare import Run, comparison_figures, comparison_html, load_runs
+
+    if root is None:
+        return "", []
+    tasks = [t for t in s["tasks"] if t["stage"] == "report" and t["status"] != "failed"
+             and (root / t["unit"] / "metrics.json").is_file()]
+    if len(tasks) < 2:
+        return "", []
+    runs = [Run(t["logs"][0], t["robot"], r.kind, r.metrics, r.start_unix_s, r.figures, None)
+            for t, r in zip(tasks, load_runs([root / t["unit"] for t in tasks]), strict=True)]
+    figs = comparison_figures(runs)
+    return comparison_html(runs, figs, table=False), figs
 
 
 def interval_points(xs: list[Any], entries: list[Any]
@@ -365,21 +381,7 @@ def interval_points(xs: list[Any], entries: list[Any]
 
 def _axis(tasks: list[dict[str, Any]]) -> tuple[list[Any], str]:
     """x positions: the logs' start dates when every log has its own, else 0, 1, ..."""
-    import datetime
-
     dates = [t["metrics"].get("start_unix_s") for t in tasks]
     if all(isinstance(d, int | float) for d in dates) and len(set(dates)) == len(dates):
-        return [datetime.datetime.fromtimestamp(float(d), datetime.UTC)
-                for d in dates], "log start (UTC)"
+        return [float(d) for d in dates], "log start (UTC)"
     return [float(i) for i in range(len(tasks))], ""
-
-
-def _labels(ax: Any, tasks: list[dict[str, Any]], x: list[Any], xlabel: str) -> None:
-    if xlabel:
-        ax.set_xlabel(xlabel)
-        ax.tick_params(axis="x", labelrotation=30, labelsize=7)
-        return
-    every = max(1, len(x) // 30)  # at most about 30 names under an axis
-    ax.set_xticks(x[::every])
-    ax.set_xticklabels([t["unit"].split("/")[-1][:24] for t in tasks][::every], rotation=30,
-                       ha="right", fontsize=7)

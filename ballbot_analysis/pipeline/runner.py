@@ -274,7 +274,7 @@ def _write_overview(root: Path, s: dict[str, Any], planned: list[Planned],
     with staged_outputs(COMMAND, folder=root, inputs=inputs) as stage:
         write_json(stage.dir / "summary.json", s)
         (stage.dir / "junit.xml").write_text(X.junit(s, seconds), encoding="utf-8")
-        (stage.dir / "index.html").write_text(X.page(s), encoding="utf-8")
+        (stage.dir / "index.html").write_text(X.page(s, root), encoding="utf-8")
         (stage.dir / "logs.csv").write_text(X.logs_csv(s), encoding="utf-8")
         write_json(stage.dir / MANIFEST, manifest(
             COMMAND, [logs[k] for k in sorted(logs)], outputs=list(ROOT_FILES),

@@ -10,6 +10,7 @@ embedded), ``metrics.json`` and the PNGs, atomically.
 from __future__ import annotations
 
 import html
+import json
 import math
 import operator
 import re
@@ -38,6 +39,8 @@ if TYPE_CHECKING:
 
 #: the report kinds
 KINDS = ("balancing", "station-keeping", "trajectory")
+#: the file of a report's figures as data (what its page draws), and its schema
+FIGURES_FILE, FIGURES_SCHEMA = "figures.json", "ballbot.figures/1"
 _OPS = {"<=": operator.le, ">=": operator.ge, "<": operator.lt, ">": operator.gt,
         "==": operator.eq}
 
@@ -626,6 +629,11 @@ def write_report_files(rep: Report, out: Path, manifest: dict[str, Any] | None =
     (out / "report.html").write_text(page, encoding="utf-8")
     write_json(out / "metrics.json", rep.to_dict())
     files = ["report.html", "metrics.json", *names]
+    if rep.figures:  # the figures' data, for ballbot compare and other plots
+        (out / FIGURES_FILE).write_text(json.dumps(  # compact: long lists of numbers
+            {"schema": FIGURES_SCHEMA, "figures": rep.figures}, sort_keys=True,
+            separators=(",", ":"), allow_nan=False), encoding="utf-8")
+        files.append(FIGURES_FILE)
     manifest = rep.manifest if manifest is None else manifest
     if manifest is not None:
         write_json(out / "manifest.json", {**manifest, "outputs": [*files, "manifest.json"]})

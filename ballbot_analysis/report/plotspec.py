@@ -3,7 +3,10 @@
 A figure is a plain dict (JSON): ``{"name", "link_x", "panels": [panel, ...]}``, a panel
 ``{"title", "xlabel", "ylabel", "xlog", "ylog", "equal", "height", "categories",
 "series", "spans", "hspans", "vlines", "hlines"}`` and a series ``{"label", "x", "y",
-"kind": "line" | "step" | "points" | "bar", "dash", "color", "c", "c_label"}``. The
+"kind": "line" | "step" | "points" | "bar" | "box", "dash", "color", "c", "c_label",
+"names", "lo", "hi", "stats"}`` (``lo`` / ``hi``: an interval per point; ``stats``: a box
+per category, :func:`box_stats`). A panel with ``xdate`` has UNIX times on its x axis,
+shown as UTC dates. The
 report and the index embed it in their page, where the bundled script
 (``assets/bbplot.js``, offline, no dependencies) draws it as SVG with zoom, pan and
 hover read-out; :func:`to_matplotlib` draws the same figure for a PNG.
@@ -66,12 +69,31 @@ def series(label: str | None, x: Any, y: Any, kind: str = "line", *, thin_to: in
     if kind in ("line", "step"):
         x, y = thin(np.asarray(x, float), np.asarray(y, float), thin_to)
     out: dict[str, Any] = {"label": label, "kind": kind,
-                           "x": list(x) if kind == "bar" else _values(x), "y": _values(y)}
+                           "x": list(x) if kind in ("bar", "box") else _values(x),
+                           "y": _values(y)}
     for k, v in style.items():
         if v is None:
             continue
-        out[k] = _values(v) if k == "c" else v
+        out[k] = _values(v) if k in ("c", "lo", "hi") else v
     return out
+
+
+def box_stats(values: Any) -> dict[str, Any] | None:
+    """A box of ``values``' finite entries: quartiles, median, whiskers at the furthest
+    values within 1.5 interquartile ranges of the box, the values beyond as outliers;
+    None for no value."""
+    v = np.asarray([q for q in values if isinstance(q, int | float)
+                    and not isinstance(q, bool) and np.isfinite(q)], float)
+    if not v.size:
+        return None
+    q1, med, q3 = (float(q) for q in np.percentile(v, [25, 50, 75]))
+    reach = 1.5 * (q3 - q1)
+    inside = v[(v >= q1 - reach) & (v <= q3 + reach)]
+    inside = inside if inside.size else v  # (rounding of nearly equal values)
+    g = _values
+    return {"q1": g([q1])[0], "med": g([med])[0], "q3": g([q3])[0],
+            "lo": g([inside.min()])[0], "hi": g([inside.max()])[0], "n": int(v.size),
+            "out": g(np.sort(v[(v < q1 - reach) | (v > q3 + reach)]))}
 
 
 def panel(series_: list[dict[str, Any]], *, xlabel: str = "", ylabel: str = "",
@@ -163,7 +185,18 @@ def _draw_panel(fig: Any, ax: Any, p: dict[str, Any]) -> None:
             ax.bar(range(len(y)), np.where(np.isfinite(y), y, 0.0),
                    color=s.get("colors") or s.get("color"), label=s.get("label"))
             continue
+        if s["kind"] == "box":
+            boxes = [{"med": b["med"], "q1": b["q1"], "q3": b["q3"], "whislo": b["lo"],
+                      "whishi": b["hi"], "fliers": b["out"]} if b else
+                     {"med": np.nan, "q1": np.nan, "q3": np.nan, "whislo": np.nan,
+                      "whishi": np.nan, "fliers": []} for b in s["stats"]]
+            ax.bxp(boxes, positions=range(len(boxes)), showfliers=True)
+            continue
         x = _nan(s["x"])
+        if p.get("xdate"):
+            x = x.astype("datetime64[s]")
+        if "lo" in s:
+            ax.vlines(x, _nan(s["lo"]), _nan(s["hi"]), color=s.get("color"), lw=1.0)
         if s["kind"] == "points":
             c = _nan(s["c"]) if "c" in s else None
             sc = ax.scatter(x, y, c=c, s=2, cmap="viridis" if c is not None else None,

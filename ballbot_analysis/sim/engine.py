@@ -209,8 +209,8 @@ def _x_ref(inp: ScenarioInputs, k: int, batch: int) -> np.ndarray:
 
 _CONTROLLERS = {"pid": 1, "lqr": 2, "lqr_reduced": 3}
 #: runs shorter than this many ticks (and of less work, below) run in numpy: loading the
-#: compiled code costs about a second, some 1,500 ticks of the numpy loop
-COMPILED_MIN_TICKS = 2000
+#: compiled code costs about half a second in a new process, some 600 ticks of the numpy loop
+COMPILED_MIN_TICKS = 1000
 #: ... and of less than this many robot-ticks (a batch's numpy tick is vectorised)
 COMPILED_MIN_WORK = 100_000
 

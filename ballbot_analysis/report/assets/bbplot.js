@@ -24,7 +24,7 @@
   function fmt(v) {
     if (v === null || v === undefined || !isFinite(v)) { return "–"; }
     var a = Math.abs(v);
-    if (a !== 0 && (a < 1e-3 || a >= 1e5)) { return v.toExponential(2); }
+    if (a !== 0 && (a < 1e-4 || a >= 1e5)) { return v.toExponential(2); }
     return String(+v.toPrecision(4));
   }
   function niceTicks(lo, hi, n, log) {
@@ -54,6 +54,9 @@
       return Math.round(a[j] + w * (b[j] - a[j]));
     }).join(",") + ")";
   }
+  function date(unix) {
+    return new Date(unix * 1000).toISOString().slice(0, 16).replace("T", " ");
+  }
   function finite(v, log) { return v !== null && isFinite(v) && (!log || v > 0); }
 
   function extent(panel) {
@@ -63,6 +66,18 @@
         s.y.forEach(function (y) { if (finite(y, panel.ylog)) { ys.push(y); } });
         return;
       }
+      if (s.kind === "box") {
+        s.stats.forEach(function (b) {
+          if (!b) { return; }
+          [b.lo, b.hi].concat(b.out || []).forEach(function (y) {
+            if (finite(y, panel.ylog)) { ys.push(y); }
+          });
+        });
+        return;
+      }
+      ["lo", "hi"].forEach(function (k) {
+        (s[k] || []).forEach(function (y) { if (finite(y, panel.ylog)) { ys.push(y); } });
+      });
       s.x.forEach(function (x, i) {
         if (finite(x, panel.xlog) && finite(s.y[i], panel.ylog)) { xs.push(x); ys.push(s.y[i]); }
       });
@@ -147,7 +162,7 @@
       el("line", {x1: x, x2: x, y1: M.t, y2: M.t + self.h(), stroke: "#eee"}, grid);
       var lab = el("text", {x: x, y: M.t + self.h() + 14, "text-anchor": "middle",
                             "font-size": 10}, grid);
-      lab.textContent = s.categories ? s.categories[t] : fmt(t);
+      lab.textContent = s.categories ? s.categories[t] : s.xdate ? date(t) : fmt(t);
     });
     niceTicks(v.y0, v.y1, Math.max(2, this.h() / 45), s.ylog).forEach(function (t) {
       if (t < v.y0 || t > v.y1) { return; }
@@ -220,10 +235,30 @@
       });
       return;
     }
+    if (ser.kind === "box") {
+      var bw = 0.5 * self.w() / s.categories.length;
+      ser.stats.forEach(function (b, k) {
+        if (!b) { return; }
+        var x = self.sx(k), q1 = self.sy(b.q1), q3 = self.sy(b.q3);
+        el("line", {x1: x, x2: x, y1: self.sy(b.lo), y2: self.sy(b.hi), stroke: color}, g);
+        el("rect", {x: x - bw / 2, y: Math.min(q1, q3), width: bw,
+                    height: Math.max(1, Math.abs(q3 - q1)), fill: "#fff", stroke: color}, g);
+        el("line", {x1: x - bw / 2, x2: x + bw / 2, y1: self.sy(b.med), y2: self.sy(b.med),
+                    stroke: color, "stroke-width": 2}, g);
+        (b.out || []).forEach(function (y) {
+          el("circle", {cx: x, cy: self.sy(y), r: 2.5, fill: "none", stroke: color}, g);
+        });
+      });
+      return;
+    }
     if (ser.kind === "points") {
       var lo = Math.min.apply(null, ser.c || [0]), hi = Math.max.apply(null, ser.c || [1]);
       for (i = 0; i < n; i++) {
         if (!finite(ser.x[i], s.xlog) || !finite(ser.y[i], s.ylog)) { continue; }
+        if (ser.lo && finite(ser.lo[i], s.ylog) && finite(ser.hi[i], s.ylog)) {
+          el("line", {x1: self.sx(ser.x[i]), x2: self.sx(ser.x[i]), y1: self.sy(ser.lo[i]),
+                      y2: self.sy(ser.hi[i]), stroke: color, "stroke-width": 1.2}, g);
+        }
         el("circle", {cx: self.sx(ser.x[i]), cy: self.sy(ser.y[i]), r: ser.size || 1.6,
                       fill: ser.c ? viridis((ser.c[i] - lo) / ((hi - lo) || 1)) : color}, g);
       }
@@ -263,10 +298,16 @@
       var k = Math.round(x);
       if (k >= 0 && k < s.categories.length) {
         rows.push(s.categories[k]);
-        (s.series || []).forEach(function (ser) { rows.push((ser.label || "") + " " + fmt(ser.y[k])); });
+        (s.series || []).forEach(function (ser) {
+          var b = ser.kind === "box" ? ser.stats[k] : null;
+          rows.push(b ? "median " + fmt(b.med) + ", quartiles " + fmt(b.q1) + " to " +
+                        fmt(b.q3) + ", " + b.n + " runs"
+                      : (ser.label || "") + " " + fmt(ser.y[k]));
+        });
       }
     } else {
-      rows.push((s.xlabel || this.fig.xlabel || "x").replace(/ \(.*$/, "") + " = " + fmt(x));
+      rows.push((s.xlabel || this.fig.xlabel || "x").replace(/ \(.*$/, "") + " = " +
+                (s.xdate ? date(x) : fmt(x)));
       (s.series || []).forEach(function (ser) {
         if (ser.kind === "points") {
           var best = -1, bd = 1e18;
@@ -275,7 +316,9 @@
             if (dd < bd) { bd = dd; best = i; }
           }
           if (best >= 0 && bd < 400) {
-            rows.push((ser.label || "") + " (" + fmt(ser.x[best]) + ", " + fmt(ser.y[best]) + ")" +
+            rows.push((ser.names ? ser.names[best] + ": " : "") +
+                      (ser.label || "") + " (" + fmt(ser.x[best]) + ", " + fmt(ser.y[best]) + ")" +
+                      (ser.lo ? " [" + fmt(ser.lo[best]) + ", " + fmt(ser.hi[best]) + "]" : "") +
                       (ser.c ? " at " + fmt(ser.c[best]) + (ser.c_label ? " " + ser.c_label : "") : ""));
           }
           return;
