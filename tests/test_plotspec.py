@@ -29,7 +29,7 @@ def test_thinning_keeps_each_buckets_extremes_and_gaps():
         kept = ty[(tx >= b * size) & (tx < (b + 1) * size)]
         assert np.nanmax(kept) == np.nanmax(seg)
     short_x, short_y = P.thin(x[:10], y[:10], 2000)
-    assert np.array_equal(short_x, x[:10])
+    assert np.array_equal(short_x, x[:10]) and np.array_equal(short_y, y[:10])
 
 
 def test_the_page_json_cannot_close_its_script_tag():
