@@ -228,9 +228,17 @@ def test_index_renders_failed_and_huge_interval_fits():
            "gamma": {"value": 2.0, "ci95": None},                   # none
            "eps": {"value": float("nan"), "ci95": [0.0, 1.0]}}      # no value
     good = {n: {"value": 1.0, "ci95": [0.9, 1.1]} for n in ("alpha", "beta", "gamma", "eps")}
+    import json
+
+    from ballbot_analysis.io.writers.figures import png_bytes
+    from ballbot_analysis.report.plotspec import html_figure, to_matplotlib
+
     figs = trend_figures({"tasks": [ident(0, bad), ident(1, good)]})
-    assert [name for name, _ in figs] == ["identified constants per log"]
-    assert figs[0][1][:8] == b"\x89PNG\r\n\x1a\n"
+    assert [f["name"] for f in figs] == ["trend_constants"]
+    panels = {p["title"].split()[0]: p["series"][0] for p in figs[0]["panels"]}
+    assert panels["alpha"]["lo"] == [0.0002, 0.9] and panels["eps"]["y"] == [1.0]
+    assert "NaN" not in html_figure(figs[0]) and json.dumps(figs[0], allow_nan=False)
+    assert png_bytes(to_matplotlib(figs[0]))[:8] == b"\x89PNG\r\n\x1a\n"
     xs, v, lo, hi = interval_points([0, 1], [bad["alpha"], bad["eps"]])
     assert xs == [0] and v == [0.768] and (lo, hi) == ([0.0002], [0.27])
 

@@ -14,6 +14,7 @@ from ballbot_analysis.cli import app
 from ballbot_analysis.errors import ConfigError
 from ballbot_analysis.io import write_log
 from ballbot_analysis.report import build_report, detect_pushes, write_report
+from ballbot_analysis.report.build import headline
 
 PUSHES = [{"t": 3.0, "duration": 2.0, "force": 10.0, "direction_deg": 0.0},
           {"t": 20.0, "duration": 2.0, "force": 8.0, "direction_deg": 90.0},
@@ -292,8 +293,10 @@ def test_a_report_loads_from_its_folder_and_a_folder_is_never_a_traceback(tmp_pa
 
 
 def test_a_notebook_shows_a_result_as_its_table():
-    """Jupyter shows ``_repr_html_``: each result's kind and its own table (to_frame),
-    cut to pandas' display rows, not the dataclass's dump of every field."""
+    """Jupyter shows ``_repr_html_``: a trajectory as its own table (to_frame, cut to
+    pandas' display rows), not the dataclass's dump of every field; a report as its
+    headline, checks and interactive figures; an identification as its constants with
+    intervals and units, and its verdict."""
     import pandas as pd
 
     from ballbot_analysis.identify import PlanarIdentifier
@@ -302,16 +305,27 @@ def test_a_notebook_shows_a_result_as_its_table():
     simbot = profiles.load("simbot")
     log = sim.simulate("identification", simbot, seed=3, duration=8.0,
                        cpi_true=simbot.odometry.cpi())
-    results = [build_report(log, simbot, "balancing", simulate=False),
-               reconstruct(log, simbot),
-               PlanarIdentifier(profile=simbot, bootstrap=60).fit([log]).result_]
     with pd.option_context("display.max_rows", 20):
-        for res in results:
-            page = res._repr_html_()
-            assert page.startswith(f"<p><b>{type(res).__name__} (") and "<table" in page
-            frame = res.to_frame()
-            assert str(frame.columns[0]) in page
-            assert page.count("<tr") <= 20 + 3, type(res).__name__   # rows cut, a header
+        traj = reconstruct(log, simbot)
+        page = traj._repr_html_()
+        assert page.startswith("<p><b>Trajectory (") and "<table" in page
+        assert str(traj.to_frame().columns[0]) in page and page.count("<tr") <= 20 + 3
+    rep = build_report(log, simbot, "balancing", simulate=False, checks=["falls==0"],
+                       figures=["lean"])
+    page = rep._repr_html_()
+    assert page.startswith("<p><b>balancing report of ") and "falls==0: PASS" in page
+    assert "id='fig-lean'" in page and "<script>" in page  # the figure, interactive
+    assert headline(rep)[0].split(",")[0] in page
+    bare = build_report(log, simbot, "balancing", simulate=False, figures=())._repr_html_()
+    assert "<table" in bare and "bbfig" not in bare  # no figures: the metrics' table
+    res = PlanarIdentifier(profile=simbot, bootstrap=60).fit([log]).result_
+    page = res._repr_html_()
+    assert page.startswith("<p><b>IdentificationResult (") and "95 % interval" in page
+    for n, e in res.combined.items():
+        assert f"<td>{n}</td><td>{e.value:.6g}</td>" in page
+    assert "kg·m²" in page and "ε/β" in page
+    assert ("<b>trustworthy</b>" in page) is res.trustworthy
+    assert all(r in page for r in res.verdict.reasons)
 
 
 def test_only_the_figures_asked_for_are_drawn(sk_log, tmp_path):

@@ -692,6 +692,34 @@ class IdentificationResult(Result):
         ax.legend(fontsize=8)
         return fig
 
+    def _repr_html_(self) -> str:
+        """How a notebook shows it: the combined constants with their intervals and
+        units (a constant known to worse than 100 % as "not identified"), the ε/β check
+        and the verdict with its failed checks."""
+        import html
+
+        units = self.units
+        rows = []
+        for n, e in self.combined.items():
+            rel = e.relative_std
+            known = ("not identified" if rel is None or not math.isfinite(rel) or rel > 1
+                     else f"{100 * rel:.2g} %")
+            ci = "-" if e.ci95 is None else f"[{e.ci95[0]:.5g}, {e.ci95[1]:.5g}]"
+            rows.append(f"<tr><td>{html.escape(n)}</td><td>{e.value:.6g}</td>"
+                        f"<td>{'-' if e.std is None else format(e.std, '.3g')}</td>"
+                        f"<td>{ci}</td><td>{html.escape(units.get(n, ''))}</td>"
+                        f"<td>{known}</td></tr>")
+        c = self.checks
+        verdict = ("<p style='color:#070'><b>trustworthy</b>: every check passed</p>"
+                   if self.trustworthy else "<p style='color:#b00'><b>NOT trustworthy</b>:"
+                   "</p><ul>" + "".join(f"<li>{html.escape(r)}</li>"
+                                        for r in self.verdict.reasons) + "</ul>")
+        return (f"<p><b>IdentificationResult ({html.escape(self.schema or '')})</b></p>"
+                "<table><tr><th>constant</th><th>value</th><th>std</th><th>95 % interval"
+                "</th><th>unit</th><th>relative std</th></tr>" + "".join(rows) + "</table>"
+                f"<p>ε/β {c.eps_over_beta:.4g} ± {c.eps_over_beta_std:.3g} against g/r_w "
+                f"{c.g_over_r_w:.4g}: {html.escape(c.outcome)}</p>" + verdict)
+
     def to_frame(self) -> pd.DataFrame:
         """One row per estimate (combined, plane x, plane y) and constant: value, standard
         deviation and 95 % interval."""

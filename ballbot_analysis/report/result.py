@@ -157,6 +157,21 @@ class Report(Result):
             rep = rep.with_manifest(read_json(beside, "manifest file"))
         return rep
 
+    def _repr_html_(self) -> str:
+        """How a notebook shows it: the headline, the checks and the figures
+        (interactive, as in ``report.html``)."""
+        import html
+
+        from .build import headline
+        from .plotspec import html_figure, page_assets
+
+        checks = "".join(f"<li>{html.escape(c.check)}: {c.status}</li>" for c in self.checks)
+        figs = "".join(html_figure(f, n) for n, f in self.figures.items())
+        return (f"<p><b>{html.escape(self.kind)} report of {html.escape(self.source or 'a log')}"
+                "</b></p>" + "".join(f"<p>{html.escape(x)}</p>" for x in headline(self))
+                + (f"<ul>{checks}</ul>" if checks else "")
+                + (page_assets() + figs if figs else self.to_frame()._repr_html_()))
+
     def figure(self, name: str) -> Any:
         """The report's figure ``name`` (one of ``figures``) as a matplotlib figure."""
         from .plotspec import to_matplotlib
