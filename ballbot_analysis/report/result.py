@@ -170,7 +170,7 @@ class Report(Result):
         return (f"<p><b>{html.escape(self.kind)} report of {html.escape(self.source or 'a log')}"
                 "</b></p>" + "".join(f"<p>{html.escape(x)}</p>" for x in headline(self))
                 + (f"<ul>{checks}</ul>" if checks else "")
-                + (page_assets() + figs if figs else self.to_frame()._repr_html_()))
+                + (page_assets() + figs if figs else super()._repr_html_()))
 
     def figure(self, name: str) -> Any:
         """The report's figure ``name`` (one of ``figures``) as a matplotlib figure."""
