@@ -58,6 +58,8 @@ def why(err: BaseException) -> str:
     words: dict[type, str] = {EOFError: "the file ends inside a record",
                               KeyError: "a header field is missing",
                               struct.error: "a field is shorter than its type"}
+    if type(err).__name__ == "EndOfFile":  # the mcap library's own bare EOF
+        return words[EOFError]
     return words.get(type(err), type(err).__name__)
 
 

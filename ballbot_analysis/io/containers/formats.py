@@ -373,7 +373,7 @@ class McapContainer(Container):
                     raise FormatError(f"{self.path}: MCAP data is damaged ({why(err)}); "
                                       f"{RECOVER_HINT} to get the intact part") from err
                 size = os.path.getsize(self.path)
-                self.lost = {"reason": str(err), "file_bytes": size,
+                self.lost = {"reason": why(err), "file_bytes": size,
                              "bytes_read_before_damage": fh.tell()}
 
     def _scan_stream(self) -> None:

@@ -746,7 +746,7 @@ def _warn(attrs: Mapping[Any, Any]) -> None:
         chunks = lost.get("damaged_chunks", [])
         n = sum(sum(c.get("messages", {}).values()) for c in chunks)
         what = (f"{len(chunks)} damaged chunk(s) skipped ({n} messages)" if chunks else
-                lost.get("reason", "part of the file is damaged"))
+                lost.get("reason") or "part of the file is damaged")
         warnings.warn(f"{attrs['source']}: read with --recover, data lost: {what}; the loss "
                       "is recorded in the outputs ('lost')", RecoveryWarning, stacklevel=3)
     for w in attrs.get("warnings", []):
