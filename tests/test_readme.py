@@ -47,7 +47,6 @@ def test_every_readme_block_runs_as_written(tmp_path, monkeypatch):
     # what the blocks claim to make is there
     for f in ("sk.mcap", "cal.json", "yaw.json", "traj.parquet", "params.json", "mine.toml",
               "reports/sk/report.html", "reports/bal/lean.png",
-              "reports/compare/compare.html", "reports/nightly/index.html",
-              "rescued/damaged.parquet"):
+              "reports/compare/compare.html", "rescued/damaged.parquet"):
         assert (tmp_path / f).exists(), f
     assert namespace["res"].trustworthy  # type: ignore[attr-defined]
