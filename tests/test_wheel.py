@@ -57,6 +57,7 @@ def test_the_wheel_carries_the_profiles(installed):
     # the example of a third-party text-log robot the docs point to
     assert "ballbot_analysis/profiles/robots/omniwheel_text_example.toml" in names
     assert "ballbot_analysis/pipelines/demo.toml" in names  # the demo runs when installed
+    assert "ballbot_analysis/report/assets/bbplot.js" in names  # the pages draw figures
     assert not any(n.startswith(("tests/", "sample_data/", "pipelines/")) for n in names)
 
 
