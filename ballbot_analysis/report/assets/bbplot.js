@@ -442,6 +442,8 @@
     var figs = [];
     var hosts = document.querySelectorAll("div.bbfig");
     for (var i = 0; i < hosts.length; i++) {
+      if (hosts[i].getAttribute("data-drawn")) { continue; }  // (a notebook runs us again)
+      hosts[i].setAttribute("data-drawn", "1");
       try {
         var data = hosts[i].querySelector("script[type='application/json']");
         figs.push(new Figure(hosts[i], JSON.parse(data.textContent)));
@@ -449,7 +451,8 @@
         errors.push(String(err && err.stack || err));
       }
     }
-    document.body.setAttribute("data-bbplot", String(figs.length));
+    document.body.setAttribute("data-bbplot", String(
+      document.querySelectorAll("div.bbfig[data-drawn]").length));
     if (location.hash.indexOf("bbplot-selftest") >= 0 && figs.length) {
       try { document.body.setAttribute("data-bbselftest", selftest(figs[0])); } catch (err) {
         errors.push(String(err && err.stack || err));
