@@ -57,6 +57,14 @@
   function date(unix) {
     return new Date(unix * 1000).toISOString().slice(0, 16).replace("T", " ");
   }
+  function range(a) {  // [min, max] by a loop (apply() overflows on long arrays)
+    var lo = Infinity, hi = -Infinity;
+    for (var i = 0; i < a.length; i++) {
+      if (a[i] < lo) { lo = a[i]; }
+      if (a[i] > hi) { hi = a[i]; }
+    }
+    return [lo, hi];
+  }
   function finite(v, log) { return v !== null && isFinite(v) && (!log || v > 0); }
 
   function extent(panel) {
@@ -86,8 +94,8 @@
     (panel.hspans || []).forEach(function (h) {
       [h.y0, h.y1].forEach(function (y) { if (finite(y, panel.ylog)) { ys.push(y); } });
     });
-    var box = {x0: Math.min.apply(null, xs), x1: Math.max.apply(null, xs),
-               y0: Math.min.apply(null, ys), y1: Math.max.apply(null, ys)};
+    var bx = range(xs), by = range(ys);
+    var box = {x0: bx[0], x1: bx[1], y0: by[0], y1: by[1]};
     if (panel.categories) { box.x0 = -0.6; box.x1 = panel.categories.length - 0.4; }
     if (!isFinite(box.x0)) { box.x0 = 0; box.x1 = 1; }
     if (!isFinite(box.y0)) { box.y0 = 0; box.y1 = 1; }
@@ -252,7 +260,8 @@
       return;
     }
     if (ser.kind === "points") {
-      var lo = Math.min.apply(null, ser.c || [0]), hi = Math.max.apply(null, ser.c || [1]);
+      var cr = range((ser.c || [0, 1]).filter(function (q) { return finite(q, false); }));
+      var lo = cr[0], hi = cr[1];
       for (i = 0; i < n; i++) {
         if (!finite(ser.x[i], s.xlog) || !finite(ser.y[i], s.ylog)) { continue; }
         if (ser.lo && finite(ser.lo[i], s.ylog) && finite(ser.hi[i], s.ylog)) {
