@@ -351,14 +351,14 @@ def test_the_command_table_is_the_commands():
     assert all(name in listed for name in COMMANDS)
 
 
-HEAVY = ("pandas", "scipy", "sklearn", "matplotlib", "pyarrow", "numba", "mujoco")
+HEAVY = ("pandas", "scipy", "sklearn", "matplotlib", "pyarrow", "numba", "mujoco", "numpy")
 
 
 @pytest.mark.parametrize("args", [["--help"], ["--version"], ["profile", "list"]])
 def test_the_quick_commands_import_no_heavy_library(args):
     """The root help, the version and the profile list start at once: nothing of pandas,
-    scipy, scikit-learn, matplotlib, pyarrow, numba or MuJoCo is imported (a fresh
-    interpreter, as the console script runs)."""
+    scipy, scikit-learn, matplotlib, pyarrow, numba, MuJoCo or numpy is imported (a fresh
+    interpreter, as the console script runs; typer itself loads pydantic)."""
     import subprocess
     import sys
 

@@ -28,10 +28,8 @@ class _Group(TyperGroup):
     should know of them is reported by the project in its results)."""
 
     def invoke(self, ctx: Any) -> Any:
-        import numpy as np
-
-        try:
-            with warnings.catch_warnings(), np.errstate(all="ignore"):
+        try:  # (numpy's floating-point warnings are warnings too: the filter hides them)
+            with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
                 warnings.simplefilter("once", BallbotWarning)
                 warnings.showwarning = _echo_warning

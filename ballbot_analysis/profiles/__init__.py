@@ -32,11 +32,11 @@ __all__ = [
 ]
 
 __getattr__, __dir__ = attach(__name__, {
-    "ENV_VAR": ".loading",
+    "ENV_VAR": ".paths",
     "PROFILE_BYTES_MAX": ".loading",
     "Profile": ".schema",
     "SCHEMA": ".schema",
-    "available": ".loading",
+    "available": ".paths",
     "format_validation_error": ".loading",
     "load": ".loading",
     "load_dict": ".loading",
@@ -44,17 +44,15 @@ __getattr__, __dir__ = attach(__name__, {
     "read_config_text": ".loading",
     "read_profile_text": ".loading",
     "resolve_profile": ".loading",
-    "search_path": ".loading",
-    "shipped_dir": ".loading",
+    "search_path": ".paths",
+    "shipped_dir": ".paths",
     "source_of": ".loading",
     "updated_toml": ".loading",
 })
 
 if TYPE_CHECKING:  # what the names are, for type checkers and editors
     from .loading import (
-        ENV_VAR,
         PROFILE_BYTES_MAX,
-        available,
         format_validation_error,
         load,
         load_dict,
@@ -62,9 +60,8 @@ if TYPE_CHECKING:  # what the names are, for type checkers and editors
         read_config_text,
         read_profile_text,
         resolve_profile,
-        search_path,
-        shipped_dir,
         source_of,
         updated_toml,
     )
+    from .paths import ENV_VAR, available, search_path, shipped_dir
     from .schema import SCHEMA, Profile

@@ -12,47 +12,11 @@ from typing import Any
 from pydantic import ValidationError
 
 from ..errors import ConfigError
+from .paths import available
 from .schema import SCHEMA, Profile
-
-#: the environment variable of extra profile folders (``os.pathsep``-separated)
-ENV_VAR = "BALLBOT_PROFILE_PATH"
-
 
 #: the largest profile file read (a larger one is not a profile)
 PROFILE_BYTES_MAX = 1 << 20
-
-
-def shipped_dir() -> Path:
-    """The folder of the profiles shipped inside the package (``simbot``, ``ball_rider``)."""
-    from importlib.resources import files
-
-    return Path(str(files(__package__) / "robots"))
-
-
-def search_path() -> list[Path]:
-    """Folders searched for a profile given by name, first match wins.
-
-    ``$BALLBOT_PROFILE_PATH`` (os.pathsep-separated), then ``./pipelines/robots``,
-    then the profiles shipped inside the package.
-    """
-    dirs = [Path(p) for p in os.environ.get(ENV_VAR, "").split(os.pathsep) if p]
-    dirs.append(Path.cwd() / "pipelines" / "robots")
-    dirs.append(shipped_dir())
-    seen: list[Path] = []
-    for d in dirs:
-        if d not in seen:
-            seen.append(d)
-    return seen
-
-
-def available() -> dict[str, Path]:
-    """Profile names that :func:`load` finds by name, with their files."""
-    found: dict[str, Path] = {}
-    for d in search_path():
-        if d.is_dir():
-            for f in sorted(d.glob("*.toml")):
-                found.setdefault(f.stem, f)
-    return found
 
 
 def _not_a_file(path: Path) -> str:
