@@ -13,6 +13,7 @@ from typing import Any
 from xml.sax.saxutils import quoteattr
 
 from .. import __version__
+from ..report.compare import table_csv
 from ..report.metrics import file_date
 from .tasks import CONSTANTS, KEY_METRICS, STATUS
 
@@ -171,17 +172,7 @@ def log_table(s: dict[str, Any]) -> tuple[list[str], list[list[Any]]]:
 
 def logs_csv(s: dict[str, Any]) -> str:
     """The log table as CSV (a step's column holds its status; numbers in full)."""
-    import csv
-    import io
-
-    head, rows = log_table(s)
-    buf = io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
-    w.writerow(head)
-    for r in rows:
-        w.writerow(["" if v is None else v["status"] if isinstance(v, dict) else
-                    repr(v) if isinstance(v, float) else v for v in r])
-    return buf.getvalue()
+    return table_csv(*log_table(s))
 
 
 def _status(t: dict[str, Any], link: str | None = None) -> str:

@@ -124,15 +124,21 @@ def metrics_table(runs: list[Run]) -> tuple[list[str], list[list[Any]]]:
     return head, rows
 
 
-def metrics_csv(runs: list[Run]) -> str:
-    """:func:`metrics_table` as CSV (numbers in full)."""
-    head, rows = metrics_table(runs)
+def table_csv(head: list[str], rows: list[list[Any]]) -> str:
+    """A table as CSV: numbers in full (floats as their shortest exact repr), an empty
+    cell for None, a task's status for a task."""
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(head)
     for r in rows:
-        w.writerow(["" if v is None else repr(v) if isinstance(v, float) else v for v in r])
+        w.writerow(["" if v is None else v["status"] if isinstance(v, dict) else
+                    repr(v) if isinstance(v, float) else v for v in r])
     return buf.getvalue()
+
+
+def metrics_csv(runs: list[Run]) -> str:
+    """:func:`metrics_table` as CSV (numbers in full)."""
+    return table_csv(*metrics_table(runs))
 
 
 def _group(run: Run, by: str) -> str:
