@@ -277,12 +277,16 @@ def page(s: dict[str, Any], root: Path | None = None) -> str:
          + _table(["task", "logs", "status", *CONSTANTS], ident_rows)) if ident_rows else "",
         ("<h2>calibrations</h2>" + _table(["task", "status", "effective CPI per sensor"],
                                           cal_rows)) if cal_rows else "",
-        *(f"<h2>{html.escape(f['panels'][0]['title'])}</h2>" + P.html_figure(f)
-          for f in trends),
+        *(f"<h2>{TREND_TITLES[f['name']]}</h2>" + P.html_figure(f) for f in trends),
         ("<h2>comparison of the reports</h2><p>Wheel: zoom; drag: pan; double click: "
          "reset; hover: values (a point names its log).</p>" + compared) if compared else "",
         _SORT, "</body></html>"]
     return "".join(parts)
+
+
+#: the index's headings of its trend figures
+TREND_TITLES = {"trend_lean": "lean RMS per log",
+                "trend_constants": "identified constants per identification"}
 
 
 def trend_figures(s: dict[str, Any]) -> list[dict[str, Any]]:
