@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 import os
 import re
+from typing import Any
 
 from .errors import ConfigError
 
@@ -56,6 +57,11 @@ def check_memory(estimate_bytes: float, what: str, hint: str) -> None:
         raise ConfigError(f"{what} would need about {_size(estimate_bytes)} of memory, more "
                           f"than the budget of {_size(budget)}; {hint} (or raise the budget "
                           f"with {ENV_VAR})")
+
+
+def is_finite_number(v: Any) -> bool:
+    """Whether ``v`` is a finite int or float (not a bool, not None, not a string)."""
+    return isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
 
 
 def finite_number(value: float, name: str, *, positive: bool = False,

@@ -6,6 +6,7 @@ machine or how the tasks were run, so the same inputs give the same bytes."""
 
 from __future__ import annotations
 
+import dataclasses
 import html
 import math
 from pathlib import Path
@@ -13,7 +14,7 @@ from typing import Any
 from xml.sax.saxutils import quoteattr
 
 from .. import __version__
-from ..report.compare import table_csv
+from ..report.compare import comparison_figures, comparison_html, load_runs, table_csv
 from ..report.metrics import file_date
 from .tasks import CONSTANTS, KEY_METRICS, STATUS
 
@@ -321,11 +322,9 @@ def trend_figures(s: dict[str, Any]) -> list[dict[str, Any]]:
             sers = []
             for robot in sorted({t["robot"] for t in ident}):
                 sel = [i for i, t in enumerate(ident) if t["robot"] == robot]
-                xs, v, lo, hi = interval_points([x[i] for i in sel], [
-                    ident[i]["metrics"]["constants"].get(n) for i in sel])
-                names = [ident[i]["unit"] for i in sel
-                         if _finite((ident[i]["metrics"]["constants"].get(n) or {})
-                                    .get("value"))]
+                entries = [ident[i]["metrics"]["constants"].get(n) for i in sel]
+                xs, v, lo, hi = interval_points([x[i] for i in sel], entries)
+                names = interval_points([ident[i]["unit"] for i in sel], entries)[0]
                 sers.append(P.series(robot, xs, v, "points", size=3.0, lo=lo, hi=hi,
                                      names=names))
             panels.append(P.panel(sers, title=f"{n} (95 % interval)", height=200,
@@ -335,23 +334,17 @@ def trend_figures(s: dict[str, Any]) -> list[dict[str, Any]]:
     return out
 
 
-def _finite(v: Any) -> bool:
-    return isinstance(v, int | float) and math.isfinite(v)
-
-
 def comparison(s: dict[str, Any], root: Path | None) -> tuple[str, list[dict[str, Any]]]:
     """The index's comparison of its reports (box plots of each metric by robot and
     date, the logs' lean, torque and path overlaid), read from the report folders under
     ``root``: its HTML and its figures."""
-    from ..report.compare import Run, comparison_figures, comparison_html, load_runs
-
     if root is None:
         return "", []
     tasks = [t for t in s["tasks"] if t["stage"] == "report" and t["status"] != "failed"
              and (root / t["unit"] / "metrics.json").is_file()]
     if len(tasks) < 2:
         return "", []
-    runs = [Run(t["logs"][0], t["robot"], r.kind, r.metrics, r.start_unix_s, r.figures, None)
+    runs = [dataclasses.replace(r, name=t["logs"][0], robot=t["robot"], path=None)
             for t, r in zip(tasks, load_runs([root / t["unit"] for t in tasks]), strict=True)]
     figs = comparison_figures(runs)
     return comparison_html(runs, figs, table=False), figs

@@ -6,7 +6,6 @@ key and its result (so the output tree is the cache)."""
 
 from __future__ import annotations
 
-import math
 import time
 import traceback
 from collections.abc import Callable
@@ -15,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import BallbotError, FitError
+from ..limits import is_finite_number
 
 STATUS = ("passed", "check-failed", "failed", "skipped")  # a task's outcome, best first
 KEY_METRICS = ("lean_x_rms_deg", "lean_y_rms_deg", "lean_max_deg", "patch_radius_m",
@@ -273,6 +273,7 @@ def _identify(task: Task, root: Path) -> Outcome:
 
 def _report(task: Task, root: Path) -> Outcome:
     from ..report import build_report, detect_kind, write_report_files
+    from ..report.metrics import file_date
 
     prof, cal = _load(task)
     (df,) = _read(task, prof)
@@ -287,10 +288,10 @@ def _report(task: Task, root: Path) -> Outcome:
     rep = build_report(df, prof, kind, cal, par, checks, simulate=o["simulate"],
                        source=task.names[0], figures=o.get("figures"))
     values = {k: v for g in rep.metrics.values() for k, v in g.items()
-              if k in KEY_METRICS and _number(v)}
+              if k in KEY_METRICS and is_finite_number(v)}
     metrics: dict[str, Any] = {"kind": kind, **values}
     off = rep.metrics.get("balancing", {}).get("time_offset_s")
-    if _number(off) and off > 946_684_800:  # a UNIX time after 2000: the log's date
+    if file_date(off) is not None:  # the log's clock is a date
         metrics["start_unix_s"] = float(off)
     fid = (rep.simulation_setup or {}).get("fidelity") or {}
     if fid.get("verdict"):
@@ -303,10 +304,6 @@ def _report(task: Task, root: Path) -> Outcome:
                        checks=[c.to_dict() for c in rep.checks],
                        metrics=metrics)
     return _publish(task, root, write, prof)
-
-
-def _number(v: Any) -> bool:
-    return isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
 
 
 _STAGES: dict[str, Callable[[Task, Path], Outcome]] = {

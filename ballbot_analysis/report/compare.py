@@ -15,13 +15,15 @@ import csv
 import html
 import io
 import json
-import math
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from ..errors import InputError
+from ..limits import is_finite_number
 from . import plotspec as P
+from .build import FIGURES_FILE, _rows_table
 from .metrics import file_date
 
 #: the metrics compared by default (each that some run has), with their units
@@ -72,13 +74,13 @@ def load_runs(paths: list[str | Path]) -> list[Run]:
     dirs = [d for p in paths for d in _report_dirs(Path(p))]
     if not dirs:
         raise InputError("compare: expected at least one report, found none")
-    root = Path(*_common([d.resolve().parts for d in dirs]))
+    root = Path(os.path.commonpath([d.resolve() for d in dirs]))
     runs = []
     for d in dirs:
         rep = Report.load(d / "metrics.json")
         values = rep.values()
         figures: dict[str, Any] = {}
-        fig_file = d / "figures.json"
+        fig_file = d / FIGURES_FILE
         if fig_file.is_file():
             try:
                 figures = json.loads(fig_file.read_text(encoding="utf-8"))["figures"]
@@ -88,38 +90,21 @@ def load_runs(paths: list[str | Path]) -> list[Run]:
                                  ) from None
         rel = d.resolve().relative_to(root).as_posix() if d.resolve() != root else d.name
         robot = str((rep.manifest or {}).get("robot") or "")
-        runs.append(Run(rel or d.name, robot or "?", rep.kind, values,
-                        values.get("time_offset_s") if _is_date(values.get("time_offset_s"))
-                        else None, figures, d / "metrics.json"))
+        offset = values.get("time_offset_s")
+        runs.append(Run(rel, robot or "?", rep.kind, values,
+                        offset if file_date(offset) is not None else None, figures,
+                        d / "metrics.json"))
     return runs
-
-
-def _common(parts: list[tuple[str, ...]]) -> tuple[str, ...]:
-    out: list[str] = []
-    for level in zip(*parts, strict=False):
-        if len(set(level)) != 1:
-            break
-        out.append(level[0])
-    if len(parts) == 1 and out:  # one run: its parent, so it keeps its name
-        out = out[:-1]
-    return tuple(out) or ("/",)
-
-
-def _is_date(v: Any) -> bool:
-    return file_date(v) is not None
-
-
-def _number(v: Any) -> bool:
-    return isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
 
 
 def metrics_table(runs: list[Run]) -> tuple[list[str], list[list[Any]]]:
     """Header and rows: a run per row, its robot, kind, date and every compared metric
     some run has (empty where it has none)."""
-    names = [m for m in METRICS if any(_number(r.metrics.get(m)) for r in runs)]
+    names = [m for m in METRICS if any(is_finite_number(r.metrics.get(m)) for r in runs)]
     head = ["run", "robot", "kind", "date", *names]
     rows = [[r.name, r.robot, r.kind, file_date(r.start_unix_s) or "",
-             *(r.metrics.get(m) if _number(r.metrics.get(m)) else None for m in names)]
+             *(r.metrics.get(m) if is_finite_number(r.metrics.get(m)) else None
+               for m in names)]
             for r in runs]
     return head, rows
 
@@ -184,7 +169,7 @@ def overlay_figures(runs: list[Run]) -> list[dict[str, Any]]:
                 if fig_name == "torque":
                     sers = sers[k:k + 1]
                 for s in sers:
-                    x, y = P.thin(_arr(s["x"]), _arr(s["y"]), OVERLAY_POINTS)
+                    x, y = P.thin(P.as_array(s["x"]), P.as_array(s["y"]), OVERLAY_POINTS)
                     lines.append(P.series(r.name, x, y))
             if lines:
                 ylab = (f"lean_{'xy'[k]} [°]" if fig_name == "lean" else
@@ -199,18 +184,13 @@ def overlay_figures(runs: list[Run]) -> list[dict[str, Any]]:
         fig = r.figures.get("position")
         if fig:
             s = fig["panels"][0]["series"][0]
-            paths.append(P.series(r.name, _arr(s["x"]), _arr(s["y"]), "points", size=1.2))
+            paths.append(P.series(r.name, P.as_array(s["x"]), P.as_array(s["y"]), "points",
+                                  size=1.2))
     if paths:
         out.append(P.figure("overlay_path", [P.panel(
             paths, xlabel="x [m]", ylabel="y [m]", equal=True, height=520,
             title=f"path of {len(paths)} runs")], width=620))
     return out
-
-
-def _arr(v: list[float | None]) -> Any:
-    import numpy as np
-
-    return np.array([np.nan if q is None else q for q in v], float)
 
 
 def comparison_figures(runs: list[Run]) -> list[dict[str, Any]]:
@@ -229,10 +209,7 @@ def comparison_html(runs: list[Run], figures: list[dict[str, Any]], table: bool 
     """The comparison's HTML body: the table of metrics (with ``table``) and the figures,
     a metric at a time for the box plots (a menu chooses it)."""
     head, rows = metrics_table(runs)
-    rows_html = ("<div class='wide'><table><tr>" + "".join(f"<th>{html.escape(h)}</th>"
-                                                       for h in head) + "</tr>"
-             + "".join("<tr>" + "".join(f"<td>{_cell(v)}</td>" for v in r) + "</tr>"
-                       for r in rows) + "</table></div>")
+    rows_html = _rows_table([dict(zip(head, r, strict=True)) for r in rows])
     boxes = [f for f in figures if f["name"].startswith("box_")]
     others = [f for f in figures if not f["name"].startswith("box_")]
     menu = ""
@@ -249,12 +226,6 @@ def comparison_html(runs: list[Run], figures: list[dict[str, Any]], table: bool 
              f"<a href='compare.csv'>compare.csv</a>.</p>{rows_html}" if table else "")
     return (intro + menu
             + "".join(P.html_figure(f) for f in others))
-
-
-def _cell(v: Any) -> str:
-    if isinstance(v, float):
-        return f"{v:.4g}"
-    return html.escape("-" if v is None else str(v))
 
 
 def write_comparison(runs: list[Run], out: str | Path, overwrite: bool = False

@@ -25,6 +25,8 @@ from typing import Any
 
 import numpy as np
 
+from ..limits import is_finite_number
+
 #: at most this many points of a series go into a page
 MAX_POINTS = 4000
 
@@ -82,8 +84,7 @@ def box_stats(values: Any) -> dict[str, Any] | None:
     """A box of ``values``' finite entries: quartiles, median, whiskers at the furthest
     values within 1.5 interquartile ranges of the box, the values beyond as outliers;
     None for no value."""
-    v = np.asarray([q for q in values if isinstance(q, int | float)
-                    and not isinstance(q, bool) and np.isfinite(q)], float)
+    v = np.asarray([q for q in values if is_finite_number(q)], float)
     if not v.size:
         return None
     q1, med, q3 = (float(q) for q in np.percentile(v, [25, 50, 75]))
@@ -159,7 +160,8 @@ def to_matplotlib(spec: dict[str, Any]) -> Any:
     return fig
 
 
-def _nan(v: list[float | None]) -> np.ndarray:
+def as_array(v: list[float | None]) -> np.ndarray:
+    """A series' values from its JSON (None for a missing value) as floats, NaN for None."""
     return np.array([np.nan if q is None else q for q in v], float)
 
 
@@ -178,7 +180,7 @@ def _draw_panel(fig: Any, ax: Any, p: dict[str, Any]) -> None:
                    ls="--" if h.get("dash", True) else "-")
     labelled = False
     for s in p["series"]:
-        y = _nan(s["y"])
+        y = as_array(s["y"])
         style = {"label": s.get("label"), "color": s.get("color")}
         labelled |= bool(s.get("label"))
         if s["kind"] == "bar":
@@ -192,13 +194,13 @@ def _draw_panel(fig: Any, ax: Any, p: dict[str, Any]) -> None:
                       "whishi": np.nan, "fliers": []} for b in s["stats"]]
             ax.bxp(boxes, positions=range(len(boxes)), showfliers=True)
             continue
-        x = _nan(s["x"])
+        x = as_array(s["x"])
         if p.get("xdate"):
             x = x.astype("datetime64[s]")
         if "lo" in s:
-            ax.vlines(x, _nan(s["lo"]), _nan(s["hi"]), color=s.get("color"), lw=1.0)
+            ax.vlines(x, as_array(s["lo"]), as_array(s["hi"]), color=s.get("color"), lw=1.0)
         if s["kind"] == "points":
-            c = _nan(s["c"]) if "c" in s else None
+            c = as_array(s["c"]) if "c" in s else None
             sc = ax.scatter(x, y, c=c, s=2, cmap="viridis" if c is not None else None,
                             label=s.get("label"), color=None if c is not None else s.get("color"))
             if c is not None:
