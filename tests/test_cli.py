@@ -326,10 +326,13 @@ def test_ingest_then_identify_and_report_on_a_log_with_gaps(tmp_path, simbot):
     gaps = {g["column"] for g in man["inputs"][0]["gaps"] if "column" in g}
     assert {"tau_x", "lean_y", "mouse0_x"} <= gaps
     parquet = tmp_path / "ing" / "gappy.parquet"
-    _ok(["identify", str(parquet), "--robot", "simbot", "--out", str(tmp_path / "p.json"),
-         "--bootstrap", "200"])
+    res = _ok(["identify", str(parquet), "--robot", "simbot", "--out",
+               str(tmp_path / "p.json"), "--bootstrap", "200"])
     d = json.loads((tmp_path / "p.json").read_text())
     assert sum(p["segments_with_gaps_skipped"] for p in d["planes"].values()) > 0
+    # a gyro: the Kalman fit by default, through the gaps (its stretches break at them)
+    assert {p["method"] for p in d["planes"].values()} == {"kalman"}
+    assert "fit: the Kalman predictor's" in res.output
     truth = log.attrs["truth"]["lumped"]
     for n, v in truth.items():
         assert d["combined"][n]["value"] == pytest.approx(v, rel=0.03), n

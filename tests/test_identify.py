@@ -48,10 +48,14 @@ def test_sixty_second_log_within_one_percent(simbot):
 
 
 @pytest.mark.slow
-def test_intervals_cover_the_truth(simbot):
-    """Bootstrap-over-segments 95 % intervals from 8 logs of 12 s with independent noise
-    (one batch simulation) contain the truth about 95 % of the time; Jacobian-only
-    intervals would be clearly optimistic."""
+@pytest.mark.parametrize("method", ["shooting", "kalman"])
+def test_intervals_cover_the_truth(simbot, method):
+    """Bootstrap 95 % intervals from 8 logs of 12 s with independent noise (one batch
+    simulation) contain the truth about 95 % of the time. For the shooting fit,
+    Jacobian-only intervals would be clearly optimistic (the closed loop correlates the
+    segments' residuals); the Kalman fit's innovations are uncorrelated, so its Jacobian
+    intervals are about right too, and its bootstrap intervals are narrower than the
+    shooting fit's."""
     from helpers import ID_SUBSTEPS
 
     inside, z_boot, z_jac = [], [], []
@@ -62,7 +66,8 @@ def test_intervals_cover_the_truth(simbot):
     for rep in range(8):
         log = batch.log(rep)
         truth = np.array(list(log.attrs["truth"]["lumped"].values()))
-        res = PlanarIdentifier(profile=simbot).fit([log]).result_
+        res = PlanarIdentifier(profile=simbot, method=method).fit([log]).result_
+        assert {p.method for p in res.planes.values()} == {method}
         for plane in ("x", "y"):  # the planes' data are independent
             for i, n in enumerate(("alpha", "beta", "gamma", "eps")):
                 e = res.estimate(n, plane)
@@ -72,7 +77,10 @@ def test_intervals_cover_the_truth(simbot):
     rms_boot, rms_jac = (np.sqrt(np.mean(np.square(z))) for z in (z_boot, z_jac))
     assert np.mean(inside) >= 0.85  # 64 intervals (16 independent plane fits)
     assert 0.7 < rms_boot < 1.35  # neither inflated nor much too optimistic
-    assert rms_jac > 1.15 * rms_boot
+    if method == "shooting":
+        assert rms_jac > 1.15 * rms_boot
+    else:
+        assert 0.6 < rms_jac < 1.35
 
 
 @pytest.mark.slow

@@ -282,9 +282,15 @@ def test_imu_lean_offset_and_gyro_bias_are_fitted(simbot):
         gyro = np.rad2deg(np.mean(sign * log[rate] - log[f"true_d{lean}"]))
         assert abs(b.lean_offset_deg - offset) < 4 * b.lean_offset_std_deg + 0.005
         assert abs(b.gyro_bias_deg_s - gyro) < 4 * b.gyro_bias_std_deg_s + 0.005
-    plain = PlanarIdentifier(profile=simbot, sensor_bias=False).fit([log])
-    # several % off, the fitted one within 1 % (its residuals widen its own interval)
-    assert abs(plain.params_[3] / truth[3] - 1) > 0.02, plain.params_
+    # not fitted, the biases put eps off: the shooting fit by several %, the Kalman fit,
+    # whose filter absorbs part of a constant offset, by over 1 %; both widen their
+    # intervals with the misfit (the Kalman fit through its fitted noise levels), so the
+    # truth stays inside
+    for method, off in (("shooting", 0.02), ("kalman", 0.01)):
+        plain = PlanarIdentifier(profile=simbot, sensor_bias=False, method=method).fit([log])
+        assert abs(plain.params_[3] / truth[3] - 1) > off, (method, plain.params_)
+        z = (plain.params_[3] - truth[3]) / np.sqrt(plain.cov_[3, 3])
+        assert abs(z) < 2, (method, z)
 
 
 def test_gaps_are_skipped_not_filled(simbot):

@@ -121,8 +121,10 @@ def test_identify_says_where_it_is_off_a_terminal(fitted, tmp_path):
     _, log, _ = fitted
     res = _identify_cli(log, tmp_path, 60)
     lines = [ln for ln in res.output.splitlines() if " identify [" in ln]
-    # a start and two ends per plane, and the combination
-    assert len(lines) == 7 and lines[-1].endswith("planes combined, verdict made"), res.output
+    # a start, the Kalman fit (the log has a gyro) and two ends per plane, and the
+    # combination
+    assert len(lines) == 9 and lines[-1].endswith("planes combined, verdict made"), res.output
+    assert sum("the Kalman predictor's fit" in ln for ln in lines) == 2
     assert all(re.match(r"\d{4}-\d\d-\d\dT\d\d:\d\d:\d\dZ identify \[\d/5, ", ln)
                for ln in lines)
 

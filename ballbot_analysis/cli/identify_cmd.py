@@ -72,6 +72,12 @@ def identify(logs: list[Path] = typer.Argument(...),
                                         help="Also estimate the actuation's "
                                              "command-to-effect delay (0 to 8 ticks), "
                                              "and fit the constants at it."),
+             method: str = typer.Option(
+                 "auto", "--method", metavar="METHOD",
+                 help="kalman: the multiple-shooting fit refined by a prediction-error fit "
+                      "with a Kalman predictor (consistent in the closed loop, narrower "
+                      "intervals); shooting: the multiple-shooting fit alone; auto: kalman "
+                      "when the logs have a gyro, else shooting."),
              write_failed: bool = typer.Option(False, "--write-failed",
                                                help="Write the outputs even when the fit "
                                                     "fails its verdict (exit code 1 "
@@ -80,8 +86,8 @@ def identify(logs: list[Path] = typer.Argument(...),
              overwrite: bool = overwrite_option()) -> None:
     """Identify the planar model's constants from logs, with intervals and a verdict.
 
-    Multiple shooting per plane, bootstrap-over-segments intervals, ε/β check, held-out
-    validation.
+    Multiple shooting per plane refined by a prediction-error fit with a Kalman
+    predictor, bootstrap intervals, ε/β check, held-out validation.
 
     The result carries a verdict (moved from its start by more than 0.01 std, a
     bootstrap centred on the estimate, well-conditioned, identified, the held-out
@@ -103,10 +109,12 @@ def identify(logs: list[Path] = typer.Argument(...),
         cal = load_calibrations(calibration, prof)
         dfs = [read_log(p, prof, recover=recover) for p in logs]
         with stage_progress("identify") as say, options_named(
-                {"segment_s": "--segment", "bootstrap": "--bootstrap", "seed": "--seed"}):
+                {"segment_s": "--segment", "bootstrap": "--bootstrap", "seed": "--seed",
+                 "method": "--method"}):
             res = PlanarIdentifier(profile=prof, friction=friction, segment_s=segment,
                                    bootstrap=bootstrap, seed=seed, sensor_bias=sensor_bias,
-                                   delay=delay).fit(dfs, calibration=cal, progress=say).result_
+                                   delay=delay, method=method
+                                   ).fit(dfs, calibration=cal, progress=say).result_
         if not res.trustworthy and not write_failed:
             raise FitError("the identification is not trustworthy, nothing was written "
                            "(--write-failed writes it anyway):\n  "
@@ -115,7 +123,7 @@ def identify(logs: list[Path] = typer.Argument(...),
         res = res.with_manifest(manifest("identify", inputs, prof, {
             "calibration": [str(c) for c in calibration or []], "friction": friction,
             "segment_s": segment, "bootstrap": bootstrap, "seed": seed,
-            "sensor_bias": sensor_bias, "delay": delay, "recover": recover},
+            "sensor_bias": sensor_bias, "delay": delay, "method": method, "recover": recover},
             outputs=[t.name for t in targets]), inputs=inputs)
         if write_profile is not None:
             _write_profile(prof, res, stage.path(write_profile))
@@ -132,6 +140,11 @@ def identify(logs: list[Path] = typer.Argument(...),
         unit = f" {units[n]}" if n in units else ""
         typer.echo(f"{n:<6} {e.value:.6g} ± {e.std:.3g}{unit}  95% {_interval(e, '.6g')}"
                    f"{beside}")
+    fits = {v.method for v in res.planes.values()}
+    typer.echo("fit: " + ("the Kalman predictor's prediction-error fit (from the "
+                          "multiple-shooting fit)" if fits == {"kalman"} else
+                          "multiple shooting" if fits == {"shooting"} else
+                          ", ".join(f"plane {k} {v.method}" for k, v in res.planes.items())))
     for plane, v in res.planes.items():
         for b in v.sensor_bias:
             gyro = ("no gyro (rates derived from the angles)" if b.gyro_bias_deg_s is None

@@ -32,6 +32,7 @@ from .delay import MAX_TICKS as DELAY_MAX_TICKS
 from .delay import DelayScan, scan, shifted
 from .delay import common as delay_common
 from .equation import equation_error
+from .kalman import refine
 from .result import (
     FRICTION_NAMES,
     NAMES,
@@ -63,6 +64,12 @@ from .shooting import (
 )
 
 BOOTSTRAP_MAX = 100_000
+#: the fits: "kalman", the prediction-error fit with a Kalman predictor started from the
+#: multiple-shooting fit; "shooting", that fit alone; "auto" (the default): "kalman" when
+#: the lean rate is measured (a gyro), else "shooting" (without the rate the Kalman
+#: predictor's noise model leaves a bias of about half a std on long synthetic logs,
+#: more than the shooting fit's)
+METHODS = ("auto", "kalman", "shooting")
 SEGMENT_MAX_S = 10.0
 # automatic segment length: this many unstable time constants of the starting model
 # (shorter segments leave the segment states to the noise the controller feeds back, a
@@ -137,6 +144,11 @@ class PlanarIdentifier(Estimator):
     delay : bool
         Also estimate the actuation's command-to-effect delay (0 to 8 ticks, with a
         bootstrap interval); the constants are then fitted at that delay.
+    method : {"auto", "kalman", "shooting"}
+        ``"kalman"``: the multiple-shooting fit, then the prediction-error fit with a
+        Kalman predictor from there (consistent under the controller's feedback of the
+        noise, and narrower intervals); ``"shooting"``: the multiple-shooting fit alone;
+        ``"auto"``: ``"kalman"`` when the logs have a gyro, else ``"shooting"``.
 
     Warnings recorded in the result are also raised as
     :class:`~ballbot_analysis.errors.IdentificationWarning`.
@@ -152,7 +164,8 @@ class PlanarIdentifier(Estimator):
                  condition_warn: float = 1e4, rel_std_warn: float = 0.05,
                  residual_warn: float = 1.1,
                  friction: bool = False, sensor_bias: bool = True,
-                 bootstrap: int = 2000, seed: int = 0, delay: bool = False) -> None:
+                 bootstrap: int = 2000, seed: int = 0, delay: bool = False,
+                 method: str = "auto") -> None:
         self.profile = profile
         self.segment_s = segment_s
         self.holdout_every = holdout_every
@@ -165,6 +178,7 @@ class PlanarIdentifier(Estimator):
         self.bootstrap = bootstrap
         self.seed = seed
         self.delay = delay
+        self.method = method
 
     def fit(self, logs: Sequence[pd.DataFrame], calibration: Any = None,
             progress: Callable[[int, int, str], None] | None = None) -> PlanarIdentifier:
@@ -191,6 +205,9 @@ class PlanarIdentifier(Estimator):
         if sigma.shape != (3,) or not (np.all(np.isfinite(sigma[:2])) and np.all(sigma > 0)):
             raise ConfigError("sigma: expected three positive noise levels (wheel angle rad, "
                               f"lean rad, lean rate rad/s), found {sigma.tolist()}")
+        if self.method not in METHODS:
+            raise ConfigError(f"method: expected one of {', '.join(METHODS)}, found "
+                              f"{self.method!r}")
         if not 50 <= self.bootstrap <= BOOTSTRAP_MAX:
             raise ConfigError(f"bootstrap: expected 50 to "
                               f"{BOOTSTRAP_MAX} replicates, found {self.bootstrap}")
@@ -314,6 +331,15 @@ class PlanarIdentifier(Estimator):
             f = fit(train, start, prof.ball.radius, sigma, friction=self._fric,
                     bootstrap=self.bootstrap, seed=self.seed + i, sensor_bias=self.sensor_bias,
                     cpi_tolerance=cpi_tol, cpi_seed=self.seed)
+            if self.method == "kalman" or (self.method == "auto" and np.isfinite(sigma[2])):
+                say(len(stage), total, f"plane {k}: the Kalman predictor's fit")
+                try:
+                    f = refine(train, f, prof.ball.radius, sigma, friction=self._fric,
+                               bootstrap=self.bootstrap, seed=self.seed + i,
+                               cpi_seed=self.seed)
+                except FitError as exc:
+                    kalman_failed.append(f"plane {k}: {exc}; the multiple-shooting fit "
+                                         "stands")
             stage.append(k)
             say(len(stage), total, f"plane {k}: fitted; validating on held-out segments")
             held = segments(data, seg_k, [~m for m in keep])
@@ -325,6 +351,7 @@ class PlanarIdentifier(Estimator):
                         k, v, prof, bool(command)), seg_k)
 
         stage: list[str] = []  # stages done, appended from the planes' threads
+        kalman_failed: list[str] = []
         scans: dict[str, DelayScan] = {}
         total = 2 * len(per_plane) + 1
         # the planes are independent fits: with the compiled kernels (which release the
@@ -334,12 +361,13 @@ class PlanarIdentifier(Estimator):
                                 ) as pool:
             done = list(pool.map(one_plane, range(len(per_plane)), list(per_plane)))
         seg_used: dict[str, float] = {}
+        warnings += kalman_failed
         for k, (n_skipped, choice, f, v, w, seg_k) in zip(per_plane, done, strict=True):
             skipped[k], starts[k], fits[k], val[k], seg_used[k] = n_skipped, choice, f, v, seg_k
             warnings += w
         planes = {k: PlaneFit(constant_estimates(names, f.params, f.boot, f.cov_naive, f.dof),
                               f.n_segments, skipped[k], f.condition, starts[k],
-                              self._bias_entries(f, per_plane[k]), seg_used[k])
+                              self._bias_entries(f, per_plane[k]), seg_used[k], f.method)
                   for k, f in fits.items()}
         value, boot, naive = combine_planes(list(fits.values()))
         cov = np.cov(np.asarray(boot).T)

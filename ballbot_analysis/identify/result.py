@@ -166,6 +166,9 @@ class PlaneFit:
     start: StartChoice
     sensor_bias: tuple[SensorBias, ...] = ()
     segment_s: float | None = None
+    #: the fit that gave the constants: "kalman" (the prediction-error fit with a
+    #: Kalman predictor, started from the shooting fit) or "shooting"
+    method: str = "shooting"
 
     def __getitem__(self, name: str) -> ConstantEstimate:
         return self.constants[name]
@@ -176,7 +179,8 @@ class PlaneFit:
                 "segments": self.segments, "segment_s": self.segment_s,
                 "segments_with_gaps_skipped": self.segments_with_gaps_skipped,
                 "condition": self.condition, "start": self.start.to_dict(),
-                "sensor_bias": [b.to_dict() for b in self.sensor_bias]}
+                "sensor_bias": [b.to_dict() for b in self.sensor_bias],
+                "method": self.method}
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> PlaneFit:
@@ -186,7 +190,7 @@ class PlaneFit:
                    int(d.get("segments", 0)), int(d.get("segments_with_gaps_skipped", 0)),
                    float(d.get("condition", 0.0)), StartChoice.from_dict(d.get("start", {})),
                    tuple(SensorBias.from_dict(b) for b in d.get("sensor_bias", [])),
-                   _opt(d.get("segment_s")))
+                   _opt(d.get("segment_s")), str(d.get("method", "shooting")))
 
 
 @dataclass(frozen=True)

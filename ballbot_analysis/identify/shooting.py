@@ -25,7 +25,7 @@ to check it).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -301,6 +301,13 @@ class ShootingFit:
     #: the part of ``cov`` from the CPIs no calibration measured (zeros: none)
     cov_cpi: np.ndarray
     dof: float = np.inf      # segments less the fitted constants and biases
+    #: the constants' fit variables' shift per unit normal CPI error of each axis
+    #: (axes, n_p; empty: none), drawn into every replicate
+    cpi_dz: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    #: "shooting", or "kalman" (:mod:`.kalman`'s prediction-error fit)
+    method: str = "shooting"
+    #: the Kalman predictor's noise intensities (see :data:`.kalman.NOISE_START`)
+    noise: tuple[float, ...] = ()
 
     def ci95(self) -> np.ndarray:
         """Percentile 95 % intervals (n_p, 2) from the bootstrap replicates."""
@@ -408,7 +415,8 @@ def fit(seg: Segments, p0: np.ndarray, r_w: float, sigma: np.ndarray,
                        cov_z_naive[:n_p, :n_p] * np.outer(d, d), boot,
                        0.5 * float(np.sum(r**2)), r.size, prob.K,
                        float(np.sqrt(ev[-1] / max(ev[0], 1e-300))), int(sol.nfev), (A, u, z),
-                       prob.bias.copy(), bias_std, cov_cpi, dof)
+                       prob.bias.copy(), bias_std, cov_cpi, dof,
+                       dz_cpi[:, :n_p] if dz_cpi.size else np.zeros((0, n_p)))
 
 
 CPI_STEP = 0.01      # relative CPI change of the response's difference

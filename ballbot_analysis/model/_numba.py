@@ -183,3 +183,144 @@ def residuals(a: Any, b: Any, ag: Any, e: Any, mu_v: Any, mu_c: Any, friction: b
                 o[q + 1] = (ph - meas[k, j + 1, 1]) / s1
                 o[q + 2] = (dph - meas[k, j + 1, 2]) / s2
     return out
+
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def kalman(a: Any, b: Any, ag: Any, e: Any, mu_v: Any, mu_c: Any, friction: bool,
+           coulomb: bool, smoothing: float, noise: Any, r_base: Any, y: Any, off: Any,
+           use: Any, torque: Any, steps: Any, x0: Any, p0: Any, ny: int
+           ) -> tuple[Any, Any]:  # pragma: no cover - compiled
+    """identify.kalman.innovations, one row at a time: constants (R,), noise (R, 4),
+    measurements y (N, 3) less the row's offsets off (R, 3), update mask (N,), torque
+    and steps (N,), start state (4,) and its variances (4,); whitened innovations
+    (R, N, ny) and the log-determinants (R,). The same steps as the numpy path."""
+    R = a.shape[0]
+    N = torque.shape[0]
+    out = np.zeros((R, N, ny))
+    logdet = np.zeros(R)
+    Ac = np.zeros((4, 4))
+    A = np.zeros((4, 4))
+    T1 = np.zeros((4, 4))
+    T2 = np.zeros((4, 4))
+    P = np.zeros((4, 4))
+    Q = np.zeros((4, 4))
+    bc = np.zeros(4)
+    ab = np.zeros(4)
+    L = np.zeros((3, 3))
+    Y = np.zeros((3, 4))
+    w = np.zeros(3)
+    ev = np.zeros(3)
+    rm = np.zeros(3)
+    x = np.zeros(4)
+    ch = np.array([0, 1, 3])
+    for r in range(R):
+        ar, br, agr, er, mvr, mcr = a[r], b[r], ag[r], e[r], mu_v[r], mu_c[r]
+        m11, m12, m22 = ar, ar + br, agr + 2.0 * br
+        det = m11 * m22 - m12 * m12
+        i00, i01, i11 = m22 / det, -m12 / det, m11 / det
+        Ac[:, :] = 0.0
+        Ac[0, 2] = 1.0
+        Ac[1, 3] = 1.0
+        Ac[2, 1] = i01 * er
+        Ac[3, 1] = i11 * er
+        if friction:
+            Ac[2, 2] = -i00 * mvr
+            Ac[3, 2] = -i01 * mvr
+        bc[0], bc[1], bc[2], bc[3] = 0.0, 0.0, i00, i01
+        for i in range(4):
+            acc = 0.0
+            for j in range(4):
+                acc += Ac[i, j] * bc[j]
+            ab[i] = acc
+        rm[0] = noise[r, 2]
+        rm[1] = r_base[1] * noise[r, 3]
+        rm[2] = r_base[2] * noise[r, 3]
+        x[0], x[1], x[2], x[3] = x0[0], x0[1] - off[r, 1], x0[2], x0[3] - off[r, 2]
+        P[:, :] = 0.0
+        for i in range(4):
+            P[i, i] = p0[i]
+        h_last = -1.0
+        for k in range(N):
+            if use[k]:
+                # S = C P C' + R, its Cholesky factor L; w = L^-1 e; Y = L^-1 C P
+                for i in range(ny):
+                    for j in range(i + 1):
+                        acc = P[ch[i], ch[j]] + (rm[i] if i == j else 0.0)
+                        for q in range(j):
+                            acc -= L[i, q] * L[j, q]
+                        if i == j:
+                            L[i, i] = math.sqrt(acc)
+                        else:
+                            L[i, j] = acc / L[j, j]
+                    ev[i] = y[k, i] - off[r, i] - x[ch[i]]
+                for i in range(ny):
+                    acc = ev[i]
+                    for q in range(i):
+                        acc -= L[i, q] * w[q]
+                    w[i] = acc / L[i, i]
+                    out[r, k, i] = w[i]
+                    logdet[r] += 2.0 * math.log(L[i, i])
+                    for j in range(4):
+                        acc = P[ch[i], j]
+                        for q in range(i):
+                            acc -= L[i, q] * Y[q, j]
+                        Y[i, j] = acc / L[i, i]
+                # x += Y' w; P -= Y' Y
+                for j in range(4):
+                    acc = 0.0
+                    for i in range(ny):
+                        acc += Y[i, j] * w[i]
+                    x[j] += acc
+                for p_ in range(4):
+                    for j in range(4):
+                        acc = 0.0
+                        for i in range(ny):
+                            acc += Y[i, p_] * Y[i, j]
+                        P[p_, j] -= acc
+            if k == N - 1:
+                break
+            h = steps[k]
+            th, ph, dth, dph = _rk4_tick(ar, br, agr, er, mvr, mcr, friction, coulomb,
+                                         smoothing, x[0], x[1], x[2], x[3], torque[k], h)
+            x[0], x[1], x[2], x[3] = th, ph, dth, dph
+            if h != h_last:
+                # RK4 of the linear model: exp(h Ac)'s Taylor polynomial to 4th order,
+                # and the torque disturbance over the tick to third order in h
+                for i in range(4):
+                    for j in range(4):
+                        T1[i, j] = 1.0 if i == j else 0.0
+                        A[i, j] = T1[i, j]
+                for n in range(1, 5):
+                    for i in range(4):
+                        for j in range(4):
+                            acc = 0.0
+                            for q in range(4):
+                                acc += T1[i, q] * Ac[q, j]
+                            T2[i, j] = acc * h / n
+                    for i in range(4):
+                        for j in range(4):
+                            T1[i, j] = T2[i, j]
+                            A[i, j] += T2[i, j]
+                for i in range(4):
+                    for j in range(4):
+                        Q[i, j] = noise[r, 0] * (
+                            h * bc[i] * bc[j] + 0.5 * h * h * (ab[i] * bc[j] + bc[i] * ab[j])
+                            + h * h * h / 3.0 * ab[i] * ab[j])
+                Q[0, 0] += h * noise[r, 1]
+                h_last = h
+            # P = A P A' + Q
+            for i in range(4):
+                for j in range(4):
+                    acc = 0.0
+                    for q in range(4):
+                        acc += A[i, q] * P[q, j]
+                    T1[i, j] = acc
+            for i in range(4):
+                for j in range(i, 4):
+                    acc = Q[i, j]
+                    for q in range(4):
+                        acc += T1[i, q] * A[j, q]
+                    P[i, j] = acc
+                    P[j, i] = acc
+    return out, logdet

@@ -36,7 +36,7 @@ from ..accelerate import ENV, compiled
 __all__ = ["ENV", "NAMES", "enabled", "kernel"]
 
 #: the kernels there are
-NAMES = ("rk4", "predict", "residuals")
+NAMES = ("rk4", "predict", "residuals", "kalman")
 
 def enabled() -> bool:
     """Whether the compiled paths are used: numba importable and not switched off."""

@@ -72,6 +72,7 @@ class IdentifyStep(_UsesCalibration):
     seed: int = Field(default=0, ge=0)
     sensor_bias: bool = True
     delay: bool = False
+    method: Literal["auto", "kalman", "shooting"] = "auto"
 
 
 class ReportStep(_UsesCalibration):

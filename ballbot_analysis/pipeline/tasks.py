@@ -244,8 +244,8 @@ def _identify(task: Task, root: Path) -> Outcome:
     o = task.options
     res = PlanarIdentifier(profile=prof, friction=o["friction"], segment_s=o["segment"],
                            bootstrap=o["bootstrap"], seed=o["seed"],
-                           sensor_bias=o["sensor_bias"], delay=o.get("delay", False)
-                           ).fit(dfs, calibration=cal).result_
+                           sensor_bias=o["sensor_bias"], delay=o.get("delay", False),
+                           method=o.get("method", "auto")).fit(dfs, calibration=cal).result_
     res = res.with_manifest(None, inputs=[{**input_entry(n, df), "path": n}
                                           for n, df in zip(task.names, dfs, strict=True)])
     ts = res.physical.torque_scale
