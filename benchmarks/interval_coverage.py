@@ -2,6 +2,7 @@
 
     python benchmarks/interval_coverage.py [--logs 240] [--workers 2] [--bootstrap 400]
                                            [--count-noise C] [--cpis exact|drawn]
+                                           [--method auto|kalman|shooting]
 
 A study over seeded synthetic logs whose ground truth the identifier never sees: each
 case draws a robot (``simbot``, mouse odometry, calibrated; ``ball_rider``, wheel
@@ -69,7 +70,7 @@ def cases(n: int, seed: int = 0, lengths: tuple[float, ...] = LENGTHS) -> list[C
 
 
 def run_case(case: Case, bootstrap: int = 400, count_noise: float | None = None,
-             cpis: str = "exact") -> dict:
+             cpis: str = "exact", method: str = "auto") -> dict:
     """Simulate, identify, compare with the truth: one row of the study."""
     from ballbot_analysis import profiles, sim
     from ballbot_analysis.identify import PlanarIdentifier
@@ -103,8 +104,8 @@ def run_case(case: Case, bootstrap: int = 400, count_noise: float | None = None,
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         try:
-            res = PlanarIdentifier(profile=prof, bootstrap=bootstrap, seed=case.seed
-                                   ).fit([log]).result_
+            res = PlanarIdentifier(profile=prof, bootstrap=bootstrap, seed=case.seed,
+                                   method=method).fit([log]).result_
         except Exception as exc:  # a failed fit is a row too: it covers nothing
             return {"case": case, "error": f"{type(exc).__name__}: {exc}"}
     est = [res.combined[k] for k in NAMES]
@@ -114,17 +115,19 @@ def run_case(case: Case, bootstrap: int = 400, count_noise: float | None = None,
     hi = np.array([e.ci95[1] for e in est])
     return {"case": case, "value": value, "truth": truth, "std": std,
             "covered": (lo <= truth) & (truth <= hi), "z": (value - truth) / std,
+            "rel_std": std / np.abs(truth),
             "trustworthy": bool(res.trustworthy), "seconds": time.perf_counter() - t0}
 
 
 def study(all_cases: list[Case], workers: int = 2, bootstrap: int = 400,
-          count_noise: float | None = None, cpis: str = "exact") -> list[dict]:
+          count_noise: float | None = None, cpis: str = "exact", method: str = "auto"
+          ) -> list[dict]:
     if workers <= 1:
-        return [run_case(c, bootstrap, count_noise, cpis) for c in all_cases]
+        return [run_case(c, bootstrap, count_noise, cpis, method) for c in all_cases]
     n = len(all_cases)
     with ProcessPoolExecutor(workers) as pool:
         return list(pool.map(run_case, all_cases, [bootstrap] * n, [count_noise] * n,
-                             [cpis] * n, chunksize=1))
+                             [cpis] * n, [method] * n, chunksize=1))
 
 
 def table(rows: list[dict]) -> str:
@@ -150,6 +153,13 @@ def table(rows: list[dict]) -> str:
         false = sum(r["trustworthy"] and bool(np.any(np.abs(r["z"]) > 3)) for r in ok)
         lines.append(f"{g:<12}{len(rs):>5}{len(rs) - len(ok):>7}  " + "  ".join(cells)
                      + f"{false:>13}")
+    lines.append("\nmedian relative std (the intervals' width), %:")
+    lines.append(f"{'group':<12}" + "".join(f"{k:>9}" for k in NAMES))
+    for g, rs in groups.items():
+        ok = [r for r in rs if "error" not in r]
+        lines.append(f"{g:<12}" + "".join(
+            f"{100 * np.median([r['rel_std'][i] for r in ok]) if ok else np.nan:>9.3f}"
+            for i in range(len(NAMES))))
     return "\n".join(lines)
 
 
@@ -165,9 +175,13 @@ def main() -> None:
     ap.add_argument("--cpis", choices=("exact", "drawn"), default="exact",
                     help="simbot's true CPIs: the profile's, declared exact (default), or "
                          "drawn about them and left to the profile's cpi_tolerance")
+    ap.add_argument("--method", choices=("auto", "kalman", "shooting"), default="auto",
+                    help="the identifier's fit (default auto: the Kalman predictor's "
+                         "with a gyro, multiple shooting without)")
     a = ap.parse_args()
     t0 = time.perf_counter()
-    rows = study(cases(a.logs, a.seed), a.workers, a.bootstrap, a.count_noise, a.cpis)
+    rows = study(cases(a.logs, a.seed), a.workers, a.bootstrap, a.count_noise, a.cpis,
+                 a.method)
     print(table(rows))
     for r in rows:
         if "error" in r:

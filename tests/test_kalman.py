@@ -165,3 +165,18 @@ def test_without_a_gyro_auto_is_the_shooting_fit_and_the_method_is_checked(
     assert {p.method for p in res.planes.values()} == {"shooting"}
     with pytest.raises(ConfigError, match="method: expected one of auto, kalman, shooting"):
         PlanarIdentifier(profile=simbot_exact_cpi, method="ekf").fit([log])
+
+
+def test_identify_names_a_bad_method_by_its_option(tmp_path):
+    from pathlib import Path
+
+    from typer.testing import CliRunner
+
+    from ballbot_analysis.cli import app
+
+    sample = Path(__file__).resolve().parents[1] / "sample_data" / "identification_simbot.parquet"
+    res = CliRunner().invoke(app, ["identify", str(sample), "--robot", "simbot", "--out",
+                                   str(tmp_path / "p.json"), "--method", "ekf"])
+    assert res.exit_code == 2, res.output
+    assert "--method" in res.output and "auto, kalman, shooting" in res.output
+    assert "Traceback" not in res.output and not (tmp_path / "p.json").exists()

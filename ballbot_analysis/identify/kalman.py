@@ -364,7 +364,10 @@ def refine(seg: Segments, start: ShootingFit, r_w: float, sigma: np.ndarray,
     A = np.array(A_l)
     u = np.array(u_l)
     K = A.shape[0]
-    dof = float(max(K - n_z, 1))
+    # the degrees of freedom the fit uses up: the constants, the biases and the four noise
+    # intensities chosen from the same data (on 8-s logs the intervals came out about 8 %
+    # too narrow counting the constants and biases alone)
+    dof = float(max(K - n_z - NOISE_START.size, 1))
     s2 = float(r @ r) / max(1, r.size - n_z)
     cov_z_naive, cov_z_sand = _jacobian_covariances(A, u, s2)
     cov_z_sand = cov_z_sand * (K - 1) / dof
