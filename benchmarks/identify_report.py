@@ -53,7 +53,9 @@ def main() -> None:
                        param_scale={"m_b": 1.25, "I_b": 0.75, "l_b": 1.2},
                        cpi_true=prof.odometry.cpi())
     truth = np.array(list(log.attrs["truth"]["lumped"].values()))
-    t_paths = {}
+    t_paths: dict[str, float] = {}
+    fits: dict[str, str] = {}   # the fit the default (auto) took on each path
+    errs: dict[str, float] = {}
     for path, flag in (("numpy", "0"), ("numba", "1")):
         os.environ[kernels.ENV] = flag
         if flag == "1" and not kernels.enabled():
@@ -63,8 +65,9 @@ def main() -> None:
         t0 = time.perf_counter()
         ident = PlanarIdentifier(profile=prof).fit([log])
         t_paths[path] = time.perf_counter() - t0
+        fits[path] = "/".join(sorted({pl.method for pl in ident.result_.planes.values()}))
+        errs[path] = float(np.max(np.abs(ident.result_.lumped() / truth - 1)))
     t_id = min(t_paths.values())
-    err = np.max(np.abs(ident.result_.lumped() / truth - 1))
 
     p0 = np.array(PlanarParams.from_profile(prof).lumped())
     sigma = np.array([1.5e-4, np.deg2rad(0.05), np.deg2rad(0.05)])
@@ -89,8 +92,8 @@ def main() -> None:
     t_rep = time.perf_counter() - t0
     for path, t in t_paths.items():
         print(f"identification, 60 s log, both planes (fit, 2000 bootstrap replicates, "
-              f"start choice, validation), {path} predictor: {t:6.2f} s; worst relative "
-              f"error {err:.2%}")
+              f"start choice, validation), {path} path ({fits[path]} fit): {t:6.2f} s; "
+              f"worst relative error {errs[path]:.2%}")
     print(f"baseline: one sparse least_squares per plane over constants and states (fit "
           f"only): {t_base:6.2f} s; ratio {t_base / t_id:.1f}x; per-plane estimates agree "
           f"to {agree:.1e}")

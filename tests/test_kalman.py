@@ -180,3 +180,18 @@ def test_identify_names_a_bad_method_by_its_option(tmp_path):
     assert res.exit_code == 2, res.output
     assert "--method" in res.output and "auto, kalman, shooting" in res.output
     assert "Traceback" not in res.output and not (tmp_path / "p.json").exists()
+
+
+def test_auto_keeps_the_shooting_fit_without_the_compiled_kernels(gyro_log, simbot_exact_cpi,
+                                                                    monkeypatch):
+    """numpy's filter is a Python loop (minutes a minute of log): ``auto`` then keeps the
+    shooting fit, and says why and what to install."""
+    from ballbot_analysis.identify import PlanarIdentifier
+    from ballbot_analysis.model import kernels as K
+
+    monkeypatch.setattr(K, "enabled", lambda: False)
+    with pytest.warns(UserWarning, match=r"fast extra"):
+        res = PlanarIdentifier(profile=simbot_exact_cpi, bootstrap=200).fit(
+            [gyro_log.iloc[:2400]]).result_
+    assert {p.method for p in res.planes.values()} == {"shooting"}
+    assert any("pip install 'ballbot-analysis[fast]'" in w for w in res.warnings)

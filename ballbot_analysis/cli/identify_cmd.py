@@ -77,7 +77,7 @@ def identify(logs: list[Path] = typer.Argument(...),
                  help="kalman: the multiple-shooting fit refined by a prediction-error fit "
                       "with a Kalman predictor (consistent in the closed loop, narrower "
                       "intervals); shooting: the multiple-shooting fit alone; auto: kalman "
-                      "when the logs have a gyro, else shooting."),
+                      "when the logs have a gyro and numba is installed, else shooting."),
              write_failed: bool = typer.Option(False, "--write-failed",
                                                help="Write the outputs even when the fit "
                                                     "fails its verdict (exit code 1 "

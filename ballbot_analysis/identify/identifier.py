@@ -66,9 +66,10 @@ from .shooting import (
 BOOTSTRAP_MAX = 100_000
 #: the fits: "kalman", the prediction-error fit with a Kalman predictor started from the
 #: multiple-shooting fit; "shooting", that fit alone; "auto" (the default): "kalman" when
-#: the lean rate is measured (a gyro), else "shooting" (without the rate the Kalman
-#: predictor's noise model leaves a bias of about half a std on long synthetic logs,
-#: more than the shooting fit's)
+#: the lean rate is measured (a gyro) and the compiled kernels are installed, else
+#: "shooting" (without the rate the Kalman predictor's noise model leaves a bias of
+#: about half a std on long synthetic logs, more than the shooting fit's; without numba
+#: its filter is a Python loop, some minutes a minute of log)
 METHODS = ("auto", "kalman", "shooting")
 SEGMENT_MAX_S = 10.0
 # automatic segment length: this many unstable time constants of the starting model
@@ -148,7 +149,9 @@ class PlanarIdentifier(Estimator):
         ``"kalman"``: the multiple-shooting fit, then the prediction-error fit with a
         Kalman predictor from there (consistent under the controller's feedback of the
         noise, and narrower intervals); ``"shooting"``: the multiple-shooting fit alone;
-        ``"auto"``: ``"kalman"`` when the logs have a gyro, else ``"shooting"``.
+        ``"auto"``: ``"kalman"`` when the logs have a gyro and numba is installed (the
+        ``fast`` extra), else ``"shooting"`` (a warning says so when only numba is
+        missing).
 
     Warnings recorded in the result are also raised as
     :class:`~ballbot_analysis.errors.IdentificationWarning`.
@@ -331,7 +334,7 @@ class PlanarIdentifier(Estimator):
             f = fit(train, start, prof.ball.radius, sigma, friction=self._fric,
                     bootstrap=self.bootstrap, seed=self.seed + i, sensor_bias=self.sensor_bias,
                     cpi_tolerance=cpi_tol, cpi_seed=self.seed)
-            if self.method == "kalman" or (self.method == "auto" and np.isfinite(sigma[2])):
+            if use_kalman:
                 say(len(stage), total, f"plane {k}: the Kalman predictor's fit")
                 try:
                     f = refine(train, f, prof.ball.radius, sigma, friction=self._fric,
@@ -352,6 +355,19 @@ class PlanarIdentifier(Estimator):
 
         stage: list[str] = []  # stages done, appended from the planes' threads
         kalman_failed: list[str] = []
+        # auto: the Kalman fit for logs with a gyro, when the compiled kernels are there
+        # (numpy's filter is a Python loop over the ticks: a 60-s log's fit takes
+        # minutes, against seconds compiled)
+        gyro = bool(np.isfinite(sigma[2]))
+        use_kalman = self.method == "kalman" or (self.method == "auto" and gyro
+                                                 and kernels.enabled())
+        if self.method == "auto" and gyro and not use_kalman:
+            warnings.append(
+                "the multiple-shooting fit stands: the Kalman predictor's fit (intervals "
+                "about half as wide on logs with a gyro) runs compiled, and numba is not "
+                "installed or BALLBOT_NUMBA switches it off; install the fast extra "
+                "(pip install 'ballbot-analysis[fast]'), or ask for it anyway with "
+                "method='kalman' (identify --method kalman: some minutes a minute of log)")
         scans: dict[str, DelayScan] = {}
         total = 2 * len(per_plane) + 1
         # the planes are independent fits: with the compiled kernels (which release the
