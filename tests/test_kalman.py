@@ -195,3 +195,24 @@ def test_auto_keeps_the_shooting_fit_without_the_compiled_kernels(gyro_log, simb
             [gyro_log.iloc[:2400]]).result_
     assert {p.method for p in res.planes.values()} == {"shooting"}
     assert any("pip install 'ballbot-analysis[fast]'" in w for w in res.warnings)
+
+
+def test_a_log_too_poor_for_the_filter_keeps_the_shooting_fit(simbot):
+    """The 6-s station-keeping sample (pushes, no dither, uncalibrated CPIs): the filter's
+    fit runs off (alpha to some 50 times its value); the identifier keeps the shooting
+    fit, says why, and does not fail in the validation."""
+    from pathlib import Path
+
+    from ballbot_analysis.identify import PlanarIdentifier
+    from ballbot_analysis.io import read_log
+
+    sample = Path(__file__).resolve().parents[1] / "sample_data" / \
+        "station_keeping_simbot.parquet"
+    log = read_log(sample, simbot)
+    with pytest.warns(UserWarning):
+        res = PlanarIdentifier(profile=simbot, bootstrap=50, method="kalman").fit(
+            [log]).result_
+    notes = [w for w in res.warnings if "the multiple-shooting fit stands" in w]
+    assert notes and all("beyond 5 std" in w or "Kalman" in w for w in notes)
+    assert {p.method for p in res.planes.values()} <= {"shooting", "kalman"}
+    assert "shooting" in {p.method for p in res.planes.values()}

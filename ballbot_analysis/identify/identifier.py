@@ -54,6 +54,7 @@ from .result import (
     verdict,
 )
 from .shooting import (
+    N_LUMPED,
     Friction,
     ShootingFit,
     fit,
@@ -71,6 +72,8 @@ BOOTSTRAP_MAX = 100_000
 #: about half a std on long synthetic logs, more than the shooting fit's; without numba
 #: its filter is a Python loop, some minutes a minute of log)
 METHODS = ("auto", "kalman", "shooting")
+#: the Kalman fit stands only within this many of the shooting fit's std of it
+KALMAN_MOVE_MAX = 5.0
 SEGMENT_MAX_S = 10.0
 # automatic segment length: this many unstable time constants of the starting model
 # (shorter segments leave the segment states to the noise the controller feeds back, a
@@ -337,9 +340,10 @@ class PlanarIdentifier(Estimator):
             if use_kalman:
                 say(len(stage), total, f"plane {k}: the Kalman predictor's fit")
                 try:
-                    f = refine(train, f, prof.ball.radius, sigma, friction=self._fric,
-                               bootstrap=self.bootstrap, seed=self.seed + i,
-                               cpi_seed=self.seed)
+                    f = self._refined(k, f, refine(
+                        train, f, prof.ball.radius, sigma, friction=self._fric,
+                        bootstrap=self.bootstrap, seed=self.seed + i, cpi_seed=self.seed),
+                        kalman_failed)
                 except FitError as exc:
                     kalman_failed.append(f"plane {k}: {exc}; the multiple-shooting fit "
                                          "stands")
@@ -444,6 +448,30 @@ class PlanarIdentifier(Estimator):
         say(total, total, "planes combined, verdict made")
         self._warn(warnings, IdentificationWarning)
         return self
+
+    @staticmethod
+    def _refined(plane: str, shoot: ShootingFit, kalman: ShootingFit, notes: list[str]
+                 ) -> ShootingFit:
+        """The Kalman fit, unless it moved a constant further from the shooting fit than
+        that fit's own uncertainty allows (KALMAN_MOVE_MAX std; half the value where
+        the shooting fit has no finite std): both estimate the same constants from the
+        same data, so such a move is a log that holds too little for the filter (it
+        then runs off), and the shooting fit stands, with a note in ``notes``."""
+        n = N_LUMPED
+        a, b = np.asarray(kalman.params[:n], float), np.asarray(shoot.params[:n], float)
+        with np.errstate(all="ignore"):
+            std = np.sqrt(np.diag(np.asarray(shoot.cov, float))[:n])
+            moved = np.abs(a - b) / std
+            rel = np.abs(a / b - 1)
+        far = np.where(np.isfinite(moved), moved > KALMAN_MOVE_MAX, ~(rel <= 0.5))
+        if np.all(np.isfinite(a)) and not np.any(far):
+            return kalman
+        worst = NAMES[int(np.nanargmax(np.where(np.isfinite(moved), moved, np.inf)))]
+        notes.append(f"plane {plane}: the Kalman predictor's fit moved {worst} from "
+                     f"{b[NAMES.index(worst)]:.4g} to {a[NAMES.index(worst)]:.4g}, beyond "
+                     f"{KALMAN_MOVE_MAX:g} std of the multiple-shooting fit: this log holds "
+                     "too little for the filter; the multiple-shooting fit stands")
+        return shoot
 
     def _point_fit(self, train: Any, start: np.ndarray, r_w: float, sigma: np.ndarray
                    ) -> ShootingFit | None:
