@@ -15,22 +15,26 @@ noise fed back cannot bias it (the direct prediction-error method of closed-loop
 identification), and the innovations are uncorrelated, so blocks of ticks are
 independent units for the bootstrap. Because the filter carries the wheel angle and its
 rate through the whole stretch, it also uses the information that the segments' free
-starts throw away: the intervals are several times narrower.
+starts throw away: on synthetic logs with a gyro the intervals came out about half as
+wide, as often holding the truth.
 
 - The mean state is propagated with the nonlinear planar model (one RK4 step per tick,
   the torque held over the tick's own interval, the identifier's predictor); the
   covariance with the model linearised about upright.
 - Noise model: the measurement noise of the lean (and gyro) from the identifier's
   levels times a fitted scale, a white wheel-angle noise, a random walk of the wheel
-  angle (odometry count noise integrates) and a torque disturbance on the dynamics. Their
-  four intensities are chosen by maximum likelihood at the starting constants (a
-  pattern search in decades), then held while the constants are fitted.
-- Ticks held out for validation get no measurement update (the filter predicts through
-  them), so the validation stays out of the fit.
+  angle (odometry count noise integrates) and a torque disturbance on the dynamics
+  (at least :data:`TORQUE_FLOOR` of the torque's RMS a tick). Their four intensities
+  are chosen by maximum likelihood at the starting constants (a pattern search in
+  decades), then held while the constants and sensor biases are fitted.
+- Every tick updates the filter; the innovations of the ticks held out for validation
+  are left out of the fit. (Predicting through them without updates instead doubled
+  the spread of the errors against the intervals on 30-s logs.)
 - Stretches break at gaps; each starts from its measured state with a wide covariance.
 
 :func:`refine` starts from a shooting fit's constants and sensor biases and returns the
-same :class:`~.shooting.ShootingFit` record, with this fit's constants and bootstrap.
+same :class:`~.shooting.ShootingFit` record, with this fit's constants, biases and
+bootstrap; the CPIs' share of the intervals is the shooting fit's response to them.
 """
 
 from __future__ import annotations
