@@ -86,8 +86,9 @@ def identify(logs: list[Path] = typer.Argument(...),
              overwrite: bool = overwrite_option()) -> None:
     """Identify the planar model's constants from logs, with intervals and a verdict.
 
-    Multiple shooting per plane refined by a prediction-error fit with a Kalman
-    predictor, bootstrap intervals, ε/β check, held-out validation.
+    Multiple shooting per plane, refined by a prediction-error fit with a Kalman
+    predictor on logs with a gyro (--method), bootstrap intervals, ε/β check, held-out
+    validation.
 
     The result carries a verdict (moved from its start by more than 0.01 std, a
     bootstrap centred on the estimate, well-conditioned, identified, the held-out

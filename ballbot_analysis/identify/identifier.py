@@ -345,8 +345,7 @@ class PlanarIdentifier(Estimator):
                         bootstrap=self.bootstrap, seed=self.seed + i, cpi_seed=self.seed),
                         kalman_failed)
                 except FitError as exc:
-                    kalman_failed.append(f"plane {k}: {exc}; the multiple-shooting fit "
-                                         "stands")
+                    kalman_failed[k] = f"plane {k}: {exc}; the multiple-shooting fit stands"
             stage.append(k)
             say(len(stage), total, f"plane {k}: fitted; validating on held-out segments")
             held = segments(data, seg_k, [~m for m in keep])
@@ -358,7 +357,9 @@ class PlanarIdentifier(Estimator):
                         k, v, prof, bool(command)), seg_k)
 
         stage: list[str] = []  # stages done, appended from the planes' threads
-        kalman_failed: list[str] = []
+        # per plane, why the shooting fit stands (the planes' threads end in any order:
+        # the warnings follow the planes' order)
+        kalman_failed: dict[str, str] = {}
         # auto: the Kalman fit for logs with a gyro, when the compiled kernels are there
         # (numpy's filter is a Python loop over the ticks: a 60-s log's fit takes
         # minutes, against seconds compiled)
@@ -381,7 +382,7 @@ class PlanarIdentifier(Estimator):
                                 ) as pool:
             done = list(pool.map(one_plane, range(len(per_plane)), list(per_plane)))
         seg_used: dict[str, float] = {}
-        warnings += kalman_failed
+        warnings += [kalman_failed[k] for k in per_plane if k in kalman_failed]
         for k, (n_skipped, choice, f, v, w, seg_k) in zip(per_plane, done, strict=True):
             skipped[k], starts[k], fits[k], val[k], seg_used[k] = n_skipped, choice, f, v, seg_k
             warnings += w
@@ -450,13 +451,13 @@ class PlanarIdentifier(Estimator):
         return self
 
     @staticmethod
-    def _refined(plane: str, shoot: ShootingFit, kalman: ShootingFit, notes: list[str]
-                 ) -> ShootingFit:
+    def _refined(plane: str, shoot: ShootingFit, kalman: ShootingFit,
+                 notes: dict[str, str]) -> ShootingFit:
         """The Kalman fit, unless it moved a constant further from the shooting fit than
         that fit's own uncertainty allows (KALMAN_MOVE_MAX std; half the value where
         the shooting fit has no finite std): both estimate the same constants from the
         same data, so such a move is a log that holds too little for the filter (it
-        then runs off), and the shooting fit stands, with a note in ``notes``."""
+        then runs off), and the shooting fit stands, with a note in ``notes[plane]``."""
         n = N_LUMPED
         a, b = np.asarray(kalman.params[:n], float), np.asarray(shoot.params[:n], float)
         with np.errstate(all="ignore"):
@@ -466,11 +467,11 @@ class PlanarIdentifier(Estimator):
         far = np.where(np.isfinite(moved), moved > KALMAN_MOVE_MAX, ~(rel <= 0.5))
         if np.all(np.isfinite(a)) and not np.any(far):
             return kalman
-        worst = NAMES[int(np.nanargmax(np.where(np.isfinite(moved), moved, np.inf)))]
-        notes.append(f"plane {plane}: the Kalman predictor's fit moved {worst} from "
-                     f"{b[NAMES.index(worst)]:.4g} to {a[NAMES.index(worst)]:.4g}, beyond "
-                     f"{KALMAN_MOVE_MAX:g} std of the multiple-shooting fit: this log holds "
-                     "too little for the filter; the multiple-shooting fit stands")
+        i = int(np.nanargmax(np.where(np.isfinite(moved), moved, np.inf)))
+        notes[plane] = (f"plane {plane}: the Kalman predictor's fit moved {NAMES[i]} from "
+                        f"{b[i]:.4g} to {a[i]:.4g}, beyond {KALMAN_MOVE_MAX:g} std of the "
+                        "multiple-shooting fit: this log holds too little for the filter; "
+                        "the multiple-shooting fit stands")
         return shoot
 
     def _point_fit(self, train: Any, start: np.ndarray, r_w: float, sigma: np.ndarray

@@ -46,6 +46,7 @@ from scipy.optimize import least_squares
 
 from ..errors import FitError
 from ..model.kernels import kernel as compiled
+from ..model.linear import linear_lumped
 from .prediction import _constants, _per_window, predict
 from .shooting import (
     FRICTION_SCALE,
@@ -100,13 +101,13 @@ def stretches(seg: Segments, sigma: np.ndarray) -> list[Stretch]:
     those of the held-out ones are left out of it."""
     out = []
     for i, (d, starts) in enumerate(zip(seg.data, seg.starts, strict=True)):
-        use = np.zeros(d.t.size, bool)
+        fit = np.zeros(d.t.size, bool)
         for s in starts:
-            use[s:s + seg.n + 1] = True
+            fit[s:s + seg.n + 1] = True
         ok = d.usable()
         edges = np.flatnonzero(np.diff(np.r_[0, ok.astype(int), 0]))
         for a, b in zip(edges[::2], edges[1::2], strict=True):
-            if b - a < STRETCH_MIN or not use[a:b].any():
+            if b - a < STRETCH_MIN or not fit[a:b].any():
                 continue
             sl = slice(a, b)
             y = np.column_stack([d.theta[sl] - d.theta[a], d.phi[sl], d.dphi[sl]])
@@ -114,7 +115,7 @@ def stretches(seg: Segments, sigma: np.ndarray) -> list[Stretch]:
             x0 = np.array([0.0, y[0, 1], d.dtheta[a], y[0, 2]])
             p0 = np.array([sigma[0] ** 2, 9 * sigma[1] ** 2, 0.05 ** 2,
                            (0.1 if not np.isfinite(sigma[2]) else 3 * sigma[2]) ** 2])
-            out.append(Stretch(i, np.nan_to_num(y), np.ones(b - a, bool), use[sl].copy(),
+            out.append(Stretch(i, np.nan_to_num(y), np.ones(b - a, bool), fit[sl].copy(),
                                np.ascontiguousarray(d.torque[sl], float), steps, x0, p0))
     return out
 
@@ -123,8 +124,8 @@ def innovations(p: np.ndarray, noise: np.ndarray, st: Stretch, sigma: np.ndarray
                 off: np.ndarray | None = None, smoothing: float = 1e-3
                 ) -> tuple[np.ndarray, np.ndarray]:
     """Whitened innovations (R, N, ny) of R filter variants through stretch ``st`` and
-    their summed log-determinants (R,): constants ``p`` (R, 6: alpha, beta, gamma, eps,
-    mu_v, mu_c), noise intensities (R, 4, see :data:`NOISE_START`), offsets ``off``
+    their summed log-determinants (R,): constants ``p`` (R, 4 or 6: alpha, beta, gamma,
+    eps[, mu_v, mu_c]), noise intensities (R, 4, see :data:`NOISE_START`), offsets ``off``
     (R, 3) subtracted from the measurements (a lean offset, a gyro bias; default none).
     ``ny`` is 3 with a gyro channel (``sigma[2]`` finite), else 2. Compiled when numba
     is installed."""
@@ -153,19 +154,10 @@ def _innovations_numpy(p: np.ndarray, noise: np.ndarray, st: Stretch, off: np.nd
     compiled kernel (``S = C P C' + R = L L'``, ``w = L^-1 e``, ``Y = L^-1 C P``,
     ``x += Y' w``, ``P -= Y' Y``; then ``x`` one RK4 tick on, ``P = A P A' + Q``)."""
     R, N = p.shape[0], st.torque.size
-    a, b, g, e = (p[:, i] for i in range(4))
-    mu_v = p[:, 4] if p.shape[1] > 4 else np.zeros(R)
-    m11, m12, m22 = a, a + b, a + g + 2 * b
-    det = m11 * m22 - m12 * m12
-    i00, i01, i11 = m22 / det, -m12 / det, m11 / det
-    Ac = np.zeros((R, 4, 4))
-    Ac[:, 0, 2] = Ac[:, 1, 3] = 1.0
-    Ac[:, 2, 1], Ac[:, 3, 1] = i01 * e, i11 * e
-    if p.shape[1] > 4:
-        Ac[:, 2, 2], Ac[:, 3, 2] = -i00 * mu_v, -i01 * mu_v
-    bc = np.zeros((R, 4))
-    bc[:, 2], bc[:, 3] = i00, i01
-    ab = (Ac @ bc[..., None])[..., 0]
+    Ac, B = linear_lumped(p[:, 0], p[:, 1], p[:, 2], p[:, 3],
+                          p[:, 4] if p.shape[1] > 4 else 0.0)
+    bc = B[..., 0]
+    ab = (Ac @ B)[..., 0]
     rm = np.column_stack([noise[:, 2], r_base[1] * noise[:, 3],
                           r_base[2] * noise[:, 3]])[:, :ny]
     ch = [0, 1, 3][:ny]
@@ -227,16 +219,12 @@ class _Pem:
         self.noise = np.maximum(NOISE_START, self.floor)
 
     def split(self, zs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(R, 6) constants with any held friction filled in, and (R, logs, 2) biases."""
+        """(R, n) constants as the predictor takes them (any held friction appended),
+        and (R, logs, 2) biases."""
         prob = self.prob
-        p = prob.params(zs[:, :prob.n_p])
-        full = np.zeros((zs.shape[0], 6))
-        full[:, :prob.n_p] = p
-        if prob.held is not None:
-            full[:, prob.n_p:] = prob.held[-(6 - prob.n_p):]
         bias = np.array([prob.bias_of(z[prob.n_p:]) if prob.n_b else prob.bias
                          for z in zs])
-        return full, bias
+        return prob.with_held(prob.params(zs[:, :prob.n_p])), bias
 
     def run(self, zs: np.ndarray, noise: np.ndarray | None = None,
             ticks: int | None = None, every: bool = False

@@ -217,14 +217,20 @@ class _Problem:
         """Residuals (K, reps, M) of ``reps`` stacked variants per segment:
         ``p`` (K, reps, n_p) or (n_p,), ``x`` (K, reps, 4)."""
         K = self.K
-        pp = p.reshape(K * reps, -1) if p.ndim == 3 else p
-        if self.held is not None:  # the predictor takes (..., mu_v, mu_c)
-            pp = np.concatenate([pp, np.broadcast_to(self.held, (*pp.shape[:-1],
-                                                                 self.held.size))], -1)
-        elif self.n_f == 1:  # no Coulomb term
-            pp = np.concatenate([pp, np.zeros((*pp.shape[:-1], 1))], -1)
+        pp = self.with_held(p.reshape(K * reps, -1) if p.ndim == 3 else p)
         return residuals(pp, self.r_w, x.reshape(K * reps, 4), self.st.torque, self.st.dt,
                          self.meas, self.sigma, reps)
+
+    def with_held(self, p: np.ndarray) -> np.ndarray:
+        """Constants ``p`` (..., n_p) as the predictor takes them: the friction terms
+        not fitted appended at their held values (a zero Coulomb term after a fitted
+        viscous one); unchanged when there is nothing to append."""
+        if self.held is not None:  # the predictor takes (..., mu_v, mu_c)
+            return np.concatenate([p, np.broadcast_to(self.held, (*p.shape[:-1],
+                                                                  self.held.size))], -1)
+        if self.n_f == 1:  # no Coulomb term
+            return np.concatenate([p, np.zeros((*p.shape[:-1], 1))], -1)
+        return p
 
     def residual(self, p: np.ndarray, x: np.ndarray) -> np.ndarray:
         """Residual (K, M) of the segments' predictions from states ``x`` (K, 4)."""

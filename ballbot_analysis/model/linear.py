@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .planar import PlanarParams
 
@@ -15,13 +16,24 @@ def linearize(params: PlanarParams) -> tuple[np.ndarray, np.ndarray]:
     linear about rest, is left out.
     """
     alpha, beta, gamma, eps = (float(x) for x in params.lumped())
+    return linear_lumped(alpha, beta, gamma, eps, float(params.mu_v))
+
+
+def linear_lumped(alpha: ArrayLike, beta: ArrayLike, gamma: ArrayLike, eps: ArrayLike,
+                  mu_v: ArrayLike = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`linearize` from the lumped constants and the viscous term, each a number or
+    an array of one shape (...): ``A`` (..., 4, 4) and ``B`` (..., 4, 1)."""
+    alpha, beta, gamma, eps, mu_v = np.broadcast_arrays(
+        *(np.asarray(v, float) for v in (alpha, beta, gamma, eps, mu_v)))
     den = beta**2 - alpha * gamma
-    A = np.array([[0.0, 0.0, 1.0, 0.0],
-                  [0.0, 0.0, 0.0, 1.0],
-                  [0.0, (alpha + beta) * eps / den, 0.0, 0.0],
-                  [0.0, -alpha * eps / den, 0.0, 0.0]])
-    B = np.array([[0.0], [0.0], [-(alpha + gamma + 2 * beta) / den], [(alpha + beta) / den]])
-    A[:, 2] -= float(params.mu_v) * B[:, 0]   # T - mu_v theta' enters where T does
+    A = np.zeros((*alpha.shape, 4, 4))
+    A[..., 0, 2] = A[..., 1, 3] = 1.0
+    A[..., 2, 1] = (alpha + beta) * eps / den
+    A[..., 3, 1] = -alpha * eps / den
+    B = np.zeros((*alpha.shape, 4, 1))
+    B[..., 2, 0] = -(alpha + gamma + 2 * beta) / den
+    B[..., 3, 0] = (alpha + beta) / den
+    A[..., :, 2] -= mu_v[..., None] * B[..., :, 0]   # T - mu_v theta' enters where T does
     return A, B
 
 
