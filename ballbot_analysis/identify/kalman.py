@@ -320,14 +320,12 @@ def refine(seg: Segments, start: ShootingFit, r_w: float, sigma: np.ndarray,
     if prob.n_b:
         z0[n_p:] = prob.z_of(start.bias)
     pem.choose_noise(z0)
-    cache: dict[str, object] = {}
 
     def jac(z: np.ndarray) -> np.ndarray:
-        J, ws = pem.jacobian(z)
-        cache.update(z=z.copy(), ws=ws)
-        return J
+        return pem.jacobian(z)[0]
 
-    if not np.all(np.isfinite(pem.residual(z0))) or np.max(np.abs(pem.residual(z0))) >= 1e8:
+    # the residual marks a filter that left the finite numbers with 1e8
+    if np.max(np.abs(pem.residual(z0))) >= 1e8:
         raise FitError("identification: the Kalman predictor leaves the finite numbers "
                        "at the shooting fit's constants")
     sol = least_squares(pem.residual, z0, jac=jac, method="lm", x_scale="jac",
@@ -337,7 +335,7 @@ def refine(seg: Segments, start: ShootingFit, r_w: float, sigma: np.ndarray,
     r = np.concatenate([w.reshape(-1) for w in ws])
     if not (np.all(np.isfinite(J)) and np.all(np.isfinite(r))) or np.max(np.abs(r)) >= 1e8:
         raise FitError("identification: the Kalman predictor's fit left the finite numbers")
-    # blocks of a segment's length: the units of the bootstrap and the sandwich
+    # blocks of a quarter segment: the units of the bootstrap and the sandwich
     ny = ws[0].shape[1]
     A_l, u_l, logs = [], [], []
     row = 0
